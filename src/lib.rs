@@ -2,15 +2,40 @@
 //! LeBlanc, Turner and Thalmann, *Rendering Hair using Pixel Blending and Shadow
 //! Buffers* (1991).
 //!
-//! The library is organised by pipeline stage (see `README.md` and `DESIGN.md`):
-//! hair is converted into the segment file ([`format`]) by the importers
-//! ([`import`]) or generated ([`hairgen`]); a frame is rendered from a scene
-//! ([`scene`]) by the stages in data-flow order.
+//! The library is organised by pipeline stage, in data-flow order (see `README.md`
+//! and `DESIGN.md`): hair is converted into the segment file ([`format`]) by the
+//! importers ([`import`]) or generated ([`hairgen`]); a frame is rendered from a
+//! [`scene`] by [`render::render`], which runs [`setup`], [`shadow`], [`plate`],
+//! [`project`], [`sort`], [`blend`] and hands the result to [`output`].
+//!
+//! ```no_run
+//! let scene = hairblend::scene::file::default_scene()?;
+//! let (frame, stats) = hairblend::render::render(&scene, &Default::default())?;
+//! hairblend::output::write_exr(&frame, "out.exr".as_ref(), false, &[])?;
+//! println!("{} fragments in {:.2} s", stats.fragments, stats.seconds.total);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
+pub mod blend;
+pub mod camera;
+pub mod coverage;
 pub mod error;
 pub mod format;
 pub mod geom;
+pub mod hairgen;
 pub mod import;
+pub mod mesh;
 pub mod mmap;
+pub mod output;
+pub mod plate;
+pub mod project;
+pub mod raster;
+pub mod record;
+pub mod render;
+pub mod scene;
+pub mod setup;
+pub mod shading;
+pub mod shadow;
+pub mod sort;
 
 pub use error::Place;

@@ -25,6 +25,7 @@ mod reader;
 mod writer;
 
 pub use layout::{ChunkEntry, Codec, Header};
+pub use writer::temporary_name;
 pub use reader::{ChunkData, SegmentFile, StrandView, VerifyReport};
 pub use writer::{RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
 

@@ -1,0 +1,211 @@
+//! Exact box-filtered coverage of a hair segment's footprint over pixels.
+//!
+//! Input: a segment in raster space (endpoints and half-widths in pixels) and the
+//! rectangle of pixels to visit (a tile). Output: for every pixel the footprint
+//! touches, the area of the pixel it covers (the paper's alpha, before clamping to
+//! 1) and the parameter `t` along the segment of that covered part's centroid,
+//! which interpolates colour and depth.
+//!
+//! The footprint is the quadrilateral `p0 ± n·h0, p1 ± n·h1` (a trapezoid when the
+//! width changes along the segment). It is clipped to each pixel row, then to each
+//! pixel, and the clipped polygon's area taken: areas over all pixels sum exactly to
+//! the footprint's area, for thin hair (partial alpha) and wide hair (a covered band
+//! with soft edges) alike. All arithmetic is relative to an integer origin near the
+//! segment, so a 32,768-pixel-wide image loses no precision in the area.
+//!
+//! Rejected alternatives: the paper's `width × length inside the pixel` is exact
+//! only for hair narrower than a pixel and misplaces coverage along pixel edges;
+//! supersampling costs a multiple of the samples and is still approximate. A
+//! segment seen exactly end-on has no area here (a cylinder would show a disc).
+//! Cost: one clip of a ≤ 8-vertex polygon per touched pixel.
+
+use glam::Vec2;
+
+/// A convex polygon of at most 12 vertices, on the stack.
+#[derive(Clone, Copy)]
+struct Poly {
+    v: [Vec2; 12],
+    n: usize,
+}
+
+impl Poly {
+    fn new(points: &[Vec2]) -> Poly {
+        let mut v = [Vec2::ZERO; 12];
+        v[..points.len()].copy_from_slice(points);
+        Poly { v, n: points.len() }
+    }
+
+    /// Keeps the part with `coord(axis) ≥ bound` (`keep_above`) or `≤ bound`.
+    fn clip(&self, axis: usize, bound: f32, keep_above: bool) -> Poly {
+        let mut out = Poly { v: [Vec2::ZERO; 12], n: 0 };
+        let side = |p: Vec2| if keep_above { p[axis] - bound } else { bound - p[axis] };
+        for i in 0..self.n {
+            let (a, b) = (self.v[i], self.v[(i + 1) % self.n]);
+            let (da, db) = (side(a), side(b));
+            if da >= 0.0 && out.n < 12 {
+                out.v[out.n] = a;
+                out.n += 1;
+            }
+            if (da >= 0.0) != (db >= 0.0) && out.n < 12 {
+                let t = da / (da - db);
+                let mut p = a + (b - a) * t;
+                // Land exactly on the clip line despite rounding.
+                p[axis] = bound;
+                out.v[out.n] = p;
+                out.n += 1;
+            }
+        }
+        out
+    }
+
+    fn range(&self, axis: usize) -> (f32, f32) {
+        let mut lo = f32::INFINITY;
+        let mut hi = f32::NEG_INFINITY;
+        for p in &self.v[..self.n] {
+            lo = lo.min(p[axis]);
+            hi = hi.max(p[axis]);
+        }
+        (lo, hi)
+    }
+
+    /// Area and area-weighted centroid.
+    fn area_centroid(&self) -> (f32, Vec2) {
+        if self.n < 3 {
+            return (0.0, Vec2::ZERO);
+        }
+        let mut a2 = 0.0;
+        let mut c = Vec2::ZERO;
+        let o = self.v[0];
+        for i in 1..self.n - 1 {
+            let (p, q) = (self.v[i] - o, self.v[i + 1] - o);
+            let cross = p.perp_dot(q);
+            a2 += cross;
+            c += (p + q) * cross;
+        }
+        if a2 == 0.0 {
+            return (0.0, o);
+        }
+        (0.5 * a2.abs(), o + c / (3.0 * a2))
+    }
+}
+
+/// A pixel rectangle `[x0, x1) × [y0, y1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelRect {
+    pub x0: u32,
+    pub y0: u32,
+    pub x1: u32,
+    pub y1: u32,
+}
+
+/// Calls `pixel(x, y, area, t)` for each pixel of `rect` the segment's footprint
+/// covers with positive area.
+pub fn segment_coverage(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect, mut pixel: impl FnMut(u32, u32, f32, f32)) {
+    let d = p1 - p0;
+    let len2 = d.length_squared();
+    if !(len2 > 0.0 && len2.is_finite()) || !(h0 >= 0.0 && h1 >= 0.0) || (h0 == 0.0 && h1 == 0.0) {
+        return;
+    }
+    let origin = p0.floor();
+    let (a, b) = (p0 - origin, p1 - origin);
+    let n = Vec2::new(-d.y, d.x) / len2.sqrt();
+    let quad = Poly::new(&[a + n * h0, b + n * h1, b - n * h1, a - n * h0]);
+    let (ylo, yhi) = quad.range(1);
+    let row0 = ((ylo + origin.y).floor().max(rect.y0 as f32)) as i64;
+    let row1 = ((yhi + origin.y).ceil().min(rect.y1 as f32)) as i64;
+    for y in row0..row1 {
+        let ly = (y as f32) - origin.y;
+        let row = quad.clip(1, ly, true).clip(1, ly + 1.0, false);
+        if row.n < 3 {
+            continue;
+        }
+        let (xlo, xhi) = row.range(0);
+        let col0 = ((xlo + origin.x).floor().max(rect.x0 as f32)) as i64;
+        let col1 = ((xhi + origin.x).ceil().min(rect.x1 as f32)) as i64;
+        for x in col0..col1 {
+            let lx = (x as f32) - origin.x;
+            let cell = row.clip(0, lx, true).clip(0, lx + 1.0, false);
+            let (area, centroid) = cell.area_centroid();
+            if area > 0.0 {
+                let t = ((centroid - a).dot(d) / len2).clamp(0.0, 1.0);
+                pixel(x as u32, y as u32, area, t);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ALL: PixelRect = PixelRect { x0: 0, y0: 0, x1: 1 << 16, y1: 1 << 16 };
+
+    fn total(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect) -> f64 {
+        let mut sum = 0.0f64;
+        segment_coverage(p0, p1, h0, h1, rect, |_, _, a, _| sum += a as f64);
+        sum
+    }
+
+    #[test]
+    fn areas_sum_to_the_footprint() {
+        for (p0, p1, h) in [
+            (Vec2::new(10.3, 10.7), Vec2::new(17.9, 13.2), 0.13),
+            (Vec2::new(5.5, 5.5), Vec2::new(5.5, 25.5), 1.5),
+            (Vec2::new(3.0, 40.0), Vec2::new(30.0, 2.0), 0.02),
+        ] {
+            let want = (p1 - p0).length() as f64 * 2.0 * h as f64;
+            let got = total(p0, p1, h, h, ALL);
+            assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
+        }
+        // Tapering: a trapezoid of mean half-width 0.5.
+        let got = total(Vec2::new(2.2, 2.2), Vec2::new(12.2, 2.2), 0.2, 0.8, ALL);
+        assert!((got - 10.0).abs() < 1e-4, "{got}");
+    }
+
+    #[test]
+    fn a_three_pixel_band_is_covered_inside_and_soft_at_the_edges() {
+        // Horizontal hair 3 px wide centred on y = 10.25: rows 9 and 10 are inside,
+        // rows 8 and 11 are covered a quarter and three quarters.
+        let mut rows = std::collections::BTreeMap::new();
+        segment_coverage(Vec2::new(0.0, 10.25), Vec2::new(20.0, 10.25), 1.5, 1.5, ALL, |x, y, a, _| {
+            if x == 10 {
+                rows.insert(y, a);
+            }
+        });
+        let want = [(8, 0.75), (9, 1.0), (10, 1.0), (11, 0.75)];
+        assert_eq!(rows.len(), 4, "{rows:?}");
+        for (y, a) in want {
+            assert!((rows[&y] - a).abs() < 1e-5, "row {y}: {}", rows[&y]);
+        }
+    }
+
+    #[test]
+    fn the_rectangle_restricts_pixels_and_the_parameter_runs_along() {
+        let rect = PixelRect { x0: 4, y0: 0, x1: 8, y1: 8 };
+        let mut ts = Vec::new();
+        segment_coverage(Vec2::new(0.0, 2.5), Vec2::new(16.0, 2.5), 0.1, 0.1, rect, |x, _, _, t| {
+            assert!((4..8).contains(&x));
+            ts.push((x, t));
+        });
+        assert_eq!(ts.len(), 4);
+        for (x, t) in ts {
+            assert!((t - (x as f32 + 0.5) / 16.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn far_from_the_origin_precision_holds() {
+        let base = Vec2::new(32_000.3, 17.4);
+        let got = total(base, base + Vec2::new(3.7, 1.1), 0.05, 0.05, ALL);
+        let want = Vec2::new(3.7, 1.1).length() as f64 * 0.1;
+        assert!((got - want).abs() < 1e-3 * want, "{got} vs {want}");
+    }
+
+    #[test]
+    fn degenerate_segments_cover_nothing_and_never_panic() {
+        let p = Vec2::new(3.0, 3.0);
+        assert_eq!(total(p, p, 1.0, 1.0, ALL), 0.0);
+        assert_eq!(total(p, Vec2::new(f32::NAN, 1.0), 1.0, 1.0, ALL), 0.0);
+        assert!(total(p, Vec2::new(1e30, 1.0), 1.0, 1.0, PixelRect { x0: 0, y0: 0, x1: 64, y1: 64 }).is_finite());
+    }
+}

@@ -1,0 +1,351 @@
+//! The project stage: hair chunks → shaded, clipped, binned blend records.
+//!
+//! Input: the [`FrameSetup`], the lights' shadows and the tile grid. Output: the
+//! [`Record`]s of every segment in every tile it touches, in id order (chunks in
+//! file order, strands and segments in order), plus counts.
+//!
+//! Per strand: each point is shaded once (Kajiya–Kay with ambient, per-light
+//! shadow factor from percentage-closer filtering) with the tangent the normalized
+//! mean of its two segments' directions; then each segment is moved to camera
+//! space, cut at the near plane (a crossing segment keeps its visible part, with
+//! colour and radius interpolated at the cut), projected, given its width in pixels
+//! (`2r·f/z` at each end), clipped to a guard band around the image, and binned into
+//! the tiles its footprint reaches.
+//!
+//! Cost: one shading per point (lights × filter samples lookups), O(tiles touched)
+//! per segment.
+
+use crate::coverage::PixelRect;
+use crate::record::{segment_id, sort_key, Record};
+use crate::setup::{FrameSetup, StrandRef, StrandScratch};
+use crate::shading::shade_hair;
+use crate::shadow::LightShadow;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+/// The tile grid of an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tiles {
+    pub size: u32,
+    pub width: u32,
+    pub height: u32,
+    pub columns: u32,
+    pub rows: u32,
+}
+
+impl Tiles {
+    pub fn new(width: u32, height: u32, size: u32) -> Tiles {
+        let size = size.max(1);
+        Tiles { size, width, height, columns: width.div_ceil(size), rows: height.div_ceil(size) }
+    }
+
+    pub fn count(&self) -> u32 {
+        self.columns * self.rows
+    }
+
+    /// The pixels of tile `index`.
+    pub fn rect(&self, index: u32) -> PixelRect {
+        let (tx, ty) = (index % self.columns, index / self.columns);
+        PixelRect {
+            x0: tx * self.size,
+            y0: ty * self.size,
+            x1: ((tx + 1) * self.size).min(self.width),
+            y1: ((ty + 1) * self.size).min(self.height),
+        }
+    }
+}
+
+/// Counts of the project stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ProjectStats {
+    pub points_shaded: u64,
+    pub segments_read: u64,
+    /// Segments crossing the near plane, cut there.
+    pub segments_clipped: u64,
+    /// Segments wholly behind the near plane or outside the image.
+    pub segments_culled: u64,
+    pub segments_drawn: u64,
+    pub records: u64,
+}
+
+impl ProjectStats {
+    fn add(mut self, o: ProjectStats) -> ProjectStats {
+        self.points_shaded += o.points_shaded;
+        self.segments_read += o.segments_read;
+        self.segments_clipped += o.segments_clipped;
+        self.segments_culled += o.segments_culled;
+        self.segments_drawn += o.segments_drawn;
+        self.records += o.records;
+        self
+    }
+}
+
+/// A shaded point in camera space.
+#[derive(Clone, Copy)]
+struct CameraPoint {
+    p: Vec3,
+    colour: Vec3,
+    radius: f32,
+}
+
+struct Worker {
+    scratch: StrandScratch,
+    points: Vec<CameraPoint>,
+}
+
+/// Projects every hair layer into records.
+pub fn project(
+    setup: &FrameSetup<'_>,
+    shadows: &[Option<LightShadow>],
+    tiles: Tiles,
+) -> Result<(Vec<Record>, ProjectStats), crate::format::FormatError> {
+    let mut records = Vec::new();
+    let mut stats = ProjectStats::default();
+    for (layer_index, hair) in setup.hair.iter().enumerate() {
+        let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
+        let per_chunk: Vec<(Vec<Record>, ProjectStats)> = chunks
+            .par_iter()
+            .map_init(
+                || Worker { scratch: StrandScratch::default(), points: Vec::new() },
+                |w, &c| {
+                    let mut out = Vec::new();
+                    let mut st = ProjectStats::default();
+                    let Worker { scratch, points } = w;
+                    hair.for_each_strand(c, scratch, |s| {
+                        shade_strand(setup, shadows, hair.layer, &s, points, &mut st);
+                        emit_segments(setup, tiles, layer_index, s.first_point, points, &mut out, &mut st);
+                    })?;
+                    Ok((out, st))
+                },
+            )
+            .collect::<Result<_, crate::format::FormatError>>()?;
+        for (r, s) in per_chunk {
+            records.extend(r);
+            stats = stats.add(s);
+        }
+    }
+    Ok((records, stats))
+}
+
+/// The unit tangent at each point: the normalized mean of its segments' directions.
+fn tangent(points: &[Vec3], i: usize) -> Vec3 {
+    let dir = |a: usize, b: usize| (points[b] - points[a]).normalize_or_zero();
+    let t = match (i > 0, i + 1 < points.len()) {
+        (true, true) => dir(i - 1, i) + dir(i, i + 1),
+        (true, false) => dir(i - 1, i),
+        (false, true) => dir(i, i + 1),
+        (false, false) => Vec3::ZERO,
+    };
+    t.normalize_or_zero()
+}
+
+fn shade_strand(
+    setup: &FrameSetup<'_>,
+    shadows: &[Option<LightShadow>],
+    layer: &crate::scene::HairLayer,
+    s: &StrandRef<'_>,
+    out: &mut Vec<CameraPoint>,
+    stats: &mut ProjectStats,
+) {
+    let mut material = layer.material;
+    if layer.use_file_colours
+        && let Some(c) = s.colour
+    {
+        material.colour = Vec3::from(c);
+    }
+    out.clear();
+    let mut last_tangent = Vec3::X;
+    for (i, &p) in s.points.iter().enumerate() {
+        let mut t = tangent(s.points, i);
+        if t == Vec3::ZERO {
+            // Repeated points: keep the strand's last direction (finite shading).
+            t = last_tangent;
+        }
+        last_tangent = t;
+        let e = (-p).normalize_or(Vec3::Z);
+        let colour = shade_hair(&material, setup.ambient, t, e, p, &setup.lights, |l| {
+            shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
+        });
+        let p_cam = setup.view.view_from_render.transform_point3(p);
+        out.push(CameraPoint { p: p_cam, colour, radius: s.radii[i] });
+    }
+    stats.points_shaded += s.points.len() as u64;
+}
+
+/// Cuts `a`–`b` at the near plane; `None` if wholly behind it.
+fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, CameraPoint, bool)> {
+    match (a.p.z >= near, b.p.z >= near) {
+        (true, true) => Some((a, b, false)),
+        (false, false) => None,
+        (ain, _) => {
+            let t = (near - a.p.z) / (b.p.z - a.p.z);
+            let cut = CameraPoint {
+                p: a.p.lerp(b.p, t),
+                colour: a.colour.lerp(b.colour, t),
+                radius: a.radius + (b.radius - a.radius) * t,
+            };
+            let mut cut = cut;
+            cut.p.z = near;
+            Some(if ain { (a, cut, true) } else { (cut, b, true) })
+        }
+    }
+}
+
+fn emit_segments(
+    setup: &FrameSetup<'_>,
+    tiles: Tiles,
+    layer: usize,
+    first_point: u64,
+    points: &[CameraPoint],
+    out: &mut Vec<Record>,
+    stats: &mut ProjectStats,
+) {
+    let view = &setup.view;
+    let raster = setup.camera.raster_projection();
+    for k in 1..points.len() {
+        stats.segments_read += 1;
+        let Some((a, b, cut)) = clip_near(points[k - 1], points[k], view.near) else {
+            stats.segments_culled += 1;
+            continue;
+        };
+        stats.segments_clipped += cut as u64;
+        let (s0, s1) = (raster.project(a.p), raster.project(b.p));
+        let (h0, h1) = (a.radius * raster.focal / a.p.z, b.radius * raster.focal / b.p.z);
+        let seg = ScreenSegment { p0: s0, p1: s1, inv_z0: 1.0 / a.p.z, inv_z1: 1.0 / b.p.z, h0, h1, c0: a.colour, c1: b.colour };
+        let Some(seg) = seg.clip_to_guard(tiles.width as f32, tiles.height as f32) else {
+            stats.segments_culled += 1;
+            continue;
+        };
+        let depth = 0.5 * (1.0 / seg.inv_z0 + 1.0 / seg.inv_z1);
+        let id = segment_id(layer, first_point + k as u64 - 1);
+        let before = out.len();
+        seg.bin(tiles, |tile| {
+            out.push(Record {
+                key: sort_key(tile, depth),
+                id,
+                p0: seg.p0,
+                p1: seg.p1,
+                inv_z0: seg.inv_z0,
+                inv_z1: seg.inv_z1,
+                h0: seg.h0,
+                h1: seg.h1,
+                c0: seg.c0.to_array(),
+                c1: seg.c1.to_array(),
+            })
+        });
+        stats.records += (out.len() - before) as u64;
+        if out.len() > before {
+            stats.segments_drawn += 1;
+        } else {
+            stats.segments_culled += 1;
+        }
+    }
+}
+
+/// A projected segment before binning.
+#[derive(Clone, Copy)]
+struct ScreenSegment {
+    p0: Vec2,
+    p1: Vec2,
+    inv_z0: f32,
+    inv_z1: f32,
+    h0: f32,
+    h1: f32,
+    c0: Vec3,
+    c1: Vec3,
+}
+
+impl ScreenSegment {
+    fn at(&self, t: f32) -> ScreenSegment {
+        ScreenSegment {
+            p0: self.p0.lerp(self.p1, t),
+            p1: self.p1,
+            inv_z0: self.inv_z0 + (self.inv_z1 - self.inv_z0) * t,
+            inv_z1: self.inv_z1,
+            h0: self.h0 + (self.h1 - self.h0) * t,
+            h1: self.h1,
+            c0: self.c0.lerp(self.c1, t),
+            c1: self.c1,
+        }
+    }
+
+    fn reversed(&self) -> ScreenSegment {
+        ScreenSegment {
+            p0: self.p1,
+            p1: self.p0,
+            inv_z0: self.inv_z1,
+            inv_z1: self.inv_z0,
+            h0: self.h1,
+            h1: self.h0,
+            c0: self.c1,
+            c1: self.c0,
+        }
+    }
+
+    /// Clips the segment to the image grown by its width (Liang–Barsky), so raster
+    /// coordinates stay small whatever the projection did; `None` if it misses.
+    fn clip_to_guard(self, width: f32, height: f32) -> Option<ScreenSegment> {
+        if !(self.p0.is_finite() && self.p1.is_finite() && self.h0.is_finite() && self.h1.is_finite()) {
+            return None;
+        }
+        let g = self.h0.max(self.h1) + 2.0;
+        let (lo, hi) = (Vec2::splat(-g), Vec2::new(width + g, height + g));
+        let d = self.p1 - self.p0;
+        let (mut t0, mut t1) = (0.0f32, 1.0f32);
+        for axis in 0..2 {
+            if d[axis] == 0.0 {
+                if self.p0[axis] < lo[axis] || self.p0[axis] > hi[axis] {
+                    return None;
+                }
+                continue;
+            }
+            let a = (lo[axis] - self.p0[axis]) / d[axis];
+            let b = (hi[axis] - self.p0[axis]) / d[axis];
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+        if t0 > t1 {
+            return None;
+        }
+        if t0 == 0.0 && t1 == 1.0 {
+            return Some(self);
+        }
+        let head = if t0 > 0.0 { self.at(t0) } else { self };
+        // Cut the tail: parameter t1 of the original is (t1 − t0)/(1 − t0) of `head`.
+        let s = if t0 < 1.0 { (t1 - t0) / (1.0 - t0) } else { 1.0 };
+        Some(if s < 1.0 { head.reversed().at(1.0 - s).reversed() } else { head })
+    }
+
+    /// Calls `tile(index)` for every tile the footprint may cover.
+    fn bin(&self, tiles: Tiles, mut tile: impl FnMut(u32)) {
+        let g = self.h0.max(self.h1) + 0.5;
+        let lo = self.p0.min(self.p1) - Vec2::splat(g);
+        let hi = self.p0.max(self.p1) + Vec2::splat(g);
+        if hi.x < 0.0 || hi.y < 0.0 || lo.x >= tiles.width as f32 || lo.y >= tiles.height as f32 {
+            return;
+        }
+        let size = tiles.size as f32;
+        let tx0 = (lo.x.max(0.0) / size) as u32;
+        let ty0 = (lo.y.max(0.0) / size) as u32;
+        let tx1 = ((hi.x / size) as u32).min(tiles.columns - 1);
+        let ty1 = ((hi.y / size) as u32).min(tiles.rows - 1);
+        let single = tx0 == tx1 || ty0 == ty1;
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                if single || self.near_tile(tx, ty, size, g) {
+                    tile(ty * tiles.columns + tx);
+                }
+            }
+        }
+    }
+
+    /// Whether the segment passes within `g` of the tile's square (a conservative
+    /// test: distance from the tile centre to the segment against half a diagonal).
+    fn near_tile(&self, tx: u32, ty: u32, size: f32, g: f32) -> bool {
+        let c = Vec2::new((tx as f32 + 0.5) * size, (ty as f32 + 0.5) * size);
+        let d = self.p1 - self.p0;
+        let t = ((c - self.p0).dot(d) / d.length_squared().max(1e-30)).clamp(0.0, 1.0);
+        let dist = (self.p0 + d * t - c).length();
+        dist <= size * std::f32::consts::FRAC_1_SQRT_2 + g
+    }
+}

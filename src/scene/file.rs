@@ -1,0 +1,446 @@
+//! The scene file: TOML, parsed strictly.
+//!
+//! Unknown keys and wrong types are errors naming the line and the key (serde's
+//! `deny_unknown_fields` with the toml crate's spans); values that parse but make
+//! no sense (a zero-length direction, a negative radius) are errors naming the
+//! line of their table. Paths are relative to the scene file's folder. The README
+//! holds a full example; `default_scene.toml` beside this file is another.
+
+use super::{HairLayer, Light, LightKind, Object, Scene, ShadowSettings, Transform};
+use crate::camera::Camera;
+use crate::format::{FormatError, SegmentFile, WriterOptions};
+use crate::mesh::{Mesh, MeshError};
+use crate::shading::Material;
+use glam::{DQuat, DVec3, Vec3};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use toml::Spanned;
+
+/// The embedded default scene (a head with generated hair, a ground plane, three lights).
+pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");
+
+/// An error loading a scene.
+#[derive(Debug, thiserror::Error)]
+pub enum SceneError {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: {message}", path.display())]
+    Syntax { path: PathBuf, message: String },
+    #[error("{}: line {line}: `{key}`: {what}", path.display())]
+    Invalid { path: PathBuf, line: usize, key: String, what: String },
+    #[error(transparent)]
+    Hair(#[from] FormatError),
+    #[error(transparent)]
+    Mesh(#[from] MeshError),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SceneToml {
+    camera: Spanned<CameraToml>,
+    ambient: Option<[f32; 3]>,
+    background: Option<Spanned<Vec<f32>>>,
+    plate: Option<String>,
+    #[serde(default, rename = "light")]
+    lights: Vec<Spanned<LightToml>>,
+    #[serde(default, rename = "hair")]
+    hair: Vec<Spanned<HairToml>>,
+    #[serde(default, rename = "object")]
+    objects: Vec<Spanned<ObjectToml>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraToml {
+    origin: [f64; 3],
+    target: [f64; 3],
+    #[serde(default = "default_up")]
+    up: [f64; 3],
+    fov_y_deg: f64,
+    width: u32,
+    height: u32,
+}
+
+fn default_up() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum LightType {
+    Directional,
+    Point,
+    Spot,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LightToml {
+    name: Option<String>,
+    #[serde(rename = "type")]
+    kind: LightType,
+    direction: Option<[f64; 3]>,
+    position: Option<[f64; 3]>,
+    intensity: [f32; 3],
+    cone_deg: Option<f64>,
+    penumbra_deg: Option<f64>,
+    #[serde(default)]
+    shadow: ShadowToml,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct ShadowToml {
+    enabled: Option<bool>,
+    resolution: Option<u32>,
+    bias: Option<f32>,
+    filter_radius: Option<f32>,
+    samples: Option<u32>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct MaterialToml {
+    colour: Option<[f32; 3]>,
+    kd: Option<f32>,
+    ks: Option<f32>,
+    exponent: Option<f32>,
+    ka: Option<f32>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct TransformToml {
+    translate: Option<[f64; 3]>,
+    /// A unit quaternion `[x, y, z, w]`.
+    rotate: Option<[f64; 4]>,
+    /// `[axis_x, axis_y, axis_z, degrees]`, an alternative to `rotate`.
+    rotate_axis_deg: Option<[f64; 4]>,
+    scale: Option<ScaleToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum ScaleToml {
+    Uniform(f64),
+    PerAxis([f64; 3]),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HairToml {
+    name: Option<String>,
+    file: Option<String>,
+    /// Procedural hair: `preset` plus any `hairgen` parameter to override.
+    generate: Option<toml::Table>,
+    #[serde(default)]
+    material: MaterialToml,
+    /// `true`: the file's per-strand colours replace `colour` where present.
+    #[serde(default)]
+    file_colours: bool,
+    radius_scale: Option<f32>,
+    #[serde(default)]
+    transform: TransformToml,
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum ObjectType {
+    Sphere,
+    Plane,
+    Mesh,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObjectToml {
+    name: Option<String>,
+    #[serde(rename = "type")]
+    kind: ObjectType,
+    center: Option<[f64; 3]>,
+    radius: Option<f64>,
+    point: Option<[f64; 3]>,
+    normal: Option<[f64; 3]>,
+    size: Option<f64>,
+    file: Option<String>,
+    #[serde(default)]
+    material: MaterialToml,
+    #[serde(default)]
+    transform: TransformToml,
+}
+
+/// Reads and validates the scene file at `path`.
+pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    parse(&text, path)
+}
+
+/// Parses scene text; `path` names it in errors and anchors relative paths.
+pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
+    let doc: SceneToml =
+        toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
+    let ctx = Ctx { text, path, dir: path.parent().unwrap_or(Path::new(".")) };
+    let camera = ctx.camera(&doc.camera)?;
+    let background = match &doc.background {
+        None => [0.0, 0.0, 0.0, 1.0],
+        Some(b) => match b.get_ref().as_slice() {
+            &[r, g, bl] => [r, g, bl, 1.0],
+            &[r, g, bl, a] => [r, g, bl, a],
+            _ => return Err(ctx.invalid(b.span(), "background", "expected [r, g, b] or [r, g, b, a]")),
+        },
+    };
+    let mut scene = Scene {
+        source: path.to_path_buf(),
+        camera,
+        ambient: Vec3::from(doc.ambient.unwrap_or([0.05; 3])),
+        background,
+        lights: Vec::new(),
+        hair: Vec::new(),
+        objects: Vec::new(),
+        plate: doc.plate.map(|p| ctx.dir.join(p)),
+    };
+    for (i, l) in doc.lights.iter().enumerate() {
+        scene.lights.push(ctx.light(i, l)?);
+    }
+    for (i, h) in doc.hair.iter().enumerate() {
+        scene.hair.push(ctx.hair(i, h)?);
+    }
+    for (i, o) in doc.objects.iter().enumerate() {
+        scene.objects.push(ctx.object(i, o)?);
+    }
+    Ok(scene)
+}
+
+/// The embedded default scene.
+pub fn default_scene() -> Result<Scene, SceneError> {
+    parse(DEFAULT_SCENE, Path::new("<default scene>"))
+}
+
+struct Ctx<'a> {
+    text: &'a str,
+    path: &'a Path,
+    dir: &'a Path,
+}
+
+impl Ctx<'_> {
+    fn line(&self, span: std::ops::Range<usize>) -> usize {
+        self.text.as_bytes()[..span.start.min(self.text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+    }
+
+    fn invalid(&self, span: std::ops::Range<usize>, key: &str, what: impl Into<String>) -> SceneError {
+        SceneError::Invalid { path: self.path.into(), line: self.line(span), key: key.into(), what: what.into() }
+    }
+
+    fn camera(&self, c: &Spanned<CameraToml>) -> Result<Camera, SceneError> {
+        let t = c.get_ref();
+        let camera = Camera {
+            origin: t.origin.into(),
+            target: t.target.into(),
+            up: t.up.into(),
+            fov_y_deg: t.fov_y_deg,
+            width: t.width,
+            height: t.height,
+        };
+        camera.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
+        Ok(camera)
+    }
+
+    fn light(&self, i: usize, l: &Spanned<LightToml>) -> Result<Light, SceneError> {
+        let t = l.get_ref();
+        let bad = |key: &str, what: &str| self.invalid(l.span(), &format!("light[{i}].{key}"), what);
+        let direction = || {
+            let d = DVec3::from(t.direction.ok_or_else(|| bad("direction", "this light needs a direction"))?);
+            if !(d.is_finite() && d.length() > 0.0) {
+                return Err(bad("direction", "must be a finite, non-zero vector"));
+            }
+            Ok(d.normalize())
+        };
+        let position = || {
+            let p = DVec3::from(t.position.ok_or_else(|| bad("position", "this light needs a position"))?);
+            if !p.is_finite() {
+                return Err(bad("position", "must be finite"));
+            }
+            Ok(p)
+        };
+        let kind = match t.kind {
+            LightType::Directional => LightKind::Directional { direction: direction()? },
+            LightType::Point => LightKind::Point { position: position()? },
+            LightType::Spot => {
+                let cone_deg = t.cone_deg.unwrap_or(30.0);
+                let penumbra_deg = t.penumbra_deg.unwrap_or(cone_deg * 0.2);
+                if !(cone_deg > 0.0 && cone_deg < 89.0) {
+                    return Err(bad("cone_deg", "must lie in (0, 89)"));
+                }
+                if !(0.0..=cone_deg).contains(&penumbra_deg) {
+                    return Err(bad("penumbra_deg", "must lie in [0, cone_deg]"));
+                }
+                LightKind::Spot { position: position()?, direction: direction()?, cone_deg, penumbra_deg }
+            }
+        };
+        let intensity = Vec3::from(t.intensity);
+        if !(intensity.is_finite() && intensity.min_element() >= 0.0) {
+            return Err(bad("intensity", "must be finite and non-negative"));
+        }
+        let d = ShadowSettings::default();
+        let s = &t.shadow;
+        let shadow = ShadowSettings {
+            enabled: s.enabled.unwrap_or(d.enabled),
+            resolution: s.resolution.unwrap_or(d.resolution),
+            bias: s.bias.unwrap_or(d.bias),
+            filter_radius: s.filter_radius.unwrap_or(d.filter_radius),
+            samples: s.samples.unwrap_or(d.samples),
+        };
+        if !(1..=16384).contains(&shadow.resolution) {
+            return Err(bad("shadow.resolution", "must lie in 1..=16384"));
+        }
+        if !(shadow.bias.is_finite() && shadow.bias >= 0.0) {
+            return Err(bad("shadow.bias", "must be finite and non-negative"));
+        }
+        if !(shadow.filter_radius.is_finite() && (0.0..=64.0).contains(&shadow.filter_radius)) {
+            return Err(bad("shadow.filter_radius", "must lie in [0, 64] texels"));
+        }
+        if !(1..=1024).contains(&shadow.samples) {
+            return Err(bad("shadow.samples", "must lie in 1..=1024"));
+        }
+        Ok(Light { name: t.name.clone().unwrap_or_else(|| format!("light{i}")), kind, intensity, shadow })
+    }
+
+    fn material(&self, span: std::ops::Range<usize>, key: &str, base: Material, m: &MaterialToml) -> Result<Material, SceneError> {
+        let out = Material {
+            colour: m.colour.map(Vec3::from).unwrap_or(base.colour),
+            kd: m.kd.unwrap_or(base.kd),
+            ks: m.ks.unwrap_or(base.ks),
+            exponent: m.exponent.unwrap_or(base.exponent),
+            ka: m.ka.unwrap_or(base.ka),
+        };
+        let ok = out.colour.is_finite()
+            && out.colour.min_element() >= 0.0
+            && [out.kd, out.ks, out.ka].iter().all(|v| v.is_finite() && *v >= 0.0)
+            && out.exponent.is_finite()
+            && out.exponent >= 0.0;
+        if !ok {
+            return Err(self.invalid(span, key, "colour, kd, ks, ka and exponent must be finite and non-negative"));
+        }
+        Ok(out)
+    }
+
+    fn transform(&self, span: std::ops::Range<usize>, key: &str, t: &TransformToml) -> Result<Transform, SceneError> {
+        let bad = |what: &str| self.invalid(span.clone(), key, what);
+        let rotate = match (t.rotate, t.rotate_axis_deg) {
+            (Some(_), Some(_)) => return Err(bad("give `rotate` or `rotate_axis_deg`, not both")),
+            (Some([x, y, z, w]), None) => {
+                let q = DQuat::from_xyzw(x, y, z, w);
+                if !(q.is_finite() && (q.length() - 1.0).abs() < 1e-3) {
+                    return Err(bad("`rotate` must be a unit quaternion [x, y, z, w]"));
+                }
+                q.normalize()
+            }
+            (None, Some([x, y, z, deg])) => {
+                let axis = DVec3::new(x, y, z);
+                if !(axis.is_finite() && axis.length() > 0.0 && deg.is_finite()) {
+                    return Err(bad("`rotate_axis_deg` needs a non-zero axis and finite degrees"));
+                }
+                DQuat::from_axis_angle(axis.normalize(), deg.to_radians())
+            }
+            (None, None) => DQuat::IDENTITY,
+        };
+        let scale = match t.scale {
+            None => DVec3::ONE,
+            Some(ScaleToml::Uniform(s)) => DVec3::splat(s),
+            Some(ScaleToml::PerAxis(s)) => DVec3::from(s),
+        };
+        if !(scale.is_finite() && scale.min_element() > 0.0) {
+            return Err(bad("`scale` must be finite and positive"));
+        }
+        let translate = DVec3::from(t.translate.unwrap_or([0.0; 3]));
+        if !translate.is_finite() {
+            return Err(bad("`translate` must be finite"));
+        }
+        Ok(Transform { translate, rotate, scale })
+    }
+
+    fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<HairLayer, SceneError> {
+        let t = h.get_ref();
+        let key = format!("hair[{i}]");
+        let file = match (&t.file, &t.generate) {
+            (Some(f), None) => SegmentFile::open(&self.dir.join(f))?,
+            (None, Some(g)) => self.generate(h.span(), &key, g)?,
+            _ => return Err(self.invalid(h.span(), &key, "give exactly one of `file` and `generate`")),
+        };
+        let radius_scale = t.radius_scale.unwrap_or(1.0);
+        if !(radius_scale.is_finite() && radius_scale > 0.0) {
+            return Err(self.invalid(h.span(), &format!("{key}.radius_scale"), "must be finite and positive"));
+        }
+        Ok(HairLayer {
+            name: t.name.clone().unwrap_or_else(|| format!("hair{i}")),
+            file: Arc::new(file),
+            world_from_hair: self.transform(h.span(), &format!("{key}.transform"), &t.transform)?.matrix(),
+            material: self.material(h.span(), &format!("{key}.material"), Material::HAIR, &t.material)?,
+            use_file_colours: t.file_colours,
+            radius_scale,
+        })
+    }
+
+    /// Generates a hair layer into memory from a `hairgen` preset and overrides.
+    fn generate(&self, span: std::ops::Range<usize>, key: &str, table: &toml::Table) -> Result<SegmentFile, SceneError> {
+        let bad = |what: String| self.invalid(span.clone(), &format!("{key}.generate"), what);
+        let mut table = table.clone();
+        let preset = match table.remove("preset") {
+            None => "default".to_string(),
+            Some(toml::Value::String(s)) => s,
+            Some(_) => return Err(bad("`preset` must be a string".into())),
+        };
+        let base = crate::hairgen::HairParams::preset(&preset).ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
+        let mut merged = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
+        merged.extend(table);
+        let params: crate::hairgen::HairParams = merged.try_into().map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
+        params.validate().map_err(bad)?;
+        let name = format!("{}: {key} (generated)", self.path.display());
+        let bytes = crate::hairgen::write_memory(&params, &name, WriterOptions::default())?;
+        Ok(SegmentFile::from_bytes(bytes, &name)?)
+    }
+
+    fn object(&self, i: usize, o: &Spanned<ObjectToml>) -> Result<Object, SceneError> {
+        let t = o.get_ref();
+        let key = format!("object[{i}]");
+        let bad = |k: &str, what: &str| self.invalid(o.span(), &format!("{key}.{k}"), what);
+        let mut transform = self.transform(o.span(), &format!("{key}.transform"), &t.transform)?;
+        let mesh = match t.kind {
+            ObjectType::Sphere => {
+                let radius = t.radius.ok_or_else(|| bad("radius", "a sphere needs a radius"))?;
+                if !(radius.is_finite() && radius > 0.0) {
+                    return Err(bad("radius", "must be finite and positive"));
+                }
+                let center = DVec3::from(t.center.unwrap_or([0.0; 3]));
+                // The sphere's centre and radius become part of its transform so that
+                // the tessellation is done once, at unit size.
+                transform.translate += transform.rotate * (transform.scale * center);
+                transform.scale *= radius;
+                Mesh::sphere(1.0, 64)
+            }
+            ObjectType::Plane => {
+                let point = DVec3::from(t.point.unwrap_or([0.0; 3]));
+                let normal = DVec3::from(t.normal.unwrap_or([0.0, 1.0, 0.0]));
+                let size = t.size.unwrap_or(10.0);
+                if !(normal.is_finite() && normal.length() > 0.0 && point.is_finite()) {
+                    return Err(bad("normal", "a plane needs a finite point and a non-zero normal"));
+                }
+                if !(size.is_finite() && size > 0.0) {
+                    return Err(bad("size", "must be finite and positive"));
+                }
+                Mesh::plane(point.as_vec3(), normal.as_vec3(), size as f32)
+            }
+            ObjectType::Mesh => {
+                let f = t.file.as_ref().ok_or_else(|| bad("file", "a mesh needs a file"))?;
+                Mesh::load_obj(&self.dir.join(f))?
+            }
+        };
+        Ok(Object {
+            name: t.name.clone().unwrap_or_else(|| format!("object{i}")),
+            mesh: Arc::new(mesh),
+            world_from_object: transform.matrix(),
+            material: self.material(o.span(), &format!("{key}.material"), Material::SURFACE, &t.material)?,
+        })
+    }
+}

@@ -1,0 +1,141 @@
+//! The scene: camera, lights, hair layers, objects and background of one frame.
+//!
+//! Input: a TOML scene file ([`file`] documents and parses it) or the embedded
+//! default scene. Output: a [`Scene`], fully validated and with its hair files
+//! open and its meshes loaded, so the renderer never fails on scene content.
+//!
+//! Positions are f64 in world space; the renderer moves everything into render
+//! space (world translated so the camera sits at the origin) before it rounds to
+//! f32, so scenes far from the world origin render as precisely as scenes near it.
+
+pub mod file;
+
+use crate::camera::Camera;
+use crate::format::SegmentFile;
+use crate::mesh::Mesh;
+use crate::shading::{LightSource, Material};
+use glam::{DMat4, DQuat, DVec3, Vec3};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+pub use file::{SceneError, load, parse};
+
+/// Everything one frame is rendered from.
+#[derive(Clone)]
+pub struct Scene {
+    /// Where the scene came from, for messages.
+    pub source: PathBuf,
+    pub camera: Camera,
+    /// Ambient light `La`, RGB.
+    pub ambient: Vec3,
+    /// Premultiplied RGBA behind everything.
+    pub background: [f32; 4],
+    pub lights: Vec<Light>,
+    pub hair: Vec<HairLayer>,
+    pub objects: Vec<Object>,
+    /// An EXR image to composite the hair onto instead of rendering the objects.
+    pub plate: Option<PathBuf>,
+}
+
+/// A light and its shadow settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Light {
+    pub name: String,
+    pub kind: LightKind,
+    /// RGB: delivered radiance for directional lights, intensity per unit solid
+    /// angle for point and spot lights.
+    pub intensity: Vec3,
+    pub shadow: ShadowSettings,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum LightKind {
+    /// `direction`: the way the light travels.
+    Directional { direction: DVec3 },
+    Point { position: DVec3 },
+    /// `cone_deg`: half-angle where the light ends; `penumbra_deg`: width of the
+    /// falloff inside it.
+    Spot { position: DVec3, direction: DVec3, cone_deg: f64, penumbra_deg: f64 },
+}
+
+/// How a light's shadows are computed.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShadowSettings {
+    pub enabled: bool,
+    /// Texels along each side of the shadow buffer.
+    pub resolution: u32,
+    /// Depth bias in world units: a point is lit if its depth minus the bias is in
+    /// front of the buffer's depth.
+    pub bias: f32,
+    /// Radius of the percentage-closer filter footprint, in texels.
+    pub filter_radius: f32,
+    /// Samples per lookup.
+    pub samples: u32,
+}
+
+impl Default for ShadowSettings {
+    fn default() -> Self {
+        ShadowSettings { enabled: true, resolution: 1024, bias: 0.002, filter_radius: 1.5, samples: 16 }
+    }
+}
+
+impl Light {
+    /// The light in render space (world translated by `-origin`).
+    pub fn source(&self, origin: DVec3) -> LightSource {
+        let intensity = self.intensity;
+        match self.kind {
+            LightKind::Directional { direction } => {
+                LightSource::Directional { direction: direction.normalize().as_vec3(), intensity }
+            }
+            LightKind::Point { position } => LightSource::Point { position: (position - origin).as_vec3(), intensity },
+            LightKind::Spot { position, direction, cone_deg, penumbra_deg } => LightSource::Spot {
+                position: (position - origin).as_vec3(),
+                direction: direction.normalize().as_vec3(),
+                intensity,
+                cos_inner: (cone_deg - penumbra_deg).max(0.0).to_radians().cos() as f32,
+                cos_outer: cone_deg.to_radians().cos() as f32,
+            },
+        }
+    }
+}
+
+/// A layer of hair: a segment file placed in the world with a material.
+#[derive(Clone)]
+pub struct HairLayer {
+    pub name: String,
+    pub file: Arc<SegmentFile>,
+    pub world_from_hair: DMat4,
+    pub material: Material,
+    /// Use the file's per-strand colours where it has them.
+    pub use_file_colours: bool,
+    pub radius_scale: f32,
+}
+
+/// An object of the hairless scene.
+#[derive(Clone)]
+pub struct Object {
+    pub name: String,
+    pub mesh: Arc<Mesh>,
+    pub world_from_object: DMat4,
+    pub material: Material,
+}
+
+/// Translate · rotate · scale, the order every transform in a scene file uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    pub translate: DVec3,
+    pub rotate: DQuat,
+    pub scale: DVec3,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Transform { translate: DVec3::ZERO, rotate: DQuat::IDENTITY, scale: DVec3::ONE }
+    }
+}
+
+impl Transform {
+    pub fn matrix(&self) -> DMat4 {
+        DMat4::from_scale_rotation_translation(self.scale, self.rotate, self.translate)
+    }
+}

@@ -1,0 +1,399 @@
+//! The shadow pass: one composite depth buffer per light, hair and scene combined.
+//!
+//! Input: the [`FrameSetup`] (objects, hair layers, lights in render space) and each
+//! light's shadow settings. Output: a [`LightShadow`] per shadowed light: one view
+//! (directional: orthographic; spot and point: perspective) or six (a point light
+//! inside what it lights gets a cube), each with the scene's depth, the hair's depth
+//! and their per-texel minimum, the composite buffer of LeBlanc et al.
+//! [`LightShadow::visibility`] is percentage-closer filtering (Reeves et al. 1987)
+//! of a point's light-space depth against the composite buffer.
+//!
+//! Fitting: a view covers the *receivers* the camera can see — the hair, the bounded
+//! objects, and the part of each plane inside the camera frustum — and reaches back
+//! to every caster towards the light, so texels are not spent on ground nobody sees.
+//!
+//! Invariants: the buffers depend only on the geometry, never on thread count —
+//! hair depth is merged with an atomic minimum, which is order-independent.
+//! Hair is drawn one texel wide (its radius is far below a texel in every scene we
+//! know; a close-up light would want a wider line). Cost: O(triangles × bands) for
+//! the scene, O(segment length in texels) per hair segment.
+
+use crate::geom::Bounds;
+use crate::raster::{rasterize_triangle, Projection, View};
+use crate::scene::ShadowSettings;
+use crate::setup::{FrameSetup, StrandScratch};
+use crate::shading::LightSource;
+use glam::{Mat4, Vec2, Vec3, Vec4};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// Depth of an empty texel.
+pub const EMPTY: f32 = f32::INFINITY;
+
+/// One shadow view of a light and its buffers.
+pub struct ShadowMap {
+    pub view: View,
+    /// Depth of the hairless scene.
+    pub scene_depth: Vec<f32>,
+    /// Depth of the nearest hair.
+    pub hair_depth: Vec<f32>,
+    /// Per-texel minimum of the two.
+    pub composite: Vec<f32>,
+}
+
+/// The shadow of one light: its maps and its filter.
+pub struct LightShadow {
+    pub maps: Vec<ShadowMap>,
+    pub bias: f32,
+    /// Percentage-closer sample offsets in texels.
+    pub pattern: Vec<Vec2>,
+}
+
+/// Counts of the shadow pass, for the stats.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct ShadowStats {
+    pub maps: u32,
+    pub texels: u64,
+    pub hair_segments: u64,
+    pub triangles: u64,
+    pub bytes: u64,
+}
+
+/// Builds the shadow of every light; `None` where shadows are off.
+pub fn build(
+    setup: &FrameSetup<'_>,
+    settings: &[ShadowSettings],
+    stats: &mut ShadowStats,
+) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
+    let (receivers, casters) = interest_boxes(setup);
+    let mut out = Vec::new();
+    for (light, s) in setup.lights.iter().zip(settings) {
+        if !s.enabled || receivers.is_empty() {
+            out.push(None);
+            continue;
+        }
+        let mut maps = Vec::new();
+        for view in fit_views(light, s.resolution, &receivers, &casters) {
+            let map = draw_map(setup, view, stats)?;
+            stats.maps += 1;
+            stats.texels += map.composite.len() as u64;
+            stats.bytes += 3 * 4 * map.composite.len() as u64;
+            maps.push(map);
+        }
+        out.push(Some(LightShadow { maps, bias: s.bias, pattern: vogel_disc(s.samples, s.filter_radius) }));
+    }
+    Ok(out)
+}
+
+/// `n` offsets spread evenly over a disc of `radius` (Vogel's golden-angle spiral).
+pub fn vogel_disc(n: u32, radius: f32) -> Vec<Vec2> {
+    if n <= 1 || radius == 0.0 {
+        return vec![Vec2::ZERO];
+    }
+    let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+    (0..n)
+        .map(|i| {
+            let r = radius * ((i as f32 + 0.5) / n as f32).sqrt();
+            let a = i as f32 * golden;
+            Vec2::new(r * a.cos(), r * a.sin())
+        })
+        .collect()
+}
+
+impl LightShadow {
+    /// The fraction of the filter footprint around `p` (render space) that sees
+    /// the light: 1 lit, 0 in full shadow. `normal_offset` moves surface points
+    /// along their normal by that many texels before the lookup, against acne.
+    pub fn visibility(&self, p: Vec3, normal: Option<Vec3>) -> f32 {
+        let Some(map) = self.pick(p) else { return 1.0 };
+        let view = &map.view;
+        let mut q = view.view_from_render.transform_point3(p);
+        if let Some(n) = normal {
+            let offset = n * (1.5 * view.texel_size(q.z));
+            q = view.view_from_render.transform_point3(p + offset);
+        }
+        if q.z <= view.near || !q.is_finite() {
+            return 1.0;
+        }
+        let s = view.to_screen(q);
+        let depth = q.z - self.bias;
+        let (w, h) = (view.width as i64, view.height as i64);
+        let mut lit = 0u32;
+        for o in &self.pattern {
+            let x = (s.x + o.x).floor() as i64;
+            let y = (s.y + o.y).floor() as i64;
+            if x < 0 || y < 0 || x >= w || y >= h || depth <= map.composite[(y * w + x) as usize] {
+                lit += 1;
+            }
+        }
+        lit as f32 / self.pattern.len() as f32
+    }
+
+    /// The map whose view axis points most directly at `p` (the only one, or a cube face).
+    fn pick(&self, p: Vec3) -> Option<&ShadowMap> {
+        self.maps.iter().max_by(|a, b| {
+            let za = a.view.view_from_render.transform_point3(p);
+            let zb = b.view.view_from_render.transform_point3(p);
+            (za.z / za.length()).total_cmp(&(zb.z / zb.length()))
+        })
+    }
+}
+
+/// Receivers (what the camera sees) and casters (everything) in render space.
+fn interest_boxes(setup: &FrameSetup<'_>) -> (Bounds, Bounds) {
+    let mut receivers = Bounds::EMPTY;
+    let mut casters = Bounds::EMPTY;
+    for h in &setup.hair {
+        receivers = receivers.union(&h.bounds());
+    }
+    for o in &setup.objects {
+        casters = casters.union(&o.bounds);
+        if !o.is_plane {
+            receivers = receivers.union(&o.bounds);
+            continue;
+        }
+        for t in &o.triangles.triangles {
+            let poly: Vec<Vec3> = t.iter().map(|&i| o.positions[i as usize]).collect();
+            for p in clip_to_camera(setup, poly) {
+                receivers.extend(p);
+            }
+        }
+    }
+    (receivers, casters.union(&receivers))
+}
+
+/// The part of a render-space polygon inside the camera frustum.
+fn clip_to_camera(setup: &FrameSetup<'_>, poly: Vec<Vec3>) -> Vec<Vec3> {
+    let view = &setup.view;
+    let Projection::Perspective { focal, .. } = view.projection else { return poly };
+    let tx = view.width as f32 * 0.5 / focal;
+    let ty = view.height as f32 * 0.5 / focal;
+    let mut v: Vec<Vec3> = poly.iter().map(|p| view.view_from_render.transform_point3(*p)).collect();
+    for plane in [
+        Vec4::new(0.0, 0.0, 1.0, -view.near),
+        Vec4::new(-1.0, 0.0, tx, 0.0),
+        Vec4::new(1.0, 0.0, tx, 0.0),
+        Vec4::new(0.0, -1.0, ty, 0.0),
+        Vec4::new(0.0, 1.0, ty, 0.0),
+    ] {
+        v = clip_polygon(&v, plane);
+    }
+    let render_from_view = view.view_from_render.inverse();
+    v.into_iter().map(|p| render_from_view.transform_point3(p)).collect()
+}
+
+/// Sutherland–Hodgman: keeps the part of `poly` where `plane·(p, 1) ≥ 0`.
+pub fn clip_polygon(poly: &[Vec3], plane: Vec4) -> Vec<Vec3> {
+    let side = |p: Vec3| plane.truncate().dot(p) + plane.w;
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let (da, db) = (side(a), side(b));
+        if da >= 0.0 {
+            out.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            out.push(a.lerp(b, da / (da - db)));
+        }
+    }
+    out
+}
+
+/// A rotation whose +z is `forward`, placed at `eye`.
+fn look_along(eye: Vec3, forward: Vec3) -> Mat4 {
+    let f = forward.normalize();
+    let up = if f.y.abs() < 0.99 { Vec3::Y } else { Vec3::X };
+    let r = f.cross(up).normalize();
+    let u = r.cross(f);
+    let rot = Mat4::from_cols(
+        Vec4::new(r.x, u.x, f.x, 0.0),
+        Vec4::new(r.y, u.y, f.y, 0.0),
+        Vec4::new(r.z, u.z, f.z, 0.0),
+        Vec4::W,
+    );
+    rot * Mat4::from_translation(-eye)
+}
+
+/// The views that cover `receivers` from `light`.
+fn fit_views(light: &LightSource, res: u32, receivers: &Bounds, casters: &Bounds) -> Vec<View> {
+    let center = Vec2::splat(res as f32 * 0.5);
+    match *light {
+        LightSource::Directional { direction, .. } => {
+            let rot = look_along(Vec3::ZERO, direction);
+            let r = receivers.transformed(&rot);
+            let c = casters.transformed(&rot);
+            let extent = (r.max - r.min).truncate().max_element().max(1e-20);
+            let margin = extent * 0.02;
+            let z0 = c.min.z - margin;
+            let mid = (r.min + r.max) * 0.5;
+            let eye_in_light = Vec3::new(mid.x, mid.y, z0);
+            let view_from_render = Mat4::from_translation(-eye_in_light) * rot;
+            vec![View {
+                view_from_render,
+                projection: Projection::Orthographic { scale: res as f32 / (extent + 2.0 * margin), center },
+                width: res,
+                height: res,
+                near: 0.0,
+            }]
+        }
+        LightSource::Spot { position, direction, cos_outer, .. } => {
+            let cone = cos_outer.clamp(-1.0, 1.0).acos();
+            let half = max_angle(position, direction, receivers).min(cone);
+            vec![perspective_view(position, direction, half * 1.02 + 1e-3, res, receivers)]
+        }
+        LightSource::Point { position, .. } => {
+            let axis = (receivers.center() - position).normalize_or(Vec3::NEG_Y);
+            let half = max_angle(position, axis, receivers);
+            if receivers.grown(receivers.extent().max_element() * 0.01).contains(position) || half > 1.1 {
+                [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+                    .into_iter()
+                    .map(|axis| perspective_view(position, axis, 47.5f32.to_radians(), res, receivers))
+                    .collect()
+            } else {
+                vec![perspective_view(position, axis, half * 1.02 + 1e-3, res, receivers)]
+            }
+        }
+    }
+}
+
+/// The largest angle between `axis` and a corner of `b` seen from `eye`.
+fn max_angle(eye: Vec3, axis: Vec3, b: &Bounds) -> f32 {
+    let axis = axis.normalize();
+    b.corners()
+        .iter()
+        .map(|c| (*c - eye).normalize_or(axis).dot(axis).clamp(-1.0, 1.0).acos())
+        .fold(0.0, f32::max)
+}
+
+fn perspective_view(eye: Vec3, axis: Vec3, half: f32, res: u32, receivers: &Bounds) -> View {
+    let half = half.clamp(1e-4, 85f32.to_radians());
+    let distance = (receivers.center() - eye).length().max(receivers.extent().length());
+    View {
+        view_from_render: look_along(eye, axis),
+        projection: Projection::Perspective { focal: res as f32 * 0.5 / half.tan(), center: Vec2::splat(res as f32 * 0.5) },
+        width: res,
+        height: res,
+        near: distance * 1e-4,
+    }
+}
+
+trait Contains {
+    fn contains(&self, p: Vec3) -> bool;
+}
+
+impl Contains for Bounds {
+    fn contains(&self, p: Vec3) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
+}
+
+/// Rows per band of parallel scene rasterization.
+const BAND_ROWS: u32 = 32;
+
+fn draw_map(setup: &FrameSetup<'_>, view: View, stats: &mut ShadowStats) -> Result<ShadowMap, crate::format::FormatError> {
+    let (w, h) = (view.width as usize, view.height as usize);
+    let mut scene_depth = vec![EMPTY; w * h];
+    let in_view: Vec<Vec<Vec3>> = setup
+        .objects
+        .par_iter()
+        .map(|o| o.positions.iter().map(|p| view.view_from_render.transform_point3(*p)).collect())
+        .collect();
+    scene_depth.par_chunks_mut(w * BAND_ROWS as usize).enumerate().for_each(|(band, rows)| {
+        let y0 = band as u32 * BAND_ROWS;
+        let y1 = (y0 + BAND_ROWS).min(view.height);
+        for (o, verts) in setup.objects.iter().zip(&in_view) {
+            for t in &o.triangles.triangles {
+                let tri = t.map(|i| verts[i as usize]);
+                rasterize_triangle(&view, tri, y0..y1, |x, y, d, _| {
+                    let texel = &mut rows[(y - y0) as usize * w + x as usize];
+                    *texel = texel.min(d);
+                });
+            }
+        }
+    });
+    stats.triangles += setup.objects.iter().map(|o| o.triangles.triangles.len() as u64).sum::<u64>();
+    let hair_bits: Vec<AtomicU32> = (0..w * h).map(|_| AtomicU32::new(EMPTY.to_bits())).collect();
+    let mut segments = 0u64;
+    for hair in &setup.hair {
+        let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
+        segments += chunks
+            .par_iter()
+            .map_init(StrandScratch::default, |scratch, &c| {
+                let mut n = 0u64;
+                hair.for_each_strand(c, scratch, |s| {
+                    for k in 1..s.points.len() {
+                        draw_hair_segment(&view, s.points[k - 1], s.points[k], &hair_bits);
+                        n += 1;
+                    }
+                })
+                .map(|_| n)
+            })
+            .sum::<Result<u64, _>>()?;
+    }
+    stats.hair_segments += segments;
+    let hair_depth: Vec<f32> = hair_bits.into_iter().map(|b| f32::from_bits(b.into_inner())).collect();
+    let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
+    Ok(ShadowMap { view, scene_depth, hair_depth, composite })
+}
+
+/// Writes the depth of a hair segment into every texel it passes through.
+fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &[AtomicU32]) {
+    let mut a = view.view_from_render.transform_point3(a);
+    let mut b = view.view_from_render.transform_point3(b);
+    if a.z < view.near && b.z < view.near {
+        return;
+    }
+    if a.z < view.near {
+        a = a.lerp(b, (view.near - a.z) / (b.z - a.z));
+    } else if b.z < view.near {
+        b = b.lerp(a, (view.near - b.z) / (a.z - b.z));
+    }
+    let (sa, sb) = (view.to_screen(a), view.to_screen(b));
+    if !(sa.is_finite() && sb.is_finite()) {
+        return;
+    }
+    let span = (sb - sa).truncate().abs().max_element();
+    // Two samples per texel step, capped so a degenerate projection cannot hang.
+    let steps = ((span * 2.0).ceil() as u32).clamp(1, 1 << 16);
+    let (w, h) = (view.width as i64, view.height as i64);
+    let mut last = i64::MIN;
+    for i in 0..=steps {
+        let t = i as f32 / steps as f32;
+        let s = sa.lerp(sb, t);
+        let (x, y) = (s.x.floor() as i64, s.y.floor() as i64);
+        if x < 0 || y < 0 || x >= w || y >= h {
+            continue;
+        }
+        let index = y * w + x;
+        if index == last {
+            continue;
+        }
+        last = index;
+        let z = a.z + (b.z - a.z) * t;
+        depth[index as usize].fetch_min(z.max(0.0).to_bits(), Ordering::Relaxed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vogel_disc_stays_inside_its_radius_and_is_centred() {
+        let p = vogel_disc(64, 2.0);
+        assert_eq!(p.len(), 64);
+        assert!(p.iter().all(|o| o.length() <= 2.0 + 1e-5));
+        let mean = p.iter().copied().sum::<Vec2>() / 64.0;
+        assert!(mean.length() < 0.1, "{mean}");
+    }
+
+    #[test]
+    fn clipping_keeps_the_inside_half() {
+        let square = [Vec3::new(-1.0, -1.0, 0.0), Vec3::new(1.0, -1.0, 0.0), Vec3::new(1.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0)];
+        let half = clip_polygon(&square, Vec4::new(1.0, 0.0, 0.0, 0.0));
+        let max_x = half.iter().map(|p| p.x).fold(f32::MIN, f32::max);
+        let min_x = half.iter().map(|p| p.x).fold(f32::MAX, f32::min);
+        assert_eq!((min_x, max_x), (0.0, 1.0));
+        assert_eq!(half.len(), 4);
+    }
+}
