@@ -10,6 +10,7 @@
 pub mod error;
 pub mod format;
 pub mod geom;
+pub mod hairgen;
 pub mod import;
 pub mod mmap;
 

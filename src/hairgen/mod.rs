@@ -1,0 +1,270 @@
+//! Procedural hair: strands grown on an ellipsoid head, streamed into a sink.
+//!
+//! Input: [`HairParams`] (a [preset](HairParams::preset), a scene's table, or the
+//! `hairgen` command's flags). Output: strands handed one by one to a sink, usually
+//! a [`SegmentFileWriter`] ([`write_file`], [`write_memory`]).
+//!
+//! Invariants:
+//! - Streaming: [`generate`] holds one strand at a time, in one pair of buffers it
+//!   reuses (no allocation per strand once they fit the longest strand), so a
+//!   billion segments cost the memory of a few strands plus the writer's window.
+//! - Determinism: strand `i` is a pure function of the parameters and `(seed, i)`
+//!   through a hand-written SplitMix64 ([`rng`] says why not a crate), so the same
+//!   parameters give the same strands bit for bit, in any order, on any thread
+//!   count. (Across platforms only up to the platform's `sin`/`cos`/`exp`.)
+//! - Counts: strand `i` has `points_per_strand` points, or, with `segments_total`,
+//!   `floor(S/N)` or `floor(S/N) + 1` segments spread evenly by index so the total
+//!   is exactly `S` (the paper's 810,326 segments on 101,608 hairs).
+//! - Geometry (metres, Y up, face toward +Z): roots on the head ellipsoid inside
+//!   the scalp cap (see [`scalp`]); every other point outside the ellipsoid; root
+//!   radius exactly `radius`, tapering linearly to `radius * tip_radius_scale`.
+//!
+//! Cost: O(points) time, a few square roots and one sine per point; O(longest
+//! strand) memory.
+
+mod presets;
+mod rng;
+mod scalp;
+mod strand;
+#[cfg(test)]
+mod tests;
+
+pub use presets::{PAPER_SEGMENTS, PAPER_STRANDS, PRESET_NAMES};
+pub use scalp::FACE_POLAR_DEG;
+pub use strand::SHELL_MIN;
+
+use crate::error::Place;
+use crate::format::layout::MAX_STRAND_POINTS;
+use crate::format::{FormatError, RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
+use crate::geom::Bounds;
+use glam::Vec3;
+use std::path::Path;
+
+/// What to grow. Missing fields of a deserialized table take the `default` preset's values.
+#[derive(Clone, Debug, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct HairParams {
+    pub strands: u64,
+    /// Points per strand, at least 2; ignored when `segments_total` is set.
+    pub points_per_strand: u32,
+    /// When set, distribute exactly this many segments over the strands (used by the paper preset).
+    pub segments_total: Option<u64>,
+    pub seed: u64,
+    pub head_center: [f32; 3],
+    /// Semi-axes of the ellipsoid scalp.
+    pub head_radii: [f32; 3],
+    /// The cap's upper edge, degrees from +Y (0 = top of head).
+    pub scalp_min_polar_deg: f32,
+    /// How far down the scalp cap reaches, degrees from +Y (e.g. 110).
+    pub scalp_max_polar_deg: f32,
+    pub length: f32,
+    /// Relative length variation: each strand is `length * (1 ± length_jitter)`.
+    pub length_jitter: f32,
+    pub radius: f32,
+    /// Radius at the tip relative to the root; 1 = constant.
+    pub tip_radius_scale: f32,
+    pub style: Style,
+    /// Metres across the strand.
+    pub wave_amplitude: f32,
+    /// Waves (or curl turns) per strand.
+    pub wave_frequency: f32,
+    /// 0 = hair sticks straight out along the normal, 1 = hangs down strongly.
+    pub gravity: f32,
+    /// Per-strand random direction variation (length of a random vector added to the root direction).
+    pub jitter: f32,
+    /// Linear RGB; `None`: no colour stored.
+    pub colour: Option<[f32; 3]>,
+    /// Relative per-strand colour variation.
+    pub colour_jitter: f32,
+}
+
+/// The strand shape across the guide curve.
+#[derive(Clone, Copy, Debug, serde::Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Style {
+    Straight,
+    /// A planar sine wave.
+    Wavy,
+    /// A helix.
+    Curly,
+}
+
+impl Default for HairParams {
+    fn default() -> Self {
+        presets::default_params()
+    }
+}
+
+/// A parameter out of range: which one and why.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{field}: {what}")]
+pub struct ParamError {
+    pub field: &'static str,
+    pub what: String,
+}
+
+/// What [`generate`] produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GenReport {
+    pub strands: u64,
+    pub points: u64,
+    pub segments: u64,
+    /// The box of every point.
+    pub bounds: Bounds,
+}
+
+/// A failure of [`generate`]: bad parameters (before any strand), or the sink's own error.
+#[derive(Debug, thiserror::Error)]
+pub enum GenError<E> {
+    #[error("invalid hair parameters: {0}")]
+    Params(ParamError),
+    #[error(transparent)]
+    Sink(E),
+}
+
+impl HairParams {
+    /// A named preset: "default", "paper", "tiny", "long" or "curly" (see [`PRESET_NAMES`]).
+    pub fn preset(name: &str) -> Option<HairParams> {
+        presets::preset(name)
+    }
+
+    /// The number of segments of strand `index` (valid parameters assumed).
+    pub fn segments_of(&self, index: u64) -> u64 {
+        match self.segments_total {
+            None => self.points_per_strand as u64 - 1,
+            Some(total) => {
+                let (n, i) = (self.strands as u128, index as u128);
+                let (base, extra) = (total as u128 / n, total as u128 % n);
+                (base + (i + 1) * extra / n - i * extra / n) as u64
+            }
+        }
+    }
+
+    /// Total (strands, points, segments) that [`generate`] will produce.
+    pub fn totals(&self) -> (u64, u64, u64) {
+        let segments = self.segments_total.unwrap_or(self.strands * (self.points_per_strand as u64 - 1));
+        (self.strands, segments + self.strands, segments)
+    }
+
+    /// Checks every field, naming the first one out of range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let bad = |field, what: String| Err(ParamError { field, what });
+        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
+        if self.strands == 0 {
+            return bad("strands", "must be at least 1".into());
+        }
+        let max_segments = MAX_STRAND_POINTS as u64 - 1;
+        match self.segments_total {
+            None if !(2..=MAX_STRAND_POINTS).contains(&self.points_per_strand) => {
+                return bad(
+                    "points_per_strand",
+                    format!("must be 2 to {MAX_STRAND_POINTS}, got {}", self.points_per_strand),
+                );
+            }
+            Some(s) if s < self.strands => {
+                return bad("segments_total", format!("{s} segments cannot give each of {} strands one", self.strands));
+            }
+            Some(s) if s.div_ceil(self.strands) > max_segments => {
+                return bad("segments_total", format!("{s} segments need more than {max_segments} per strand"));
+            }
+            None if self.strands.checked_mul(self.points_per_strand as u64).is_none() => {
+                return bad(
+                    "strands",
+                    format!("{} strands of {} points overflow", self.strands, self.points_per_strand),
+                );
+            }
+            _ => {}
+        }
+        if !finite(&self.head_center) {
+            return bad("head_center", format!("must be finite, got {:?}", self.head_center));
+        }
+        if !self.head_radii.iter().all(|r| r.is_finite() && *r > 0.0) {
+            return bad("head_radii", format!("must be finite and positive, got {:?}", self.head_radii));
+        }
+        let (lo, hi) = (self.scalp_min_polar_deg, self.scalp_max_polar_deg);
+        if !(finite(&[lo, hi]) && 0.0 <= lo && lo < hi && hi <= 180.0) {
+            let field = if lo.is_finite() && (0.0..180.0).contains(&lo) {
+                "scalp_max_polar_deg"
+            } else {
+                "scalp_min_polar_deg"
+            };
+            return bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"));
+        }
+        let ranges: [(&'static str, f32, f32, f32); 10] = [
+            ("length", self.length, f32::MIN_POSITIVE, f32::MAX),
+            ("length_jitter", self.length_jitter, 0.0, 0.99),
+            ("radius", self.radius, f32::MIN_POSITIVE, f32::MAX),
+            ("tip_radius_scale", self.tip_radius_scale, 0.0, f32::MAX),
+            ("wave_amplitude", self.wave_amplitude, 0.0, f32::MAX),
+            ("wave_frequency", self.wave_frequency, 0.0, f32::MAX),
+            ("gravity", self.gravity, 0.0, 100.0),
+            ("jitter", self.jitter, 0.0, f32::MAX),
+            ("colour_jitter", self.colour_jitter, 0.0, 1.0),
+            ("colour", self.colour.map_or(0.0, |c| c[0].min(c[1]).min(c[2])), 0.0, f32::MAX),
+        ];
+        for (field, v, min, max) in ranges {
+            if !(v.is_finite() && (min..=max).contains(&v)) {
+                return bad(field, format!("must be in [{min}, {max}], got {v}"));
+            }
+        }
+        if let Some(c) = self.colour
+            && !finite(&c)
+        {
+            return bad("colour", format!("must be finite, got {c:?}"));
+        }
+        Ok(())
+    }
+}
+
+/// Grows every strand in index order and hands each to `sink` as (points, radii,
+/// colour). The slices live in two buffers reused for every strand.
+pub fn generate<E>(
+    params: &HairParams,
+    sink: &mut dyn FnMut(&[Vec3], &[f32], Option<[f32; 3]>) -> Result<(), E>,
+) -> Result<GenReport, GenError<E>> {
+    params.validate().map_err(GenError::Params)?;
+    let grower = strand::Grower::new(params);
+    let longest = params.segments_total.map_or(params.points_per_strand as u64, |s| s.div_ceil(params.strands) + 1);
+    let (mut points, mut radii) = (Vec::with_capacity(longest as usize), Vec::with_capacity(longest as usize));
+    let mut report = GenReport { strands: 0, points: 0, segments: 0, bounds: Bounds::EMPTY };
+    for i in 0..params.strands {
+        let count = params.segments_of(i) as u32 + 1;
+        let colour = grower.strand(i, count, &mut points, &mut radii);
+        points.iter().for_each(|&p| report.bounds.extend(p));
+        report.strands += 1;
+        report.points += count as u64;
+        report.segments += count as u64 - 1;
+        sink(&points, &radii, colour).map_err(GenError::Sink)?;
+    }
+    Ok(report)
+}
+
+/// Generates `params` into the segment file `path` (written under a temporary name
+/// and renamed when whole).
+pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> Result<WriteSummary, FormatError> {
+    params.validate().map_err(|e| param_error(path, e))?;
+    let mut writer = SegmentFileWriter::create(path, options)?;
+    push_all(params, &mut writer, path)?;
+    writer.finish()
+}
+
+/// Generates `params` into an in-memory segment file called `name` and returns its bytes.
+pub fn write_memory(params: &HairParams, name: &str, options: WriterOptions) -> Result<Vec<u8>, FormatError> {
+    params.validate().map_err(|e| param_error(Path::new(name), e))?;
+    let mut writer = SegmentFileWriter::in_memory(name, options)?;
+    push_all(params, &mut writer, Path::new(name))?;
+    Ok(writer.finish_to_memory()?.0)
+}
+
+fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) -> Result<GenReport, FormatError> {
+    generate(params, &mut |points, radii, colour| writer.push_strand(points, RadiusSpec::PerPoint(radii), colour))
+        .map_err(|e| match e {
+            GenError::Params(e) => param_error(name, e),
+            GenError::Sink(e) => e,
+        })
+}
+
+/// Bad parameters reported by the segment-file functions, which speak [`FormatError`].
+fn param_error(name: &Path, e: ParamError) -> FormatError {
+    FormatError::invalid(name, Place::Whole, format!("hair parameters: {e}"))
+}
