@@ -1,0 +1,173 @@
+//! `hairgen`: procedural hair into a segment file.
+//!
+//! A thin layer over [`hairblend::hairgen`]: a preset, overridden by flags, checked
+//! as a whole ([`HairParams::validate`]) before any work, then streamed through the
+//! segment-file writer (which writes under a temporary name and renames when whole).
+//! Bad flags or values exit non-zero with a message naming the flag or field.
+
+use clap::Parser;
+use hairblend::format::layout::MAX_STRAND_POINTS;
+use hairblend::format::{Codec, WriterOptions};
+use hairblend::hairgen::{self, HairParams, PRESET_NAMES, Style};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// Generate procedural hair (LeBlanc et al. 1991 scale) into a segment file (.hsf).
+///
+/// Flags override the preset. With a preset that fixes the total segment count
+/// (paper), --strands scales that total in proportion unless --segments-total or
+/// --points-per-strand is given.
+#[derive(Parser, Debug)]
+#[command(name = "hairgen", version)]
+struct Cli {
+    /// The segment file to write.
+    #[arg(short, long, value_name = "OUT.hsf")]
+    output: PathBuf,
+    /// The parameter set to start from.
+    #[arg(long, default_value = "default", value_parser = PRESET_NAMES)]
+    preset: String,
+    #[arg(long)]
+    strands: Option<u64>,
+    /// Points per strand (>= 2); clears the preset's --segments-total.
+    #[arg(long, conflicts_with = "segments_total")]
+    points_per_strand: Option<u32>,
+    /// Spread exactly this many segments over the strands.
+    #[arg(long)]
+    segments_total: Option<u64>,
+    #[arg(long)]
+    seed: Option<u64>,
+    #[arg(long, value_parser = parse_style)]
+    style: Option<Style>,
+    /// Strand length in metres.
+    #[arg(long)]
+    length: Option<f32>,
+    /// Root radius in metres.
+    #[arg(long)]
+    radius: Option<f32>,
+    /// 0 = straight out along the scalp normal, 1 = hangs down strongly.
+    #[arg(long)]
+    gravity: Option<f32>,
+    /// A spherical head of this radius (metres).
+    #[arg(long, conflicts_with = "head_radii")]
+    head_radius: Option<f32>,
+    /// Ellipsoid head semi-axes in metres.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3)]
+    head_radii: Option<[f32; 3]>,
+    /// Linear RGB colour stored per strand.
+    #[arg(long, value_name = "R,G,B", value_parser = parse_vec3)]
+    colour: Option<[f32; 3]>,
+    /// Chunk compression: raw, zstd or zstd:LEVEL (1-22).
+    #[arg(long, value_name = "CODEC", value_parser = parse_codec)]
+    compress: Option<Codec>,
+    /// The most points per chunk.
+    #[arg(long, value_name = "N")]
+    chunk_points: Option<u32>,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hairgen: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: &Cli) -> Result<(), String> {
+    let params = params_from(cli)?;
+    let options = options_from(cli)?;
+    let started = Instant::now();
+    let summary = hairgen::write_file(&params, &cli.output, options).map_err(|e| e.to_string())?;
+    println!(
+        "{}: {} strands, {} points, {} segments, {} bytes, {:.2} s",
+        cli.output.display(),
+        summary.strands,
+        summary.points,
+        summary.segments,
+        summary.bytes,
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The preset with the flags applied, validated.
+fn params_from(cli: &Cli) -> Result<HairParams, String> {
+    let mut p = HairParams::preset(&cli.preset).ok_or_else(|| format!("unknown preset {:?}", cli.preset))?;
+    if let Some(n) = cli.strands {
+        // Keep a fixed-total preset's segments per strand (paper: ~7.98).
+        if let (Some(total), None) = (p.segments_total, cli.segments_total) {
+            let scaled = (total as u128 * n as u128 + p.strands as u128 / 2) / p.strands.max(1) as u128;
+            p.segments_total = Some(u64::try_from(scaled).map_err(|_| format!("--strands {n} is too many"))?);
+        }
+        p.strands = n;
+    }
+    if let Some(k) = cli.points_per_strand {
+        p.points_per_strand = k;
+        p.segments_total = None;
+    }
+    if cli.segments_total.is_some() {
+        p.segments_total = cli.segments_total;
+    }
+    macro_rules! set {
+        ($($field:ident),*) => { $(if let Some(v) = cli.$field { p.$field = v; })* };
+    }
+    set!(seed, style, length, radius, gravity, head_radii);
+    if let Some(r) = cli.head_radius {
+        p.head_radii = [r; 3];
+    }
+    if cli.colour.is_some() {
+        p.colour = cli.colour;
+    }
+    p.validate().map_err(|e| {
+        let flag = format!("--{}", e.field.replace('_', "-"));
+        format!("{flag}: {}", e.what)
+    })?;
+    Ok(p)
+}
+
+fn options_from(cli: &Cli) -> Result<WriterOptions, String> {
+    let mut options = WriterOptions::default();
+    if let Some(codec) = cli.compress {
+        options.codec = codec;
+    }
+    if let Some(n) = cli.chunk_points {
+        if !(2..=MAX_STRAND_POINTS).contains(&n) {
+            return Err(format!("--chunk-points: must be 2 to {MAX_STRAND_POINTS}, got {n}"));
+        }
+        options.chunk_points = n;
+    }
+    Ok(options)
+}
+
+fn parse_style(s: &str) -> Result<Style, String> {
+    match s {
+        "straight" => Ok(Style::Straight),
+        "wavy" => Ok(Style::Wavy),
+        "curly" => Ok(Style::Curly),
+        _ => Err("expected straight, wavy or curly".into()),
+    }
+}
+
+fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [x, y, z] = parts.as_slice() else {
+        return Err(format!("expected three comma-separated numbers, got {} value(s)", parts.len()));
+    };
+    let num = |v: &str| v.parse::<f32>().map_err(|e| format!("{v:?}: {e}"));
+    Ok([num(x)?, num(y)?, num(z)?])
+}
+
+fn parse_codec(s: &str) -> Result<Codec, String> {
+    match s.split_once(':') {
+        None if s == "raw" || s == "none" => Ok(Codec::Raw),
+        None if s == "zstd" => Ok(Codec::Zstd(3)),
+        Some(("zstd", level)) => match level.parse::<i32>() {
+            Ok(l) if (1..=22).contains(&l) => Ok(Codec::Zstd(l)),
+            _ => Err(format!("zstd level must be 1 to 22, got {level:?}")),
+        },
+        _ => Err("expected raw, zstd or zstd:LEVEL".into()),
+    }
+}
