@@ -83,8 +83,7 @@ impl Mesh {
         loop {
             line.clear();
             number += 1;
-            let n = (&mut reader)
-                .take(1 << 20)
+            let n = std::io::Read::take(&mut reader, 1 << 20)
                 .read_until(b'\n', &mut line)
                 .map_err(|source| MeshError::Io { path: path.into(), source })?;
             if n == 0 {

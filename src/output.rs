@@ -12,7 +12,10 @@
 
 use crate::camera::Camera;
 use crate::plate::Plate;
-use exr::prelude::*;
+use exr::prelude::{
+    f16, read, AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image, Layer, LayerAttributes, ReadChannels,
+    ReadLayers, Text, WritableImage,
+};
 use glam::DMat4;
 use std::path::{Path, PathBuf};
 

@@ -28,11 +28,13 @@ pub struct RenderSettings {
     pub compositing: Compositing,
     /// Composite onto this EXR instead of rendering the scene's objects.
     pub plate: Option<PathBuf>,
+    /// Write each light's composite shadow buffer into this folder.
+    pub shadow_maps: Option<PathBuf>,
 }
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { threads: None, tile_size: 32, compositing: Compositing::Over, plate: None }
+        RenderSettings { threads: None, tile_size: 32, compositing: Compositing::Over, plate: None, shadow_maps: None }
     }
 }
 
@@ -112,6 +114,9 @@ fn render_on_pool(scene: &Scene, settings: &RenderSettings, threads: usize) -> R
 
     let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
     let shadows = crate::shadow::build(&setup, &shadow_settings, &mut stats.shadow)?;
+    if let Some(dir) = &settings.shadow_maps {
+        write_shadow_maps(dir, &scene, &shadows)?;
+    }
     lap(&mut stats.seconds.shadow);
 
     let plate = match loaded {
@@ -179,4 +184,26 @@ fn sanitize(frame: &mut Frame) -> u64 {
         }
     }
     count
+}
+
+/// Writes every composite shadow buffer as `<dir>/<light>[.<face>].exr`.
+fn write_shadow_maps(dir: &std::path::Path, scene: &Scene, shadows: &[Option<crate::shadow::LightShadow>]) -> Result<(), RenderError> {
+    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io { path: dir.into(), source })?;
+    let render_from_world = crate::setup::render_from_world(scene.camera.origin);
+    for (light, shadow) in scene.lights.iter().zip(shadows) {
+        let Some(shadow) = shadow else { continue };
+        for (face, map) in shadow.maps.iter().enumerate() {
+            let name = if shadow.maps.len() == 1 { format!("{}.exr", light.name) } else { format!("{}.{face}.exr", light.name) };
+            let view_from_world = map.view.view_from_render.as_dmat4() * render_from_world;
+            crate::output::write_depth_map(
+                &dir.join(name),
+                map.view.width,
+                map.view.height,
+                &map.composite,
+                &view_from_world,
+                &(map.ndc_from_view() * view_from_world),
+            )?;
+        }
+    }
+    Ok(())
 }

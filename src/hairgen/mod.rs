@@ -41,7 +41,7 @@ use glam::Vec3;
 use std::path::Path;
 
 /// What to grow. Missing fields of a deserialized table take the `default` preset's values.
-#[derive(Clone, Debug, serde::Deserialize, PartialEq)]
+#[derive(Clone, Debug, serde::Deserialize, serde::Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct HairParams {
     pub strands: u64,
@@ -79,7 +79,7 @@ pub struct HairParams {
 }
 
 /// The strand shape across the guide curve.
-#[derive(Clone, Copy, Debug, serde::Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, serde::Deserialize, serde::Serialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
 pub enum Style {
     Straight,

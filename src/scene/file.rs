@@ -395,7 +395,7 @@ impl Ctx<'_> {
         let mut merged = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
         merged.extend(table);
         let params: crate::hairgen::HairParams = merged.try_into().map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
-        params.validate().map_err(bad)?;
+        params.validate().map_err(|e| bad(e.to_string()))?;
         let name = format!("{}: {key} (generated)", self.path.display());
         let bytes = crate::hairgen::write_memory(&params, &name, WriterOptions::default())?;
         Ok(SegmentFile::from_bytes(bytes, &name)?)

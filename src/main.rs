@@ -1,0 +1,207 @@
+//! The `hairblend` command: render a scene, or describe it.
+
+use clap::{Parser, Subcommand};
+use hairblend::blend::Compositing;
+use hairblend::render::{RenderSettings, RenderStats};
+use hairblend::scene::{self, Scene};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "hairblend", version, about = "Render explicit hair strands by pixel blending and shadow buffers")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene (or the embedded default scene) to an EXR.
+    Render(RenderArgs),
+    /// Print what a scene holds without rendering it.
+    Info {
+        /// The scene file (TOML); the default scene without one.
+        scene: Option<PathBuf>,
+    },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// The scene file (TOML); the embedded default scene without one.
+    scene: Option<PathBuf>,
+    /// The EXR to write.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Also write an sRGB PNG preview here.
+    #[arg(long)]
+    png: Option<PathBuf>,
+    /// Write render statistics as JSON here.
+    #[arg(long)]
+    stats: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Override the camera's image width (and height, with --height).
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long)]
+    height: Option<u32>,
+    /// Write colour and alpha as half floats (depth stays float).
+    #[arg(long)]
+    half: bool,
+    /// Tile side in pixels.
+    #[arg(long, default_value_t = 32)]
+    tile_size: u32,
+    /// Composite onto this EXR (RGBA + a depth channel) instead of the scene's objects.
+    #[arg(long)]
+    plate: Option<PathBuf>,
+    /// Composite front to back with *under* (stops per pixel once opaque) instead of *over*.
+    #[arg(long)]
+    under: bool,
+    /// With --under: alpha at which a pixel counts as opaque (1 = exact).
+    #[arg(long, default_value_t = 1.0)]
+    opaque_at: f32,
+    /// Write each light's composite shadow buffer as an EXR depth map into this folder.
+    #[arg(long)]
+    shadow_maps: Option<PathBuf>,
+}
+
+/// Validated render settings and what to do with the result.
+struct RenderJob {
+    scene: Scene,
+    settings: RenderSettings,
+    output: PathBuf,
+    png: Option<PathBuf>,
+    stats: Option<PathBuf>,
+    half: bool,
+}
+
+fn load_scene(path: Option<&PathBuf>) -> Result<Scene, String> {
+    match path {
+        Some(p) => scene::load(p),
+        None => scene::file::default_scene(),
+    }
+    .map_err(|e| e.to_string())
+}
+
+impl RenderArgs {
+    fn validate(self) -> Result<RenderJob, String> {
+        if let Some(t) = self.threads
+            && !(1..=1024).contains(&t)
+        {
+            return Err(format!("--threads {t}: must be 1..=1024"));
+        }
+        if !(1..=4096).contains(&self.tile_size) {
+            return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
+        }
+        if !(self.opaque_at > 0.0 && self.opaque_at <= 1.0) {
+            return Err(format!("--opaque-at {}: must lie in (0, 1]", self.opaque_at));
+        }
+        let mut scene = load_scene(self.scene.as_ref())?;
+        if let Some(w) = self.width {
+            scene.camera.width = w;
+        }
+        if let Some(h) = self.height {
+            scene.camera.height = h;
+        }
+        scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
+        let compositing = if self.under { Compositing::Under { opaque_at: self.opaque_at } } else { Compositing::Over };
+        let settings = RenderSettings {
+            threads: self.threads,
+            tile_size: self.tile_size,
+            compositing,
+            plate: self.plate,
+            shadow_maps: self.shadow_maps,
+        };
+        Ok(RenderJob { scene, settings, output: self.output, png: self.png, stats: self.stats, half: self.half })
+    }
+}
+
+fn run_render(job: RenderJob) -> Result<RenderStats, String> {
+    let (frame, mut stats) = hairblend::render::render(&job.scene, &job.settings).map_err(|e| e.to_string())?;
+    let t = std::time::Instant::now();
+    hairblend::output::write_exr(&frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
+    if let Some(png) = &job.png {
+        hairblend::output::write_png(&frame, png).map_err(|e| e.to_string())?;
+    }
+    stats.seconds.write = t.elapsed().as_secs_f64();
+    if let Some(path) = &job.stats {
+        let json = serde_json::to_string_pretty(&stats).expect("stats serialize");
+        hairblend::output::write_atomically(path, |tmp| {
+            std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: tmp.into(), source })
+        })
+        .map_err(|e| e.to_string())?;
+    }
+    Ok(stats)
+}
+
+fn info(path: Option<&PathBuf>) -> Result<(), String> {
+    let scene = load_scene(path)?;
+    let c = &scene.camera;
+    println!("scene: {}", scene.source.display());
+    println!(
+        "camera: origin {:?} target {:?} up {:?} fov_y {}° {}×{}",
+        c.origin.to_array(),
+        c.target.to_array(),
+        c.up.to_array(),
+        c.fov_y_deg,
+        c.width,
+        c.height
+    );
+    println!("ambient: {:?}  background: {:?}", scene.ambient.to_array(), scene.background);
+    for l in &scene.lights {
+        let s = &l.shadow;
+        let shadow = if s.enabled {
+            format!("shadow {}² bias {} filter {} px × {} samples", s.resolution, s.bias, s.filter_radius, s.samples)
+        } else {
+            "no shadow".into()
+        };
+        println!("light {}: {:?} intensity {:?}, {shadow}", l.name, l.kind, l.intensity.to_array());
+    }
+    for h in &scene.hair {
+        let hd = h.file.header();
+        println!(
+            "hair {}: {} — {} strands, {} points, {} segments, {} chunks",
+            h.name,
+            h.file.path().display(),
+            hd.strand_count,
+            hd.point_count,
+            hd.segment_count,
+            hd.chunk_count
+        );
+    }
+    for o in &scene.objects {
+        println!("object {}: {} triangles", o.name, o.mesh.triangles.len());
+    }
+    if let Some(p) = &scene.plate {
+        println!("plate: {}", p.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => args.validate().and_then(|job| {
+            let output = job.output.clone();
+            run_render(job).map(|s| {
+                eprintln!(
+                    "{}: {}×{}, {} segments drawn, {:.3} s",
+                    output.display(),
+                    s.width,
+                    s.height,
+                    s.project.segments_drawn,
+                    s.seconds.total + s.seconds.write
+                )
+            })
+        }),
+        Command::Info { scene } => info(scene.as_ref()),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hairblend: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
