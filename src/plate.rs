@@ -100,7 +100,7 @@ fn shade_pixel(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>], v: &Visi
         n = -n;
     }
     let c = crate::shading::shade_surface(&o.material, setup.ambient, n, e, p, &setup.lights, |i| {
-        shadows[i].as_ref().map_or(1.0, |s| s.visibility(p, Some(n)))
+        shadows[i].as_ref().map_or(1.0, |s| s.visibility(p, Some((n, setup.lights[i].incident(p).to_light))))
     });
     [c.x, c.y, c.z, 1.0]
 }

@@ -141,9 +141,16 @@ fn rasterize_clipped(view: &View, v: [ClipVertex; 3], rows: std::ops::Range<u32>
     }
 }
 
+/// The edge function of `a → b` at `p`, computed from the edge's endpoints in a
+/// canonical order so that the two triangles sharing an edge get exactly opposite
+/// values: a pixel centre on a shared edge is drawn by at least one of them, and
+/// meshes show no cracks.
 #[inline]
 fn edge(a: Vec3, b: Vec3, p: Vec3) -> f32 {
-    (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)
+    let swap = (a.x, a.y) > (b.x, b.y);
+    let (a, b) = if swap { (b, a) } else { (a, b) };
+    let e = (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x);
+    if swap { -e } else { e }
 }
 
 #[cfg(test)]

@@ -65,15 +65,15 @@ pub fn build(
     settings: &[ShadowSettings],
     stats: &mut ShadowStats,
 ) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
-    let (receivers, casters) = interest_boxes(setup);
+    let interest = interest(setup);
     let mut out = Vec::new();
     for (light, s) in setup.lights.iter().zip(settings) {
-        if !s.enabled || receivers.is_empty() {
+        if !s.enabled || interest.casters.is_empty() {
             out.push(None);
             continue;
         }
         let mut maps = Vec::new();
-        for view in fit_views(light, s.resolution, &receivers, &casters) {
+        for view in fit_views(light, s.resolution, &interest) {
             let map = draw_map(setup, view, stats)?;
             stats.maps += 1;
             stats.texels += map.composite.len() as u64;
@@ -102,14 +102,16 @@ pub fn vogel_disc(n: u32, radius: f32) -> Vec<Vec2> {
 
 impl LightShadow {
     /// The fraction of the filter footprint around `p` (render space) that sees
-    /// the light: 1 lit, 0 in full shadow. `normal_offset` moves surface points
-    /// along their normal by that many texels before the lookup, against acne.
-    pub fn visibility(&self, p: Vec3, normal: Option<Vec3>) -> f32 {
+    /// the light: 1 lit, 0 in full shadow. A surface point passes its normal and
+    /// the direction to the light: it is moved along the normal by a texel and a
+    /// half, more at grazing light (where a texel spans more depth), against acne.
+    pub fn visibility(&self, p: Vec3, surface: Option<(Vec3, Vec3)>) -> f32 {
         let Some(map) = self.pick(p) else { return 1.0 };
         let view = &map.view;
         let mut q = view.view_from_render.transform_point3(p);
-        if let Some(n) = normal {
-            let offset = n * (1.5 * view.texel_size(q.z));
+        if let Some((n, to_light)) = surface {
+            let slope = 1.0 / n.dot(to_light).abs().max(0.1);
+            let offset = n * (1.5 * slope * view.texel_size(q.z));
             q = view.view_from_render.transform_point3(p + offset);
         }
         if q.z <= view.near || !q.is_finite() {
@@ -139,17 +141,29 @@ impl LightShadow {
     }
 }
 
-/// Receivers (what the camera sees) and casters (everything) in render space.
-fn interest_boxes(setup: &FrameSetup<'_>) -> (Bounds, Bounds) {
+/// What a light's views must cover, in render space.
+struct Interest {
+    /// What the camera sees: hair, bounded objects, planes clipped to the frustum.
+    receivers: Bounds,
+    /// Hair and bounded objects: only they are fitted, since a point outside every
+    /// fitted caster's shadow is lit whatever the buffer says. Planes still draw
+    /// into the buffers, but a plane's shadow outside the fitted region is lost.
+    casters: Bounds,
+    /// Everything, planes included: sets the depth range.
+    all: Bounds,
+}
+
+fn interest(setup: &FrameSetup<'_>) -> Interest {
     let mut receivers = Bounds::EMPTY;
     let mut casters = Bounds::EMPTY;
+    let mut all = Bounds::EMPTY;
     for h in &setup.hair {
-        receivers = receivers.union(&h.bounds());
+        casters = casters.union(&h.bounds());
     }
     for o in &setup.objects {
-        casters = casters.union(&o.bounds);
+        all = all.union(&o.bounds);
         if !o.is_plane {
-            receivers = receivers.union(&o.bounds);
+            casters = casters.union(&o.bounds);
             continue;
         }
         for t in &o.triangles.triangles {
@@ -159,7 +173,8 @@ fn interest_boxes(setup: &FrameSetup<'_>) -> (Bounds, Bounds) {
             }
         }
     }
-    (receivers, casters.union(&receivers))
+    receivers = receivers.union(&casters);
+    Interest { receivers, casters, all: all.union(&receivers) }
 }
 
 /// The part of a render-space polygon inside the camera frustum.
@@ -214,20 +229,23 @@ fn look_along(eye: Vec3, forward: Vec3) -> Mat4 {
     rot * Mat4::from_translation(-eye)
 }
 
-/// The views that cover `receivers` from `light`.
-fn fit_views(light: &LightSource, res: u32, receivers: &Bounds, casters: &Bounds) -> Vec<View> {
+/// The views that cover the casters' shadows on the receivers, from `light`.
+fn fit_views(light: &LightSource, res: u32, interest: &Interest) -> Vec<View> {
     let center = Vec2::splat(res as f32 * 0.5);
+    let casters = &interest.casters;
     match *light {
         LightSource::Directional { direction, .. } => {
             let rot = look_along(Vec3::ZERO, direction);
-            let r = receivers.transformed(&rot);
+            let r = interest.receivers.transformed(&rot);
             let c = casters.transformed(&rot);
-            let extent = (r.max - r.min).truncate().max_element().max(1e-20);
+            // Only where a caster's shadow column meets a receiver can a point be shadowed.
+            let lo = r.min.truncate().max(c.min.truncate());
+            let hi = r.max.truncate().min(c.max.truncate()).max(lo);
+            let extent = (hi - lo).max_element().max(c.extent().max_element() * 1e-3).max(1e-20);
             let margin = extent * 0.02;
-            let z0 = c.min.z - margin;
-            let mid = (r.min + r.max) * 0.5;
-            let eye_in_light = Vec3::new(mid.x, mid.y, z0);
-            let view_from_render = Mat4::from_translation(-eye_in_light) * rot;
+            let z0 = interest.all.transformed(&rot).min.z.max(c.min.z - extent) - margin;
+            let mid = (lo + hi) * 0.5;
+            let view_from_render = Mat4::from_translation(-Vec3::new(mid.x, mid.y, z0)) * rot;
             vec![View {
                 view_from_render,
                 projection: Projection::Orthographic { scale: res as f32 / (extent + 2.0 * margin), center },
@@ -238,19 +256,19 @@ fn fit_views(light: &LightSource, res: u32, receivers: &Bounds, casters: &Bounds
         }
         LightSource::Spot { position, direction, cos_outer, .. } => {
             let cone = cos_outer.clamp(-1.0, 1.0).acos();
-            let half = max_angle(position, direction, receivers).min(cone);
-            vec![perspective_view(position, direction, half * 1.02 + 1e-3, res, receivers)]
+            let half = max_angle(position, direction, casters).min(cone);
+            vec![perspective_view(position, direction, half * 1.02 + 1e-3, res, casters)]
         }
         LightSource::Point { position, .. } => {
-            let axis = (receivers.center() - position).normalize_or(Vec3::NEG_Y);
-            let half = max_angle(position, axis, receivers);
-            if receivers.grown(receivers.extent().max_element() * 0.01).contains(position) || half > 1.1 {
+            let axis = (casters.center() - position).normalize_or(Vec3::NEG_Y);
+            let half = max_angle(position, axis, casters);
+            if casters.grown(casters.extent().max_element() * 0.01).contains(position) || half > 1.1 {
                 [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
                     .into_iter()
-                    .map(|axis| perspective_view(position, axis, 47.5f32.to_radians(), res, receivers))
+                    .map(|axis| perspective_view(position, axis, 47.5f32.to_radians(), res, casters))
                     .collect()
             } else {
-                vec![perspective_view(position, axis, half * 1.02 + 1e-3, res, receivers)]
+                vec![perspective_view(position, axis, half * 1.02 + 1e-3, res, casters)]
             }
         }
     }
