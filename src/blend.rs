@@ -12,7 +12,7 @@
 //! rounding. A tile is written by one worker into its own buffers, so tiles blend
 //! in parallel without sharing anything mutable. Cost: O(pixels touched) per record.
 
-use crate::coverage::{segment_coverage, PixelRect};
+use crate::coverage::{PixelRect, segment_coverage};
 use crate::plate::Plate;
 use crate::record::Record;
 use glam::Vec3;
@@ -48,7 +48,13 @@ impl TileImage {
             let row = (y * plate.width) as usize;
             rgba.extend_from_slice(&plate.rgba[row + rect.x0 as usize..row + rect.x1 as usize]);
         }
-        TileImage { rect, rgba, hair_alpha: vec![0.0; w * h], hair_depth: vec![NO_HAIR; w * h], fragments: 0 }
+        TileImage {
+            rect,
+            rgba,
+            hair_alpha: vec![0.0; w * h],
+            hair_depth: vec![NO_HAIR; w * h],
+            fragments: 0,
+        }
     }
 
     pub fn width(&self) -> u32 {
@@ -74,12 +80,22 @@ fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragm
             return;
         }
         let index = ((y - rect.y0) * w + (x - rect.x0)) as usize;
-        f(Fragment { index, alpha: area.min(1.0), colour: c0.lerp(c1, t), depth });
+        f(Fragment {
+            index,
+            alpha: area.min(1.0),
+            colour: c0.lerp(c1, t),
+            depth,
+        });
     });
 }
 
 /// Blends one tile. `records` must be the tile's records in drawing order.
-pub fn blend_tile(rect: PixelRect, records: &[Record], plate: &Plate, mode: Compositing) -> TileImage {
+pub fn blend_tile(
+    rect: PixelRect,
+    records: &[Record],
+    plate: &Plate,
+    mode: Compositing,
+) -> TileImage {
     let mut tile = TileImage::from_plate(rect, plate);
     if records.is_empty() {
         return tile;
@@ -90,7 +106,12 @@ pub fn blend_tile(rect: PixelRect, records: &[Record], plate: &Plate, mode: Comp
                 fragments(r, rect, plate, |f| {
                     let (a, p) = (f.alpha, &mut tile.rgba[f.index]);
                     let k = 1.0 - a;
-                    *p = [k * p[0] + a * f.colour.x, k * p[1] + a * f.colour.y, k * p[2] + a * f.colour.z, k * p[3] + a];
+                    *p = [
+                        k * p[0] + a * f.colour.x,
+                        k * p[1] + a * f.colour.y,
+                        k * p[2] + a * f.colour.z,
+                        k * p[3] + a,
+                    ];
                     tile.hair_alpha[f.index] = k * tile.hair_alpha[f.index] + a;
                     tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
                     tile.fragments += 1;
@@ -107,7 +128,12 @@ pub fn blend_tile(rect: PixelRect, records: &[Record], plate: &Plate, mode: Comp
                         return;
                     }
                     let k = (1.0 - p[3]) * f.alpha;
-                    *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
+                    *p = [
+                        p[0] + k * f.colour.x,
+                        p[1] + k * f.colour.y,
+                        p[2] + k * f.colour.z,
+                        p[3] + k,
+                    ];
                     tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
                     tile.fragments += 1;
                 });
@@ -115,7 +141,12 @@ pub fn blend_tile(rect: PixelRect, records: &[Record], plate: &Plate, mode: Comp
             for (i, a) in acc.iter().enumerate() {
                 let k = 1.0 - a[3];
                 let p = &mut tile.rgba[i];
-                *p = [a[0] + k * p[0], a[1] + k * p[1], a[2] + k * p[2], a[3] + k * p[3]];
+                *p = [
+                    a[0] + k * p[0],
+                    a[1] + k * p[1],
+                    a[2] + k * p[2],
+                    a[3] + k * p[3],
+                ];
                 tile.hair_alpha[i] = a[3];
             }
         }

@@ -8,7 +8,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "hairblend", version, about = "Render explicit hair strands by pixel blending and shadow buffers")]
+#[command(
+    name = "hairblend",
+    version,
+    about = "Render explicit hair strands by pixel blending and shadow buffers"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -95,7 +99,10 @@ impl RenderArgs {
             return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
         }
         if !(self.opaque_at > 0.0 && self.opaque_at <= 1.0) {
-            return Err(format!("--opaque-at {}: must lie in (0, 1]", self.opaque_at));
+            return Err(format!(
+                "--opaque-at {}: must lie in (0, 1]",
+                self.opaque_at
+            ));
         }
         let mut scene = load_scene(self.scene.as_ref())?;
         if let Some(w) = self.width {
@@ -104,8 +111,17 @@ impl RenderArgs {
         if let Some(h) = self.height {
             scene.camera.height = h;
         }
-        scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
-        let compositing = if self.under { Compositing::Under { opaque_at: self.opaque_at } } else { Compositing::Over };
+        scene
+            .camera
+            .validate()
+            .map_err(|e| format!("--width/--height: {e}"))?;
+        let compositing = if self.under {
+            Compositing::Under {
+                opaque_at: self.opaque_at,
+            }
+        } else {
+            Compositing::Over
+        };
         let settings = RenderSettings {
             threads: self.threads,
             tile_size: self.tile_size,
@@ -113,12 +129,20 @@ impl RenderArgs {
             plate: self.plate,
             shadow_maps: self.shadow_maps,
         };
-        Ok(RenderJob { scene, settings, output: self.output, png: self.png, stats: self.stats, half: self.half })
+        Ok(RenderJob {
+            scene,
+            settings,
+            output: self.output,
+            png: self.png,
+            stats: self.stats,
+            half: self.half,
+        })
     }
 }
 
 fn run_render(job: RenderJob) -> Result<RenderStats, String> {
-    let (frame, mut stats) = hairblend::render::render(&job.scene, &job.settings).map_err(|e| e.to_string())?;
+    let (frame, mut stats) =
+        hairblend::render::render(&job.scene, &job.settings).map_err(|e| e.to_string())?;
     let t = std::time::Instant::now();
     hairblend::output::write_exr(&frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
     if let Some(png) = &job.png {
@@ -128,7 +152,10 @@ fn run_render(job: RenderJob) -> Result<RenderStats, String> {
     if let Some(path) = &job.stats {
         let json = serde_json::to_string_pretty(&stats).expect("stats serialize");
         hairblend::output::write_atomically(path, |tmp| {
-            std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: tmp.into(), source })
+            std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io {
+                path: tmp.into(),
+                source,
+            })
         })
         .map_err(|e| e.to_string())?;
     }
@@ -148,15 +175,27 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
         c.width,
         c.height
     );
-    println!("ambient: {:?}  background: {:?}", scene.ambient.to_array(), scene.background);
+    println!(
+        "ambient: {:?}  background: {:?}",
+        scene.ambient.to_array(),
+        scene.background
+    );
     for l in &scene.lights {
         let s = &l.shadow;
         let shadow = if s.enabled {
-            format!("shadow {}² bias {} filter {} px × {} samples", s.resolution, s.bias, s.filter_radius, s.samples)
+            format!(
+                "shadow {}² bias {} filter {} px × {} samples",
+                s.resolution, s.bias, s.filter_radius, s.samples
+            )
         } else {
             "no shadow".into()
         };
-        println!("light {}: {:?} intensity {:?}, {shadow}", l.name, l.kind, l.intensity.to_array());
+        println!(
+            "light {}: {:?} intensity {:?}, {shadow}",
+            l.name,
+            l.kind,
+            l.intensity.to_array()
+        );
     }
     for h in &scene.hair {
         let hd = h.file.header();

@@ -16,7 +16,7 @@
 //! per segment.
 
 use crate::coverage::PixelRect;
-use crate::record::{segment_id, sort_key, Record};
+use crate::record::{Record, segment_id, sort_key};
 use crate::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::shading::shade_hair;
 use crate::shadow::LightShadow;
@@ -36,7 +36,13 @@ pub struct Tiles {
 impl Tiles {
     pub fn new(width: u32, height: u32, size: u32) -> Tiles {
         let size = size.max(1);
-        Tiles { size, width, height, columns: width.div_ceil(size), rows: height.div_ceil(size) }
+        Tiles {
+            size,
+            width,
+            height,
+            columns: width.div_ceil(size),
+            rows: height.div_ceil(size),
+        }
     }
 
     pub fn count(&self) -> u32 {
@@ -106,14 +112,25 @@ pub fn project(
         let per_chunk: Vec<(Vec<Record>, ProjectStats)> = chunks
             .par_iter()
             .map_init(
-                || Worker { scratch: StrandScratch::default(), points: Vec::new() },
+                || Worker {
+                    scratch: StrandScratch::default(),
+                    points: Vec::new(),
+                },
                 |w, &c| {
                     let mut out = Vec::new();
                     let mut st = ProjectStats::default();
                     let Worker { scratch, points } = w;
                     hair.for_each_strand(c, scratch, |s| {
                         shade_strand(setup, shadows, hair.layer, &s, points, &mut st);
-                        emit_segments(setup, tiles, layer_index, s.first_point, points, &mut out, &mut st);
+                        emit_segments(
+                            setup,
+                            tiles,
+                            layer_index,
+                            s.first_point,
+                            points,
+                            &mut out,
+                            &mut st,
+                        );
                     })?;
                     Ok((out, st))
                 },
@@ -167,13 +184,21 @@ fn shade_strand(
             shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
         });
         let p_cam = setup.view.view_from_render.transform_point3(p);
-        out.push(CameraPoint { p: p_cam, colour, radius: s.radii[i] });
+        out.push(CameraPoint {
+            p: p_cam,
+            colour,
+            radius: s.radii[i],
+        });
     }
     stats.points_shaded += s.points.len() as u64;
 }
 
 /// Cuts `a`–`b` at the near plane; `None` if wholly behind it.
-fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, CameraPoint, bool)> {
+fn clip_near(
+    a: CameraPoint,
+    b: CameraPoint,
+    near: f32,
+) -> Option<(CameraPoint, CameraPoint, bool)> {
     match (a.p.z >= near, b.p.z >= near) {
         (true, true) => Some((a, b, false)),
         (false, false) => None,
@@ -210,8 +235,20 @@ fn emit_segments(
         };
         stats.segments_clipped += cut as u64;
         let (s0, s1) = (raster.project(a.p), raster.project(b.p));
-        let (h0, h1) = (a.radius * raster.focal / a.p.z, b.radius * raster.focal / b.p.z);
-        let seg = ScreenSegment { p0: s0, p1: s1, inv_z0: 1.0 / a.p.z, inv_z1: 1.0 / b.p.z, h0, h1, c0: a.colour, c1: b.colour };
+        let (h0, h1) = (
+            a.radius * raster.focal / a.p.z,
+            b.radius * raster.focal / b.p.z,
+        );
+        let seg = ScreenSegment {
+            p0: s0,
+            p1: s1,
+            inv_z0: 1.0 / a.p.z,
+            inv_z1: 1.0 / b.p.z,
+            h0,
+            h1,
+            c0: a.colour,
+            c1: b.colour,
+        };
         let Some(seg) = seg.clip_to_guard(tiles.width as f32, tiles.height as f32) else {
             stats.segments_culled += 1;
             continue;
@@ -285,7 +322,11 @@ impl ScreenSegment {
     /// Clips the segment to the image grown by its width (Liang–Barsky), so raster
     /// coordinates stay small whatever the projection did; `None` if it misses.
     fn clip_to_guard(self, width: f32, height: f32) -> Option<ScreenSegment> {
-        if !(self.p0.is_finite() && self.p1.is_finite() && self.h0.is_finite() && self.h1.is_finite()) {
+        if !(self.p0.is_finite()
+            && self.p1.is_finite()
+            && self.h0.is_finite()
+            && self.h1.is_finite())
+        {
             return None;
         }
         let g = self.h0.max(self.h1) + 2.0;
@@ -312,8 +353,16 @@ impl ScreenSegment {
         }
         let head = if t0 > 0.0 { self.at(t0) } else { self };
         // Cut the tail: parameter t1 of the original is (t1 − t0)/(1 − t0) of `head`.
-        let s = if t0 < 1.0 { (t1 - t0) / (1.0 - t0) } else { 1.0 };
-        Some(if s < 1.0 { head.reversed().at(1.0 - s).reversed() } else { head })
+        let s = if t0 < 1.0 {
+            (t1 - t0) / (1.0 - t0)
+        } else {
+            1.0
+        };
+        Some(if s < 1.0 {
+            head.reversed().at(1.0 - s).reversed()
+        } else {
+            head
+        })
     }
 
     /// Calls `tile(index)` for every tile the footprint may cover.

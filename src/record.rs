@@ -67,10 +67,19 @@ impl Record {
         };
         put(&self.key.to_le_bytes());
         put(&self.id.to_le_bytes());
-        for v in [self.p0.x, self.p0.y, self.p1.x, self.p1.y, self.inv_z0, self.inv_z1, self.h0, self.h1]
-            .into_iter()
-            .chain(self.c0)
-            .chain(self.c1)
+        for v in [
+            self.p0.x,
+            self.p0.y,
+            self.p1.x,
+            self.p1.y,
+            self.inv_z0,
+            self.inv_z1,
+            self.h0,
+            self.h1,
+        ]
+        .into_iter()
+        .chain(self.c0)
+        .chain(self.c1)
         {
             put(&v.to_le_bytes());
         }
@@ -78,7 +87,8 @@ impl Record {
 
     pub fn decode(b: &[u8; RECORD_BYTES]) -> Record {
         let u64_at = |i: usize| u64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
-        let f = |k: usize| f32::from_le_bytes(b[16 + 4 * k..20 + 4 * k].try_into().expect("4 bytes"));
+        let f =
+            |k: usize| f32::from_le_bytes(b[16 + 4 * k..20 + 4 * k].try_into().expect("4 bytes"));
         Record {
             key: u64_at(0),
             id: u64_at(8),

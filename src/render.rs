@@ -7,7 +7,7 @@
 //! disjoint outputs or merges with an order-independent operation, and hair
 //! fragments compose in the total order of [`crate::record::Record::order`].
 
-use crate::blend::{blend_tile, Compositing, TileImage};
+use crate::blend::{Compositing, TileImage, blend_tile};
 use crate::output::{Frame, ImageError};
 use crate::plate::Plate;
 use crate::project::{ProjectStats, Tiles};
@@ -34,7 +34,13 @@ pub struct RenderSettings {
 
 impl Default for RenderSettings {
     fn default() -> Self {
-        RenderSettings { threads: None, tile_size: 32, compositing: Compositing::Over, plate: None, shadow_maps: None }
+        RenderSettings {
+            threads: None,
+            tile_size: 32,
+            compositing: Compositing::Over,
+            plate: None,
+            shadow_maps: None,
+        }
     }
 }
 
@@ -79,8 +85,14 @@ pub struct RenderStats {
 }
 
 /// Renders one frame of `scene`.
-pub fn render(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, RenderStats), RenderError> {
-    let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+pub fn render(
+    scene: &Scene,
+    settings: &RenderSettings,
+) -> Result<(Frame, RenderStats), RenderError> {
+    let threads = settings
+        .threads
+        .unwrap_or_else(rayon::current_num_threads)
+        .max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -88,16 +100,26 @@ pub fn render(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, Render
     pool.install(|| render_on_pool(scene, settings, threads))
 }
 
-fn render_on_pool(scene: &Scene, settings: &RenderSettings, threads: usize) -> Result<(Frame, RenderStats), RenderError> {
+fn render_on_pool(
+    scene: &Scene,
+    settings: &RenderSettings,
+    threads: usize,
+) -> Result<(Frame, RenderStats), RenderError> {
     let start = Instant::now();
-    let mut stats = RenderStats { threads, ..Default::default() };
+    let mut stats = RenderStats {
+        threads,
+        ..Default::default()
+    };
     let mut clock = Instant::now();
     let mut lap = |slot: &mut f64| {
         *slot = clock.elapsed().as_secs_f64();
         clock = Instant::now();
     };
     let plate_file = settings.plate.clone().or_else(|| scene.plate.clone());
-    let loaded = plate_file.as_deref().map(crate::output::read_plate).transpose()?;
+    let loaded = plate_file
+        .as_deref()
+        .map(crate::output::read_plate)
+        .transpose()?;
     let mut scene = scene.clone();
     if let Some(l) = &loaded {
         if let Some(c) = &l.camera {
@@ -136,7 +158,14 @@ fn render_on_pool(scene: &Scene, settings: &RenderSettings, threads: usize) -> R
 
     let images: Vec<TileImage> = (0..tiles.count())
         .into_par_iter()
-        .map(|t| blend_tile(tiles.rect(t), &records[ranges[t as usize].clone()], &plate, settings.compositing))
+        .map(|t| {
+            blend_tile(
+                tiles.rect(t),
+                &records[ranges[t as usize].clone()],
+                &plate,
+                settings.compositing,
+            )
+        })
         .collect();
     stats.tiles = tiles.count();
     stats.tiles_with_hair = ranges.iter().filter(|r| !r.is_empty()).count() as u32;
@@ -177,7 +206,12 @@ fn assemble(setup: &FrameSetup<'_>, plate: &Plate, tiles: &[TileImage]) -> Frame
 /// Replaces non-finite colour and alpha by 0 (a last guard; counted, should never fire).
 fn sanitize(frame: &mut Frame) -> u64 {
     let mut count = 0;
-    for v in frame.rgba.iter_mut().flatten().chain(frame.hair_alpha.iter_mut()) {
+    for v in frame
+        .rgba
+        .iter_mut()
+        .flatten()
+        .chain(frame.hair_alpha.iter_mut())
+    {
         if !v.is_finite() {
             *v = 0.0;
             count += 1;
@@ -187,13 +221,24 @@ fn sanitize(frame: &mut Frame) -> u64 {
 }
 
 /// Writes every composite shadow buffer as `<dir>/<light>[.<face>].exr`.
-fn write_shadow_maps(dir: &std::path::Path, scene: &Scene, shadows: &[Option<crate::shadow::LightShadow>]) -> Result<(), RenderError> {
-    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io { path: dir.into(), source })?;
+fn write_shadow_maps(
+    dir: &std::path::Path,
+    scene: &Scene,
+    shadows: &[Option<crate::shadow::LightShadow>],
+) -> Result<(), RenderError> {
+    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io {
+        path: dir.into(),
+        source,
+    })?;
     let render_from_world = crate::setup::render_from_world(scene.camera.origin);
     for (light, shadow) in scene.lights.iter().zip(shadows) {
         let Some(shadow) = shadow else { continue };
         for (face, map) in shadow.maps.iter().enumerate() {
-            let name = if shadow.maps.len() == 1 { format!("{}.exr", light.name) } else { format!("{}.{face}.exr", light.name) };
+            let name = if shadow.maps.len() == 1 {
+                format!("{}.exr", light.name)
+            } else {
+                format!("{}.{face}.exr", light.name)
+            };
             let view_from_world = map.view.view_from_render.as_dmat4() * render_from_world;
             crate::output::write_depth_map(
                 &dir.join(name),

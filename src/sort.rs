@@ -5,7 +5,7 @@
 //! range of its records. Because the order is total, the result is the same
 //! whatever the thread count. Cost: an in-memory parallel sort, O(n log n).
 
-use crate::record::{key_tile, Record};
+use crate::record::{Record, key_tile};
 use rayon::prelude::*;
 use std::ops::Range;
 
@@ -49,7 +49,13 @@ mod tests {
 
     #[test]
     fn records_order_by_tile_then_back_to_front_then_id() {
-        let mut r = vec![rec(1, 2.0, 0), rec(0, 1.0, 5), rec(0, 3.0, 9), rec(0, 1.0, 2), rec(2, 1.0, 1)];
+        let mut r = vec![
+            rec(1, 2.0, 0),
+            rec(0, 1.0, 5),
+            rec(0, 3.0, 9),
+            rec(0, 1.0, 2),
+            rec(2, 1.0, 1),
+        ];
         sort_records(&mut r);
         let got: Vec<(u32, u64)> = r.iter().map(|x| (key_tile(x.key), x.id)).collect();
         assert_eq!(got, vec![(0, 9), (0, 2), (0, 5), (1, 0), (2, 1)]);

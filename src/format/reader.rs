@@ -7,9 +7,9 @@
 //! Structure (strand counts) is checked on every access; checksums are checked by
 //! [`SegmentFile::verify`] and [`SegmentFile::chunk_verified`].
 
-use super::layout::{ChunkEntry, Codec, Header, PayloadLayout, CHUNK_ENTRY_LEN};
-use super::quantize;
 use super::FormatError;
+use super::layout::{CHUNK_ENTRY_LEN, ChunkEntry, Codec, Header, PayloadLayout};
+use super::quantize;
 use crate::error::Place;
 use crate::mmap::MappedFile;
 use glam::Vec3;
@@ -59,12 +59,17 @@ impl SegmentFile {
         // so this allocation is bounded by the file's length.
         let table = &bytes[header.chunk_table_offset as usize..];
         if crc32fast::hash(table) != header.chunk_table_crc {
-            return Err(FormatError::invalid(path, Place::Byte(header.chunk_table_offset), "chunk table checksum mismatch"));
+            return Err(FormatError::invalid(
+                path,
+                Place::Byte(header.chunk_table_offset),
+                "chunk table checksum mismatch",
+            ));
         }
         let mut chunks = Vec::with_capacity(header.chunk_count as usize);
         let (mut next_strand, mut next_point) = (0u64, 0u64);
         for (i, entry) in table.chunks_exact(CHUNK_ENTRY_LEN).enumerate() {
-            let chunk = ChunkEntry::decode(path, i as u32, entry, &header, next_strand, next_point)?;
+            let chunk =
+                ChunkEntry::decode(path, i as u32, entry, &header, next_strand, next_point)?;
             next_strand += chunk.strand_count as u64;
             next_point += chunk.point_count as u64;
             chunks.push(chunk);
@@ -79,7 +84,12 @@ impl SegmentFile {
                 ),
             ));
         }
-        Ok(SegmentFile { source, path: path.to_path_buf(), header, chunks })
+        Ok(SegmentFile {
+            source,
+            path: path.to_path_buf(),
+            header,
+            chunks,
+        })
     }
 
     pub fn header(&self) -> &Header {
@@ -109,7 +119,11 @@ impl SegmentFile {
     }
 
     /// A view of chunk `index`; zstd chunks are decoded into `scratch`.
-    pub fn chunk<'a>(&'a self, index: usize, scratch: &'a mut Vec<u8>) -> Result<ChunkData<'a>, FormatError> {
+    pub fn chunk<'a>(
+        &'a self,
+        index: usize,
+        scratch: &'a mut Vec<u8>,
+    ) -> Result<ChunkData<'a>, FormatError> {
         let entry = &self.chunks[index];
         let stored = self.stored_payload(index);
         let raw: &[u8] = match entry.codec {
@@ -117,15 +131,24 @@ impl SegmentFile {
             Codec::Zstd(_) => {
                 scratch.clear();
                 scratch.reserve(entry.raw_size as usize);
-                let mut decoder = zstd::bulk::Decompressor::new().map_err(|e| FormatError::io(&self.path, e))?;
+                let mut decoder =
+                    zstd::bulk::Decompressor::new().map_err(|e| FormatError::io(&self.path, e))?;
                 decoder.decompress_to_buffer(stored, scratch).map_err(|e| {
-                    FormatError::invalid(&self.path, Place::Chunk(index as u32), format!("zstd payload does not decode: {e}"))
+                    FormatError::invalid(
+                        &self.path,
+                        Place::Chunk(index as u32),
+                        format!("zstd payload does not decode: {e}"),
+                    )
                 })?;
                 if scratch.len() != entry.raw_size as usize {
                     return Err(FormatError::invalid(
                         &self.path,
                         Place::Chunk(index as u32),
-                        format!("zstd payload decodes to {} bytes, expected {}", scratch.len(), entry.raw_size),
+                        format!(
+                            "zstd payload decodes to {} bytes, expected {}",
+                            scratch.len(),
+                            entry.raw_size
+                        ),
                     ));
                 }
                 scratch
@@ -135,7 +158,11 @@ impl SegmentFile {
     }
 
     /// Like [`chunk`](Self::chunk), after checking the payload checksum.
-    pub fn chunk_verified<'a>(&'a self, index: usize, scratch: &'a mut Vec<u8>) -> Result<ChunkData<'a>, FormatError> {
+    pub fn chunk_verified<'a>(
+        &'a self,
+        index: usize,
+        scratch: &'a mut Vec<u8>,
+    ) -> Result<ChunkData<'a>, FormatError> {
         self.check_crc(index)?;
         self.chunk(index, scratch)
     }
@@ -189,7 +216,12 @@ pub struct ChunkData<'a> {
 }
 
 impl<'a> ChunkData<'a> {
-    fn new(path: &Path, index: u32, entry: &'a ChunkEntry, bytes: &'a [u8]) -> Result<ChunkData<'a>, FormatError> {
+    fn new(
+        path: &Path,
+        index: u32,
+        entry: &'a ChunkEntry,
+        bytes: &'a [u8],
+    ) -> Result<ChunkData<'a>, FormatError> {
         let sections = PayloadLayout::new(entry.strand_count, entry.point_count, entry.layout)
             .expect("checked when the table was read");
         debug_assert_eq!(bytes.len(), sections.total);
@@ -198,7 +230,8 @@ impl<'a> ChunkData<'a> {
             bytes,
             sections,
             step: quantize::step(&entry.bounds),
-            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS) as f32,
+            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS)
+                as f32,
         };
         let mut total = 0u64;
         for s in 0..entry.strand_count {
@@ -216,7 +249,10 @@ impl<'a> ChunkData<'a> {
             return Err(FormatError::invalid(
                 path,
                 Place::Chunk(index),
-                format!("strand lengths add up to {total}, the chunk holds {} points", entry.point_count),
+                format!(
+                    "strand lengths add up to {total}, the chunk holds {} points",
+                    entry.point_count
+                ),
             ));
         }
         Ok(data)
@@ -248,7 +284,11 @@ impl<'a> ChunkData<'a> {
         let mut first = 0u32;
         (0..self.entry.strand_count).map(move |index| {
             let count = self.strand_len(index);
-            let view = StrandView { index, first, count };
+            let view = StrandView {
+                index,
+                first,
+                count,
+            };
             first += count;
             view
         })

@@ -142,7 +142,9 @@ impl HairParams {
 
     /// Total (strands, points, segments) that [`generate`] will produce.
     pub fn totals(&self) -> (u64, u64, u64) {
-        let segments = self.segments_total.unwrap_or(self.strands * (self.points_per_strand as u64 - 1));
+        let segments = self
+            .segments_total
+            .unwrap_or(self.strands * (self.points_per_strand as u64 - 1));
         (self.strands, segments + self.strands, segments)
     }
 
@@ -158,28 +160,53 @@ impl HairParams {
             None if !(2..=MAX_STRAND_POINTS).contains(&self.points_per_strand) => {
                 return bad(
                     "points_per_strand",
-                    format!("must be 2 to {MAX_STRAND_POINTS}, got {}", self.points_per_strand),
+                    format!(
+                        "must be 2 to {MAX_STRAND_POINTS}, got {}",
+                        self.points_per_strand
+                    ),
                 );
             }
             Some(s) if s < self.strands => {
-                return bad("segments_total", format!("{s} segments cannot give each of {} strands one", self.strands));
+                return bad(
+                    "segments_total",
+                    format!(
+                        "{s} segments cannot give each of {} strands one",
+                        self.strands
+                    ),
+                );
             }
             Some(s) if s.div_ceil(self.strands) > max_segments => {
-                return bad("segments_total", format!("{s} segments need more than {max_segments} per strand"));
+                return bad(
+                    "segments_total",
+                    format!("{s} segments need more than {max_segments} per strand"),
+                );
             }
-            None if self.strands.checked_mul(self.points_per_strand as u64).is_none() => {
+            None if self
+                .strands
+                .checked_mul(self.points_per_strand as u64)
+                .is_none() =>
+            {
                 return bad(
                     "strands",
-                    format!("{} strands of {} points overflow", self.strands, self.points_per_strand),
+                    format!(
+                        "{} strands of {} points overflow",
+                        self.strands, self.points_per_strand
+                    ),
                 );
             }
             _ => {}
         }
         if !finite(&self.head_center) {
-            return bad("head_center", format!("must be finite, got {:?}", self.head_center));
+            return bad(
+                "head_center",
+                format!("must be finite, got {:?}", self.head_center),
+            );
         }
         if !self.head_radii.iter().all(|r| r.is_finite() && *r > 0.0) {
-            return bad("head_radii", format!("must be finite and positive, got {:?}", self.head_radii));
+            return bad(
+                "head_radii",
+                format!("must be finite and positive, got {:?}", self.head_radii),
+            );
         }
         let (lo, hi) = (self.scalp_min_polar_deg, self.scalp_max_polar_deg);
         if !(finite(&[lo, hi]) && 0.0 <= lo && lo < hi && hi <= 180.0) {
@@ -188,7 +215,10 @@ impl HairParams {
             } else {
                 "scalp_min_polar_deg"
             };
-            return bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"));
+            return bad(
+                field,
+                format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"),
+            );
         }
         let ranges: [(&'static str, f32, f32, f32); 10] = [
             ("length", self.length, f32::MIN_POSITIVE, f32::MAX),
@@ -200,7 +230,12 @@ impl HairParams {
             ("gravity", self.gravity, 0.0, 100.0),
             ("jitter", self.jitter, 0.0, f32::MAX),
             ("colour_jitter", self.colour_jitter, 0.0, 1.0),
-            ("colour", self.colour.map_or(0.0, |c| c[0].min(c[1]).min(c[2])), 0.0, f32::MAX),
+            (
+                "colour",
+                self.colour.map_or(0.0, |c| c[0].min(c[1]).min(c[2])),
+                0.0,
+                f32::MAX,
+            ),
         ];
         for (field, v, min, max) in ranges {
             if !(v.is_finite() && (min..=max).contains(&v)) {
@@ -224,9 +259,21 @@ pub fn generate<E>(
 ) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = strand::Grower::new(params);
-    let longest = params.segments_total.map_or(params.points_per_strand as u64, |s| s.div_ceil(params.strands) + 1);
-    let (mut points, mut radii) = (Vec::with_capacity(longest as usize), Vec::with_capacity(longest as usize));
-    let mut report = GenReport { strands: 0, points: 0, segments: 0, bounds: Bounds::EMPTY };
+    let longest = params
+        .segments_total
+        .map_or(params.points_per_strand as u64, |s| {
+            s.div_ceil(params.strands) + 1
+        });
+    let (mut points, mut radii) = (
+        Vec::with_capacity(longest as usize),
+        Vec::with_capacity(longest as usize),
+    );
+    let mut report = GenReport {
+        strands: 0,
+        points: 0,
+        segments: 0,
+        bounds: Bounds::EMPTY,
+    };
     for i in 0..params.strands {
         let count = params.segments_of(i) as u32 + 1;
         let colour = grower.strand(i, count, &mut points, &mut radii);
@@ -241,7 +288,11 @@ pub fn generate<E>(
 
 /// Generates `params` into the segment file `path` (written under a temporary name
 /// and renamed when whole).
-pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> Result<WriteSummary, FormatError> {
+pub fn write_file(
+    params: &HairParams,
+    path: &Path,
+    options: WriterOptions,
+) -> Result<WriteSummary, FormatError> {
     params.validate().map_err(|e| param_error(path, e))?;
     let mut writer = SegmentFileWriter::create(path, options)?;
     push_all(params, &mut writer, path)?;
@@ -249,19 +300,31 @@ pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> R
 }
 
 /// Generates `params` into an in-memory segment file called `name` and returns its bytes.
-pub fn write_memory(params: &HairParams, name: &str, options: WriterOptions) -> Result<Vec<u8>, FormatError> {
-    params.validate().map_err(|e| param_error(Path::new(name), e))?;
+pub fn write_memory(
+    params: &HairParams,
+    name: &str,
+    options: WriterOptions,
+) -> Result<Vec<u8>, FormatError> {
+    params
+        .validate()
+        .map_err(|e| param_error(Path::new(name), e))?;
     let mut writer = SegmentFileWriter::in_memory(name, options)?;
     push_all(params, &mut writer, Path::new(name))?;
     Ok(writer.finish_to_memory()?.0)
 }
 
-fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) -> Result<GenReport, FormatError> {
-    generate(params, &mut |points, radii, colour| writer.push_strand(points, RadiusSpec::PerPoint(radii), colour))
-        .map_err(|e| match e {
-            GenError::Params(e) => param_error(name, e),
-            GenError::Sink(e) => e,
-        })
+fn push_all(
+    params: &HairParams,
+    writer: &mut SegmentFileWriter,
+    name: &Path,
+) -> Result<GenReport, FormatError> {
+    generate(params, &mut |points, radii, colour| {
+        writer.push_strand(points, RadiusSpec::PerPoint(radii), colour)
+    })
+    .map_err(|e| match e {
+        GenError::Params(e) => param_error(name, e),
+        GenError::Sink(e) => e,
+    })
 }
 
 /// Bad parameters reported by the segment-file functions, which speak [`FormatError`].

@@ -50,13 +50,34 @@ pub struct Grower {
 
 impl Grower {
     pub fn new(params: &HairParams) -> Grower {
-        let (center, radii) = (Vec3::from(params.head_center), Vec3::from(params.head_radii));
-        let scalp = Scalp::new(center, radii, params.scalp_min_polar_deg, params.scalp_max_polar_deg, params.strands);
-        Grower { params: params.clone(), center, radii, scale: (radii.x + radii.y + radii.z) / 3.0, scalp }
+        let (center, radii) = (
+            Vec3::from(params.head_center),
+            Vec3::from(params.head_radii),
+        );
+        let scalp = Scalp::new(
+            center,
+            radii,
+            params.scalp_min_polar_deg,
+            params.scalp_max_polar_deg,
+            params.strands,
+        );
+        Grower {
+            params: params.clone(),
+            center,
+            radii,
+            scale: (radii.x + radii.y + radii.z) / 3.0,
+            scalp,
+        }
     }
 
     /// Grows strand `index` with `count` (>= 2) points into `points` and `radii`.
-    pub fn strand(&self, index: u64, count: u32, points: &mut Vec<Vec3>, radii: &mut Vec<f32>) -> Option<[f32; 3]> {
+    pub fn strand(
+        &self,
+        index: u64,
+        count: u32,
+        points: &mut Vec<Vec3>,
+        radii: &mut Vec<f32>,
+    ) -> Option<[f32; 3]> {
         let p = &self.params;
         let mut rng = Rng::for_strand(p.seed, index);
         // The order of the draws below is part of the file format's stability: keep it.
@@ -66,14 +87,18 @@ impl Grower {
         let lean = random_unit(&mut rng) * p.jitter;
         let phase = rng.unit() * TAU;
         let wave_axis = random_unit(&mut rng);
-        let colour = p.colour.map(|c| jitter_colour(c, p.colour_jitter, &mut rng));
+        let colour = p
+            .colour
+            .map(|c| jitter_colour(c, p.colour_jitter, &mut rng));
 
         let step = length / (count - 1) as f32;
         let bend = 1.0 - (-p.gravity * BEND_PER_METRE * step).exp();
         let shell_radii = self.radii + Vec3::splat(shell);
         let floor_radii = self.radii + Vec3::splat(self.scale * SHELL_MIN);
-        let mut dir = (root.normal + comb(root.normal) * (p.gravity * COMB) + lean).normalize_or(root.normal);
-        let mut across = (wave_axis - dir * dir.dot(wave_axis)).normalize_or(dir.any_orthonormal_vector());
+        let mut dir =
+            (root.normal + comb(root.normal) * (p.gravity * COMB) + lean).normalize_or(root.normal);
+        let mut across =
+            (wave_axis - dir * dir.dot(wave_axis)).normalize_or(dir.any_orthonormal_vector());
         let mut guide = root.position;
 
         points.clear();
@@ -162,7 +187,12 @@ mod tests {
 
     #[test]
     fn comb_is_tangent_and_parts_in_the_middle() {
-        for n in [Vec3::Y, Vec3::Z, Vec3::new(0.3, 0.8, 0.5).normalize(), Vec3::NEG_Z] {
+        for n in [
+            Vec3::Y,
+            Vec3::Z,
+            Vec3::new(0.3, 0.8, 0.5).normalize(),
+            Vec3::NEG_Z,
+        ] {
             let f = comb(n);
             assert!(f.dot(n).abs() < 1e-5);
             assert!((f.length() - 1.0).abs() < 1e-5);

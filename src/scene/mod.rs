@@ -51,11 +51,20 @@ pub struct Light {
 #[derive(Clone, Debug, PartialEq)]
 pub enum LightKind {
     /// `direction`: the way the light travels.
-    Directional { direction: DVec3 },
-    Point { position: DVec3 },
+    Directional {
+        direction: DVec3,
+    },
+    Point {
+        position: DVec3,
+    },
     /// `cone_deg`: half-angle where the light ends; `penumbra_deg`: width of the
     /// falloff inside it.
-    Spot { position: DVec3, direction: DVec3, cone_deg: f64, penumbra_deg: f64 },
+    Spot {
+        position: DVec3,
+        direction: DVec3,
+        cone_deg: f64,
+        penumbra_deg: f64,
+    },
 }
 
 /// How a light's shadows are computed.
@@ -75,7 +84,13 @@ pub struct ShadowSettings {
 
 impl Default for ShadowSettings {
     fn default() -> Self {
-        ShadowSettings { enabled: true, resolution: 1024, bias: 0.002, filter_radius: 1.5, samples: 16 }
+        ShadowSettings {
+            enabled: true,
+            resolution: 1024,
+            bias: 0.002,
+            filter_radius: 1.5,
+            samples: 16,
+        }
     }
 }
 
@@ -84,11 +99,20 @@ impl Light {
     pub fn source(&self, origin: DVec3) -> LightSource {
         let intensity = self.intensity;
         match self.kind {
-            LightKind::Directional { direction } => {
-                LightSource::Directional { direction: direction.normalize().as_vec3(), intensity }
-            }
-            LightKind::Point { position } => LightSource::Point { position: (position - origin).as_vec3(), intensity },
-            LightKind::Spot { position, direction, cone_deg, penumbra_deg } => LightSource::Spot {
+            LightKind::Directional { direction } => LightSource::Directional {
+                direction: direction.normalize().as_vec3(),
+                intensity,
+            },
+            LightKind::Point { position } => LightSource::Point {
+                position: (position - origin).as_vec3(),
+                intensity,
+            },
+            LightKind::Spot {
+                position,
+                direction,
+                cone_deg,
+                penumbra_deg,
+            } => LightSource::Spot {
                 position: (position - origin).as_vec3(),
                 direction: direction.normalize().as_vec3(),
                 intensity,
@@ -130,7 +154,11 @@ pub struct Transform {
 
 impl Default for Transform {
     fn default() -> Self {
-        Transform { translate: DVec3::ZERO, rotate: DQuat::IDENTITY, scale: DVec3::ONE }
+        Transform {
+            translate: DVec3::ZERO,
+            rotate: DQuat::IDENTITY,
+            scale: DVec3::ONE,
+        }
     }
 }
 
