@@ -19,7 +19,7 @@ use std::time::Instant;
 /// (paper), --strands scales that total in proportion unless --segments-total or
 /// --points-per-strand is given.
 #[derive(Parser, Debug)]
-#[command(name = "hairgen", version)]
+#[command(name = "hairgen", version, allow_negative_numbers = true)]
 struct Cli {
     /// The segment file to write.
     #[arg(short, long, value_name = "OUT.hsf")]
@@ -52,10 +52,10 @@ struct Cli {
     #[arg(long, conflicts_with = "head_radii")]
     head_radius: Option<f32>,
     /// Ellipsoid head semi-axes in metres.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     head_radii: Option<[f32; 3]>,
     /// Linear RGB colour stored per strand.
-    #[arg(long, value_name = "R,G,B", value_parser = parse_vec3)]
+    #[arg(long, value_name = "R,G,B", value_parser = parse_vec3, allow_hyphen_values = true)]
     colour: Option<[f32; 3]>,
     /// Chunk compression: raw, zstd or zstd:LEVEL (1-22).
     #[arg(long, value_name = "CODEC", value_parser = parse_codec)]

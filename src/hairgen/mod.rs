@@ -103,6 +103,14 @@ pub struct ParamError {
     pub what: String,
 }
 
+/// The range a parameter must lie in.
+#[derive(Clone, Copy)]
+enum Want {
+    Positive,
+    NonNegative,
+    Within(f32, f32),
+}
+
 /// What [`generate`] produced.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GenReport {
@@ -190,27 +198,38 @@ impl HairParams {
             };
             return bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"));
         }
-        let ranges: [(&'static str, f32, f32, f32); 10] = [
-            ("length", self.length, f32::MIN_POSITIVE, f32::MAX),
-            ("length_jitter", self.length_jitter, 0.0, 0.99),
-            ("radius", self.radius, f32::MIN_POSITIVE, f32::MAX),
-            ("tip_radius_scale", self.tip_radius_scale, 0.0, f32::MAX),
-            ("wave_amplitude", self.wave_amplitude, 0.0, f32::MAX),
-            ("wave_frequency", self.wave_frequency, 0.0, f32::MAX),
-            ("gravity", self.gravity, 0.0, 100.0),
-            ("jitter", self.jitter, 0.0, f32::MAX),
-            ("colour_jitter", self.colour_jitter, 0.0, 1.0),
-            ("colour", self.colour.map_or(0.0, |c| c[0].min(c[1]).min(c[2])), 0.0, f32::MAX),
+        use Want::*;
+        let checks = [
+            ("length", self.length, Positive),
+            ("length_jitter", self.length_jitter, Within(0.0, 0.99)),
+            ("radius", self.radius, Positive),
+            ("tip_radius_scale", self.tip_radius_scale, NonNegative),
+            ("wave_amplitude", self.wave_amplitude, NonNegative),
+            ("wave_frequency", self.wave_frequency, NonNegative),
+            ("gravity", self.gravity, Within(0.0, 100.0)),
+            ("jitter", self.jitter, NonNegative),
+            ("colour_jitter", self.colour_jitter, Within(0.0, 1.0)),
         ];
-        for (field, v, min, max) in ranges {
-            if !(v.is_finite() && (min..=max).contains(&v)) {
-                return bad(field, format!("must be in [{min}, {max}], got {v}"));
+        for (field, v, want) in checks {
+            let ok = v.is_finite()
+                && match want {
+                    Positive => v > 0.0,
+                    NonNegative => v >= 0.0,
+                    Within(lo, hi) => (lo..=hi).contains(&v),
+                };
+            if !ok {
+                let need = match want {
+                    Positive => "a positive number".to_string(),
+                    NonNegative => "a number >= 0".to_string(),
+                    Within(lo, hi) => format!("in [{lo}, {hi}]"),
+                };
+                return bad(field, format!("must be {need}, got {v}"));
             }
         }
         if let Some(c) = self.colour
-            && !finite(&c)
+            && !c.iter().all(|v| v.is_finite() && *v >= 0.0)
         {
-            return bad("colour", format!("must be finite, got {c:?}"));
+            return bad("colour", format!("must be three finite numbers >= 0, got {c:?}"));
         }
         Ok(())
     }

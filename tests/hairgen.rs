@@ -1,0 +1,186 @@
+//! The generator through its public API, the segment file it writes, and the command.
+
+use glam::Vec3;
+use hairblend::format::{Codec, SegmentFile, WriterOptions};
+use hairblend::hairgen::{self, GenError, HairParams, PAPER_SEGMENTS, PAPER_STRANDS, Style};
+use std::process::Command;
+
+fn tiny() -> HairParams {
+    HairParams::preset("tiny").unwrap()
+}
+
+fn small_window() -> WriterOptions {
+    WriterOptions { chunk_points: 4096, window_points: 20_000, ..Default::default() }
+}
+
+#[test]
+fn paper_preset_counts_match_the_paper() {
+    let p = HairParams::preset("paper").unwrap();
+    let (mut strands, mut segments) = (0u64, 0u64);
+    let report = hairgen::generate::<()>(&p, &mut |pts, _, _| {
+        strands += 1;
+        segments += pts.len() as u64 - 1;
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!((strands, segments), (101_608, 810_326));
+    assert_eq!((report.strands, report.segments), (PAPER_STRANDS, PAPER_SEGMENTS));
+    assert_eq!(p.head_radii, [0.1; 3]);
+    assert_eq!(p.radius, 3.5e-5);
+}
+
+#[test]
+fn paper_file_header_holds_the_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("paper.hsf");
+    let p = HairParams::preset("paper").unwrap();
+    let summary = hairgen::write_file(&p, &path, WriterOptions::default()).unwrap();
+    let file = SegmentFile::open(&path).unwrap();
+    let h = file.header();
+    assert_eq!((h.strand_count, h.segment_count, h.point_count), (101_608, 810_326, 101_608 + 810_326));
+    assert_eq!((summary.strands, summary.segments), (101_608, 810_326));
+    assert_eq!(summary.bytes, std::fs::metadata(&path).unwrap().len());
+    assert!((h.min_radius - 3.5e-5).abs() < 1e-9 && (h.max_radius - 3.5e-5).abs() < 1e-9);
+    file.verify().unwrap();
+    // Nothing is left under a temporary name.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn same_seed_gives_the_same_bytes_and_another_seed_other_bytes() {
+    let p = HairParams { strands: 3000, ..HairParams::default() };
+    let a = hairgen::write_memory(&p, "a.hsf", small_window()).unwrap();
+    let b = hairgen::write_memory(&p, "b.hsf", small_window()).unwrap();
+    assert_eq!(a, b);
+    let c = hairgen::write_memory(&HairParams { seed: 7, ..p.clone() }, "c.hsf", small_window()).unwrap();
+    assert_eq!(a.len(), c.len());
+    assert_ne!(a, c);
+}
+
+#[test]
+fn output_does_not_depend_on_the_thread_count() {
+    // The writer encodes chunks in parallel; the generator is per strand. Neither may leak scheduling.
+    let p = HairParams { strands: 2000, style: Style::Curly, ..HairParams::default() };
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| hairgen::write_memory(&p, "t.hsf", small_window()).unwrap())
+    };
+    assert_eq!(run(1), run(4));
+}
+
+#[test]
+fn written_points_stay_outside_the_head_and_roots_on_the_cap() {
+    let p = HairParams { colour: Some([0.3, 0.2, 0.1]), ..tiny() };
+    let bytes =
+        hairgen::write_memory(&p, "tiny.hsf", WriterOptions { codec: Codec::Zstd(3), ..small_window() }).unwrap();
+    let file = SegmentFile::from_bytes(bytes, "tiny.hsf").unwrap();
+    assert_eq!(file.header().strand_count, p.strands);
+    let (c, r) = (Vec3::from(p.head_center), Vec3::from(p.head_radii));
+    let (mut scratch, mut pts) = (Vec::new(), Vec::new());
+    for k in 0..file.chunks().len() {
+        let chunk = file.chunk(k, &mut scratch).unwrap();
+        // Quantization moves a point by at most half a step of the chunk box.
+        let tolerance = chunk.entry.bounds.extent().max_element() / 65535.0 / r.min_element();
+        for s in chunk.strands() {
+            chunk.strand_points(s, &mut pts);
+            assert!(pts.iter().all(|q| q.is_finite() && ((*q - c) / r).length() >= 1.0 - 2.0 * tolerance));
+            let root = ((pts[0] - c) / r).normalize();
+            assert!(root.y.acos().to_degrees() <= p.scalp_max_polar_deg + 0.1);
+            assert!((chunk.radius(s.first) - p.radius).abs() <= p.radius * 1e-4);
+            assert!(chunk.colour(s.index).is_some());
+        }
+    }
+}
+
+#[test]
+fn bad_parameters_are_refused_before_a_file_appears() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.hsf");
+    let e = hairgen::write_file(&HairParams { points_per_strand: 1, ..tiny() }, &path, WriterOptions::default())
+        .unwrap_err();
+    assert!(e.to_string().contains("points_per_strand"), "{e}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    let r = hairgen::generate::<()>(&HairParams { radius: f32::NAN, ..tiny() }, &mut |_, _, _| Ok(()));
+    assert!(matches!(r, Err(GenError::Params(e)) if e.field == "radius"));
+}
+
+#[test]
+fn memory_does_not_grow_with_the_strand_count() {
+    // Two million strands into a sink that only counts. The generator hands every strand
+    // over in the same two buffers, so it cannot be accumulating strands behind the sink.
+    let p = HairParams { strands: 2_000_000, points_per_strand: 3, ..tiny() };
+    let (mut count, mut buffers) = (0u64, None);
+    hairgen::generate::<()>(&p, &mut |pts, radii, _| {
+        let here = (pts.as_ptr() as usize, radii.as_ptr() as usize);
+        assert_eq!(*buffers.get_or_insert(here), here);
+        count += 1;
+        Ok(())
+    })
+    .unwrap();
+    assert_eq!(count, 2_000_000);
+}
+
+fn hairgen_cmd(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hairgen")).args(args).output().unwrap()
+}
+
+#[test]
+fn cli_writes_a_file_with_the_requested_counts() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cli.hsf");
+    let o = out.to_str().unwrap();
+    let run =
+        hairgen_cmd(&["-o", o, "--preset", "tiny", "--strands", "123", "--points-per-strand", "5", "--seed", "3"]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("123 strands") && stdout.contains("615 points") && stdout.contains("492 segments"));
+    let h = SegmentFile::open(&out).unwrap().header().clone();
+    assert_eq!((h.strand_count, h.point_count), (123, 615));
+    let same = hairgen::write_memory(
+        &HairParams { strands: 123, points_per_strand: 5, seed: 3, ..tiny() },
+        "x.hsf",
+        WriterOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(std::fs::read(&out).unwrap(), same, "the command writes what the library writes");
+}
+
+#[test]
+fn cli_scales_the_paper_total_with_strands_and_compresses() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("paper.hsf");
+    let args = ["-o", out.to_str().unwrap(), "--preset", "paper", "--strands", "1000", "--compress", "zstd:5"];
+    let run = hairgen_cmd(&args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let file = SegmentFile::open(&out).unwrap();
+    // 810,326 / 101,608 segments per strand, rounded: 7,975 for 1,000 strands.
+    assert_eq!((file.header().strand_count, file.header().segment_count), (1000, 7975));
+    assert!(file.chunks().iter().any(|c| c.codec.name() == "zstd"));
+}
+
+#[test]
+fn cli_rejects_bad_flags_with_a_nonzero_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("bad.hsf");
+    let o = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 9] = [
+        (&["--points-per-strand", "1"], "points-per-strand"),
+        (&["--strands", "0"], "strands"),
+        (&["--radius", "-1"], "radius"),
+        (&["--gravity", "nan"], "gravity"),
+        (&["--style", "frizzy"], "style"),
+        (&["--head-radii", "0.1,0.1"], "head-radii"),
+        (&["--compress", "lz4"], "compress"),
+        (&["--preset", "bald"], "preset"),
+        (&["--chunk-points", "1"], "chunk-points"),
+    ];
+    for (args, flag) in cases {
+        let run = hairgen_cmd(&[&["-o", o], args].concat());
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{args:?} was accepted");
+        assert!(stderr.contains(flag), "{args:?}: {stderr}");
+    }
+    assert!(!hairgen_cmd(&["--preset", "tiny"]).status.success(), "no output path");
+    assert!(!hairgen_cmd(&["-o", o, "--points-per-strand", "4", "--segments-total", "9"]).status.success());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a refused run wrote nothing");
+}
