@@ -9,15 +9,16 @@
 //!   reuses (no allocation per strand once they fit the longest strand), so a
 //!   billion segments cost the memory of a few strands plus the writer's window.
 //! - Determinism: strand `i` is a pure function of the parameters and `(seed, i)`
-//!   through a hand-written SplitMix64 ([`rng`] says why not a crate), so the same
-//!   parameters give the same strands bit for bit, in any order, on any thread
-//!   count. (Across platforms only up to the platform's `sin`/`cos`/`exp`.)
+//!   through a hand-written SplitMix64 (`hairgen/rng.rs` says why not a crate), so
+//!   the same parameters give the same strands bit for bit, in any order, on any
+//!   thread count. (Across platforms only up to the platform's `sin`/`cos`/`exp`.)
 //! - Counts: strand `i` has `points_per_strand` points, or, with `segments_total`,
 //!   `floor(S/N)` or `floor(S/N) + 1` segments spread evenly by index so the total
 //!   is exactly `S` (the paper's 810,326 segments on 101,608 hairs).
 //! - Geometry (metres, Y up, face toward +Z): roots on the head ellipsoid inside
-//!   the scalp cap (see [`scalp`]); every other point outside the ellipsoid; root
-//!   radius exactly `radius`, tapering linearly to `radius * tip_radius_scale`.
+//!   the scalp cap (`hairgen/scalp.rs`: a jittered Fibonacci lattice, the face left
+//!   bare); every other point outside the ellipsoid; root radius exactly `radius`,
+//!   tapering linearly to `radius * tip_radius_scale`.
 //!
 //! Cost: O(points) time, a few square roots and one sine per point; O(longest
 //! strand) memory.
