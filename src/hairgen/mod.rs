@@ -21,8 +21,11 @@
 //!   tapering linearly to `radius * tip_radius_scale`.
 //!
 //! Cost: O(points) time, a few square roots and one sine per point; O(longest
-//! strand) memory.
+//! strand) memory. [`generate_parallel`] gives the same strands in the same order,
+//! grown on rayon's threads in bounded batches (a few megabytes); [`write_file`]
+//! and [`write_memory`] use it.
 
+mod batch;
 mod presets;
 mod rng;
 mod scalp;
@@ -30,6 +33,7 @@ mod strand;
 #[cfg(test)]
 mod tests;
 
+pub use batch::generate_parallel;
 pub use presets::{PAPER_SEGMENTS, PAPER_STRANDS, PRESET_NAMES};
 pub use scalp::FACE_POLAR_DEG;
 pub use strand::SHELL_MIN;
@@ -246,17 +250,26 @@ pub fn generate<E>(
     let grower = strand::Grower::new(params);
     let longest = params.segments_total.map_or(params.points_per_strand as u64, |s| s.div_ceil(params.strands) + 1);
     let (mut points, mut radii) = (Vec::with_capacity(longest as usize), Vec::with_capacity(longest as usize));
-    let mut report = GenReport { strands: 0, points: 0, segments: 0, bounds: Bounds::EMPTY };
+    let mut report = GenReport::EMPTY;
     for i in 0..params.strands {
-        let count = params.segments_of(i) as u32 + 1;
-        let colour = grower.strand(i, count, &mut points, &mut radii);
-        points.iter().for_each(|&p| report.bounds.extend(p));
-        report.strands += 1;
-        report.points += count as u64;
-        report.segments += count as u64 - 1;
+        points.clear();
+        radii.clear();
+        let colour = grower.strand(i, params.segments_of(i) as u32 + 1, &mut points, &mut radii);
+        report.add(&points);
         sink(&points, &radii, colour).map_err(GenError::Sink)?;
     }
     Ok(report)
+}
+
+impl GenReport {
+    const EMPTY: GenReport = GenReport { strands: 0, points: 0, segments: 0, bounds: Bounds::EMPTY };
+
+    fn add(&mut self, points: &[Vec3]) {
+        points.iter().for_each(|&p| self.bounds.extend(p));
+        self.strands += 1;
+        self.points += points.len() as u64;
+        self.segments += points.len() as u64 - 1;
+    }
 }
 
 /// Generates `params` into the segment file `path` (written under a temporary name
@@ -277,11 +290,12 @@ pub fn write_memory(params: &HairParams, name: &str, options: WriterOptions) -> 
 }
 
 fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) -> Result<GenReport, FormatError> {
-    generate(params, &mut |points, radii, colour| writer.push_strand(points, RadiusSpec::PerPoint(radii), colour))
-        .map_err(|e| match e {
-            GenError::Params(e) => param_error(name, e),
-            GenError::Sink(e) => e,
-        })
+    let mut push =
+        |points: &[Vec3], radii: &[f32], colour| writer.push_strand(points, RadiusSpec::PerPoint(radii), colour);
+    generate_parallel(params, &mut push).map_err(|e| match e {
+        GenError::Params(e) => param_error(name, e),
+        GenError::Sink(e) => e,
+    })
 }
 
 /// Bad parameters reported by the segment-file functions, which speak [`FormatError`].

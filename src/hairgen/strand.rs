@@ -2,9 +2,8 @@
 //! a wave or curl displaced across it.
 //!
 //! Input: validated [`HairParams`], a strand index and its point count. Output: the
-//! strand's points and radii in caller-owned buffers (cleared and refilled, so one
-//! pair of buffers serves every strand: no allocation per strand once they have
-//! grown to the longest strand), and its colour. Cost: O(points), a few square
+//! strand's points and radii appended to caller-owned buffers (which the caller
+//! reuses: no allocation per strand once they have grown), and its colour. Cost: O(points), a few square
 //! roots and one sine per point.
 //!
 //! Invariants: the root is on the head ellipsoid inside the scalp cap; every other
@@ -55,7 +54,7 @@ impl Grower {
         Grower { params: params.clone(), center, radii, scale: (radii.x + radii.y + radii.z) / 3.0, scalp }
     }
 
-    /// Grows strand `index` with `count` (>= 2) points into `points` and `radii`.
+    /// Grows strand `index` with `count` (>= 2) points, appending them to `points` and `radii`.
     pub fn strand(&self, index: u64, count: u32, points: &mut Vec<Vec3>, radii: &mut Vec<f32>) -> Option<[f32; 3]> {
         let p = &self.params;
         let mut rng = Rng::for_strand(p.seed, index);
@@ -76,8 +75,6 @@ impl Grower {
         let mut across = (wave_axis - dir * dir.dot(wave_axis)).normalize_or(dir.any_orthonormal_vector());
         let mut guide = root.position;
 
-        points.clear();
-        radii.clear();
         points.push(root.position);
         radii.push(p.radius);
         for k in 1..count {

@@ -108,6 +108,32 @@ fn generate_reuses_one_pair_of_buffers() {
 }
 
 #[test]
+fn parallel_generation_gives_the_same_calls_in_the_same_order() {
+    let p = HairParams { strands: 5000, segments_total: Some(5000 * 9 + 1234), style: Style::Wavy, ..tiny() };
+    let want = collect(&p);
+    for threads in [1, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let mut got = Vec::new();
+        let report = pool
+            .install(|| {
+                generate_parallel::<()>(&p, &mut |pts, r, c| {
+                    got.push((pts.to_vec(), r.to_vec(), c));
+                    Ok(())
+                })
+            })
+            .unwrap();
+        assert!(got == want, "{threads} threads");
+        assert_eq!((report.strands, report.segments), (5000, 5000 * 9 + 1234));
+    }
+    let mut seen = 0;
+    let r = generate_parallel(&p, &mut |_, _, _| {
+        seen += 1;
+        if seen == 3000 { Err("full") } else { Ok(()) }
+    });
+    assert!(matches!(r, Err(GenError::Sink("full"))) && seen == 3000);
+}
+
+#[test]
 fn sink_errors_stop_generation() {
     let mut seen = 0;
     let r = generate(&tiny(), &mut |_, _, _| {
