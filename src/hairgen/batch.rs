@@ -56,7 +56,7 @@ pub fn generate_parallel<E>(
     params.validate().map_err(GenError::Params)?;
     let grower = Grower::new(params);
     let (_, points, _) = params.totals();
-    let per_part = (BATCH_POINTS * params.strands / points).max(1);
+    let per_part = (BATCH_POINTS as u128 * params.strands as u128 / points as u128).max(1) as u64;
     let mut parts: Vec<Part> = (0..rayon::current_num_threads() * PARTS_PER_THREAD).map(|_| Part::default()).collect();
     let mut report = GenReport::EMPTY;
     let mut next = 0;

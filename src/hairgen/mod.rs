@@ -141,22 +141,24 @@ impl HairParams {
         presets::preset(name)
     }
 
-    /// The number of segments of strand `index` (valid parameters assumed).
+    /// The number of segments of strand `index` (meaningful for valid parameters).
     pub fn segments_of(&self, index: u64) -> u64 {
         match self.segments_total {
-            None => self.points_per_strand as u64 - 1,
+            None => (self.points_per_strand as u64).saturating_sub(1),
             Some(total) => {
-                let (n, i) = (self.strands as u128, index as u128);
+                let (n, i) = (self.strands.max(1) as u128, index as u128);
                 let (base, extra) = (total as u128 / n, total as u128 % n);
                 (base + (i + 1) * extra / n - i * extra / n) as u64
             }
         }
     }
 
-    /// Total (strands, points, segments) that [`generate`] will produce.
+    /// Total (strands, points, segments) that [`generate`] will produce (for
+    /// valid parameters; saturating otherwise).
     pub fn totals(&self) -> (u64, u64, u64) {
-        let segments = self.segments_total.unwrap_or(self.strands * (self.points_per_strand as u64 - 1));
-        (self.strands, segments + self.strands, segments)
+        let per_strand = (self.points_per_strand as u64).saturating_sub(1);
+        let segments = self.segments_total.unwrap_or(self.strands.saturating_mul(per_strand));
+        (self.strands, segments.saturating_add(self.strands), segments)
     }
 
     /// Checks every field, naming the first one out of range.
@@ -177,7 +179,7 @@ impl HairParams {
             Some(s) if s < self.strands => {
                 return bad("segments_total", format!("{s} segments cannot give each of {} strands one", self.strands));
             }
-            Some(s) if s.div_ceil(self.strands) > max_segments => {
+            Some(s) if s.div_ceil(self.strands) > max_segments || s.checked_add(self.strands).is_none() => {
                 return bad("segments_total", format!("{s} segments need more than {max_segments} per strand"));
             }
             None if self.strands.checked_mul(self.points_per_strand as u64).is_none() => {

@@ -67,6 +67,8 @@ fn validate_names_the_bad_field() {
         ("points_per_strand", HairParams { points_per_strand: 1, ..tiny() }),
         ("segments_total", HairParams { segments_total: Some(10), ..tiny() }),
         ("segments_total", HairParams { strands: 1, segments_total: Some(1 << 40), ..tiny() }),
+        ("segments_total", HairParams { strands: 1 << 62, segments_total: Some(u64::MAX), ..tiny() }),
+        ("strands", HairParams { strands: u64::MAX, points_per_strand: 3, ..tiny() }),
         ("head_center", HairParams { head_center: [0.0, f32::NAN, 0.0], ..tiny() }),
         ("head_radii", HairParams { head_radii: [0.1, 0.0, 0.1], ..tiny() }),
         ("scalp_max_polar_deg", HairParams { scalp_max_polar_deg: 200.0, ..tiny() }),
