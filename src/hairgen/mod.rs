@@ -163,48 +163,8 @@ impl HairParams {
 
     /// Checks every field, naming the first one out of range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let bad = |field, what: String| Err(ParamError { field, what });
-        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
-        if self.strands == 0 {
-            return bad("strands", "must be at least 1".into());
-        }
-        let max_segments = MAX_STRAND_POINTS as u64 - 1;
-        match self.segments_total {
-            None if !(2..=MAX_STRAND_POINTS).contains(&self.points_per_strand) => {
-                return bad(
-                    "points_per_strand",
-                    format!("must be 2 to {MAX_STRAND_POINTS}, got {}", self.points_per_strand),
-                );
-            }
-            Some(s) if s < self.strands => {
-                return bad("segments_total", format!("{s} segments cannot give each of {} strands one", self.strands));
-            }
-            Some(s) if s.div_ceil(self.strands) > max_segments || s.checked_add(self.strands).is_none() => {
-                return bad("segments_total", format!("{s} segments need more than {max_segments} per strand"));
-            }
-            None if self.strands.checked_mul(self.points_per_strand as u64).is_none() => {
-                return bad(
-                    "strands",
-                    format!("{} strands of {} points overflow", self.strands, self.points_per_strand),
-                );
-            }
-            _ => {}
-        }
-        if !finite(&self.head_center) {
-            return bad("head_center", format!("must be finite, got {:?}", self.head_center));
-        }
-        if !self.head_radii.iter().all(|r| r.is_finite() && *r > 0.0) {
-            return bad("head_radii", format!("must be finite and positive, got {:?}", self.head_radii));
-        }
-        let (lo, hi) = (self.scalp_min_polar_deg, self.scalp_max_polar_deg);
-        if !(finite(&[lo, hi]) && 0.0 <= lo && lo < hi && hi <= 180.0) {
-            let field = if lo.is_finite() && (0.0..180.0).contains(&lo) {
-                "scalp_max_polar_deg"
-            } else {
-                "scalp_min_polar_deg"
-            };
-            return bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"));
-        }
+        self.check_counts()?;
+        self.check_head()?;
         use Want::*;
         let checks = [
             ("length", self.length, Positive),
@@ -218,27 +178,69 @@ impl HairParams {
             ("colour_jitter", self.colour_jitter, Within(0.0, 1.0)),
         ];
         for (field, v, want) in checks {
-            let ok = v.is_finite()
-                && match want {
-                    Positive => v > 0.0,
-                    NonNegative => v >= 0.0,
-                    Within(lo, hi) => (lo..=hi).contains(&v),
-                };
-            if !ok {
-                let need = match want {
-                    Positive => "a positive number".to_string(),
-                    NonNegative => "a number >= 0".to_string(),
-                    Within(lo, hi) => format!("in [{lo}, {hi}]"),
-                };
-                return bad(field, format!("must be {need}, got {v}"));
+            want.check(field, v)?;
+        }
+        match self.colour {
+            Some(c) if !c.iter().all(|v| v.is_finite() && *v >= 0.0) => {
+                bad("colour", format!("must be three finite numbers >= 0, got {c:?}"))
             }
+            _ => Ok(()),
         }
-        if let Some(c) = self.colour
-            && !c.iter().all(|v| v.is_finite() && *v >= 0.0)
-        {
-            return bad("colour", format!("must be three finite numbers >= 0, got {c:?}"));
+    }
+
+    fn check_counts(&self) -> Result<(), ParamError> {
+        let (n, k) = (self.strands, self.points_per_strand);
+        let max_segments = MAX_STRAND_POINTS as u64 - 1;
+        match self.segments_total {
+            _ if n == 0 => bad("strands", "must be at least 1".into()),
+            None if !(2..=MAX_STRAND_POINTS).contains(&k) => {
+                bad("points_per_strand", format!("must be 2 to {MAX_STRAND_POINTS}, got {k}"))
+            }
+            None if n.checked_mul(k as u64).is_none() => bad("strands", format!("{n} strands of {k} points overflow")),
+            Some(s) if s < n => bad("segments_total", format!("{s} segments cannot give each of {n} strands one")),
+            Some(s) if s.div_ceil(n) > max_segments => {
+                bad("segments_total", format!("{s} segments need more than {max_segments} per strand"))
+            }
+            Some(s) if s.checked_add(n).is_none() => bad("segments_total", format!("{s} segments overflow")),
+            _ => Ok(()),
         }
-        Ok(())
+    }
+
+    fn check_head(&self) -> Result<(), ParamError> {
+        if !self.head_center.iter().all(|x| x.is_finite()) {
+            return bad("head_center", format!("must be finite, got {:?}", self.head_center));
+        }
+        if !self.head_radii.iter().all(|r| r.is_finite() && *r > 0.0) {
+            return bad("head_radii", format!("must be finite and positive, got {:?}", self.head_radii));
+        }
+        let (lo, hi) = (self.scalp_min_polar_deg, self.scalp_max_polar_deg);
+        if (0.0..180.0).contains(&lo) && lo < hi && hi <= 180.0 {
+            return Ok(());
+        }
+        let field = if (0.0..180.0).contains(&lo) { "scalp_max_polar_deg" } else { "scalp_min_polar_deg" };
+        bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"))
+    }
+}
+
+fn bad(field: &'static str, what: String) -> Result<(), ParamError> {
+    Err(ParamError { field, what })
+}
+
+impl Want {
+    fn check(self, field: &'static str, v: f32) -> Result<(), ParamError> {
+        let ok = v.is_finite()
+            && match self {
+                Want::Positive => v > 0.0,
+                Want::NonNegative => v >= 0.0,
+                Want::Within(lo, hi) => (lo..=hi).contains(&v),
+            };
+        let need = match self {
+            _ if ok => return Ok(()),
+            Want::Positive => "a positive number".to_string(),
+            Want::NonNegative => "a number >= 0".to_string(),
+            Want::Within(lo, hi) => format!("in [{lo}, {hi}]"),
+        };
+        bad(field, format!("must be {need}, got {v}"))
     }
 }
 
