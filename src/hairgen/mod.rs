@@ -9,19 +9,23 @@
 //!   reuses (no allocation per strand once they fit the longest strand), so a
 //!   billion segments cost the memory of a few strands plus the writer's window.
 //! - Determinism: strand `i` is a pure function of the parameters and `(seed, i)`
-//!   through a hand-written SplitMix64 ([`rng`] says why not a crate), so the same
-//!   parameters give the same strands bit for bit, in any order, on any thread
-//!   count. (Across platforms only up to the platform's `sin`/`cos`/`exp`.)
+//!   through a hand-written SplitMix64 (`hairgen/rng.rs` says why not a crate), so
+//!   the same parameters give the same strands bit for bit, in any order, on any
+//!   thread count. (Across platforms only up to the platform's `sin`/`cos`/`exp`.)
 //! - Counts: strand `i` has `points_per_strand` points, or, with `segments_total`,
 //!   `floor(S/N)` or `floor(S/N) + 1` segments spread evenly by index so the total
 //!   is exactly `S` (the paper's 810,326 segments on 101,608 hairs).
 //! - Geometry (metres, Y up, face toward +Z): roots on the head ellipsoid inside
-//!   the scalp cap (see [`scalp`]); every other point outside the ellipsoid; root
-//!   radius exactly `radius`, tapering linearly to `radius * tip_radius_scale`.
+//!   the scalp cap (`hairgen/scalp.rs`: a jittered Fibonacci lattice, the face left
+//!   bare); every other point outside the ellipsoid; root radius exactly `radius`,
+//!   tapering linearly to `radius * tip_radius_scale`.
 //!
 //! Cost: O(points) time, a few square roots and one sine per point; O(longest
-//! strand) memory.
+//! strand) memory. [`generate_parallel`] gives the same strands in the same order,
+//! grown on rayon's threads in bounded batches (a few megabytes); [`write_file`]
+//! and [`write_memory`] use it.
 
+mod batch;
 mod presets;
 mod rng;
 mod scalp;
@@ -29,6 +33,7 @@ mod strand;
 #[cfg(test)]
 mod tests;
 
+pub use batch::generate_parallel;
 pub use presets::{PAPER_SEGMENTS, PAPER_STRANDS, PRESET_NAMES};
 pub use scalp::FACE_POLAR_DEG;
 pub use strand::SHELL_MIN;
@@ -103,6 +108,14 @@ pub struct ParamError {
     pub what: String,
 }
 
+/// The range a parameter must lie in.
+#[derive(Clone, Copy)]
+enum Want {
+    Positive,
+    NonNegative,
+    Within(f32, f32),
+}
+
 /// What [`generate`] produced.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GenReport {
@@ -128,126 +141,106 @@ impl HairParams {
         presets::preset(name)
     }
 
-    /// The number of segments of strand `index` (valid parameters assumed).
+    /// The number of segments of strand `index` (meaningful for valid parameters).
     pub fn segments_of(&self, index: u64) -> u64 {
         match self.segments_total {
-            None => self.points_per_strand as u64 - 1,
+            None => (self.points_per_strand as u64).saturating_sub(1),
             Some(total) => {
-                let (n, i) = (self.strands as u128, index as u128);
+                let (n, i) = (self.strands.max(1) as u128, index as u128);
                 let (base, extra) = (total as u128 / n, total as u128 % n);
                 (base + (i + 1) * extra / n - i * extra / n) as u64
             }
         }
     }
 
-    /// Total (strands, points, segments) that [`generate`] will produce.
+    /// Total (strands, points, segments) that [`generate`] will produce (for
+    /// valid parameters; saturating otherwise).
     pub fn totals(&self) -> (u64, u64, u64) {
-        let segments = self
-            .segments_total
-            .unwrap_or(self.strands * (self.points_per_strand as u64 - 1));
-        (self.strands, segments + self.strands, segments)
+        let per_strand = (self.points_per_strand as u64).saturating_sub(1);
+        let segments = self.segments_total.unwrap_or(self.strands.saturating_mul(per_strand));
+        (self.strands, segments.saturating_add(self.strands), segments)
     }
 
     /// Checks every field, naming the first one out of range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        let bad = |field, what: String| Err(ParamError { field, what });
-        let finite = |v: &[f32]| v.iter().all(|x| x.is_finite());
-        if self.strands == 0 {
-            return bad("strands", "must be at least 1".into());
+        self.check_counts()?;
+        self.check_head()?;
+        use Want::*;
+        let checks = [
+            ("length", self.length, Positive),
+            ("length_jitter", self.length_jitter, Within(0.0, 0.99)),
+            ("radius", self.radius, Positive),
+            ("tip_radius_scale", self.tip_radius_scale, NonNegative),
+            ("wave_amplitude", self.wave_amplitude, NonNegative),
+            ("wave_frequency", self.wave_frequency, NonNegative),
+            ("gravity", self.gravity, Within(0.0, 100.0)),
+            ("jitter", self.jitter, NonNegative),
+            ("colour_jitter", self.colour_jitter, Within(0.0, 1.0)),
+        ];
+        for (field, v, want) in checks {
+            want.check(field, v)?;
         }
+        match self.colour {
+            Some(c) if !c.iter().all(|v| v.is_finite() && *v >= 0.0) => {
+                bad("colour", format!("must be three finite numbers >= 0, got {c:?}"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn check_counts(&self) -> Result<(), ParamError> {
+        let (n, k) = (self.strands, self.points_per_strand);
         let max_segments = MAX_STRAND_POINTS as u64 - 1;
         match self.segments_total {
-            None if !(2..=MAX_STRAND_POINTS).contains(&self.points_per_strand) => {
-                return bad(
-                    "points_per_strand",
-                    format!(
-                        "must be 2 to {MAX_STRAND_POINTS}, got {}",
-                        self.points_per_strand
-                    ),
-                );
+            _ if n == 0 => bad("strands", "must be at least 1".into()),
+            None if !(2..=MAX_STRAND_POINTS).contains(&k) => {
+                bad("points_per_strand", format!("must be 2 to {MAX_STRAND_POINTS}, got {k}"))
             }
-            Some(s) if s < self.strands => {
-                return bad(
-                    "segments_total",
-                    format!(
-                        "{s} segments cannot give each of {} strands one",
-                        self.strands
-                    ),
-                );
+            None if n.checked_mul(k as u64).is_none() => bad("strands", format!("{n} strands of {k} points overflow")),
+            Some(s) if s < n => bad("segments_total", format!("{s} segments cannot give each of {n} strands one")),
+            Some(s) if s.div_ceil(n) > max_segments => {
+                bad("segments_total", format!("{s} segments need more than {max_segments} per strand"))
             }
-            Some(s) if s.div_ceil(self.strands) > max_segments => {
-                return bad(
-                    "segments_total",
-                    format!("{s} segments need more than {max_segments} per strand"),
-                );
-            }
-            None if self
-                .strands
-                .checked_mul(self.points_per_strand as u64)
-                .is_none() =>
-            {
-                return bad(
-                    "strands",
-                    format!(
-                        "{} strands of {} points overflow",
-                        self.strands, self.points_per_strand
-                    ),
-                );
-            }
-            _ => {}
+            Some(s) if s.checked_add(n).is_none() => bad("segments_total", format!("{s} segments overflow")),
+            _ => Ok(()),
         }
-        if !finite(&self.head_center) {
-            return bad(
-                "head_center",
-                format!("must be finite, got {:?}", self.head_center),
-            );
+    }
+
+    fn check_head(&self) -> Result<(), ParamError> {
+        if !self.head_center.iter().all(|x| x.is_finite()) {
+            return bad("head_center", format!("must be finite, got {:?}", self.head_center));
         }
         if !self.head_radii.iter().all(|r| r.is_finite() && *r > 0.0) {
-            return bad(
-                "head_radii",
-                format!("must be finite and positive, got {:?}", self.head_radii),
-            );
+            return bad("head_radii", format!("must be finite and positive, got {:?}", self.head_radii));
         }
         let (lo, hi) = (self.scalp_min_polar_deg, self.scalp_max_polar_deg);
-        if !(finite(&[lo, hi]) && 0.0 <= lo && lo < hi && hi <= 180.0) {
-            let field = if lo.is_finite() && (0.0..180.0).contains(&lo) {
-                "scalp_max_polar_deg"
-            } else {
-                "scalp_min_polar_deg"
+        if (0.0..180.0).contains(&lo) && lo < hi && hi <= 180.0 {
+            return Ok(());
+        }
+        let field = if (0.0..180.0).contains(&lo) { "scalp_max_polar_deg" } else { "scalp_min_polar_deg" };
+        bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"))
+    }
+}
+
+fn bad(field: &'static str, what: String) -> Result<(), ParamError> {
+    Err(ParamError { field, what })
+}
+
+impl Want {
+    fn check(self, field: &'static str, v: f32) -> Result<(), ParamError> {
+        let ok = v.is_finite()
+            && match self {
+                Want::Positive => v > 0.0,
+                Want::NonNegative => v >= 0.0,
+                Want::Within(lo, hi) => (lo..=hi).contains(&v),
             };
-            return bad(
-                field,
-                format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"),
-            );
-        }
-        let ranges: [(&'static str, f32, f32, f32); 10] = [
-            ("length", self.length, f32::MIN_POSITIVE, f32::MAX),
-            ("length_jitter", self.length_jitter, 0.0, 0.99),
-            ("radius", self.radius, f32::MIN_POSITIVE, f32::MAX),
-            ("tip_radius_scale", self.tip_radius_scale, 0.0, f32::MAX),
-            ("wave_amplitude", self.wave_amplitude, 0.0, f32::MAX),
-            ("wave_frequency", self.wave_frequency, 0.0, f32::MAX),
-            ("gravity", self.gravity, 0.0, 100.0),
-            ("jitter", self.jitter, 0.0, f32::MAX),
-            ("colour_jitter", self.colour_jitter, 0.0, 1.0),
-            (
-                "colour",
-                self.colour.map_or(0.0, |c| c[0].min(c[1]).min(c[2])),
-                0.0,
-                f32::MAX,
-            ),
-        ];
-        for (field, v, min, max) in ranges {
-            if !(v.is_finite() && (min..=max).contains(&v)) {
-                return bad(field, format!("must be in [{min}, {max}], got {v}"));
-            }
-        }
-        if let Some(c) = self.colour
-            && !finite(&c)
-        {
-            return bad("colour", format!("must be finite, got {c:?}"));
-        }
-        Ok(())
+        let need = match self {
+            _ if ok => return Ok(()),
+            Want::Positive => "a positive number".to_string(),
+            Want::NonNegative => "a number >= 0".to_string(),
+            Want::Within(lo, hi) => format!("in [{lo}, {hi}]"),
+        };
+        bad(field, format!("must be {need}, got {v}"))
     }
 }
 
@@ -259,40 +252,33 @@ pub fn generate<E>(
 ) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = strand::Grower::new(params);
-    let longest = params
-        .segments_total
-        .map_or(params.points_per_strand as u64, |s| {
-            s.div_ceil(params.strands) + 1
-        });
-    let (mut points, mut radii) = (
-        Vec::with_capacity(longest as usize),
-        Vec::with_capacity(longest as usize),
-    );
-    let mut report = GenReport {
-        strands: 0,
-        points: 0,
-        segments: 0,
-        bounds: Bounds::EMPTY,
-    };
+    let longest = params.segments_total.map_or(params.points_per_strand as u64, |s| s.div_ceil(params.strands) + 1);
+    let (mut points, mut radii) = (Vec::with_capacity(longest as usize), Vec::with_capacity(longest as usize));
+    let mut report = GenReport::EMPTY;
     for i in 0..params.strands {
-        let count = params.segments_of(i) as u32 + 1;
-        let colour = grower.strand(i, count, &mut points, &mut radii);
-        points.iter().for_each(|&p| report.bounds.extend(p));
-        report.strands += 1;
-        report.points += count as u64;
-        report.segments += count as u64 - 1;
+        points.clear();
+        radii.clear();
+        let colour = grower.strand(i, params.segments_of(i) as u32 + 1, &mut points, &mut radii);
+        report.add(&points);
         sink(&points, &radii, colour).map_err(GenError::Sink)?;
     }
     Ok(report)
 }
 
+impl GenReport {
+    const EMPTY: GenReport = GenReport { strands: 0, points: 0, segments: 0, bounds: Bounds::EMPTY };
+
+    fn add(&mut self, points: &[Vec3]) {
+        points.iter().for_each(|&p| self.bounds.extend(p));
+        self.strands += 1;
+        self.points += points.len() as u64;
+        self.segments += points.len() as u64 - 1;
+    }
+}
+
 /// Generates `params` into the segment file `path` (written under a temporary name
 /// and renamed when whole).
-pub fn write_file(
-    params: &HairParams,
-    path: &Path,
-    options: WriterOptions,
-) -> Result<WriteSummary, FormatError> {
+pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> Result<WriteSummary, FormatError> {
     params.validate().map_err(|e| param_error(path, e))?;
     let mut writer = SegmentFileWriter::create(path, options)?;
     push_all(params, &mut writer, path)?;
@@ -300,28 +286,17 @@ pub fn write_file(
 }
 
 /// Generates `params` into an in-memory segment file called `name` and returns its bytes.
-pub fn write_memory(
-    params: &HairParams,
-    name: &str,
-    options: WriterOptions,
-) -> Result<Vec<u8>, FormatError> {
-    params
-        .validate()
-        .map_err(|e| param_error(Path::new(name), e))?;
+pub fn write_memory(params: &HairParams, name: &str, options: WriterOptions) -> Result<Vec<u8>, FormatError> {
+    params.validate().map_err(|e| param_error(Path::new(name), e))?;
     let mut writer = SegmentFileWriter::in_memory(name, options)?;
     push_all(params, &mut writer, Path::new(name))?;
     Ok(writer.finish_to_memory()?.0)
 }
 
-fn push_all(
-    params: &HairParams,
-    writer: &mut SegmentFileWriter,
-    name: &Path,
-) -> Result<GenReport, FormatError> {
-    generate(params, &mut |points, radii, colour| {
-        writer.push_strand(points, RadiusSpec::PerPoint(radii), colour)
-    })
-    .map_err(|e| match e {
+fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) -> Result<GenReport, FormatError> {
+    let mut push =
+        |points: &[Vec3], radii: &[f32], colour| writer.push_strand(points, RadiusSpec::PerPoint(radii), colour);
+    generate_parallel(params, &mut push).map_err(|e| match e {
         GenError::Params(e) => param_error(name, e),
         GenError::Sink(e) => e,
     })
