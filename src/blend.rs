@@ -48,13 +48,7 @@ impl TileImage {
             let row = (y * plate.width) as usize;
             rgba.extend_from_slice(&plate.rgba[row + rect.x0 as usize..row + rect.x1 as usize]);
         }
-        TileImage {
-            rect,
-            rgba,
-            hair_alpha: vec![0.0; w * h],
-            hair_depth: vec![NO_HAIR; w * h],
-            fragments: 0,
-        }
+        TileImage { rect, rgba, hair_alpha: vec![0.0; w * h], hair_depth: vec![NO_HAIR; w * h], fragments: 0 }
     }
 
     pub fn width(&self) -> u32 {
@@ -80,76 +74,71 @@ fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragm
             return;
         }
         let index = ((y - rect.y0) * w + (x - rect.x0)) as usize;
-        f(Fragment {
-            index,
-            alpha: area.min(1.0),
-            colour: c0.lerp(c1, t),
-            depth,
-        });
+        f(Fragment { index, alpha: area.min(1.0), colour: c0.lerp(c1, t), depth });
     });
 }
 
-/// Blends one tile. `records` must be the tile's records in drawing order.
-pub fn blend_tile(
-    rect: PixelRect,
-    records: &[Record],
-    plate: &Plate,
+/// Blends one tile from a stream of its records in drawing order: back to front
+/// for [`Compositing::Over`], front to back for [`Compositing::Under`] (the project
+/// stage orders the keys to match). Memory is the tile's own buffers, whatever the
+/// number of records.
+pub struct TileBlender<'p> {
+    tile: TileImage,
+    plate: &'p Plate,
     mode: Compositing,
-) -> TileImage {
-    let mut tile = TileImage::from_plate(rect, plate);
-    if records.is_empty() {
-        return tile;
+    /// Front-to-back accumulation (premultiplied colour and alpha) for *under*.
+    under: Vec<[f32; 4]>,
+}
+
+impl<'p> TileBlender<'p> {
+    pub fn new(rect: PixelRect, plate: &'p Plate, mode: Compositing) -> TileBlender<'p> {
+        let tile = TileImage::from_plate(rect, plate);
+        let under = match mode {
+            Compositing::Over => Vec::new(),
+            Compositing::Under { .. } => vec![[0.0; 4]; tile.rgba.len()],
+        };
+        TileBlender { tile, plate, mode, under }
     }
-    match mode {
-        Compositing::Over => {
-            for r in records {
-                fragments(r, rect, plate, |f| {
-                    let (a, p) = (f.alpha, &mut tile.rgba[f.index]);
-                    let k = 1.0 - a;
-                    *p = [
-                        k * p[0] + a * f.colour.x,
-                        k * p[1] + a * f.colour.y,
-                        k * p[2] + a * f.colour.z,
-                        k * p[3] + a,
-                    ];
-                    tile.hair_alpha[f.index] = k * tile.hair_alpha[f.index] + a;
-                    tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
-                    tile.fragments += 1;
-                });
-            }
-        }
-        Compositing::Under { opaque_at } => {
-            let n = tile.rgba.len();
-            let mut acc = vec![[0.0f32; 4]; n];
-            for r in records.iter().rev() {
-                fragments(r, rect, plate, |f| {
+
+    /// Composites one record.
+    pub fn push(&mut self, r: &Record) {
+        let rect = self.tile.rect;
+        let tile = &mut self.tile;
+        match self.mode {
+            Compositing::Over => fragments(r, rect, self.plate, |f| {
+                let (a, p) = (f.alpha, &mut tile.rgba[f.index]);
+                let k = 1.0 - a;
+                *p = [k * p[0] + a * f.colour.x, k * p[1] + a * f.colour.y, k * p[2] + a * f.colour.z, k * p[3] + a];
+                tile.hair_alpha[f.index] = k * tile.hair_alpha[f.index] + a;
+                tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
+                tile.fragments += 1;
+            }),
+            Compositing::Under { opaque_at } => {
+                let acc = &mut self.under;
+                fragments(r, rect, self.plate, |f| {
                     let p = &mut acc[f.index];
                     if p[3] >= opaque_at {
                         return;
                     }
                     let k = (1.0 - p[3]) * f.alpha;
-                    *p = [
-                        p[0] + k * f.colour.x,
-                        p[1] + k * f.colour.y,
-                        p[2] + k * f.colour.z,
-                        p[3] + k,
-                    ];
+                    *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
                     tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
                     tile.fragments += 1;
-                });
-            }
-            for (i, a) in acc.iter().enumerate() {
-                let k = 1.0 - a[3];
-                let p = &mut tile.rgba[i];
-                *p = [
-                    a[0] + k * p[0],
-                    a[1] + k * p[1],
-                    a[2] + k * p[2],
-                    a[3] + k * p[3],
-                ];
-                tile.hair_alpha[i] = a[3];
+                })
             }
         }
     }
-    tile
+
+    /// The finished tile.
+    pub fn finish(mut self) -> TileImage {
+        if let Compositing::Under { .. } = self.mode {
+            for (i, a) in self.under.iter().enumerate() {
+                let k = 1.0 - a[3];
+                let p = &mut self.tile.rgba[i];
+                *p = [a[0] + k * p[0], a[1] + k * p[1], a[2] + k * p[2], a[3] + k * p[3]];
+                self.tile.hair_alpha[i] = a[3];
+            }
+        }
+        self.tile
+    }
 }

@@ -45,10 +45,7 @@ impl Camera {
             return Err(format!("fov_y_deg {} must lie in (0, 179)", self.fov_y_deg));
         }
         if self.width == 0 || self.height == 0 || self.width > 1 << 16 || self.height > 1 << 16 {
-            return Err(format!(
-                "image size {}×{} must be 1..=65536 on each side",
-                self.width, self.height
-            ));
+            return Err(format!("image size {}×{} must be 1..=65536 on each side", self.width, self.height));
         }
         Ok(())
     }
@@ -144,10 +141,7 @@ impl RasterProjection {
     #[inline]
     pub fn project(&self, p: Vec3) -> Vec2 {
         let inv_z = 1.0 / p.z;
-        Vec2::new(
-            self.center.x + p.x * inv_z * self.focal,
-            self.center.y - p.y * inv_z * self.focal,
-        )
+        Vec2::new(self.center.x + p.x * inv_z * self.focal, self.center.y - p.y * inv_z * self.focal)
     }
 }
 
@@ -183,10 +177,7 @@ mod tests {
 
     #[test]
     fn projects_the_shared_test_vectors() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/camera_vectors.json"
-        );
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/camera_vectors.json");
         let text = std::fs::read_to_string(path).expect("shared/data/camera_vectors.json");
         let vectors: Vectors = serde_json::from_str(&text).unwrap();
         assert_eq!(vectors.cameras.len(), 3);
@@ -207,12 +198,7 @@ mod tests {
                 let x = camera.width as f64 * 0.5 + q.x / q.z * focal;
                 let y = camera.height as f64 * 0.5 - q.y / q.z * focal;
                 assert!((q.z - p.z).abs() < 1e-9, "depth {} vs {}", q.z, p.z);
-                assert!(
-                    (x - p.x).abs() < 1e-6 && (y - p.y).abs() < 1e-6,
-                    "({x}, {y}) vs ({}, {})",
-                    p.x,
-                    p.y
-                );
+                assert!((x - p.x).abs() < 1e-6 && (y - p.y).abs() < 1e-6, "({x}, {y}) vs ({}, {})", p.x, p.y);
                 let r = camera.raster_projection().project(q.as_vec3());
                 assert!((r.x as f64 - p.x).abs() < 1e-3 && (r.y as f64 - p.y).abs() < 1e-3);
             }
@@ -229,13 +215,7 @@ mod tests {
             width: 640,
             height: 360,
         };
-        let back = Camera::from_exr_matrices(
-            camera.camera_from_world(),
-            camera.ndc_from_world(),
-            640,
-            360,
-        )
-        .unwrap();
+        let back = Camera::from_exr_matrices(camera.camera_from_world(), camera.ndc_from_world(), 640, 360).unwrap();
         let p = DVec3::new(0.3, -0.2, 0.7);
         let a = camera.camera_from_world().transform_point3(p);
         let b = back.camera_from_world().transform_point3(p);

@@ -37,16 +37,9 @@ impl Poly {
 
     /// Keeps the part with `coord(axis) ≥ bound` (`keep_above`) or `≤ bound`.
     fn clip(&self, axis: usize, bound: f32, keep_above: bool) -> Poly {
-        let mut out = Poly {
-            v: [Vec2::ZERO; 12],
-            n: 0,
-        };
+        let mut out = Poly { v: [Vec2::ZERO; 12], n: 0 };
         let side = |p: Vec2| {
-            if keep_above {
-                p[axis] - bound
-            } else {
-                bound - p[axis]
-            }
+            if keep_above { p[axis] - bound } else { bound - p[axis] }
         };
         for i in 0..self.n {
             let (a, b) = (self.v[i], self.v[(i + 1) % self.n]);
@@ -154,12 +147,7 @@ pub fn segment_coverage(
 mod tests {
     use super::*;
 
-    const ALL: PixelRect = PixelRect {
-        x0: 0,
-        y0: 0,
-        x1: 1 << 16,
-        y1: 1 << 16,
-    };
+    const ALL: PixelRect = PixelRect { x0: 0, y0: 0, x1: 1 << 16, y1: 1 << 16 };
 
     fn total(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect) -> f64 {
         let mut sum = 0.0f64;
@@ -188,18 +176,11 @@ mod tests {
         // Horizontal hair 3 px wide centred on y = 10.25 spans [8.75, 11.75]: rows 9
         // and 10 are inside, rows 8 and 11 covered a quarter and three quarters.
         let mut rows = std::collections::BTreeMap::new();
-        segment_coverage(
-            Vec2::new(0.0, 10.25),
-            Vec2::new(20.0, 10.25),
-            1.5,
-            1.5,
-            ALL,
-            |x, y, a, _| {
-                if x == 10 {
-                    rows.insert(y, a);
-                }
-            },
-        );
+        segment_coverage(Vec2::new(0.0, 10.25), Vec2::new(20.0, 10.25), 1.5, 1.5, ALL, |x, y, a, _| {
+            if x == 10 {
+                rows.insert(y, a);
+            }
+        });
         let want = [(8, 0.25), (9, 1.0), (10, 1.0), (11, 0.75)];
         assert_eq!(rows.len(), 4, "{rows:?}");
         for (y, a) in want {
@@ -209,24 +190,12 @@ mod tests {
 
     #[test]
     fn the_rectangle_restricts_pixels_and_the_parameter_runs_along() {
-        let rect = PixelRect {
-            x0: 4,
-            y0: 0,
-            x1: 8,
-            y1: 8,
-        };
+        let rect = PixelRect { x0: 4, y0: 0, x1: 8, y1: 8 };
         let mut ts = Vec::new();
-        segment_coverage(
-            Vec2::new(0.0, 2.5),
-            Vec2::new(16.0, 2.5),
-            0.1,
-            0.1,
-            rect,
-            |x, _, _, t| {
-                assert!((4..8).contains(&x));
-                ts.push((x, t));
-            },
-        );
+        segment_coverage(Vec2::new(0.0, 2.5), Vec2::new(16.0, 2.5), 0.1, 0.1, rect, |x, _, _, t| {
+            assert!((4..8).contains(&x));
+            ts.push((x, t));
+        });
         assert_eq!(ts.len(), 4);
         for (x, t) in ts {
             assert!((t - (x as f32 + 0.5) / 16.0).abs() < 1e-5);
@@ -246,20 +215,6 @@ mod tests {
         let p = Vec2::new(3.0, 3.0);
         assert_eq!(total(p, p, 1.0, 1.0, ALL), 0.0);
         assert_eq!(total(p, Vec2::new(f32::NAN, 1.0), 1.0, 1.0, ALL), 0.0);
-        assert!(
-            total(
-                p,
-                Vec2::new(1e30, 1.0),
-                1.0,
-                1.0,
-                PixelRect {
-                    x0: 0,
-                    y0: 0,
-                    x1: 64,
-                    y1: 64
-                }
-            )
-            .is_finite()
-        );
+        assert!(total(p, Vec2::new(1e30, 1.0), 1.0, 1.0, PixelRect { x0: 0, y0: 0, x1: 64, y1: 64 }).is_finite());
     }
 }

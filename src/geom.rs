@@ -11,10 +11,7 @@ pub struct Bounds {
 
 impl Bounds {
     /// The box that contains nothing; `extend` grows it.
-    pub const EMPTY: Bounds = Bounds {
-        min: Vec3::splat(f32::INFINITY),
-        max: Vec3::splat(f32::NEG_INFINITY),
-    };
+    pub const EMPTY: Bounds = Bounds { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
 
     pub fn new(min: Vec3, max: Vec3) -> Bounds {
         Bounds { min, max }
@@ -30,26 +27,16 @@ impl Bounds {
     }
 
     pub fn union(&self, other: &Bounds) -> Bounds {
-        Bounds {
-            min: self.min.min(other.min),
-            max: self.max.max(other.max),
-        }
+        Bounds { min: self.min.min(other.min), max: self.max.max(other.max) }
     }
 
     /// The box grown by `r` on every side.
     pub fn grown(&self, r: f32) -> Bounds {
-        Bounds {
-            min: self.min - Vec3::splat(r),
-            max: self.max + Vec3::splat(r),
-        }
+        Bounds { min: self.min - Vec3::splat(r), max: self.max + Vec3::splat(r) }
     }
 
     pub fn extent(&self) -> Vec3 {
-        if self.is_empty() {
-            Vec3::ZERO
-        } else {
-            self.max - self.min
-        }
+        if self.is_empty() { Vec3::ZERO } else { self.max - self.min }
     }
 
     pub fn center(&self) -> Vec3 {

@@ -24,6 +24,7 @@ pub mod format;
 pub mod geom;
 pub mod hairgen;
 pub mod import;
+pub mod memory;
 pub mod mesh;
 pub mod mmap;
 pub mod output;
@@ -37,5 +38,7 @@ pub mod setup;
 pub mod shading;
 pub mod shadow;
 pub mod sort;
+pub mod spill;
+pub mod write;
 
 pub use error::Place;

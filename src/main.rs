@@ -4,15 +4,12 @@ use clap::{Parser, Subcommand};
 use hairblend::blend::Compositing;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::{self, Scene};
+use hairblend::write::{ExrStream, FrameSink, PngStream, Tee};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(
-    name = "hairblend",
-    version,
-    about = "Render explicit hair strands by pixel blending and shadow buffers"
-)]
+#[command(name = "hairblend", version, about = "Render explicit hair strands by pixel blending and shadow buffers")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -68,6 +65,15 @@ struct RenderArgs {
     /// Write each light's composite shadow buffer as an EXR depth map into this folder.
     #[arg(long)]
     shadow_maps: Option<PathBuf>,
+    /// Memory for everything that grows with the hair, e.g. 256MiB (default: a quarter of RAM, at most 1 GiB).
+    #[arg(long, value_parser = hairblend::memory::parse_size)]
+    mem_budget: Option<u64>,
+    /// Where sort spills go (default: the system temporary folder).
+    #[arg(long)]
+    tmp_dir: Option<PathBuf>,
+    /// Fail rather than spill more than this many bytes, e.g. 10G.
+    #[arg(long, value_parser = hairblend::memory::parse_size)]
+    spill_limit: Option<u64>,
 }
 
 /// Validated render settings and what to do with the result.
@@ -99,10 +105,7 @@ impl RenderArgs {
             return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
         }
         if !(self.opaque_at > 0.0 && self.opaque_at <= 1.0) {
-            return Err(format!(
-                "--opaque-at {}: must lie in (0, 1]",
-                self.opaque_at
-            ));
+            return Err(format!("--opaque-at {}: must lie in (0, 1]", self.opaque_at));
         }
         let mut scene = load_scene(self.scene.as_ref())?;
         if let Some(w) = self.width {
@@ -111,51 +114,34 @@ impl RenderArgs {
         if let Some(h) = self.height {
             scene.camera.height = h;
         }
-        scene
-            .camera
-            .validate()
-            .map_err(|e| format!("--width/--height: {e}"))?;
-        let compositing = if self.under {
-            Compositing::Under {
-                opaque_at: self.opaque_at,
-            }
-        } else {
-            Compositing::Over
-        };
+        scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
+        let compositing = if self.under { Compositing::Under { opaque_at: self.opaque_at } } else { Compositing::Over };
         let settings = RenderSettings {
             threads: self.threads,
             tile_size: self.tile_size,
             compositing,
             plate: self.plate,
             shadow_maps: self.shadow_maps,
+            mem_budget: self.mem_budget.unwrap_or_else(hairblend::memory::default_budget),
+            tmp_dir: self.tmp_dir,
+            spill_limit: self.spill_limit,
         };
-        Ok(RenderJob {
-            scene,
-            settings,
-            output: self.output,
-            png: self.png,
-            stats: self.stats,
-            half: self.half,
-        })
+        Ok(RenderJob { scene, settings, output: self.output, png: self.png, stats: self.stats, half: self.half })
     }
 }
 
 fn run_render(job: RenderJob) -> Result<RenderStats, String> {
-    let (frame, mut stats) =
-        hairblend::render::render(&job.scene, &job.settings).map_err(|e| e.to_string())?;
-    let t = std::time::Instant::now();
-    hairblend::output::write_exr(&frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
+    let camera = hairblend::render::frame_camera(&job.scene, &job.settings).map_err(|e| e.to_string())?;
+    let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
+    sinks.push(Box::new(ExrStream::create(&job.output, &camera, job.half, &[]).map_err(|e| e.to_string())?));
     if let Some(png) = &job.png {
-        hairblend::output::write_png(&frame, png).map_err(|e| e.to_string())?;
+        sinks.push(Box::new(PngStream::create(png, camera.width, camera.height).map_err(|e| e.to_string())?));
     }
-    stats.seconds.write = t.elapsed().as_secs_f64();
+    let stats = hairblend::render::render_to(&job.scene, &job.settings, &mut Tee(sinks)).map_err(|e| e.to_string())?;
     if let Some(path) = &job.stats {
         let json = serde_json::to_string_pretty(&stats).expect("stats serialize");
         hairblend::output::write_atomically(path, |tmp| {
-            std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io {
-                path: tmp.into(),
-                source,
-            })
+            std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: tmp.into(), source })
         })
         .map_err(|e| e.to_string())?;
     }
@@ -175,27 +161,15 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
         c.width,
         c.height
     );
-    println!(
-        "ambient: {:?}  background: {:?}",
-        scene.ambient.to_array(),
-        scene.background
-    );
+    println!("ambient: {:?}  background: {:?}", scene.ambient.to_array(), scene.background);
     for l in &scene.lights {
         let s = &l.shadow;
         let shadow = if s.enabled {
-            format!(
-                "shadow {}² bias {} filter {} px × {} samples",
-                s.resolution, s.bias, s.filter_radius, s.samples
-            )
+            format!("shadow {}² bias {} filter {} px × {} samples", s.resolution, s.bias, s.filter_radius, s.samples)
         } else {
             "no shadow".into()
         };
-        println!(
-            "light {}: {:?} intensity {:?}, {shadow}",
-            l.name,
-            l.kind,
-            l.intensity.to_array()
-        );
+        println!("light {}: {:?} intensity {:?}, {shadow}", l.name, l.kind, l.intensity.to_array());
     }
     for h in &scene.hair {
         let hd = h.file.header();
@@ -220,6 +194,9 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Ctrl-C and SIGTERM stop the render at its next check; it then removes its
+    // temporary files and spills before exiting with an error.
+    let _ = ctrlc::set_handler(hairblend::render::request_stop);
     let result = match cli.command {
         Command::Render(args) => args.validate().and_then(|job| {
             let output = job.output.clone();
@@ -230,7 +207,7 @@ fn main() -> ExitCode {
                     s.width,
                     s.height,
                     s.project.segments_drawn,
-                    s.seconds.total + s.seconds.write
+                    s.seconds.total
                 )
             })
         }),

@@ -22,16 +22,9 @@ pub struct Mesh {
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{}: {place}: {what}", path.display())]
-    Invalid {
-        path: PathBuf,
-        place: Place,
-        what: String,
-    },
+    Invalid { path: PathBuf, place: Place, what: String },
 }
 
 /// Most triangles an OBJ mesh may have (bounds memory for hostile files).
@@ -47,11 +40,7 @@ impl Mesh {
             let theta = std::f32::consts::PI * i as f32 / rings as f32;
             for j in 0..=segments {
                 let phi = std::f32::consts::TAU * j as f32 / segments as f32;
-                let n = Vec3::new(
-                    theta.sin() * phi.cos(),
-                    theta.cos(),
-                    theta.sin() * phi.sin(),
-                );
+                let n = Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
                 mesh.positions.push(n * radius);
                 mesh.normals.push(n);
             }
@@ -78,27 +67,15 @@ impl Mesh {
         let a = n.any_orthonormal_vector();
         let b = n.cross(a);
         let h = size * 0.5;
-        let positions = vec![
-            point + (a + b) * h,
-            point + (a - b) * h,
-            point + (-a - b) * h,
-            point + (-a + b) * h,
-        ];
-        Mesh {
-            positions,
-            normals: vec![n; 4],
-            triangles: vec![[0, 1, 2], [0, 2, 3]],
-        }
+        let positions = vec![point + (a + b) * h, point + (a - b) * h, point + (-a - b) * h, point + (-a + b) * h];
+        Mesh { positions, normals: vec![n; 4], triangles: vec![[0, 1, 2], [0, 2, 3]] }
     }
 
     /// Reads the triangles of an OBJ file (`v`, `vn`, `f`; polygons are fanned;
     /// other statements are ignored). Vertex normals are averaged face normals,
     /// weighted by area, when the file gives none.
     pub fn load_obj(path: &Path) -> Result<Mesh, MeshError> {
-        let file = std::fs::File::open(path).map_err(|source| MeshError::Io {
-            path: path.into(),
-            source,
-        })?;
+        let file = std::fs::File::open(path).map_err(|source| MeshError::Io { path: path.into(), source })?;
         let mut reader = std::io::BufReader::new(file);
         let mut mesh = Mesh::default();
         let mut line = Vec::new();
@@ -108,40 +85,27 @@ impl Mesh {
             number += 1;
             let n = std::io::Read::take(&mut reader, 1 << 20)
                 .read_until(b'\n', &mut line)
-                .map_err(|source| MeshError::Io {
-                    path: path.into(),
-                    source,
-                })?;
+                .map_err(|source| MeshError::Io { path: path.into(), source })?;
             if n == 0 {
                 break;
             }
-            let bad = |what: String| MeshError::Invalid {
-                path: path.into(),
-                place: Place::Line(number),
-                what,
-            };
+            let bad = |what: String| MeshError::Invalid { path: path.into(), place: Place::Line(number), what };
             let text = std::str::from_utf8(&line).map_err(|_| bad("not UTF-8 text".into()))?;
             let mut words = text.split_whitespace();
             match words.next() {
-                Some("v") => mesh
-                    .positions
-                    .push(parse_vec3(&mut words).ok_or_else(|| bad("expected `v x y z`".into()))?),
+                Some("v") => {
+                    mesh.positions.push(parse_vec3(&mut words).ok_or_else(|| bad("expected `v x y z`".into()))?)
+                }
                 Some("f") => {
-                    let corners: Vec<u32> = words
-                        .map(|w| resolve_index(w, mesh.positions.len()))
-                        .collect::<Option<_>>()
-                        .ok_or_else(|| {
-                            bad(format!(
-                                "face index out of range (have {} vertices)",
-                                mesh.positions.len()
-                            ))
-                        })?;
+                    let corners: Vec<u32> =
+                        words.map(|w| resolve_index(w, mesh.positions.len())).collect::<Option<_>>().ok_or_else(
+                            || bad(format!("face index out of range (have {} vertices)", mesh.positions.len())),
+                        )?;
                     if corners.len() < 3 {
                         return Err(bad("a face needs at least three vertices".into()));
                     }
                     for k in 1..corners.len() - 1 {
-                        mesh.triangles
-                            .push([corners[0], corners[k], corners[k + 1]]);
+                        mesh.triangles.push([corners[0], corners[k], corners[k + 1]]);
                     }
                     if mesh.triangles.len() > MAX_OBJ_TRIANGLES {
                         return Err(bad(format!("more than {MAX_OBJ_TRIANGLES} triangles")));
@@ -181,10 +145,7 @@ pub fn smooth_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
             normals[i as usize] += n;
         }
     }
-    normals
-        .into_iter()
-        .map(|n| n.normalize_or(Vec3::Y))
-        .collect()
+    normals.into_iter().map(|n| n.normalize_or(Vec3::Y)).collect()
 }
 
 #[cfg(test)]

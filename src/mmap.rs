@@ -38,10 +38,7 @@ impl MappedFile {
             // error, not a wrong memory access in safe code.
             Some(unsafe { memmap2::Mmap::map(&file)? })
         };
-        Ok(MappedFile {
-            map,
-            path: path.to_path_buf(),
-        })
+        Ok(MappedFile { map, path: path.to_path_buf() })
     }
 
     /// The file's bytes.

@@ -13,8 +13,8 @@
 use crate::camera::Camera;
 use crate::plate::Plate;
 use exr::prelude::{
-    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image, Layer, LayerAttributes,
-    ReadChannels, ReadLayers, Text, WritableImage, f16, read,
+    AnyChannel, AnyChannels, Encoding, FlatSamples, Image, Layer, LayerAttributes, ReadChannels, ReadLayers,
+    WritableImage, read,
 };
 use glam::DMat4;
 use std::path::{Path, PathBuf};
@@ -40,10 +40,7 @@ pub struct Frame {
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{}: {what}", path.display())]
     Exr { path: PathBuf, what: String },
     #[error("{}: {what}", path.display())]
@@ -51,69 +48,30 @@ pub enum ImageError {
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
-    move |source| ImageError::Io {
-        path: path.into(),
-        source,
-    }
+    move |source| ImageError::Io { path: path.into(), source }
 }
 
 /// Extra header text attributes (e.g. an input fingerprint).
 pub type ExtraAttributes<'a> = &'a [(&'a str, String)];
 
 /// Writes `frame` to `path` as OpenEXR, through a temporary name.
-pub fn write_exr(
-    frame: &Frame,
-    path: &Path,
-    half: bool,
-    extra: ExtraAttributes<'_>,
-) -> Result<(), ImageError> {
-    let size = (frame.width as usize, frame.height as usize);
-    let colour = |f: &dyn Fn(&[f32; 4]) -> f32| -> FlatSamples {
-        let v: Vec<f32> = frame.rgba.iter().map(f).collect();
-        if half {
-            FlatSamples::F16(v.into_iter().map(f16::from_f32).collect())
-        } else {
-            FlatSamples::F32(v)
-        }
-    };
-    let depth = |d: &[f32]| {
-        FlatSamples::F32(
-            d.iter()
-                .map(|&z| if z.is_finite() { z } else { FAR_DEPTH })
-                .collect(),
-        )
-    };
-    let hair_alpha = if half {
-        FlatSamples::F16(frame.hair_alpha.iter().map(|&a| f16::from_f32(a)).collect())
-    } else {
-        FlatSamples::F32(frame.hair_alpha.clone())
-    };
-    let channels = AnyChannels::sort(smallvec::smallvec![
-        AnyChannel::new("R", colour(&|p| p[0])),
-        AnyChannel::new("G", colour(&|p| p[1])),
-        AnyChannel::new("B", colour(&|p| p[2])),
-        AnyChannel::new("A", colour(&|p| p[3])),
-        AnyChannel::new("Z", depth(&frame.scene_depth)),
-        AnyChannel::new("hair.A", hair_alpha),
-        AnyChannel::new("hair.Z", depth(&frame.hair_depth)),
-    ]);
-    let mut attributes = LayerAttributes::default();
-    attributes.world_to_camera = Some(imath_matrix(&frame.camera.camera_from_world()));
-    attributes.world_to_normalized_device = Some(imath_matrix(&frame.camera.ndc_from_world()));
-    attributes.software_name = Some(Text::from(concat!("hairblend ", env!("CARGO_PKG_VERSION"))));
-    for (k, v) in extra {
-        attributes
-            .other
-            .insert(Text::from(*k), AttributeValue::Text(Text::from(v.as_str())));
-    }
-    let layer = Layer::new(size, attributes, Encoding::SMALL_LOSSLESS, channels);
-    let image = Image::from_layer(layer);
-    write_atomically(path, |tmp| {
-        image.write().to_file(tmp).map_err(|e| ImageError::Exr {
-            path: path.into(),
-            what: e.to_string(),
-        })
-    })
+pub fn write_exr(frame: &Frame, path: &Path, half: bool, extra: ExtraAttributes<'_>) -> Result<(), ImageError> {
+    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut sink = crate::write::ExrStream::create(path, &frame.camera, half, &extra)?;
+    write_frame(frame, &mut sink)
+}
+
+/// Sends a whole frame to a sink as one band.
+fn write_frame(frame: &Frame, sink: &mut dyn crate::write::FrameSink) -> Result<(), ImageError> {
+    sink.row(crate::write::TileRow {
+        y0: 0,
+        y1: frame.height,
+        rgba: frame.rgba.clone(),
+        hair_alpha: frame.hair_alpha.clone(),
+        hair_depth: frame.hair_depth.clone(),
+        scene_depth: frame.scene_depth.clone(),
+    })?;
+    sink.finish()
 }
 
 /// A glam (column-vector) transform as an Imath row-vector matrix, row-major.
@@ -126,10 +84,7 @@ fn from_imath(m: &[f32; 16]) -> DMat4 {
 }
 
 /// Runs `write(tmp)` and renames `tmp` to `path`; removes `tmp` on failure.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&Path) -> Result<(), ImageError>,
-) -> Result<(), ImageError> {
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), ImageError>) -> Result<(), ImageError> {
     let tmp = crate::format::temporary_name(path);
     let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(io(path)));
     if result.is_err() {
@@ -138,41 +93,10 @@ pub fn write_atomically(
     result
 }
 
-/// Linear to sRGB-encoded 8 bit.
-fn srgb8(v: f32) -> u8 {
-    let v = if v.is_finite() {
-        v.clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let s = if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    };
-    (s * 255.0 + 0.5) as u8
-}
-
 /// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over black).
 pub fn write_png(frame: &Frame, path: &Path) -> Result<(), ImageError> {
-    let mut bytes = Vec::with_capacity(frame.rgba.len() * 3);
-    for p in &frame.rgba {
-        bytes.extend_from_slice(&[srgb8(p[0]), srgb8(p[1]), srgb8(p[2])]);
-    }
-    write_atomically(path, |tmp| {
-        let file = std::fs::File::create(tmp).map_err(io(tmp))?;
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), frame.width, frame.height);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        let png_err = |e: png::EncodingError| ImageError::Exr {
-            path: path.into(),
-            what: e.to_string(),
-        };
-        let mut w = enc.write_header().map_err(png_err)?;
-        w.write_image_data(&bytes).map_err(png_err)?;
-        w.finish().map_err(png_err)
-    })
+    let mut sink = crate::write::PngStream::create(path, frame.width, frame.height)?;
+    write_frame(frame, &mut sink)
 }
 
 /// A plate read from an EXR, and the camera its header names, if any.
@@ -195,31 +119,14 @@ pub fn read_plate(path: &Path) -> Result<LoadedPlate, ImageError> {
         .first_valid_layer()
         .all_attributes()
         .from_file(path)
-        .map_err(|e| ImageError::Exr {
-            path: path.into(),
-            what: e.to_string(),
-        })?;
+        .map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })?;
     let layer = &image.layer_data;
     let (w, h) = (layer.size.0, layer.size.1);
-    let find = |names: &[&str]| {
-        layer
-            .channel_data
-            .list
-            .iter()
-            .find(|c| names.iter().any(|n| c.name.eq_case_insensitive(n)))
-    };
-    let bad = |what: String| ImageError::Invalid {
-        path: path.into(),
-        what,
-    };
+    let find =
+        |names: &[&str]| layer.channel_data.list.iter().find(|c| names.iter().any(|n| c.name.eq_case_insensitive(n)));
+    let bad = |what: String| ImageError::Invalid { path: path.into(), what };
     let values = |c: &AnyChannel<FlatSamples>| c.sample_data.values_as_f32().collect::<Vec<f32>>();
-    let [r, g, b] = ["R", "G", "B"].map(|n| {
-        find(&[
-            n,
-            &format!("Combined.{n}"),
-            &format!("ViewLayer.Combined.{n}"),
-        ])
-    });
+    let [r, g, b] = ["R", "G", "B"].map(|n| find(&[n, &format!("Combined.{n}"), &format!("ViewLayer.Combined.{n}")]));
     let (Some(r), Some(g), Some(b)) = (r, g, b) else {
         return Err(bad("no R, G and B channels".into()));
     };
@@ -233,42 +140,16 @@ pub fn read_plate(path: &Path) -> Result<LoadedPlate, ImageError> {
     let (r, g, b, z) = (values(r), values(g), values(b), values(depth));
     let finite = |v: f32| if v.is_finite() { v } else { 0.0 };
     let rgba = (0..w * h)
-        .map(|i| {
-            [
-                finite(r[i]),
-                finite(g[i]),
-                finite(b[i]),
-                a.as_ref().map_or(1.0, |a| finite(a[i])),
-            ]
-        })
+        .map(|i| [finite(r[i]), finite(g[i]), finite(b[i]), a.as_ref().map_or(1.0, |a| finite(a[i]))])
         .collect();
     // Renderers mark empty depth with huge values; anything non-finite is "far".
-    let depth = z
-        .iter()
-        .map(|&d| {
-            if d.is_finite() && d < FAR_DEPTH {
-                d
-            } else {
-                f32::INFINITY
-            }
-        })
-        .collect();
+    let depth = z.iter().map(|&d| if d.is_finite() && d < FAR_DEPTH { d } else { f32::INFINITY }).collect();
     let attrs = &layer.attributes;
     let camera = match (attrs.world_to_camera, attrs.world_to_normalized_device) {
-        (Some(c), Some(n)) => {
-            Camera::from_exr_matrices(from_imath(&c), from_imath(&n), w as u32, h as u32)
-        }
+        (Some(c), Some(n)) => Camera::from_exr_matrices(from_imath(&c), from_imath(&n), w as u32, h as u32),
         _ => None,
     };
-    Ok(LoadedPlate {
-        plate: Plate {
-            width: w as u32,
-            height: h as u32,
-            rgba,
-            depth,
-        },
-        camera,
-    })
+    Ok(LoadedPlate { plate: Plate { width: w as u32, height: h as u32, rgba, depth }, camera })
 }
 
 /// Writes a depth map (e.g. a composite shadow buffer) as a one-channel EXR with its
@@ -281,12 +162,7 @@ pub fn write_depth_map(
     camera_from_world: &DMat4,
     ndc_from_world: &DMat4,
 ) -> Result<(), ImageError> {
-    let z = FlatSamples::F32(
-        depth
-            .iter()
-            .map(|&d| if d.is_finite() { d } else { FAR_DEPTH })
-            .collect(),
-    );
+    let z = FlatSamples::F32(depth.iter().map(|&d| if d.is_finite() { d } else { FAR_DEPTH }).collect());
     let mut attributes = LayerAttributes::default();
     attributes.world_to_camera = Some(imath_matrix(camera_from_world));
     attributes.world_to_normalized_device = Some(imath_matrix(ndc_from_world));
@@ -298,9 +174,6 @@ pub fn write_depth_map(
     );
     let image = Image::from_layer(layer);
     write_atomically(path, |tmp| {
-        image.write().to_file(tmp).map_err(|e| ImageError::Exr {
-            path: path.into(),
-            what: e.to_string(),
-        })
+        image.write().to_file(tmp).map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })
     })
 }

@@ -31,12 +31,7 @@ impl Plate {
     /// A plate of one colour at infinite depth.
     pub fn uniform(width: u32, height: u32, rgba: [f32; 4]) -> Plate {
         let n = width as usize * height as usize;
-        Plate {
-            width,
-            height,
-            rgba: vec![rgba; n],
-            depth: vec![f32::INFINITY; n],
-        }
+        Plate { width, height, rgba: vec![rgba; n], depth: vec![f32::INFINITY; n] }
     }
 }
 
@@ -61,59 +56,37 @@ pub fn render(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>]) -> Plate 
     let in_view: Vec<Vec<Vec3>> = setup
         .objects
         .par_iter()
-        .map(|o| {
-            o.positions
-                .iter()
-                .map(|p| view.view_from_render.transform_point3(*p))
-                .collect()
-        })
+        .map(|o| o.positions.iter().map(|p| view.view_from_render.transform_point3(*p)).collect())
         .collect();
     let band = (w * BAND_ROWS) as usize;
-    plate
-        .rgba
-        .par_chunks_mut(band)
-        .zip(plate.depth.par_chunks_mut(band))
-        .enumerate()
-        .for_each(|(b, (rgba, depth))| {
-            let y0 = b as u32 * BAND_ROWS;
-            let y1 = (y0 + BAND_ROWS).min(h);
-            let mut vis: Vec<Option<Visible>> = vec![None; ((y1 - y0) * w) as usize];
-            for (oi, (o, verts)) in setup.objects.iter().zip(&in_view).enumerate() {
-                for (ti, t) in o.triangles.triangles.iter().enumerate() {
-                    rasterize_triangle(
-                        view,
-                        t.map(|i| verts[i as usize]),
-                        y0..y1,
-                        |x, y, d, bary| {
-                            let slot = &mut vis[((y - y0) * w + x) as usize];
-                            if slot.is_none_or(|v| d < v.depth) {
-                                *slot = Some(Visible {
-                                    depth: d,
-                                    object: oi as u32,
-                                    triangle: ti as u32,
-                                    bary,
-                                });
-                            }
-                        },
-                    );
-                }
+    plate.rgba.par_chunks_mut(band).zip(plate.depth.par_chunks_mut(band)).enumerate().for_each(|(b, (rgba, depth))| {
+        let y0 = b as u32 * BAND_ROWS;
+        let y1 = (y0 + BAND_ROWS).min(h);
+        let mut vis: Vec<Option<Visible>> = vec![None; ((y1 - y0) * w) as usize];
+        for (oi, (o, verts)) in setup.objects.iter().zip(&in_view).enumerate() {
+            for (ti, t) in o.triangles.triangles.iter().enumerate() {
+                rasterize_triangle(view, t.map(|i| verts[i as usize]), y0..y1, |x, y, d, bary| {
+                    let slot = &mut vis[((y - y0) * w + x) as usize];
+                    if slot.is_none_or(|v| d < v.depth) {
+                        *slot = Some(Visible { depth: d, object: oi as u32, triangle: ti as u32, bary });
+                    }
+                });
             }
-            for (i, v) in vis.iter().enumerate() {
-                if let Some(v) = v {
-                    rgba[i] = shade_pixel(setup, shadows, v);
-                    depth[i] = v.depth;
-                }
+        }
+        for (i, v) in vis.iter().enumerate() {
+            if let Some(v) = v {
+                rgba[i] = shade_pixel(setup, shadows, v);
+                depth[i] = v.depth;
             }
-        });
+        }
+    });
     plate
 }
 
 fn shade_pixel(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>], v: &Visible) -> [f32; 4] {
     let o = &setup.objects[v.object as usize];
     let t = o.triangles.triangles[v.triangle as usize];
-    let lerp = |a: &[Vec3]| {
-        a[t[0] as usize] * v.bary.x + a[t[1] as usize] * v.bary.y + a[t[2] as usize] * v.bary.z
-    };
+    let lerp = |a: &[Vec3]| a[t[0] as usize] * v.bary.x + a[t[1] as usize] * v.bary.y + a[t[2] as usize] * v.bary.z;
     let p = lerp(&o.positions);
     let e = (-p).normalize_or(Vec3::Z);
     let mut n = lerp(&o.normals).normalize_or(Vec3::Y);
@@ -121,11 +94,8 @@ fn shade_pixel(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>], v: &Visi
         // Two-sided: the side facing the camera is lit.
         n = -n;
     }
-    let c =
-        crate::shading::shade_surface(&o.material, setup.ambient, n, e, p, &setup.lights, |i| {
-            shadows[i].as_ref().map_or(1.0, |s| {
-                s.visibility(p, Some((n, setup.lights[i].incident(p).to_light)))
-            })
-        });
+    let c = crate::shading::shade_surface(&o.material, setup.ambient, n, e, p, &setup.lights, |i| {
+        shadows[i].as_ref().map_or(1.0, |s| s.visibility(p, Some((n, setup.lights[i].incident(p).to_light))))
+    });
     [c.x, c.y, c.z, 1.0]
 }

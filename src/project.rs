@@ -1,8 +1,9 @@
 //! The project stage: hair chunks → shaded, clipped, binned blend records.
 //!
 //! Input: the [`FrameSetup`], the lights' shadows and the tile grid. Output: the
-//! [`Record`]s of every segment in every tile it touches, in id order (chunks in
-//! file order, strands and segments in order), plus counts.
+//! [`Record`]s of every segment in every tile it touches, handed over in batches
+//! from the worker threads (in no particular order: the sort's order is total),
+//! plus counts.
 //!
 //! Per strand: each point is shaded once (Kajiya–Kay with ambient, per-light
 //! shadow factor from percentage-closer filtering) with the tangent the normalized
@@ -16,7 +17,8 @@
 //! per segment.
 
 use crate::coverage::PixelRect;
-use crate::record::{Record, segment_id, sort_key};
+use crate::record::{Record, segment_id, sort_key, tie_break};
+use crate::render::RenderError;
 use crate::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::shading::shade_hair;
 use crate::shadow::LightShadow;
@@ -36,13 +38,7 @@ pub struct Tiles {
 impl Tiles {
     pub fn new(width: u32, height: u32, size: u32) -> Tiles {
         let size = size.max(1);
-        Tiles {
-            size,
-            width,
-            height,
-            columns: width.div_ceil(size),
-            rows: height.div_ceil(size),
-        }
+        Tiles { size, width, height, columns: width.div_ceil(size), rows: height.div_ceil(size) }
     }
 
     pub fn count(&self) -> u32 {
@@ -97,51 +93,58 @@ struct CameraPoint {
 struct Worker {
     scratch: StrandScratch,
     points: Vec<CameraPoint>,
+    batch: Vec<Record>,
 }
 
-/// Projects every hair layer into records.
+/// Records per batch handed to the sorter.
+pub const BATCH_RECORDS: usize = 8192;
+
+/// Projects every hair layer into records, handing them to `emit` in batches of at
+/// most [`BATCH_RECORDS`] from the worker threads. `back_to_front` picks the key
+/// order the compositing wants. Stops early with the error `emit` returns.
 pub fn project(
     setup: &FrameSetup<'_>,
     shadows: &[Option<LightShadow>],
     tiles: Tiles,
-) -> Result<(Vec<Record>, ProjectStats), crate::format::FormatError> {
-    let mut records = Vec::new();
+    back_to_front: bool,
+    emit: &(dyn Fn(Vec<Record>) -> Result<(), RenderError> + Sync),
+) -> Result<ProjectStats, RenderError> {
     let mut stats = ProjectStats::default();
     for (layer_index, hair) in setup.hair.iter().enumerate() {
         let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
-        let per_chunk: Vec<(Vec<Record>, ProjectStats)> = chunks
+        let layer_stats = chunks
             .par_iter()
             .map_init(
-                || Worker {
-                    scratch: StrandScratch::default(),
-                    points: Vec::new(),
-                },
-                |w, &c| {
-                    let mut out = Vec::new();
+                || Worker { scratch: StrandScratch::default(), points: Vec::new(), batch: Vec::new() },
+                |w, &c| -> Result<ProjectStats, RenderError> {
+                    crate::render::check_stop()?;
                     let mut st = ProjectStats::default();
-                    let Worker { scratch, points } = w;
+                    let Worker { scratch, points, batch } = w;
+                    let mut failed = None;
                     hair.for_each_strand(c, scratch, |s| {
+                        if failed.is_some() {
+                            return;
+                        }
                         shade_strand(setup, shadows, hair.layer, &s, points, &mut st);
-                        emit_segments(
-                            setup,
-                            tiles,
-                            layer_index,
-                            s.first_point,
-                            points,
-                            &mut out,
-                            &mut st,
-                        );
+                        let ids = (layer_index, s.first_point, back_to_front);
+                        emit_segments(setup, tiles, ids, points, batch, &mut st);
+                        if batch.len() >= BATCH_RECORDS {
+                            failed = emit(std::mem::take(batch)).err();
+                        }
                     })?;
-                    Ok((out, st))
+                    if let Some(e) = failed {
+                        return Err(e);
+                    }
+                    if !batch.is_empty() {
+                        emit(std::mem::take(batch))?;
+                    }
+                    Ok(st)
                 },
             )
-            .collect::<Result<_, crate::format::FormatError>>()?;
-        for (r, s) in per_chunk {
-            records.extend(r);
-            stats = stats.add(s);
-        }
+            .try_reduce(ProjectStats::default, |a, b| Ok(a.add(b)))?;
+        stats = stats.add(layer_stats);
     }
-    Ok((records, stats))
+    Ok(stats)
 }
 
 /// The unit tangent at each point: the normalized mean of its segments' directions.
@@ -184,21 +187,13 @@ fn shade_strand(
             shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
         });
         let p_cam = setup.view.view_from_render.transform_point3(p);
-        out.push(CameraPoint {
-            p: p_cam,
-            colour,
-            radius: s.radii[i],
-        });
+        out.push(CameraPoint { p: p_cam, colour, radius: s.radii[i] });
     }
     stats.points_shaded += s.points.len() as u64;
 }
 
 /// Cuts `a`–`b` at the near plane; `None` if wholly behind it.
-fn clip_near(
-    a: CameraPoint,
-    b: CameraPoint,
-    near: f32,
-) -> Option<(CameraPoint, CameraPoint, bool)> {
+fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, CameraPoint, bool)> {
     match (a.p.z >= near, b.p.z >= near) {
         (true, true) => Some((a, b, false)),
         (false, false) => None,
@@ -219,8 +214,7 @@ fn clip_near(
 fn emit_segments(
     setup: &FrameSetup<'_>,
     tiles: Tiles,
-    layer: usize,
-    first_point: u64,
+    (layer, first_point, back_to_front): (usize, u64, bool),
     points: &[CameraPoint],
     out: &mut Vec<Record>,
     stats: &mut ProjectStats,
@@ -235,10 +229,7 @@ fn emit_segments(
         };
         stats.segments_clipped += cut as u64;
         let (s0, s1) = (raster.project(a.p), raster.project(b.p));
-        let (h0, h1) = (
-            a.radius * raster.focal / a.p.z,
-            b.radius * raster.focal / b.p.z,
-        );
+        let (h0, h1) = (a.radius * raster.focal / a.p.z, b.radius * raster.focal / b.p.z);
         let seg = ScreenSegment {
             p0: s0,
             p1: s1,
@@ -254,11 +245,11 @@ fn emit_segments(
             continue;
         };
         let depth = 0.5 * (1.0 / seg.inv_z0 + 1.0 / seg.inv_z1);
-        let id = segment_id(layer, first_point + k as u64 - 1);
+        let id = tie_break(segment_id(layer, first_point + k as u64 - 1), back_to_front);
         let before = out.len();
         seg.bin(tiles, |tile| {
             out.push(Record {
-                key: sort_key(tile, depth),
+                key: sort_key(tile, depth, back_to_front),
                 id,
                 p0: seg.p0,
                 p1: seg.p1,
@@ -322,11 +313,7 @@ impl ScreenSegment {
     /// Clips the segment to the image grown by its width (Liang–Barsky), so raster
     /// coordinates stay small whatever the projection did; `None` if it misses.
     fn clip_to_guard(self, width: f32, height: f32) -> Option<ScreenSegment> {
-        if !(self.p0.is_finite()
-            && self.p1.is_finite()
-            && self.h0.is_finite()
-            && self.h1.is_finite())
-        {
+        if !(self.p0.is_finite() && self.p1.is_finite() && self.h0.is_finite() && self.h1.is_finite()) {
             return None;
         }
         let g = self.h0.max(self.h1) + 2.0;
@@ -353,16 +340,8 @@ impl ScreenSegment {
         }
         let head = if t0 > 0.0 { self.at(t0) } else { self };
         // Cut the tail: parameter t1 of the original is (t1 − t0)/(1 − t0) of `head`.
-        let s = if t0 < 1.0 {
-            (t1 - t0) / (1.0 - t0)
-        } else {
-            1.0
-        };
-        Some(if s < 1.0 {
-            head.reversed().at(1.0 - s).reversed()
-        } else {
-            head
-        })
+        let s = if t0 < 1.0 { (t1 - t0) / (1.0 - t0) } else { 1.0 };
+        Some(if s < 1.0 { head.reversed().at(1.0 - s).reversed() } else { head })
     }
 
     /// Calls `tile(index)` for every tile the footprint may cover.

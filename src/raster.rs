@@ -75,18 +75,12 @@ fn clip_near(tri: [Vec3; 3], near: f32, out: &mut [ClipVertex; 4]) -> usize {
         let (a, b) = (tri[i], tri[(i + 1) % 3]);
         let (ia, ib) = (a.z >= near, b.z >= near);
         if ia {
-            out[n] = ClipVertex {
-                view: a,
-                bary: bary[i],
-            };
+            out[n] = ClipVertex { view: a, bary: bary[i] };
             n += 1;
         }
         if ia != ib {
             let t = (near - a.z) / (b.z - a.z);
-            out[n] = ClipVertex {
-                view: a.lerp(b, t),
-                bary: bary[i].lerp(bary[(i + 1) % 3], t),
-            };
+            out[n] = ClipVertex { view: a.lerp(b, t), bary: bary[i].lerp(bary[(i + 1) % 3], t) };
             n += 1;
         }
     }
@@ -101,10 +95,7 @@ pub fn rasterize_triangle(
     rows: std::ops::Range<u32>,
     mut pixel: impl FnMut(u32, u32, f32, Vec3),
 ) {
-    let mut clipped = [ClipVertex {
-        view: Vec3::ZERO,
-        bary: Vec3::ZERO,
-    }; 4];
+    let mut clipped = [ClipVertex { view: Vec3::ZERO, bary: Vec3::ZERO }; 4];
     let n = clip_near(tri, view.near, &mut clipped);
     for k in 1..n.saturating_sub(1) {
         let sub = [clipped[0], clipped[k], clipped[k + 1]];
@@ -138,11 +129,7 @@ fn rasterize_clipped(
     for y in y0..y1 {
         for x in x0..x1 {
             let p = Vec3::new(x as f32 + 0.5, y as f32 + 0.5, 0.0);
-            let l = Vec3::new(
-                edge(s[1], s[2], p),
-                edge(s[2], s[0], p),
-                edge(s[0], s[1], p),
-            ) * inv_area;
+            let l = Vec3::new(edge(s[1], s[2], p), edge(s[2], s[0], p), edge(s[0], s[1], p)) * inv_area;
             if l.min_element() < 0.0 {
                 continue;
             }
@@ -176,21 +163,12 @@ mod tests {
     use super::*;
 
     fn view(projection: Projection) -> View {
-        View {
-            view_from_render: Mat4::IDENTITY,
-            projection,
-            width: 64,
-            height: 64,
-            near: 0.01,
-        }
+        View { view_from_render: Mat4::IDENTITY, projection, width: 64, height: 64, near: 0.01 }
     }
 
     #[test]
     fn a_quad_covers_its_area_once_per_pixel_and_interpolates_depth() {
-        let v = view(Projection::Orthographic {
-            scale: 8.0,
-            center: Vec2::splat(32.0),
-        });
+        let v = view(Projection::Orthographic { scale: 8.0, center: Vec2::splat(32.0) });
         let q = [
             Vec3::new(-2.0, -2.0, 1.0),
             Vec3::new(2.0, -2.0, 3.0),
@@ -216,16 +194,9 @@ mod tests {
 
     #[test]
     fn triangles_crossing_the_near_plane_are_cut_not_dropped() {
-        let v = view(Projection::Perspective {
-            focal: 32.0,
-            center: Vec2::splat(32.0),
-        });
+        let v = view(Projection::Perspective { focal: 32.0, center: Vec2::splat(32.0) });
         // A floor under the camera running from behind it to far ahead.
-        let tri = [
-            Vec3::new(-1.0, -1.0, -5.0),
-            Vec3::new(1.0, -1.0, -5.0),
-            Vec3::new(0.0, -1.0, 50.0),
-        ];
+        let tri = [Vec3::new(-1.0, -1.0, -5.0), Vec3::new(1.0, -1.0, -5.0), Vec3::new(0.0, -1.0, 50.0)];
         let mut n = 0;
         let mut max_depth: f32 = 0.0;
         rasterize_triangle(&v, tri, 0..64, |_, _, d, b| {
@@ -233,9 +204,6 @@ mod tests {
             max_depth = max_depth.max(d);
             assert!((b.x + b.y + b.z - 1.0).abs() < 1e-4);
         });
-        assert!(
-            n > 0 && max_depth > 10.0,
-            "{n} pixels, max depth {max_depth}"
-        );
+        assert!(n > 0 && max_depth > 10.0, "{n} pixels, max depth {max_depth}");
     }
 }

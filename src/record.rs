@@ -32,12 +32,21 @@ pub struct Record {
 
 pub const RECORD_BYTES: usize = 72;
 
-/// The sort key of a segment of average depth `depth` (> 0) in `tile`.
+/// The sort key of a segment of average depth `depth` (> 0) in `tile`, for
+/// drawing back to front (far first) or front to back.
 #[inline]
-pub fn sort_key(tile: u32, depth: f32) -> u64 {
+pub fn sort_key(tile: u32, depth: f32, back_to_front: bool) -> u64 {
     // Positive floats order like their bits; inverting gives far-to-near.
-    let depth_key = !depth.max(0.0).to_bits();
+    let bits = depth.max(0.0).to_bits();
+    let depth_key = if back_to_front { !bits } else { bits };
     (tile as u64) << 32 | depth_key as u64
+}
+
+/// The tie-break of a segment id: ascending back to front, descending front to
+/// back, so that both orders visit equal-depth segments in exactly reverse order.
+#[inline]
+pub fn tie_break(id: u64, back_to_front: bool) -> u64 {
+    if back_to_front { id } else { !id }
 }
 
 /// The tile of a key.
@@ -67,19 +76,10 @@ impl Record {
         };
         put(&self.key.to_le_bytes());
         put(&self.id.to_le_bytes());
-        for v in [
-            self.p0.x,
-            self.p0.y,
-            self.p1.x,
-            self.p1.y,
-            self.inv_z0,
-            self.inv_z1,
-            self.h0,
-            self.h1,
-        ]
-        .into_iter()
-        .chain(self.c0)
-        .chain(self.c1)
+        for v in [self.p0.x, self.p0.y, self.p1.x, self.p1.y, self.inv_z0, self.inv_z1, self.h0, self.h1]
+            .into_iter()
+            .chain(self.c0)
+            .chain(self.c1)
         {
             put(&v.to_le_bytes());
         }
@@ -87,8 +87,7 @@ impl Record {
 
     pub fn decode(b: &[u8; RECORD_BYTES]) -> Record {
         let u64_at = |i: usize| u64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
-        let f =
-            |k: usize| f32::from_le_bytes(b[16 + 4 * k..20 + 4 * k].try_into().expect("4 bytes"));
+        let f = |k: usize| f32::from_le_bytes(b[16 + 4 * k..20 + 4 * k].try_into().expect("4 bytes"));
         Record {
             key: u64_at(0),
             id: u64_at(8),
@@ -110,9 +109,10 @@ mod tests {
 
     #[test]
     fn keys_order_tiles_then_far_to_near() {
-        assert!(sort_key(0, 5.0) < sort_key(0, 1.0));
-        assert!(sort_key(0, 1e-6) < sort_key(1, 1e6));
-        assert_eq!(key_tile(sort_key(77, 3.0)), 77);
+        assert!(sort_key(0, 5.0, true) < sort_key(0, 1.0, true));
+        assert!(sort_key(0, 5.0, false) > sort_key(0, 1.0, false));
+        assert!(sort_key(0, 1e-6, true) < sort_key(1, 1e6, true));
+        assert_eq!(key_tile(sort_key(77, 3.0, false)), 77);
     }
 
     #[test]

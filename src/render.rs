@@ -1,21 +1,36 @@
-//! The frame pipeline: scene → shadows → plate → projected records → sorted → blended tiles.
+//! The frame pipeline: scene → shadows → plate → projected records → external sort
+//! → blended tile rows → sink.
 //!
-//! Input: a [`Scene`] and [`RenderSettings`]. Output: a [`Frame`] in memory and its
-//! [`RenderStats`]. Each stage is its own module; this one only sequences them,
-//! times them and runs them on a thread pool of the requested size. The image does
-//! not depend on the thread count or the tile size: every stage either writes
-//! disjoint outputs or merges with an order-independent operation, and hair
-//! fragments compose in the total order of [`crate::record::Record::order`].
+//! Input: a [`Scene`] and [`RenderSettings`]. Output: finished rows streamed into a
+//! [`FrameSink`] (files, or a [`Frame`] in memory) and the [`RenderStats`].
+//!
+//! Threads: the project stage runs on a rayon pool of `threads` workers and hands
+//! record batches through a bounded crossbeam channel to the sorter's thread (the
+//! bound is the back-pressure that keeps records in flight within the budget).
+//! Blending runs on `threads` workers that claim tile rows in order from an atomic
+//! counter, each after taking a token from a bounded channel; the writer, on the
+//! calling thread, puts finished rows back in order, hands them to the sink and
+//! returns a token per row, so at most `2·threads + 2` rows are ever in flight. No
+//! mutex is taken on any hot path.
+//!
+//! The image does not depend on the thread count, tile size, budget or spills:
+//! stages write disjoint outputs or merge order-independently, and fragments
+//! compose in the total order of [`crate::record::Record::order`].
 
-use crate::blend::{Compositing, TileImage, blend_tile};
+use crate::blend::{Compositing, TileBlender};
+use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
 use crate::output::{Frame, ImageError};
 use crate::plate::Plate;
 use crate::project::{ProjectStats, Tiles};
+use crate::record::{Record, key_tile};
 use crate::scene::Scene;
 use crate::setup::FrameSetup;
 use crate::shadow::ShadowStats;
-use rayon::prelude::*;
+use crate::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
+use crate::spill::SpillError;
+use crate::write::{FrameAssembler, FrameSink, TileRow};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;
 
 /// How to render (everything that is not the scene).
@@ -30,6 +45,12 @@ pub struct RenderSettings {
     pub plate: Option<PathBuf>,
     /// Write each light's composite shadow buffer into this folder.
     pub shadow_maps: Option<PathBuf>,
+    /// Bytes for everything that grows with the hair (see [`MemoryBudget`]).
+    pub mem_budget: u64,
+    /// Where sort spills go (default: the system temporary folder).
+    pub tmp_dir: Option<PathBuf>,
+    /// The most bytes the sort may spill.
+    pub spill_limit: Option<u64>,
 }
 
 impl Default for RenderSettings {
@@ -40,6 +61,9 @@ impl Default for RenderSettings {
             compositing: Compositing::Over,
             plate: None,
             shadow_maps: None,
+            mem_budget: crate::memory::default_budget(),
+            tmp_dir: None,
+            spill_limit: None,
         }
     }
 }
@@ -51,8 +75,26 @@ pub enum RenderError {
     Hair(#[from] crate::format::FormatError),
     #[error(transparent)]
     Image(#[from] ImageError),
+    #[error("sort spill: {0}")]
+    Spill(#[from] SpillError),
     #[error("{0}")]
     Settings(String),
+    #[error("interrupted")]
+    Interrupted,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Asks every render in this process to stop at the next check (for Ctrl-C
+/// handlers): it returns [`RenderError::Interrupted`] after removing its
+/// temporary files.
+pub fn request_stop() {
+    STOP.store(true, Ordering::Relaxed);
+}
+
+/// `Err(Interrupted)` once [`request_stop`] was called.
+pub fn check_stop() -> Result<(), RenderError> {
+    if STOP.load(Ordering::Relaxed) { Err(RenderError::Interrupted) } else { Ok(()) }
 }
 
 /// Seconds spent in each stage.
@@ -61,11 +103,24 @@ pub struct StageSeconds {
     pub setup: f64,
     pub shadow: f64,
     pub scene: f64,
+    /// Projecting and shading, including handing records to the sorter (and the
+    /// spills that happen meanwhile).
     pub project: f64,
+    /// Sorting the last in-memory buffer.
     pub sort: f64,
+    /// Merging, blending and writing rows (they overlap).
     pub blend: f64,
     pub write: f64,
     pub total: f64,
+}
+
+/// Memory that does not grow with the hair, in bytes.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct FixedCosts {
+    pub shadow_buffers: u64,
+    pub plate: u64,
+    /// Tile rows being blended or waiting for the writer.
+    pub rows_in_flight: u64,
 }
 
 /// What a render did.
@@ -77,6 +132,10 @@ pub struct RenderStats {
     pub seconds: StageSeconds,
     pub shadow: ShadowStats,
     pub project: ProjectStats,
+    pub sort: SortStats,
+    pub budget: Option<MemoryBudget>,
+    pub fixed: FixedCosts,
+    pub memory: ResidentMemory,
     pub tiles: u32,
     pub tiles_with_hair: u32,
     pub fragments: u64,
@@ -84,54 +143,74 @@ pub struct RenderStats {
     pub nonfinite_values: u64,
 }
 
-/// Renders one frame of `scene`.
-pub fn render(
+/// Renders one frame of `scene` into memory.
+pub fn render(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, RenderStats), RenderError> {
+    let camera = output_camera(scene, settings)?;
+    let mut sink = FrameAssembler::new(&camera.0);
+    let stats = render_to(scene, settings, &mut sink)?;
+    Ok((sink.frame, stats))
+}
+
+/// The camera the frame is rendered with (a plate may bring its own) and the loaded plate.
+fn output_camera(
     scene: &Scene,
     settings: &RenderSettings,
-) -> Result<(Frame, RenderStats), RenderError> {
-    let threads = settings
-        .threads
-        .unwrap_or_else(rayon::current_num_threads)
-        .max(1);
+) -> Result<(crate::camera::Camera, Option<Plate>), RenderError> {
+    let plate_file = settings.plate.clone().or_else(|| scene.plate.clone());
+    let loaded = plate_file.as_deref().map(crate::output::read_plate).transpose()?;
+    let mut camera = scene.camera.clone();
+    let plate = loaded.map(|l| {
+        if let Some(c) = l.camera {
+            camera = c;
+        }
+        camera.width = l.plate.width;
+        camera.height = l.plate.height;
+        l.plate
+    });
+    Ok((camera, plate))
+}
+
+/// The camera of the image `render_to` will produce (a plate's, when it names one).
+pub fn frame_camera(scene: &Scene, settings: &RenderSettings) -> Result<crate::camera::Camera, RenderError> {
+    Ok(output_camera(scene, settings)?.0)
+}
+
+/// Renders one frame of `scene`, streaming finished rows into `sink`.
+pub fn render_to(
+    scene: &Scene,
+    settings: &RenderSettings,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
+    let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
-    pool.install(|| render_on_pool(scene, settings, threads))
+    let sampler = MemorySampler::start();
+    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, sink))?;
+    stats.memory = sampler.finish();
+    Ok(stats)
 }
 
 fn render_on_pool(
     scene: &Scene,
     settings: &RenderSettings,
     threads: usize,
-) -> Result<(Frame, RenderStats), RenderError> {
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
     let start = Instant::now();
-    let mut stats = RenderStats {
-        threads,
-        ..Default::default()
-    };
+    let mut stats = RenderStats { threads, ..Default::default() };
     let mut clock = Instant::now();
     let mut lap = |slot: &mut f64| {
         *slot = clock.elapsed().as_secs_f64();
         clock = Instant::now();
     };
-    let plate_file = settings.plate.clone().or_else(|| scene.plate.clone());
-    let loaded = plate_file
-        .as_deref()
-        .map(crate::output::read_plate)
-        .transpose()?;
+    let (camera, loaded_plate) = output_camera(scene, settings)?;
     let mut scene = scene.clone();
-    if let Some(l) = &loaded {
-        if let Some(c) = &l.camera {
-            scene.camera = c.clone();
-        }
-        scene.camera.width = l.plate.width;
-        scene.camera.height = l.plate.height;
-    }
+    scene.camera = camera;
     let setup = FrameSetup::new(&scene);
     let (w, h) = (setup.camera.width, setup.camera.height);
-    stats.width = w;
-    stats.height = h;
+    (stats.width, stats.height) = (w, h);
     lap(&mut stats.seconds.setup);
 
     let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
@@ -139,79 +218,214 @@ fn render_on_pool(
     if let Some(dir) = &settings.shadow_maps {
         write_shadow_maps(dir, &scene, &shadows)?;
     }
+    stats.fixed.shadow_buffers = stats.shadow.bytes;
     lap(&mut stats.seconds.shadow);
+    check_stop()?;
 
-    let plate = match loaded {
-        Some(l) => l.plate,
+    let plate = match loaded_plate {
+        Some(p) => p,
         None => crate::plate::render(&setup, &shadows),
     };
+    stats.fixed.plate = plate.rgba.len() as u64 * 20;
     lap(&mut stats.seconds.scene);
+    check_stop()?;
 
     let tiles = Tiles::new(w, h, settings.tile_size);
-    let (mut records, project_stats) = crate::project::project(&setup, &shadows, tiles)?;
+    let budget = MemoryBudget::new(settings.mem_budget);
+    stats.budget = Some(budget);
+    let back_to_front = settings.compositing == Compositing::Over;
+    let spill =
+        SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
+    let (sorter, project_stats) = project_and_collect(&setup, &shadows, tiles, back_to_front, budget, spill)?;
     stats.project = project_stats;
     lap(&mut stats.seconds.project);
 
-    crate::sort::sort_records(&mut records);
-    let ranges = crate::sort::tile_ranges(&records, tiles.count());
+    let sorted = sorter.finish();
+    stats.sort = sorted.stats;
     lap(&mut stats.seconds.sort);
 
-    let images: Vec<TileImage> = (0..tiles.count())
-        .into_par_iter()
-        .map(|t| {
-            blend_tile(
-                tiles.rect(t),
-                &records[ranges[t as usize].clone()],
-                &plate,
-                settings.compositing,
-            )
-        })
-        .collect();
+    let window = 2 * threads + 2;
+    stats.fixed.rows_in_flight = (window as u64) * (w as u64) * (tiles.size as u64) * 28;
+    let blended = blend_rows(&sorted, &plate, tiles, settings.compositing, threads, window, budget, sink)?;
     stats.tiles = tiles.count();
-    stats.tiles_with_hair = ranges.iter().filter(|r| !r.is_empty()).count() as u32;
-    stats.fragments = images.iter().map(|t| t.fragments).sum();
-    let mut frame = assemble(&setup, &plate, &images);
-    stats.nonfinite_values = sanitize(&mut frame);
+    (stats.tiles_with_hair, stats.fragments, stats.nonfinite_values) = blended;
     lap(&mut stats.seconds.blend);
     stats.seconds.total = start.elapsed().as_secs_f64();
-    Ok((frame, stats))
+    Ok(stats)
 }
 
-/// Copies finished tiles into a full frame.
-fn assemble(setup: &FrameSetup<'_>, plate: &Plate, tiles: &[TileImage]) -> Frame {
-    let (w, h) = (plate.width, plate.height);
-    let n = w as usize * h as usize;
-    let mut frame = Frame {
-        width: w,
-        height: h,
-        rgba: vec![[0.0; 4]; n],
-        scene_depth: plate.depth.clone(),
-        hair_alpha: vec![0.0; n],
-        hair_depth: vec![f32::INFINITY; n],
-        camera: setup.camera.clone(),
-    };
-    for t in tiles {
-        let tw = t.width() as usize;
-        for (row, y) in (t.rect.y0..t.rect.y1).enumerate() {
-            let at = (y * w + t.rect.x0) as usize;
-            let src = row * tw..(row + 1) * tw;
-            frame.rgba[at..at + tw].copy_from_slice(&t.rgba[src.clone()]);
-            frame.hair_alpha[at..at + tw].copy_from_slice(&t.hair_alpha[src.clone()]);
-            frame.hair_depth[at..at + tw].copy_from_slice(&t.hair_depth[src]);
+/// Runs the project stage, feeding a sorter on its own thread.
+fn project_and_collect(
+    setup: &FrameSetup<'_>,
+    shadows: &[Option<crate::shadow::LightShadow>],
+    tiles: Tiles,
+    back_to_front: bool,
+    budget: MemoryBudget,
+    spill: SpillSettings,
+) -> Result<(Sorter, ProjectStats), RenderError> {
+    let batch_bytes = (crate::project::BATCH_RECORDS * crate::record::RECORD_BYTES) as u64;
+    let capacity = (budget.in_flight / batch_bytes).max(2) as usize;
+    let (tx, rx) = crossbeam::channel::bounded::<Vec<Record>>(capacity);
+    let mut sorter = Sorter::new(tiles.count(), budget.sort_buffer, spill);
+    std::thread::scope(|scope| {
+        let consumer = scope.spawn(move || -> Result<Sorter, RenderError> {
+            for batch in rx {
+                sorter.push(&batch)?;
+                check_stop()?;
+            }
+            Ok(sorter)
+        });
+        let emit = |batch: Vec<Record>| tx.send(batch).map_err(|_| RenderError::Interrupted);
+        let projected = crate::project::project(setup, shadows, tiles, back_to_front, &emit);
+        drop(tx);
+        let sorter = consumer.join().map_err(|_| RenderError::Settings("the sorter thread panicked".into()))?;
+        // The sorter's own error explains a failed hand-over, so it comes first.
+        let sorter = sorter?;
+        Ok((sorter, projected?))
+    })
+}
+
+/// Blends every tile row on `threads` workers and hands rows to `sink` in order.
+/// Returns (tiles with hair, fragments, non-finite values replaced).
+#[allow(clippy::too_many_arguments)]
+fn blend_rows(
+    sorted: &SortedRecords,
+    plate: &Plate,
+    tiles: Tiles,
+    mode: Compositing,
+    threads: usize,
+    window: usize,
+    budget: MemoryBudget,
+    sink: &mut dyn FrameSink,
+) -> Result<(u32, u64, u64), RenderError> {
+    let buffer = (budget.merge_buffers / ((sorted.runs().max(1) * window) as u64)).clamp(16 << 10, 1 << 20) as usize;
+    let (tokens_tx, tokens_rx) = crossbeam::channel::bounded::<()>(window);
+    for _ in 0..window {
+        tokens_tx.send(()).expect("room for every token");
+    }
+    let (rows_tx, rows_rx) = crossbeam::channel::unbounded::<Result<(u32, TileRow, RowCounts), RenderError>>();
+    let next_row = AtomicU32::new(0);
+    let failed = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            let (tokens_rx, rows_tx, next_row, failed) = (tokens_rx.clone(), rows_tx.clone(), &next_row, &failed);
+            scope.spawn(move || {
+                while tokens_rx.recv().is_ok() && !failed.load(Ordering::Relaxed) {
+                    let row = next_row.fetch_add(1, Ordering::Relaxed);
+                    if row >= tiles.rows {
+                        break;
+                    }
+                    let result = check_stop().and_then(|_| blend_row(row, sorted, plate, tiles, mode, buffer));
+                    if result.is_err() {
+                        failed.store(true, Ordering::Relaxed);
+                    }
+                    if rows_tx.send(result.map(|(r, c)| (row, r, c))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(rows_tx);
+        let written = write_in_order(rows_rx, tiles.rows, &tokens_tx, sink);
+        failed.store(true, Ordering::Relaxed);
+        // Wake workers waiting for a token so they see the end.
+        for _ in 0..threads {
+            let _ = tokens_tx.try_send(());
+        }
+        written
+    })
+}
+
+#[derive(Clone, Copy, Default)]
+struct RowCounts {
+    tiles_with_hair: u32,
+    fragments: u64,
+    nonfinite: u64,
+}
+
+/// Receives rows in any order and hands them to the sink in order.
+fn write_in_order(
+    rows: crossbeam::channel::Receiver<Result<(u32, TileRow, RowCounts), RenderError>>,
+    total: u32,
+    tokens: &crossbeam::channel::Sender<()>,
+    sink: &mut dyn FrameSink,
+) -> Result<(u32, u64, u64), RenderError> {
+    let mut waiting = std::collections::BTreeMap::new();
+    let mut next = 0u32;
+    let mut counts = RowCounts::default();
+    while next < total {
+        let Ok(received) = rows.recv() else {
+            return Err(RenderError::Settings("blend workers stopped early".into()));
+        };
+        let (index, row, c) = received?;
+        waiting.insert(index, row);
+        counts.tiles_with_hair += c.tiles_with_hair;
+        counts.fragments += c.fragments;
+        counts.nonfinite += c.nonfinite;
+        while let Some(row) = waiting.remove(&next) {
+            sink.row(row)?;
+            next += 1;
+            let _ = tokens.try_send(());
         }
     }
-    frame
+    sink.finish()?;
+    Ok((counts.tiles_with_hair, counts.fragments, counts.nonfinite))
+}
+
+/// Blends the tiles of one tile row from the merged record stream.
+fn blend_row(
+    row: u32,
+    sorted: &SortedRecords,
+    plate: &Plate,
+    tiles: Tiles,
+    mode: Compositing,
+    buffer: usize,
+) -> Result<(TileRow, RowCounts), RenderError> {
+    let (t0, t1) = (row * tiles.columns, (row + 1) * tiles.columns);
+    let y0 = row * tiles.size;
+    let y1 = (y0 + tiles.size).min(tiles.height);
+    let w = tiles.width as usize;
+    let n = w * (y1 - y0) as usize;
+    let at = (y0 as usize) * w;
+    let mut out = TileRow {
+        y0,
+        y1,
+        rgba: vec![[0.0; 4]; n],
+        hair_alpha: vec![0.0; n],
+        hair_depth: vec![f32::INFINITY; n],
+        scene_depth: plate.depth[at..at + n].to_vec(),
+    };
+    let mut counts = RowCounts::default();
+    let mut merge = sorted.merge(t0..t1, buffer)?;
+    let mut next = merge.next_record()?;
+    for t in t0..t1 {
+        let mut blender = TileBlender::new(tiles.rect(t), plate, mode);
+        let mut any = false;
+        while let Some(r) = next.filter(|r| key_tile(r.key) == t) {
+            blender.push(&r);
+            any = true;
+            next = merge.next_record()?;
+        }
+        counts.tiles_with_hair += any as u32;
+        let tile = blender.finish();
+        counts.fragments += tile.fragments;
+        let tw = tile.width() as usize;
+        for (k, y) in (tile.rect.y0..tile.rect.y1).enumerate() {
+            let dst = (y - y0) as usize * w + tile.rect.x0 as usize;
+            let src = k * tw..(k + 1) * tw;
+            out.rgba[dst..dst + tw].copy_from_slice(&tile.rgba[src.clone()]);
+            out.hair_alpha[dst..dst + tw].copy_from_slice(&tile.hair_alpha[src.clone()]);
+            out.hair_depth[dst..dst + tw].copy_from_slice(&tile.hair_depth[src]);
+        }
+    }
+    counts.nonfinite = sanitize(&mut out);
+    Ok((out, counts))
 }
 
 /// Replaces non-finite colour and alpha by 0 (a last guard; counted, should never fire).
-fn sanitize(frame: &mut Frame) -> u64 {
+fn sanitize(row: &mut TileRow) -> u64 {
     let mut count = 0;
-    for v in frame
-        .rgba
-        .iter_mut()
-        .flatten()
-        .chain(frame.hair_alpha.iter_mut())
-    {
+    for v in row.rgba.iter_mut().flatten().chain(row.hair_alpha.iter_mut()) {
         if !v.is_finite() {
             *v = 0.0;
             count += 1;
@@ -226,10 +440,7 @@ fn write_shadow_maps(
     scene: &Scene,
     shadows: &[Option<crate::shadow::LightShadow>],
 ) -> Result<(), RenderError> {
-    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io {
-        path: dir.into(),
-        source,
-    })?;
+    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io { path: dir.into(), source })?;
     let render_from_world = crate::setup::render_from_world(scene.camera.origin);
     for (light, shadow) in scene.lights.iter().zip(shadows) {
         let Some(shadow) = shadow else { continue };

@@ -49,9 +49,7 @@ pub struct RenderHair<'a> {
 impl RenderHair<'_> {
     pub fn chunk_transform(&self, chunk: usize) -> ChunkTransform {
         let entry = &self.layer.file.chunks()[chunk];
-        let origin = self
-            .render_from_hair
-            .transform_point3(entry.bounds.min.as_dvec3());
+        let origin = self.render_from_hair.transform_point3(entry.bounds.min.as_dvec3());
         ChunkTransform {
             origin: origin.as_vec3(),
             linear: Mat3::from_mat4(self.render_from_hair.as_mat4()),
@@ -60,9 +58,7 @@ impl RenderHair<'_> {
     }
 
     pub fn bounds(&self) -> Bounds {
-        self.chunk_bounds
-            .iter()
-            .fold(Bounds::EMPTY, |a, b| a.union(b))
+        self.chunk_bounds.iter().fold(Bounds::EMPTY, |a, b| a.union(b))
     }
 }
 
@@ -91,10 +87,7 @@ impl<'a> FrameSetup<'a> {
         let raster = camera.raster_projection();
         let view = View {
             view_from_render: camera_from_render.as_mat4(),
-            projection: Projection::Perspective {
-                focal: raster.focal,
-                center: raster.center,
-            },
+            projection: Projection::Perspective { focal: raster.focal, center: raster.center },
             width: camera.width,
             height: camera.height,
             near: camera.near() as f32,
@@ -105,18 +98,10 @@ impl<'a> FrameSetup<'a> {
             .map(|o| {
                 let m = render_from_world * o.world_from_object;
                 let normal_m = m.inverse().transpose().as_mat4();
-                let positions: Vec<Vec3> = o
-                    .mesh
-                    .positions
-                    .iter()
-                    .map(|p| m.transform_point3(p.as_dvec3()).as_vec3())
-                    .collect();
-                let normals = o
-                    .mesh
-                    .normals
-                    .iter()
-                    .map(|n| normal_m.transform_vector3(*n).normalize_or(Vec3::Y))
-                    .collect();
+                let positions: Vec<Vec3> =
+                    o.mesh.positions.iter().map(|p| m.transform_point3(p.as_dvec3()).as_vec3()).collect();
+                let normals =
+                    o.mesh.normals.iter().map(|n| normal_m.transform_vector3(*n).normalize_or(Vec3::Y)).collect();
                 let mut bounds = Bounds::EMPTY;
                 positions.iter().for_each(|p| bounds.extend(*p));
                 RenderObject {
@@ -142,30 +127,18 @@ impl<'a> FrameSetup<'a> {
                     .chunks()
                     .iter()
                     .map(|c| {
-                        let origin = render_from_hair
-                            .transform_point3(c.bounds.min.as_dvec3())
-                            .as_vec3();
+                        let origin = render_from_hair.transform_point3(c.bounds.min.as_dvec3()).as_vec3();
                         let local = Bounds::new(Vec3::ZERO, c.bounds.extent());
                         let b = local.transformed(&Mat4::from_mat3(Mat3::from_mat4(m)));
-                        Bounds::new(b.min + origin, b.max + origin)
-                            .grown(c.max_radius * radius_scale)
+                        Bounds::new(b.min + origin, b.max + origin).grown(c.max_radius * radius_scale)
                     })
                     .collect();
-                RenderHair {
-                    layer,
-                    render_from_hair,
-                    chunk_bounds,
-                    radius_scale,
-                }
+                RenderHair { layer, render_from_hair, chunk_bounds, radius_scale }
             })
             .collect();
         FrameSetup {
             scene,
-            lights: scene
-                .lights
-                .iter()
-                .map(|l| l.source(camera.origin))
-                .collect(),
+            lights: scene.lights.iter().map(|l| l.source(camera.origin)).collect(),
             ambient: scene.ambient,
             camera,
             view,
@@ -177,11 +150,7 @@ impl<'a> FrameSetup<'a> {
 
 /// The geometric mean of a transform's axis scales, applied to radii.
 fn mean_scale(m: &DMat4) -> f32 {
-    let s = DVec3::new(
-        m.x_axis.truncate().length(),
-        m.y_axis.truncate().length(),
-        m.z_axis.truncate().length(),
-    );
+    let s = DVec3::new(m.x_axis.truncate().length(), m.y_axis.truncate().length(), m.z_axis.truncate().length());
     (s.x * s.y * s.z).cbrt() as f32
 }
 

@@ -27,21 +27,11 @@ pub struct Material {
 
 impl Material {
     /// Brown hair with a soft highlight.
-    pub const HAIR: Material = Material {
-        colour: Vec3::new(0.35, 0.22, 0.12),
-        kd: 0.7,
-        ks: 0.25,
-        exponent: 40.0,
-        ka: 1.0,
-    };
+    pub const HAIR: Material =
+        Material { colour: Vec3::new(0.35, 0.22, 0.12), kd: 0.7, ks: 0.25, exponent: 40.0, ka: 1.0 };
     /// A matte grey surface.
-    pub const SURFACE: Material = Material {
-        colour: Vec3::new(0.6, 0.6, 0.6),
-        kd: 0.9,
-        ks: 0.05,
-        exponent: 20.0,
-        ka: 1.0,
-    };
+    pub const SURFACE: Material =
+        Material { colour: Vec3::new(0.6, 0.6, 0.6), kd: 0.9, ks: 0.05, exponent: 20.0, ka: 1.0 };
 }
 
 /// The diffuse and specular factors of Kajiya–Kay for one light: the caller
@@ -59,11 +49,7 @@ pub fn kajiya_kay(t: Vec3, l: Vec3, e: Vec3, exponent: f32) -> (f32, f32) {
 /// `x^n` for `x` in [0, 1], finite for every exponent (0^0 is taken as 1).
 #[inline]
 fn spec_power(x: f32, n: f32) -> f32 {
-    if x <= 0.0 {
-        if n == 0.0 { 1.0 } else { 0.0 }
-    } else {
-        x.min(1.0).powf(n)
-    }
+    if x <= 0.0 { if n == 0.0 { 1.0 } else { 0.0 } } else { x.min(1.0).powf(n) }
 }
 
 /// Lambert and Blinn–Phong factors for a surface with unit normal n.
@@ -94,13 +80,7 @@ pub enum LightSource {
     Point { position: Vec3, intensity: Vec3 },
     /// A point light restricted to a cone around `direction`: full inside
     /// `cos_inner`, smoothly falling to zero at `cos_outer`.
-    Spot {
-        position: Vec3,
-        direction: Vec3,
-        intensity: Vec3,
-        cos_inner: f32,
-        cos_outer: f32,
-    },
+    Spot { position: Vec3, direction: Vec3, intensity: Vec3, cos_inner: f32, cos_outer: f32 },
 }
 
 impl LightSource {
@@ -108,37 +88,16 @@ impl LightSource {
     #[inline]
     pub fn incident(&self, p: Vec3) -> Incident {
         match *self {
-            LightSource::Directional {
-                direction,
-                intensity,
-            } => Incident {
-                to_light: -direction,
-                radiance: intensity,
-            },
-            LightSource::Point {
-                position,
-                intensity,
-            } => {
+            LightSource::Directional { direction, intensity } => Incident { to_light: -direction, radiance: intensity },
+            LightSource::Point { position, intensity } => {
                 let (to_light, inv_d2) = towards(position, p);
-                Incident {
-                    to_light,
-                    radiance: intensity * inv_d2,
-                }
+                Incident { to_light, radiance: intensity * inv_d2 }
             }
-            LightSource::Spot {
-                position,
-                direction,
-                intensity,
-                cos_inner,
-                cos_outer,
-            } => {
+            LightSource::Spot { position, direction, intensity, cos_inner, cos_outer } => {
                 let (to_light, inv_d2) = towards(position, p);
                 let cos = (-to_light).dot(direction);
                 let falloff = smoothstep(cos_outer, cos_inner, cos);
-                Incident {
-                    to_light,
-                    radiance: intensity * (inv_d2 * falloff),
-                }
+                Incident { to_light, radiance: intensity * (inv_d2 * falloff) }
             }
         }
     }
@@ -149,11 +108,7 @@ impl LightSource {
 fn towards(light: Vec3, p: Vec3) -> (Vec3, f32) {
     let d = light - p;
     let d2 = d.length_squared();
-    if d2 > 0.0 && d2.is_finite() {
-        (d / d2.sqrt(), 1.0 / d2)
-    } else {
-        (Vec3::Y, 0.0)
-    }
+    if d2 > 0.0 && d2.is_finite() { (d / d2.sqrt(), 1.0 / d2) } else { (Vec3::Y, 0.0) }
 }
 
 #[inline]
@@ -259,10 +214,7 @@ mod tests {
         let phi = 110f32.to_radians();
         let e = Vec3::new(phi.cos(), phi.sin(), 0.0);
         let (_, s) = kajiya_kay(t, l, e, 50.0);
-        assert!(
-            (s - 10f32.to_radians().cos().powf(50.0)).abs() < 1e-4,
-            "{s}"
-        );
+        assert!((s - 10f32.to_radians().cos().powf(50.0)).abs() < 1e-4, "{s}");
         // The eye at the light's own direction is far from the cone.
         let (_, s) = kajiya_kay(t, l, l, 50.0);
         assert!(s < 1e-6);
@@ -271,30 +223,13 @@ mod tests {
     #[test]
     fn shade_hair_is_finite_for_degenerate_inputs() {
         let lights = [
-            LightSource::Directional {
-                direction: -Vec3::X,
-                intensity: Vec3::ONE,
-            },
-            LightSource::Point {
-                position: Vec3::ZERO,
-                intensity: Vec3::ONE,
-            },
+            LightSource::Directional { direction: -Vec3::X, intensity: Vec3::ONE },
+            LightSource::Point { position: Vec3::ZERO, intensity: Vec3::ONE },
         ];
         for t in [Vec3::X, Vec3::ZERO] {
             for n in [1.0, 10_000.0, 0.0] {
-                let m = Material {
-                    exponent: n,
-                    ..Material::HAIR
-                };
-                let h = shade_hair(
-                    &m,
-                    Vec3::splat(0.1),
-                    t,
-                    Vec3::X,
-                    Vec3::ZERO,
-                    &lights,
-                    |_| 1.0,
-                );
+                let m = Material { exponent: n, ..Material::HAIR };
+                let h = shade_hair(&m, Vec3::splat(0.1), t, Vec3::X, Vec3::ZERO, &lights, |_| 1.0);
                 assert!(h.is_finite(), "{t} {n}: {h}");
             }
         }

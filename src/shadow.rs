@@ -80,11 +80,7 @@ pub fn build(
             stats.bytes += 3 * 4 * map.composite.len() as u64;
             maps.push(map);
         }
-        out.push(Some(LightShadow {
-            maps,
-            bias: s.bias,
-            pattern: vogel_disc(s.samples, s.filter_radius),
-        }));
+        out.push(Some(LightShadow { maps, bias: s.bias, pattern: vogel_disc(s.samples, s.filter_radius) }));
     }
     Ok(out)
 }
@@ -178,11 +174,7 @@ fn interest(setup: &FrameSetup<'_>) -> Interest {
         }
     }
     receivers = receivers.union(&casters);
-    Interest {
-        receivers,
-        casters,
-        all: all.union(&receivers),
-    }
+    Interest { receivers, casters, all: all.union(&receivers) }
 }
 
 /// The part of a render-space polygon inside the camera frustum.
@@ -193,10 +185,7 @@ fn clip_to_camera(setup: &FrameSetup<'_>, poly: Vec<Vec3>) -> Vec<Vec3> {
     };
     let tx = view.width as f32 * 0.5 / focal;
     let ty = view.height as f32 * 0.5 / focal;
-    let mut v: Vec<Vec3> = poly
-        .iter()
-        .map(|p| view.view_from_render.transform_point3(*p))
-        .collect();
+    let mut v: Vec<Vec3> = poly.iter().map(|p| view.view_from_render.transform_point3(*p)).collect();
     for plane in [
         Vec4::new(0.0, 0.0, 1.0, -view.near),
         Vec4::new(-1.0, 0.0, tx, 0.0),
@@ -207,9 +196,7 @@ fn clip_to_camera(setup: &FrameSetup<'_>, poly: Vec<Vec3>) -> Vec<Vec3> {
         v = clip_polygon(&v, plane);
     }
     let render_from_view = view.view_from_render.inverse();
-    v.into_iter()
-        .map(|p| render_from_view.transform_point3(p))
-        .collect()
+    v.into_iter().map(|p| render_from_view.transform_point3(p)).collect()
 }
 
 /// Sutherland–Hodgman: keeps the part of `poly` where `plane·(p, 1) ≥ 0`.
@@ -256,68 +243,34 @@ fn fit_views(light: &LightSource, res: u32, interest: &Interest) -> Vec<View> {
             // Only where a caster's shadow column meets a receiver can a point be shadowed.
             let lo = r.min.truncate().max(c.min.truncate());
             let hi = r.max.truncate().min(c.max.truncate()).max(lo);
-            let extent = (hi - lo)
-                .max_element()
-                .max(c.extent().max_element() * 1e-3)
-                .max(1e-20);
+            let extent = (hi - lo).max_element().max(c.extent().max_element() * 1e-3).max(1e-20);
             let margin = extent * 0.02;
             let z0 = interest.all.transformed(&rot).min.z.max(c.min.z - extent) - margin;
             let mid = (lo + hi) * 0.5;
             let view_from_render = Mat4::from_translation(-Vec3::new(mid.x, mid.y, z0)) * rot;
             vec![View {
                 view_from_render,
-                projection: Projection::Orthographic {
-                    scale: res as f32 / (extent + 2.0 * margin),
-                    center,
-                },
+                projection: Projection::Orthographic { scale: res as f32 / (extent + 2.0 * margin), center },
                 width: res,
                 height: res,
                 near: 0.0,
             }]
         }
-        LightSource::Spot {
-            position,
-            direction,
-            cos_outer,
-            ..
-        } => {
+        LightSource::Spot { position, direction, cos_outer, .. } => {
             let cone = cos_outer.clamp(-1.0, 1.0).acos();
             let half = max_angle(position, direction, casters).min(cone);
-            vec![perspective_view(
-                position,
-                direction,
-                half * 1.02 + 1e-3,
-                res,
-                casters,
-            )]
+            vec![perspective_view(position, direction, half * 1.02 + 1e-3, res, casters)]
         }
         LightSource::Point { position, .. } => {
             let axis = (casters.center() - position).normalize_or(Vec3::NEG_Y);
             let half = max_angle(position, axis, casters);
-            if casters
-                .grown(casters.extent().max_element() * 0.01)
-                .contains(position)
-                || half > 1.1
-            {
-                [
-                    Vec3::X,
-                    Vec3::NEG_X,
-                    Vec3::Y,
-                    Vec3::NEG_Y,
-                    Vec3::Z,
-                    Vec3::NEG_Z,
-                ]
-                .into_iter()
-                .map(|axis| perspective_view(position, axis, 47.5f32.to_radians(), res, casters))
-                .collect()
+            if casters.grown(casters.extent().max_element() * 0.01).contains(position) || half > 1.1 {
+                [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z]
+                    .into_iter()
+                    .map(|axis| perspective_view(position, axis, 47.5f32.to_radians(), res, casters))
+                    .collect()
             } else {
-                vec![perspective_view(
-                    position,
-                    axis,
-                    half * 1.02 + 1e-3,
-                    res,
-                    casters,
-                )]
+                vec![perspective_view(position, axis, half * 1.02 + 1e-3, res, casters)]
             }
         }
     }
@@ -326,23 +279,12 @@ fn fit_views(light: &LightSource, res: u32, interest: &Interest) -> Vec<View> {
 /// The largest angle between `axis` and a corner of `b` seen from `eye`.
 fn max_angle(eye: Vec3, axis: Vec3, b: &Bounds) -> f32 {
     let axis = axis.normalize();
-    b.corners()
-        .iter()
-        .map(|c| {
-            (*c - eye)
-                .normalize_or(axis)
-                .dot(axis)
-                .clamp(-1.0, 1.0)
-                .acos()
-        })
-        .fold(0.0, f32::max)
+    b.corners().iter().map(|c| (*c - eye).normalize_or(axis).dot(axis).clamp(-1.0, 1.0).acos()).fold(0.0, f32::max)
 }
 
 fn perspective_view(eye: Vec3, axis: Vec3, half: f32, res: u32, receivers: &Bounds) -> View {
     let half = half.clamp(1e-4, 85f32.to_radians());
-    let distance = (receivers.center() - eye)
-        .length()
-        .max(receivers.extent().length());
+    let distance = (receivers.center() - eye).length().max(receivers.extent().length());
     View {
         view_from_render: look_along(eye, axis),
         projection: Projection::Perspective {
@@ -378,37 +320,23 @@ fn draw_map(
     let in_view: Vec<Vec<Vec3>> = setup
         .objects
         .par_iter()
-        .map(|o| {
-            o.positions
-                .iter()
-                .map(|p| view.view_from_render.transform_point3(*p))
-                .collect()
-        })
+        .map(|o| o.positions.iter().map(|p| view.view_from_render.transform_point3(*p)).collect())
         .collect();
-    scene_depth
-        .par_chunks_mut(w * BAND_ROWS as usize)
-        .enumerate()
-        .for_each(|(band, rows)| {
-            let y0 = band as u32 * BAND_ROWS;
-            let y1 = (y0 + BAND_ROWS).min(view.height);
-            for (o, verts) in setup.objects.iter().zip(&in_view) {
-                for t in &o.triangles.triangles {
-                    let tri = t.map(|i| verts[i as usize]);
-                    rasterize_triangle(&view, tri, y0..y1, |x, y, d, _| {
-                        let texel = &mut rows[(y - y0) as usize * w + x as usize];
-                        *texel = texel.min(d);
-                    });
-                }
+    scene_depth.par_chunks_mut(w * BAND_ROWS as usize).enumerate().for_each(|(band, rows)| {
+        let y0 = band as u32 * BAND_ROWS;
+        let y1 = (y0 + BAND_ROWS).min(view.height);
+        for (o, verts) in setup.objects.iter().zip(&in_view) {
+            for t in &o.triangles.triangles {
+                let tri = t.map(|i| verts[i as usize]);
+                rasterize_triangle(&view, tri, y0..y1, |x, y, d, _| {
+                    let texel = &mut rows[(y - y0) as usize * w + x as usize];
+                    *texel = texel.min(d);
+                });
             }
-        });
-    stats.triangles += setup
-        .objects
-        .iter()
-        .map(|o| o.triangles.triangles.len() as u64)
-        .sum::<u64>();
-    let hair_bits: Vec<AtomicU32> = (0..w * h)
-        .map(|_| AtomicU32::new(EMPTY.to_bits()))
-        .collect();
+        }
+    });
+    stats.triangles += setup.objects.iter().map(|o| o.triangles.triangles.len() as u64).sum::<u64>();
+    let hair_bits: Vec<AtomicU32> = (0..w * h).map(|_| AtomicU32::new(EMPTY.to_bits())).collect();
     let mut segments = 0u64;
     for hair in &setup.hair {
         let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
@@ -427,21 +355,9 @@ fn draw_map(
             .sum::<Result<u64, _>>()?;
     }
     stats.hair_segments += segments;
-    let hair_depth: Vec<f32> = hair_bits
-        .into_iter()
-        .map(|b| f32::from_bits(b.into_inner()))
-        .collect();
-    let composite = scene_depth
-        .iter()
-        .zip(&hair_depth)
-        .map(|(a, b)| a.min(*b))
-        .collect();
-    Ok(ShadowMap {
-        view,
-        scene_depth,
-        hair_depth,
-        composite,
-    })
+    let hair_depth: Vec<f32> = hair_bits.into_iter().map(|b| f32::from_bits(b.into_inner())).collect();
+    let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
+    Ok(ShadowMap { view, scene_depth, hair_depth, composite })
 }
 
 /// Writes the depth of a hair segment into every texel it passes through.
@@ -528,12 +444,9 @@ impl ShadowMap {
                     DVec4::new(0.0, 0.0, -n, 0.0),
                 )
             }
-            Projection::Orthographic { scale, .. } => DMat4::from_diagonal(DVec4::new(
-                scale as f64 / half,
-                scale as f64 / half,
-                1.0,
-                1.0,
-            )),
+            Projection::Orthographic { scale, .. } => {
+                DMat4::from_diagonal(DVec4::new(scale as f64 / half, scale as f64 / half, 1.0, 1.0))
+            }
         }
     }
 }

@@ -8,9 +8,7 @@ use hairblend::render::RenderSettings;
 use std::path::{Path, PathBuf};
 
 fn golden_path(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/golden")
-        .join(format!("{name}.exr"))
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden").join(format!("{name}.exr"))
 }
 
 /// Compares `frame` with the golden image `name`: RMSE and the largest difference
@@ -21,9 +19,7 @@ fn check_golden(frame: &Frame, name: &str) {
         write_exr(frame, &path, true, &[]).unwrap();
         return;
     }
-    let golden = read_plate(&path)
-        .unwrap_or_else(|e| panic!("{e} (run with HAIRBLEND_BLESS=1 to create it)"))
-        .plate;
+    let golden = read_plate(&path).unwrap_or_else(|e| panic!("{e} (run with HAIRBLEND_BLESS=1 to create it)")).plate;
     assert_eq!((golden.width, golden.height), (frame.width, frame.height));
     let mut sum = 0.0f64;
     let mut worst = 0.0f32;
@@ -36,10 +32,7 @@ fn check_golden(frame: &Frame, name: &str) {
     }
     let rmse = (sum / (4.0 * frame.rgba.len() as f64)).sqrt();
     if rmse > 2e-3 || worst > 0.05 {
-        let golden_frame = Frame {
-            rgba: golden.rgba.clone(),
-            ..frame.clone()
-        };
+        let golden_frame = Frame { rgba: golden.rgba.clone(), ..frame.clone() };
         let diff = common::write_diff(frame, &golden_frame, name, 10.0);
         let actual = diff.with_file_name(format!("{name}.actual.exr"));
         write_exr(frame, &actual, false, &[]).unwrap();

@@ -26,11 +26,7 @@ fn summed_alpha_of_thin_strands_equals_projected_area() {
     let strands: Vec<_> = (0..10)
         .map(|i| {
             (
-                line(
-                    Vec3::new(-0.5, -0.6 + 0.12 * i as f32, -2.0),
-                    Vec3::new(0.5, -0.6 + 0.12 * i as f32, -2.0),
-                    5,
-                ),
+                line(Vec3::new(-0.5, -0.6 + 0.12 * i as f32, -2.0), Vec3::new(0.5, -0.6 + 0.12 * i as f32, -2.0), 5),
                 radius,
             )
         })
@@ -38,20 +34,14 @@ fn summed_alpha_of_thin_strands_equals_projected_area() {
     write_hair(dir.path(), "h.hsf", &strands);
     let s = scene(
         dir.path(),
-        &format!(
-            "ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n",
-            camera(256, 256, 60.0)
-        ),
+        &format!("ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
     );
     let (frame, _) = render(&s);
     let focal = 128.0 / 30f64.to_radians().tan();
     let per_strand = (2.0 * radius as f64 * focal / 2.0) * (1.0 * focal / 2.0);
     let want = 10.0 * per_strand;
     let got: f64 = frame.hair_alpha.iter().map(|&a| a as f64).sum();
-    assert!(
-        (got - want).abs() < 0.02 * want,
-        "summed alpha {got}, projected area {want}"
-    );
+    assert!((got - want).abs() < 0.02 * want, "summed alpha {got}, projected area {want}");
     // Total alpha agrees with the hair AOV when the background is transparent-free.
     assert!(frame.rgba.iter().all(|p| p.iter().all(|v| v.is_finite())));
 }
@@ -63,33 +53,17 @@ fn a_strand_three_pixels_wide_covers_its_band_fully_and_its_edges_softly() {
     // Width 3 px at depth 2, centred a quarter pixel below row 127's centre.
     let radius = 1.5 * 2.0 / focal;
     let y = -(0.25 / focal) * 2.0;
-    write_hair(
-        dir.path(),
-        "h.hsf",
-        &[(
-            line(Vec3::new(-0.5, y, -2.0), Vec3::new(0.5, y, -2.0), 3),
-            radius,
-        )],
-    );
+    write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, y, -2.0), Vec3::new(0.5, y, -2.0), 3), radius)]);
     let s = scene(
         dir.path(),
-        &format!(
-            "ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n",
-            camera(256, 256, 60.0)
-        ),
+        &format!("ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
     );
     let (frame, _) = render(&s);
-    let column: Vec<f32> = (124..132)
-        .map(|row| frame.hair_alpha[(row * 256 + 128) as usize])
-        .collect();
+    let column: Vec<f32> = (124..132).map(|row| frame.hair_alpha[(row * 256 + 128) as usize]).collect();
     // Centre line at y = 128.25: band [126.75, 129.75].
     let want = [0.0, 0.0, 0.25, 1.0, 1.0, 0.75, 0.0, 0.0];
     for (k, (g, w)) in column.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() < 0.02,
-            "row {}: alpha {g}, want {w} (column {column:?})",
-            124 + k
-        );
+        assert!((g - w).abs() < 0.02, "row {}: alpha {g}, want {w} (column {column:?})", 124 + k);
     }
 }
 
@@ -107,14 +81,7 @@ fn lit_strand(
     write_hair(
         dir,
         "h.hsf",
-        &[(
-            line(
-                Vec3::new(-half_length, 0.0, -2.0),
-                Vec3::new(half_length, 0.0, -2.0),
-                n,
-            ),
-            radius,
-        )],
+        &[(line(Vec3::new(-half_length, 0.0, -2.0), Vec3::new(half_length, 0.0, -2.0), n), radius)],
     );
     let d = -light_dir;
     let text = format!(
@@ -132,13 +99,7 @@ fn diffuse_term_is_kd_times_sine_of_the_angle_to_the_light() {
     let dir = tempfile::tempdir().unwrap();
     for deg in [30.0f32, 60.0, 90.0] {
         let l = Vec3::new(deg.to_radians().cos(), deg.to_radians().sin(), 0.0);
-        let frame = lit_strand(
-            dir.path(),
-            l,
-            "{ colour = [1.0, 1.0, 1.0], kd = 0.8, ks = 0.0, ka = 0.0 }",
-            60.0,
-            0.5,
-        );
+        let frame = lit_strand(dir.path(), l, "{ colour = [1.0, 1.0, 1.0], kd = 0.8, ks = 0.0, ka = 0.0 }", 60.0, 0.5);
         let h = radiance(&frame, 128, 128);
         let want = 0.8 * deg.to_radians().sin();
         assert!((h - want).abs() < 2e-3, "θ = {deg}°: {h} vs {want}");
@@ -159,15 +120,9 @@ fn specular_highlight_sits_on_the_reflection_cone() {
         1.8,
     );
     let row: Vec<f32> = (0..256).map(|x| radiance(&frame, x, 128)).collect();
-    let (peak_x, peak) = row
-        .iter()
-        .enumerate()
-        .fold((0, 0.0f32), |b, (x, &v)| if v > b.1 { (x, v) } else { b });
+    let (peak_x, peak) = row.iter().enumerate().fold((0, 0.0f32), |b, (x, &v)| if v > b.1 { (x, v) } else { b });
     let want_x = 128.0 + (2.0 / 3f32.sqrt()) / 2.0 * 128.0;
-    assert!(
-        (peak_x as f32 + 0.5 - want_x).abs() < 2.0,
-        "peak at column {peak_x}, cone at {want_x}"
-    );
+    assert!((peak_x as f32 + 0.5 - want_x).abs() < 2.0, "peak at column {peak_x}, cone at {want_x}");
     assert!((peak - 1.0).abs() < 0.03, "peak value {peak}");
     // Far from the cone (the strand's left end) the lobe has died out.
     assert!(row[40] < 0.01, "{}", row[40]);
@@ -177,14 +132,7 @@ fn specular_highlight_sits_on_the_reflection_cone() {
 fn shadowed_strand(filter: f32) -> Vec<f32> {
     let dir = tempfile::tempdir().unwrap();
     let focal = 128.0 / 30f32.to_radians().tan();
-    write_hair(
-        dir.path(),
-        "h.hsf",
-        &[(
-            line(Vec3::new(-0.8, 0.0, -2.0), Vec3::new(0.8, 0.0, -2.0), 161),
-            4.0 / focal,
-        )],
-    );
+    write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.8, 0.0, -2.0), Vec3::new(0.8, 0.0, -2.0), 161), 4.0 / focal)]);
     let text = format!(
         "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ resolution = 256, bias = 0.01, filter_radius = {filter}, samples = 64 }}\n[[hair]]\nfile = \"h.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], kd = 1.0, ks = 0.0, ka = 0.0 }}\n[[object]]\ntype = \"sphere\"\ncenter = [0.0, 0.5, -2.0]\nradius = 0.2\n",
         camera(256, 256, 60.0)
@@ -199,19 +147,9 @@ fn a_sphere_shadows_the_hair_below_it_and_the_penumbra_widens_with_the_filter() 
     let soft = shadowed_strand(8.0);
     // The sphere (radius 0.2) covers |x| < 0.2 → columns 128 ± 22.
     assert!(sharp[128] < 0.02, "umbra: {}", sharp[128]);
-    assert!(
-        sharp[128 - 60] > 0.98 && sharp[128 + 60] > 0.98,
-        "outside: {} {}",
-        sharp[68],
-        sharp[188]
-    );
+    assert!(sharp[128 - 60] > 0.98 && sharp[128 + 60] > 0.98, "outside: {} {}", sharp[68], sharp[188]);
     let penumbra = |row: &[f32]| row.iter().filter(|&&v| v > 0.05 && v < 0.95).count();
-    assert!(
-        penumbra(&soft) > penumbra(&sharp) + 4,
-        "penumbra {} vs {}",
-        penumbra(&soft),
-        penumbra(&sharp)
-    );
+    assert!(penumbra(&soft) > penumbra(&sharp) + 4, "penumbra {} vs {}", penumbra(&soft), penumbra(&sharp));
 }
 
 /// A head (sphere) with a mat of hair above it, lit from above and in front.
@@ -219,18 +157,11 @@ fn head_scene(dir: &std::path::Path, with_hair: bool) -> hairblend::scene::Scene
     let strands: Vec<_> = (0..400)
         .map(|i| {
             let z = -3.4 + 0.8 * (i as f32 / 400.0);
-            (
-                line(Vec3::new(-0.6, 0.55, z), Vec3::new(0.6, 0.55, z), 9),
-                0.002,
-            )
+            (line(Vec3::new(-0.6, 0.55, z), Vec3::new(0.6, 0.55, z), 9), 0.002)
         })
         .collect();
     write_hair(dir, "mat.hsf", &strands);
-    let hair = if with_hair {
-        "[[hair]]\nfile = \"mat.hsf\"\n"
-    } else {
-        ""
-    };
+    let hair = if with_hair { "[[hair]]\nfile = \"mat.hsf\"\n" } else { "" };
     let text = format!(
         "ambient = [0.05, 0.05, 0.05]\n[camera]\norigin = [0.0, 0.0, 0.0]\ntarget = [0.0, -0.1, -3.0]\nfov_y_deg = 40\nwidth = 128\nheight = 128\n[[light]]\ntype = \"directional\"\ndirection = [0.0, -1.0, -0.3]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ resolution = 512, bias = 0.005 }}\n{hair}[[object]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, -3.0]\nradius = 0.5\n"
     );
@@ -252,26 +183,14 @@ fn hair_shadows_the_head_beneath_it() {
         }
     }
     assert!(sums.2 > 1000, "{} head pixels", sums.2);
-    assert!(
-        sums.0 < 0.9 * sums.1,
-        "with hair {} vs without {}",
-        sums.0,
-        sums.1
-    );
+    assert!(sums.0 < 0.9 * sums.1, "with hair {} vs without {}", sums.0, sums.1);
 }
 
 #[test]
 fn hair_behind_an_opaque_sphere_is_hidden_and_in_front_is_seen() {
     let dir = tempfile::tempdir().unwrap();
     for (depth, seen) in [(-2.0f32, true), (-4.0, false)] {
-        write_hair(
-            dir.path(),
-            "h.hsf",
-            &[(
-                line(Vec3::new(-3.0, 0.0, depth), Vec3::new(3.0, 0.0, depth), 31),
-                0.01,
-            )],
-        );
+        write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-3.0, 0.0, depth), Vec3::new(3.0, 0.0, depth), 31), 0.01)]);
         let text = format!(
             "ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n[[object]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, -3.0]\nradius = 0.5\n",
             camera(128, 128, 60.0)
@@ -282,12 +201,7 @@ fn hair_behind_an_opaque_sphere_is_hidden_and_in_front_is_seen() {
         let beside = frame.hair_alpha[row + 5] + frame.hair_alpha[row + 4];
         assert!(frame.scene_depth[row + 64].is_finite());
         assert!(beside > 0.0, "hair beside the sphere is always visible");
-        assert_eq!(
-            over_sphere > 0.0,
-            seen,
-            "hair at depth {} over the sphere: alpha {over_sphere}",
-            -depth
-        );
+        assert_eq!(over_sphere > 0.0, seen, "hair at depth {} over the sphere: alpha {over_sphere}", -depth);
     }
 }
 
@@ -296,19 +210,11 @@ fn front_to_back_under_equals_back_to_front_over() {
     let dir = tempfile::tempdir().unwrap();
     let s = head_scene(dir.path(), true);
     let (over, _) = render(&s);
-    let settings = RenderSettings {
-        compositing: Compositing::Under { opaque_at: 1.0 },
-        ..Default::default()
-    };
+    let settings = RenderSettings { compositing: Compositing::Under { opaque_at: 1.0 }, ..Default::default() };
     let (under, _) = render_with(&s, &settings);
     let d = max_abs_diff(&over, &under);
     assert!(d < 1e-5, "max difference {d}");
-    assert!(
-        over.hair_alpha
-            .iter()
-            .zip(&under.hair_alpha)
-            .all(|(a, b)| (a - b).abs() < 1e-5)
-    );
+    assert!(over.hair_alpha.iter().zip(&under.hair_alpha).all(|(a, b)| (a - b).abs() < 1e-5));
 }
 
 #[test]
@@ -327,39 +233,18 @@ fn hair_composited_on_a_saved_plate_matches_the_direct_render() {
     hairblend::output::write_exr(&plate, &plate_path, false, &[]).unwrap();
     let mut hair_only = s.clone();
     hair_only.objects.clear();
-    let settings = RenderSettings {
-        plate: Some(plate_path),
-        ..Default::default()
-    };
+    let settings = RenderSettings { plate: Some(plate_path), ..Default::default() };
     let (composited, _) = render_with(&hair_only, &settings);
     let d = max_abs_diff(&direct, &composited);
-    assert!(
-        d < 1e-5,
-        "max difference {d}; diff image {}",
-        write_diff(&direct, &composited, "plate", 100.0).display()
-    );
+    assert!(d < 1e-5, "max difference {d}; diff image {}", write_diff(&direct, &composited, "plate", 100.0).display());
 }
 
 #[test]
 fn the_image_does_not_depend_on_threads_or_tile_size() {
     let dir = tempfile::tempdir().unwrap();
     let s = head_scene(dir.path(), true);
-    let (a, _) = render_with(
-        &s,
-        &RenderSettings {
-            threads: Some(1),
-            tile_size: 16,
-            ..Default::default()
-        },
-    );
-    let (b, _) = render_with(
-        &s,
-        &RenderSettings {
-            threads: Some(3),
-            tile_size: 64,
-            ..Default::default()
-        },
-    );
+    let (a, _) = render_with(&s, &RenderSettings { threads: Some(1), tile_size: 16, ..Default::default() });
+    let (b, _) = render_with(&s, &RenderSettings { threads: Some(3), tile_size: 64, ..Default::default() });
     assert_eq!(a.rgba, b.rgba);
     assert_eq!(a.hair_depth, b.hair_depth);
 }

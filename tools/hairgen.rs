@@ -95,15 +95,12 @@ fn run(cli: &Cli) -> Result<(), String> {
 
 /// The preset with the flags applied, validated.
 fn params_from(cli: &Cli) -> Result<HairParams, String> {
-    let mut p = HairParams::preset(&cli.preset)
-        .ok_or_else(|| format!("unknown preset {:?}", cli.preset))?;
+    let mut p = HairParams::preset(&cli.preset).ok_or_else(|| format!("unknown preset {:?}", cli.preset))?;
     if let Some(n) = cli.strands {
         // Keep a fixed-total preset's segments per strand (paper: ~7.98).
         if let (Some(total), None) = (p.segments_total, cli.segments_total) {
-            let scaled =
-                (total as u128 * n as u128 + p.strands as u128 / 2) / p.strands.max(1) as u128;
-            p.segments_total =
-                Some(u64::try_from(scaled).map_err(|_| format!("--strands {n} is too many"))?);
+            let scaled = (total as u128 * n as u128 + p.strands as u128 / 2) / p.strands.max(1) as u128;
+            p.segments_total = Some(u64::try_from(scaled).map_err(|_| format!("--strands {n} is too many"))?);
         }
         p.strands = n;
     }
@@ -138,9 +135,7 @@ fn options_from(cli: &Cli) -> Result<WriterOptions, String> {
     }
     if let Some(n) = cli.chunk_points {
         if !(2..=MAX_STRAND_POINTS).contains(&n) {
-            return Err(format!(
-                "--chunk-points: must be 2 to {MAX_STRAND_POINTS}, got {n}"
-            ));
+            return Err(format!("--chunk-points: must be 2 to {MAX_STRAND_POINTS}, got {n}"));
         }
         options.chunk_points = n;
     }
@@ -159,10 +154,7 @@ fn parse_style(s: &str) -> Result<Style, String> {
 fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     let [x, y, z] = parts.as_slice() else {
-        return Err(format!(
-            "expected three comma-separated numbers, got {} value(s)",
-            parts.len()
-        ));
+        return Err(format!("expected three comma-separated numbers, got {} value(s)", parts.len()));
     };
     let num = |v: &str| v.parse::<f32>().map_err(|e| format!("{v:?}: {e}"));
     Ok([num(x)?, num(y)?, num(z)?])

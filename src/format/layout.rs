@@ -121,18 +121,8 @@ impl PayloadLayout {
         let (s, p) = (strands as u64, points as u64);
         let points_at = 4 * s;
         let radii_at = points_at + 6 * p;
-        let colours_at = radii_at
-            + if layout & CHUNK_HAS_RADII != 0 {
-                2 * p
-            } else {
-                0
-            };
-        let total = colours_at
-            + if layout & CHUNK_HAS_COLOURS != 0 {
-                12 * s
-            } else {
-                0
-            };
+        let colours_at = radii_at + if layout & CHUNK_HAS_RADII != 0 { 2 * p } else { 0 };
+        let total = colours_at + if layout & CHUNK_HAS_COLOURS != 0 { 12 * s } else { 0 };
         if total > MAX_CHUNK_RAW_BYTES as u64 {
             return None;
         }
@@ -183,9 +173,7 @@ struct Get<'a> {
 
 impl Get<'_> {
     fn array<const N: usize>(&mut self) -> [u8; N] {
-        let out: [u8; N] = self.buf[self.at..self.at + N]
-            .try_into()
-            .expect("length checked by caller");
+        let out: [u8; N] = self.buf[self.at..self.at + N].try_into().expect("length checked by caller");
         self.at += N;
         out
     }
@@ -212,10 +200,7 @@ impl Get<'_> {
 impl Header {
     pub fn encode(&self) -> [u8; HEADER_LEN] {
         let mut buf = [0u8; HEADER_LEN];
-        let mut put = Put {
-            buf: &mut buf,
-            at: 0,
-        };
+        let mut put = Put { buf: &mut buf, at: 0 };
         put.bytes(&MAGIC);
         put.u32(self.version);
         put.u32(self.flags);
@@ -245,19 +230,13 @@ impl Header {
             return Err(FormatError::invalid(
                 path,
                 Place::Whole,
-                format!(
-                    "{} bytes is shorter than the {HEADER_LEN}-byte header",
-                    file.len()
-                ),
+                format!("{} bytes is shorter than the {HEADER_LEN}-byte header", file.len()),
             ));
         }
         if file[..8] != MAGIC {
             return Err(bad(0, "wrong magic (not a hair segment file)"));
         }
-        let mut get = Get {
-            buf: &file[..HEADER_LEN],
-            at: 8,
-        };
+        let mut get = Get { buf: &file[..HEADER_LEN], at: 8 };
         let version = get.u32();
         if version != VERSION {
             return Err(FormatError::Unsupported {
@@ -300,11 +279,7 @@ impl Header {
                 ),
             ));
         }
-        if self
-            .strand_count
-            .checked_mul(2)
-            .is_none_or(|p| p > self.point_count)
-        {
+        if self.strand_count.checked_mul(2).is_none_or(|p| p > self.point_count) {
             return Err(bad(16, "fewer than two points per strand".into()));
         }
         let table_len = self.chunk_count as u64 * CHUNK_ENTRY_LEN as u64;
@@ -320,33 +295,15 @@ impl Header {
         }
         // Each point takes at least 6 payload bytes, each strand 4: the counts must fit.
         let payload_room = self.chunk_table_offset - HEADER_LEN as u64;
-        let min_bytes = self
-            .point_count
-            .checked_mul(6)
-            .and_then(|b| b.checked_add(4 * self.strand_count));
+        let min_bytes = self.point_count.checked_mul(6).and_then(|b| b.checked_add(4 * self.strand_count));
         if min_bytes.is_none_or(|b| b > payload_room.saturating_mul(1 << 16)) {
-            return Err(bad(
-                24,
-                format!(
-                    "{} points cannot fit in {payload_room} payload bytes",
-                    self.point_count
-                ),
-            ));
+            return Err(bad(24, format!("{} points cannot fit in {payload_room} payload bytes", self.point_count)));
         }
         if self.point_count > 0 && !bounds_ok(&self.bounds) {
             return Err(bad(48, "bounds are not finite or min > max".into()));
         }
-        if !(radius_ok(self.min_radius)
-            && radius_ok(self.max_radius)
-            && self.min_radius <= self.max_radius)
-        {
-            return Err(bad(
-                72,
-                format!(
-                    "radius range {}..{} is invalid",
-                    self.min_radius, self.max_radius
-                ),
-            ));
+        if !(radius_ok(self.min_radius) && radius_ok(self.max_radius) && self.min_radius <= self.max_radius) {
+            return Err(bad(72, format!("radius range {}..{} is invalid", self.min_radius, self.max_radius)));
         }
         if !self.default_colour.iter().all(|c| c.is_finite()) {
             return Err(bad(80, "default colour is not finite".into()));
@@ -429,9 +386,7 @@ impl ChunkEntry {
             )));
         }
         if strand_count == 0 || (strand_count as u64) * 2 > point_count as u64 {
-            return Err(bad(format!(
-                "{strand_count} strands with {point_count} points"
-            )));
+            return Err(bad(format!("{strand_count} strands with {point_count} points")));
         }
         if first_strand + strand_count as u64 > header.strand_count
             || first_point + point_count as u64 > header.point_count
@@ -442,28 +397,19 @@ impl ChunkEntry {
             return Err(bad("bounds are not finite or min > max".into()));
         }
         if !(radius_ok(min_radius) && radius_ok(max_radius) && min_radius <= max_radius) {
-            return Err(bad(format!(
-                "radius range {min_radius}..{max_radius} is invalid"
-            )));
+            return Err(bad(format!("radius range {min_radius}..{max_radius} is invalid")));
         }
         let expected = PayloadLayout::new(strand_count, point_count, layout)
             .ok_or_else(|| bad("payload would exceed the chunk size limit".into()))?;
         if raw_size as usize != expected.total {
-            return Err(bad(format!(
-                "raw size {raw_size} does not match its counts ({} bytes)",
-                expected.total
-            )));
+            return Err(bad(format!("raw size {raw_size} does not match its counts ({} bytes)", expected.total)));
         }
         if codec == Codec::Raw && stored_size != raw_size {
-            return Err(bad(format!(
-                "raw chunk stores {stored_size} bytes, expected {raw_size}"
-            )));
+            return Err(bad(format!("raw chunk stores {stored_size} bytes, expected {raw_size}")));
         }
         let end = offset.checked_add(stored_size as u64);
         if offset < HEADER_LEN as u64 || end.is_none_or(|e| e > header.chunk_table_offset) {
-            return Err(bad(format!(
-                "payload at {offset}+{stored_size} lies outside the payload area"
-            )));
+            return Err(bad(format!("payload at {offset}+{stored_size} lies outside the payload area")));
         }
         Ok(ChunkEntry {
             first_strand,

@@ -36,47 +36,21 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{}: {place}: invalid segment file: {what}", path.display())]
-    Invalid {
-        path: PathBuf,
-        place: Place,
-        what: String,
-    },
+    Invalid { path: PathBuf, place: Place, what: String },
     #[error("{}: {place}: unsupported: {what}", path.display())]
-    Unsupported {
-        path: PathBuf,
-        place: Place,
-        what: String,
-    },
+    Unsupported { path: PathBuf, place: Place, what: String },
     #[error("{}: strand {strand}: {what}", path.display())]
-    BadStrand {
-        path: PathBuf,
-        strand: u64,
-        what: String,
-    },
+    BadStrand { path: PathBuf, strand: u64, what: String },
 }
 
 impl FormatError {
-    pub(crate) fn invalid(
-        path: &std::path::Path,
-        place: Place,
-        what: impl Into<String>,
-    ) -> FormatError {
-        FormatError::Invalid {
-            path: path.to_path_buf(),
-            place,
-            what: what.into(),
-        }
+    pub(crate) fn invalid(path: &std::path::Path, place: Place, what: impl Into<String>) -> FormatError {
+        FormatError::Invalid { path: path.to_path_buf(), place, what: what.into() }
     }
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> FormatError {
-        FormatError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        FormatError::Io { path: path.to_path_buf(), source }
     }
 }
 

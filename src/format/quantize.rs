@@ -45,10 +45,7 @@ mod tests {
 
     #[test]
     fn round_trip_error_within_bound() {
-        let b = Bounds::new(
-            Vec3::new(-11.83, -14.26, -18.62),
-            Vec3::new(10.5, 14.2, 4.59),
-        );
+        let b = Bounds::new(Vec3::new(-11.83, -14.26, -18.62), Vec3::new(10.5, 14.2, 4.59));
         let bound = point_error_bound(&b);
         let s = step(&b);
         let mut worst = Vec3::ZERO;

@@ -68,8 +68,7 @@ impl SegmentFile {
         let mut chunks = Vec::with_capacity(header.chunk_count as usize);
         let (mut next_strand, mut next_point) = (0u64, 0u64);
         for (i, entry) in table.chunks_exact(CHUNK_ENTRY_LEN).enumerate() {
-            let chunk =
-                ChunkEntry::decode(path, i as u32, entry, &header, next_strand, next_point)?;
+            let chunk = ChunkEntry::decode(path, i as u32, entry, &header, next_strand, next_point)?;
             next_strand += chunk.strand_count as u64;
             next_point += chunk.point_count as u64;
             chunks.push(chunk);
@@ -84,12 +83,7 @@ impl SegmentFile {
                 ),
             ));
         }
-        Ok(SegmentFile {
-            source,
-            path: path.to_path_buf(),
-            header,
-            chunks,
-        })
+        Ok(SegmentFile { source, path: path.to_path_buf(), header, chunks })
     }
 
     pub fn header(&self) -> &Header {
@@ -119,11 +113,7 @@ impl SegmentFile {
     }
 
     /// A view of chunk `index`; zstd chunks are decoded into `scratch`.
-    pub fn chunk<'a>(
-        &'a self,
-        index: usize,
-        scratch: &'a mut Vec<u8>,
-    ) -> Result<ChunkData<'a>, FormatError> {
+    pub fn chunk<'a>(&'a self, index: usize, scratch: &'a mut Vec<u8>) -> Result<ChunkData<'a>, FormatError> {
         let entry = &self.chunks[index];
         let stored = self.stored_payload(index);
         let raw: &[u8] = match entry.codec {
@@ -131,8 +121,7 @@ impl SegmentFile {
             Codec::Zstd(_) => {
                 scratch.clear();
                 scratch.reserve(entry.raw_size as usize);
-                let mut decoder =
-                    zstd::bulk::Decompressor::new().map_err(|e| FormatError::io(&self.path, e))?;
+                let mut decoder = zstd::bulk::Decompressor::new().map_err(|e| FormatError::io(&self.path, e))?;
                 decoder.decompress_to_buffer(stored, scratch).map_err(|e| {
                     FormatError::invalid(
                         &self.path,
@@ -144,11 +133,7 @@ impl SegmentFile {
                     return Err(FormatError::invalid(
                         &self.path,
                         Place::Chunk(index as u32),
-                        format!(
-                            "zstd payload decodes to {} bytes, expected {}",
-                            scratch.len(),
-                            entry.raw_size
-                        ),
+                        format!("zstd payload decodes to {} bytes, expected {}", scratch.len(), entry.raw_size),
                     ));
                 }
                 scratch
@@ -158,11 +143,7 @@ impl SegmentFile {
     }
 
     /// Like [`chunk`](Self::chunk), after checking the payload checksum.
-    pub fn chunk_verified<'a>(
-        &'a self,
-        index: usize,
-        scratch: &'a mut Vec<u8>,
-    ) -> Result<ChunkData<'a>, FormatError> {
+    pub fn chunk_verified<'a>(&'a self, index: usize, scratch: &'a mut Vec<u8>) -> Result<ChunkData<'a>, FormatError> {
         self.check_crc(index)?;
         self.chunk(index, scratch)
     }
@@ -216,12 +197,7 @@ pub struct ChunkData<'a> {
 }
 
 impl<'a> ChunkData<'a> {
-    fn new(
-        path: &Path,
-        index: u32,
-        entry: &'a ChunkEntry,
-        bytes: &'a [u8],
-    ) -> Result<ChunkData<'a>, FormatError> {
+    fn new(path: &Path, index: u32, entry: &'a ChunkEntry, bytes: &'a [u8]) -> Result<ChunkData<'a>, FormatError> {
         let sections = PayloadLayout::new(entry.strand_count, entry.point_count, entry.layout)
             .expect("checked when the table was read");
         debug_assert_eq!(bytes.len(), sections.total);
@@ -230,8 +206,7 @@ impl<'a> ChunkData<'a> {
             bytes,
             sections,
             step: quantize::step(&entry.bounds),
-            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS)
-                as f32,
+            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS) as f32,
         };
         let mut total = 0u64;
         for s in 0..entry.strand_count {
@@ -249,10 +224,7 @@ impl<'a> ChunkData<'a> {
             return Err(FormatError::invalid(
                 path,
                 Place::Chunk(index),
-                format!(
-                    "strand lengths add up to {total}, the chunk holds {} points",
-                    entry.point_count
-                ),
+                format!("strand lengths add up to {total}, the chunk holds {} points", entry.point_count),
             ));
         }
         Ok(data)
@@ -284,11 +256,7 @@ impl<'a> ChunkData<'a> {
         let mut first = 0u32;
         (0..self.entry.strand_count).map(move |index| {
             let count = self.strand_len(index);
-            let view = StrandView {
-                index,
-                first,
-                count,
-            };
+            let view = StrandView { index, first, count };
             first += count;
             view
         })

@@ -12,10 +12,7 @@ fn helix(seed: u32, n: usize) -> Vec<Vec3> {
         .collect()
 }
 
-fn write(
-    options: WriterOptions,
-    strands: &[(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)],
-) -> (Vec<u8>, WriteSummary) {
+fn write(options: WriterOptions, strands: &[(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)]) -> (Vec<u8>, WriteSummary) {
     let mut w = SegmentFileWriter::in_memory("test.hsf", options).unwrap();
     for (p, r, c) in strands {
         w.push_strand(p, RadiusSpec::PerPoint(r), *c).unwrap();
@@ -29,15 +26,7 @@ fn sample(n: u32) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
             let len = 2 + (s as usize * 7) % 30;
             let p = helix(s, len);
             let r = (0..len).map(|k| 0.01 + 0.001 * k as f32).collect();
-            (
-                p,
-                r,
-                if s % 3 == 0 {
-                    Some([s as f32 / n as f32, 0.5, 0.25])
-                } else {
-                    None
-                },
-            )
+            (p, r, if s % 3 == 0 { Some([s as f32 / n as f32, 0.5, 0.25]) } else { None })
         })
         .collect()
 }
@@ -51,9 +40,7 @@ fn read_all(file: &SegmentFile) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> 
         for s in data.strands() {
             let mut pts = Vec::new();
             data.strand_points(s, &mut pts);
-            let radii = (s.first..s.first + s.count)
-                .map(|i| data.radius(i))
-                .collect();
+            let radii = (s.first..s.first + s.count).map(|i| data.radius(i)).collect();
             out.push((pts, radii, data.colour(s.index)));
         }
     }
@@ -63,19 +50,9 @@ fn read_all(file: &SegmentFile) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> 
 #[test]
 fn round_trip_within_quantization_bound_raw_and_zstd() {
     let input = sample(500);
-    let opts = WriterOptions {
-        chunk_points: 512,
-        window_points: 2000,
-        ..Default::default()
-    };
+    let opts = WriterOptions { chunk_points: 512, window_points: 2000, ..Default::default() };
     let (raw_bytes, summary) = write(opts.clone(), &input);
-    let (z_bytes, _) = write(
-        WriterOptions {
-            codec: Codec::Zstd(3),
-            ..opts
-        },
-        &input,
-    );
+    let (z_bytes, _) = write(WriterOptions { codec: Codec::Zstd(3), ..opts }, &input);
     assert!(z_bytes.len() < raw_bytes.len());
     let total_points: usize = input.iter().map(|s| s.0.len()).sum();
     assert_eq!(summary.strands, 500);
@@ -94,26 +71,12 @@ fn round_trip_within_quantization_bound_raw_and_zstd() {
     let bounds: Vec<Vec3> = raw
         .chunks()
         .iter()
-        .flat_map(|c| {
-            std::iter::repeat_n(
-                quantize::point_error_bound(&c.bounds),
-                c.strand_count as usize,
-            )
-        })
+        .flat_map(|c| std::iter::repeat_n(quantize::point_error_bound(&c.bounds), c.strand_count as usize))
         .collect();
     let nearest = |root: Vec3| {
-        (0..a.len())
-            .min_by(|&i, &j| {
-                a[i].0[0]
-                    .distance(root)
-                    .total_cmp(&a[j].0[0].distance(root))
-            })
-            .unwrap()
+        (0..a.len()).min_by(|&i, &j| a[i].0[0].distance(root).total_cmp(&a[j].0[0].distance(root))).unwrap()
     };
-    let got: Vec<_> = input
-        .iter()
-        .map(|s| (&a[nearest(s.0[0])], bounds[nearest(s.0[0])]))
-        .collect();
+    let got: Vec<_> = input.iter().map(|s| (&a[nearest(s.0[0])], bounds[nearest(s.0[0])])).collect();
     for (want, (have, bound)) in input.iter().zip(got) {
         assert_eq!(want.0.len(), have.0.len());
         for (p, q) in want.0.iter().zip(&have.0) {
@@ -131,46 +94,30 @@ fn round_trip_within_quantization_bound_raw_and_zstd() {
 #[test]
 fn same_input_same_bytes() {
     let input = sample(300);
-    let opts = WriterOptions {
-        chunk_points: 300,
-        codec: Codec::Zstd(5),
-        ..Default::default()
-    };
+    let opts = WriterOptions { chunk_points: 300, codec: Codec::Zstd(5), ..Default::default() };
     assert_eq!(write(opts.clone(), &input).0, write(opts, &input).0);
 }
 
 #[test]
 fn short_strands_are_dropped_and_counted() {
     let mut w = SegmentFileWriter::in_memory("t.hsf", WriterOptions::default()).unwrap();
-    w.push_strand(&[Vec3::ZERO], RadiusSpec::Constant(0.1), None)
-        .unwrap();
+    w.push_strand(&[Vec3::ZERO], RadiusSpec::Constant(0.1), None).unwrap();
     w.push_strand(&[], RadiusSpec::Constant(0.1), None).unwrap();
-    w.push_strand(&[Vec3::ZERO, Vec3::X], RadiusSpec::Constant(0.1), None)
-        .unwrap();
+    w.push_strand(&[Vec3::ZERO, Vec3::X], RadiusSpec::Constant(0.1), None).unwrap();
     let (bytes, s) = w.finish_to_memory().unwrap();
     assert_eq!((s.strands, s.dropped_strands, s.segments), (1, 2, 1));
     let f = SegmentFile::from_bytes(bytes, "t.hsf").unwrap();
-    assert!(
-        !f.chunks()[0].has_radii(),
-        "a constant radius needs no array"
-    );
+    assert!(!f.chunks()[0].has_radii(), "a constant radius needs no array");
     assert_eq!(f.header().max_radius, 0.1);
 }
 
 #[test]
 fn bad_strands_are_errors_naming_the_strand() {
     let mut w = SegmentFileWriter::in_memory("t.hsf", WriterOptions::default()).unwrap();
-    let e = w
-        .push_strand(&[Vec3::ZERO, Vec3::NAN], RadiusSpec::Constant(0.1), None)
-        .unwrap_err();
+    let e = w.push_strand(&[Vec3::ZERO, Vec3::NAN], RadiusSpec::Constant(0.1), None).unwrap_err();
     assert!(e.to_string().contains("strand 0"), "{e}");
-    let e = w
-        .push_strand(&[Vec3::ZERO, Vec3::X], RadiusSpec::Constant(-1.0), None)
-        .unwrap_err();
-    assert!(
-        e.to_string().contains("strand 1") && e.to_string().contains("negative"),
-        "{e}"
-    );
+    let e = w.push_strand(&[Vec3::ZERO, Vec3::X], RadiusSpec::Constant(-1.0), None).unwrap_err();
+    assert!(e.to_string().contains("strand 1") && e.to_string().contains("negative"), "{e}");
 }
 
 #[test]
@@ -185,13 +132,7 @@ fn empty_file_is_valid() {
 
 #[test]
 fn flipped_payload_byte_fails_verify_naming_the_chunk() {
-    let (mut bytes, _) = write(
-        WriterOptions {
-            chunk_points: 256,
-            ..Default::default()
-        },
-        &sample(200),
-    );
+    let (mut bytes, _) = write(WriterOptions { chunk_points: 256, ..Default::default() }, &sample(200));
     let f = SegmentFile::from_bytes(bytes.clone(), "f.hsf").unwrap();
     let target = f.chunks()[2].offset as usize + 10;
     bytes[target] ^= 0x40;
@@ -202,14 +143,8 @@ fn flipped_payload_byte_fails_verify_naming_the_chunk() {
 
 #[test]
 fn every_truncation_and_bit_flip_is_ok_or_err() {
-    let (bytes, _) = write(
-        WriterOptions {
-            chunk_points: 128,
-            codec: Codec::Zstd(1),
-            ..Default::default()
-        },
-        &sample(40),
-    );
+    let (bytes, _) =
+        write(WriterOptions { chunk_points: 128, codec: Codec::Zstd(1), ..Default::default() }, &sample(40));
     let check = |b: Vec<u8>| {
         if let Ok(f) = SegmentFile::from_bytes(b, "m.hsf") {
             let _ = f.verify();
@@ -238,16 +173,10 @@ fn every_truncation_and_bit_flip_is_ok_or_err() {
 
 #[test]
 fn header_errors_name_the_place() {
-    let e = SegmentFile::from_bytes(b"nope".to_vec(), "x.hsf")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = SegmentFile::from_bytes(b"nope".to_vec(), "x.hsf").err().unwrap().to_string();
     assert!(e.contains("x.hsf") && e.contains("shorter"), "{e}");
     let (mut bytes, _) = write(WriterOptions::default(), &sample(5));
     bytes[0] = b'X';
-    let e = SegmentFile::from_bytes(bytes, "x.hsf")
-        .err()
-        .unwrap()
-        .to_string();
+    let e = SegmentFile::from_bytes(bytes, "x.hsf").err().unwrap().to_string();
     assert!(e.contains("byte 0") && e.contains("magic"), "{e}");
 }

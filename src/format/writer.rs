@@ -19,8 +19,8 @@
 
 use super::FormatError;
 use super::layout::{
-    self, CHUNK_ENTRY_LEN, CHUNK_HAS_COLOURS, CHUNK_HAS_RADII, ChunkEntry, Codec, HEADER_LEN,
-    Header, MAX_STRAND_POINTS, PayloadLayout,
+    self, CHUNK_ENTRY_LEN, CHUNK_HAS_COLOURS, CHUNK_HAS_RADII, ChunkEntry, Codec, HEADER_LEN, Header,
+    MAX_STRAND_POINTS, PayloadLayout,
 };
 use super::quantize;
 use crate::geom::Bounds;
@@ -84,11 +84,7 @@ struct PendingStrand {
 }
 
 enum Sink {
-    File {
-        out: BufWriter<File>,
-        tmp: PathBuf,
-        dest: PathBuf,
-    },
+    File { out: BufWriter<File>, tmp: PathBuf, dest: PathBuf },
     Memory(Cursor<Vec<u8>>),
 }
 
@@ -125,28 +121,16 @@ impl SegmentFileWriter {
     pub fn create(path: &Path, options: WriterOptions) -> Result<SegmentFileWriter, FormatError> {
         let tmp = temporary_name(path);
         let file = File::create(&tmp).map_err(|e| FormatError::io(&tmp, e))?;
-        let sink = Sink::File {
-            out: BufWriter::with_capacity(1 << 20, file),
-            tmp,
-            dest: path.to_path_buf(),
-        };
+        let sink = Sink::File { out: BufWriter::with_capacity(1 << 20, file), tmp, dest: path.to_path_buf() };
         Self::start(sink, path, options)
     }
 
     /// Writes into memory; [`finish_to_memory`](Self::finish_to_memory) returns the bytes.
     pub fn in_memory(name: &str, options: WriterOptions) -> Result<SegmentFileWriter, FormatError> {
-        Self::start(
-            Sink::Memory(Cursor::new(Vec::new())),
-            Path::new(name),
-            options,
-        )
+        Self::start(Sink::Memory(Cursor::new(Vec::new())), Path::new(name), options)
     }
 
-    fn start(
-        sink: Sink,
-        name: &Path,
-        mut options: WriterOptions,
-    ) -> Result<SegmentFileWriter, FormatError> {
+    fn start(sink: Sink, name: &Path, mut options: WriterOptions) -> Result<SegmentFileWriter, FormatError> {
         options.chunk_points = options.chunk_points.clamp(2, MAX_STRAND_POINTS);
         options.window_points = options.window_points.max(options.chunk_points as usize);
         let mut w = SegmentFileWriter {
@@ -177,20 +161,13 @@ impl SegmentFileWriter {
     ) -> Result<(), FormatError> {
         let index = self.pushed;
         self.pushed += 1;
-        let bad = |what: String| FormatError::BadStrand {
-            path: self.name.clone(),
-            strand: index,
-            what,
-        };
+        let bad = |what: String| FormatError::BadStrand { path: self.name.clone(), strand: index, what };
         if points.len() < 2 {
             self.dropped += 1;
             return Ok(());
         }
         if points.len() > MAX_STRAND_POINTS as usize {
-            return Err(bad(format!(
-                "{} points exceed the limit of {MAX_STRAND_POINTS}",
-                points.len()
-            )));
+            return Err(bad(format!("{} points exceed the limit of {MAX_STRAND_POINTS}", points.len())));
         }
         if let Some(k) = points.iter().position(|p| !p.is_finite()) {
             return Err(bad(format!("point {k} is not finite: {}", points[k])));
@@ -198,34 +175,21 @@ impl SegmentFileWriter {
         if let RadiusSpec::PerPoint(r) = radius
             && r.len() != points.len()
         {
-            return Err(bad(format!(
-                "{} radii for {} points",
-                r.len(),
-                points.len()
-            )));
+            return Err(bad(format!("{} radii for {} points", r.len(), points.len())));
         }
         let radius_at = |k: usize| match radius {
             RadiusSpec::Constant(r) => r,
             RadiusSpec::PerPoint(r) => r[k],
         };
-        if let Some(k) =
-            (0..points.len()).find(|&k| !(radius_at(k).is_finite() && radius_at(k) >= 0.0))
-        {
-            return Err(bad(format!(
-                "radius {} at point {k} is negative or not finite",
-                radius_at(k)
-            )));
+        if let Some(k) = (0..points.len()).find(|&k| !(radius_at(k).is_finite() && radius_at(k) >= 0.0)) {
+            return Err(bad(format!("radius {} at point {k} is negative or not finite", radius_at(k))));
         }
         if let Some(c) = colour
             && !c.iter().all(|v| v.is_finite())
         {
             return Err(bad(format!("colour {c:?} is not finite")));
         }
-        self.strands.push(PendingStrand {
-            first_point: self.points.len(),
-            count: points.len() as u32,
-            colour,
-        });
+        self.strands.push(PendingStrand { first_point: self.points.len(), count: points.len() as u32, colour });
         self.points.extend_from_slice(points);
         self.radii.extend((0..points.len()).map(radius_at));
         if self.points.len() >= self.options.window_points {
@@ -239,9 +203,7 @@ impl SegmentFileWriter {
         let summary = self.write_tail()?;
         match self.sink.take() {
             Some(Sink::File { out, tmp, dest }) => {
-                let file = out
-                    .into_inner()
-                    .map_err(|e| FormatError::io(&tmp, e.into_error()))?;
+                let file = out.into_inner().map_err(|e| FormatError::io(&tmp, e.into_error()))?;
                 file.sync_all().map_err(|e| FormatError::io(&tmp, e))?;
                 drop(file);
                 std::fs::rename(&tmp, &dest).map_err(|e| FormatError::io(&dest, e))?;
@@ -264,25 +226,14 @@ impl SegmentFileWriter {
     fn write_tail(&mut self) -> Result<WriteSummary, FormatError> {
         self.flush_window()?;
         let mut table = vec![0u8; self.table.len() * CHUNK_ENTRY_LEN];
-        for (entry, out) in self
-            .table
-            .iter()
-            .zip(table.chunks_exact_mut(CHUNK_ENTRY_LEN))
-        {
+        for (entry, out) in self.table.iter().zip(table.chunks_exact_mut(CHUNK_ENTRY_LEN)) {
             entry.encode(out);
         }
         let chunk_table_offset = self.offset;
         self.write_all(&table)?;
-        let bounds = self
-            .table
-            .iter()
-            .fold(Bounds::EMPTY, |b, c| b.union(&c.bounds));
-        let (min_radius, max_radius) = self
-            .table
-            .iter()
-            .fold((f32::INFINITY, 0.0f32), |(lo, hi), c| {
-                (lo.min(c.min_radius), hi.max(c.max_radius))
-            });
+        let bounds = self.table.iter().fold(Bounds::EMPTY, |b, c| b.union(&c.bounds));
+        let (min_radius, max_radius) =
+            self.table.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), c| (lo.min(c.min_radius), hi.max(c.max_radius)));
         let mut flags = 0;
         if self.table.iter().any(|c| c.has_radii()) {
             flags |= layout::FLAG_RADIUS_PER_POINT;
@@ -299,11 +250,7 @@ impl SegmentFileWriter {
             segment_count: self.next_point - self.next_strand,
             chunk_count: self.table.len() as u32,
             max_chunk_points: self.options.chunk_points,
-            bounds: if empty {
-                Bounds::new(Vec3::ZERO, Vec3::ZERO)
-            } else {
-                bounds
-            },
+            bounds: if empty { Bounds::new(Vec3::ZERO, Vec3::ZERO) } else { bounds },
             min_radius: if empty { 0.0 } else { min_radius },
             max_radius,
             default_colour: self.options.default_colour,
@@ -311,11 +258,7 @@ impl SegmentFileWriter {
             chunk_table_crc: crc32fast::hash(&table),
         };
         let name = self.name.clone();
-        let w = self
-            .sink
-            .as_mut()
-            .expect("sink present until finish")
-            .writer();
+        let w = self.sink.as_mut().expect("sink present until finish").writer();
         w.seek(SeekFrom::Start(0))
             .and_then(|_| w.write_all(&header.encode()))
             .and_then(|_| w.flush())
@@ -333,11 +276,7 @@ impl SegmentFileWriter {
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), FormatError> {
         let name = self.name.clone();
-        let w = self
-            .sink
-            .as_mut()
-            .expect("sink present until finish")
-            .writer();
+        let w = self.sink.as_mut().expect("sink present until finish").writer();
         w.write_all(bytes).map_err(|e| FormatError::io(&name, e))?;
         self.offset += bytes.len() as u64;
         Ok(())
@@ -350,17 +289,11 @@ impl SegmentFileWriter {
         }
         let order = self.window_order();
         let groups = cut_chunks(&order, &self.strands, self.options.chunk_points);
-        let window = WindowView {
-            points: &self.points,
-            radii: &self.radii,
-            strands: &self.strands,
-        };
+        let window = WindowView { points: &self.points, radii: &self.radii, strands: &self.strands };
         let codec = self.options.codec;
         let default_colour = self.options.default_colour;
-        let encoded: Vec<EncodedChunk> = groups
-            .par_iter()
-            .map(|g| encode_chunk(&window, g, codec, default_colour))
-            .collect();
+        let encoded: Vec<EncodedChunk> =
+            groups.par_iter().map(|g| encode_chunk(&window, g, codec, default_colour)).collect();
         for chunk in encoded {
             let mut entry = chunk.entry;
             entry.first_strand = self.next_strand;
@@ -392,8 +325,7 @@ impl SegmentFileWriter {
             .strands
             .iter()
             .map(|s| {
-                let q = ((self.points[s.first_point] - roots.min) * scale)
-                    .clamp(Vec3::ZERO, Vec3::splat(2_097_151.0));
+                let q = ((self.points[s.first_point] - roots.min) * scale).clamp(Vec3::ZERO, Vec3::splat(2_097_151.0));
                 morton3(q.x as u32, q.y as u32, q.z as u32)
             })
             .collect();
@@ -412,10 +344,7 @@ impl Drop for SegmentFileWriter {
 
 /// The temporary name a file is written under before it is renamed to `path`.
 pub fn temporary_name(path: &Path) -> PathBuf {
-    let mut name = path
-        .file_name()
-        .map(|n| n.to_os_string())
-        .unwrap_or_default();
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
     name.push(format!(".tmp-{}", std::process::id()));
     path.with_file_name(name)
 }
@@ -466,19 +395,10 @@ struct EncodedChunk {
     stored: Vec<u8>,
 }
 
-fn encode_chunk(
-    window: &WindowView<'_>,
-    group: &[u32],
-    codec: Codec,
-    default_colour: [f32; 3],
-) -> EncodedChunk {
+fn encode_chunk(window: &WindowView<'_>, group: &[u32], codec: Codec, default_colour: [f32; 3]) -> EncodedChunk {
     let strands: Vec<&PendingStrand> = group.iter().map(|&i| &window.strands[i as usize]).collect();
     let point_count: u32 = strands.iter().map(|s| s.count).sum();
-    let ranges = || {
-        strands
-            .iter()
-            .map(|s| s.first_point..s.first_point + s.count as usize)
-    };
+    let ranges = || strands.iter().map(|s| s.first_point..s.first_point + s.count as usize);
     let mut bounds = Bounds::EMPTY;
     let (mut min_radius, mut max_radius) = (f32::INFINITY, 0.0f32);
     for r in ranges() {
@@ -497,8 +417,7 @@ fn encode_chunk(
     if strands.iter().any(|s| s.colour.is_some()) {
         layout |= CHUNK_HAS_COLOURS;
     }
-    let sections = PayloadLayout::new(strands.len() as u32, point_count, layout)
-        .expect("chunk bounded by limits");
+    let sections = PayloadLayout::new(strands.len() as u32, point_count, layout).expect("chunk bounded by limits");
     let mut raw = Vec::with_capacity(sections.total);
     for s in &strands {
         raw.extend_from_slice(&s.count.to_le_bytes());
@@ -506,11 +425,7 @@ fn encode_chunk(
     let extent = bounds.extent();
     for r in ranges() {
         for p in &window.points[r] {
-            for (x, (lo, e)) in p
-                .to_array()
-                .into_iter()
-                .zip(bounds.min.to_array().into_iter().zip(extent.to_array()))
-            {
+            for (x, (lo, e)) in p.to_array().into_iter().zip(bounds.min.to_array().into_iter().zip(extent.to_array())) {
                 raw.extend_from_slice(&quantize::quantize(x, lo, e).to_le_bytes());
             }
         }
@@ -518,9 +433,7 @@ fn encode_chunk(
     if layout & CHUNK_HAS_RADII != 0 {
         for r in ranges() {
             for &rad in &window.radii[r] {
-                raw.extend_from_slice(
-                    &quantize::quantize(rad, min_radius, max_radius - min_radius).to_le_bytes(),
-                );
+                raw.extend_from_slice(&quantize::quantize(rad, min_radius, max_radius - min_radius).to_le_bytes());
             }
         }
     }
@@ -573,14 +486,8 @@ mod tests {
 
     #[test]
     fn chunks_hold_whole_strands_within_the_limit() {
-        let strands: Vec<PendingStrand> = [3u32, 4, 5, 100, 2]
-            .iter()
-            .map(|&count| PendingStrand {
-                first_point: 0,
-                count,
-                colour: None,
-            })
-            .collect();
+        let strands: Vec<PendingStrand> =
+            [3u32, 4, 5, 100, 2].iter().map(|&count| PendingStrand { first_point: 0, count, colour: None }).collect();
         let order: Vec<u32> = (0..5).collect();
         let groups = cut_chunks(&order, &strands, 8);
         assert_eq!(groups, vec![vec![0, 1], vec![2], vec![3], vec![4]]);

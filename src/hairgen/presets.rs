@@ -63,12 +63,7 @@ fn paper() -> HairParams {
 
 /// A few hundred short strands: cheap enough for any test.
 fn tiny() -> HairParams {
-    HairParams {
-        strands: 300,
-        points_per_strand: 6,
-        length: 0.1,
-        ..default_params()
-    }
+    HairParams { strands: 300, points_per_strand: 6, length: 0.1, ..default_params() }
 }
 
 fn long() -> HairParams {

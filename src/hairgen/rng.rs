@@ -31,9 +31,7 @@ impl Rng {
     /// The stream of strand `index` under `seed`. Hashing both (rather than adding
     /// them) keeps the streams of neighbouring seeds and indices unrelated.
     pub(crate) fn for_strand(seed: u64, index: u64) -> Rng {
-        Rng {
-            state: mix64(mix64(seed ^ 0x6861_6972_6765_6e00) ^ index.wrapping_mul(GAMMA)),
-        }
+        Rng { state: mix64(mix64(seed ^ 0x6861_6972_6765_6e00) ^ index.wrapping_mul(GAMMA)) }
     }
 
     pub(crate) fn next_u64(&mut self) -> u64 {

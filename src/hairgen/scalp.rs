@@ -58,27 +58,11 @@ pub struct Scalp {
 }
 
 impl Scalp {
-    pub fn new(
-        center: Vec3,
-        radii: Vec3,
-        min_polar_deg: f32,
-        max_polar_deg: f32,
-        count: u64,
-    ) -> Scalp {
-        let (min_polar, max_polar) = (
-            (min_polar_deg as f64).to_radians(),
-            (max_polar_deg as f64).to_radians(),
-        );
+    pub fn new(center: Vec3, radii: Vec3, min_polar_deg: f32, max_polar_deg: f32, count: u64) -> Scalp {
+        let (min_polar, max_polar) = ((min_polar_deg as f64).to_radians(), (max_polar_deg as f64).to_radians());
         let cos_min = min_polar.cos();
-        let mut scalp = Scalp {
-            center,
-            radii,
-            cos_min,
-            max_polar,
-            cdf: Vec::with_capacity(TABLE + 1),
-            count,
-            spacing: 0.0,
-        };
+        let mut scalp =
+            Scalp { center, radii, cos_min, max_polar, cdf: Vec::with_capacity(TABLE + 1), count, spacing: 0.0 };
         let mut total = 0.0;
         scalp.cdf.push(0.0);
         for k in 0..TABLE {
@@ -90,11 +74,7 @@ impl Scalp {
             scalp.cdf.iter_mut().for_each(|c| *c /= total);
         } else {
             // A degenerate cap (min == max): spread the roots evenly round the ring.
-            scalp
-                .cdf
-                .iter_mut()
-                .enumerate()
-                .for_each(|(k, c)| *c = k as f64 / TABLE as f64);
+            scalp.cdf.iter_mut().enumerate().for_each(|(k, c)| *c = k as f64 / TABLE as f64);
         }
         scalp.spacing = 1.0 / (count.max(1) as f64).sqrt();
         scalp
@@ -106,10 +86,7 @@ impl Scalp {
         if self.max_polar <= face {
             return self.max_polar;
         }
-        let (inner, outer) = (
-            (FACE_INNER_DEG as f64).to_radians().cos(),
-            (FACE_OUTER_DEG as f64).to_radians().cos(),
-        );
+        let (inner, outer) = ((FACE_INNER_DEG as f64).to_radians().cos(), (FACE_OUTER_DEG as f64).to_radians().cos());
         let t = ((azimuth.cos() - outer) / (inner - outer)).clamp(0.0, 1.0);
         let w = t * t * (3.0 - 2.0 * t);
         self.max_polar - (self.max_polar - face) * w
@@ -119,35 +96,21 @@ impl Scalp {
     fn azimuth_at(&self, v: f64) -> f64 {
         let k = self.cdf.partition_point(|&c| c <= v).clamp(1, TABLE) - 1;
         let (lo, hi) = (self.cdf[k], self.cdf[k + 1]);
-        let f = if hi > lo {
-            ((v - lo) / (hi - lo)).clamp(0.0, 1.0)
-        } else {
-            0.5
-        };
+        let f = if hi > lo { ((v - lo) / (hi - lo)).clamp(0.0, 1.0) } else { 0.5 };
         (k as f64 + f) / TABLE as f64 * std::f64::consts::TAU
     }
 
     /// The root of strand `index`, drawing its jitter from `rng`.
     pub fn root(&self, index: u64, rng: &mut Rng) -> Root {
         let n = self.count.max(1) as f64;
-        let u = ((index as f64 + 0.5) / n + (rng.unit_f64() - 0.5) * JITTER * self.spacing)
-            .clamp(0.0, 1.0);
-        let v = (index as f64 * INV_PHI + (rng.unit_f64() - 0.5) * JITTER * self.spacing)
-            .rem_euclid(1.0);
+        let u = ((index as f64 + 0.5) / n + (rng.unit_f64() - 0.5) * JITTER * self.spacing).clamp(0.0, 1.0);
+        let v = (index as f64 * INV_PHI + (rng.unit_f64() - 0.5) * JITTER * self.spacing).rem_euclid(1.0);
         let azimuth = self.azimuth_at(v);
         let cos_max = self.lower_edge(azimuth).cos().min(self.cos_min);
         let cos_polar = self.cos_min - u * (self.cos_min - cos_max);
         let sin_polar = (1.0 - cos_polar * cos_polar).max(0.0).sqrt();
-        let s = Vec3::new(
-            (sin_polar * azimuth.sin()) as f32,
-            cos_polar as f32,
-            (sin_polar * azimuth.cos()) as f32,
-        );
-        Root {
-            position: self.center + self.radii * s,
-            normal: (s / self.radii).normalize_or(Vec3::Y),
-            depth: u as f32,
-        }
+        let s = Vec3::new((sin_polar * azimuth.sin()) as f32, cos_polar as f32, (sin_polar * azimuth.cos()) as f32);
+        Root { position: self.center + self.radii * s, normal: (s / self.radii).normalize_or(Vec3::Y), depth: u as f32 }
     }
 }
 
@@ -162,9 +125,7 @@ mod tests {
     }
 
     fn roots(scalp: &Scalp, n: u64) -> Vec<Root> {
-        (0..n)
-            .map(|i| scalp.root(i, &mut Rng::for_strand(1, i)))
-            .collect()
+        (0..n).map(|i| scalp.root(i, &mut Rng::for_strand(1, i))).collect()
     }
 
     #[test]
@@ -175,16 +136,10 @@ mod tests {
             let q = (root.position - c) / r;
             assert!((q.length() - 1.0).abs() < 1e-5);
             let polar = polar_deg(c, r, root.position);
-            assert!(
-                (10.0 - 1e-3..=110.0 + 1e-3).contains(&polar),
-                "polar {polar}"
-            );
+            assert!((10.0 - 1e-3..=110.0 + 1e-3).contains(&polar), "polar {polar}");
             let front = q.z / (q.x * q.x + q.z * q.z).sqrt();
             if front > FACE_INNER_DEG.to_radians().cos() {
-                assert!(
-                    polar <= FACE_POLAR_DEG + 1e-3,
-                    "hair on the face at polar {polar}"
-                );
+                assert!(polar <= FACE_POLAR_DEG + 1e-3, "hair on the face at polar {polar}");
             }
             assert!(root.normal.dot(q) > 0.0);
         }
@@ -197,14 +152,8 @@ mod tests {
         let rs = roots(&scalp, 20_000);
         let cos_mid = (1.0 + 50f32.to_radians().cos()) / 2.0;
         let upper = rs.iter().filter(|r| r.position.y > cos_mid).count();
-        assert!(
-            (upper as i64 - 10_000).abs() < 200,
-            "{upper} of 20000 in the upper half"
-        );
+        assert!((upper as i64 - 10_000).abs() < 200, "{upper} of 20000 in the upper half");
         let east = rs.iter().filter(|r| r.position.x > 0.0).count();
-        assert!(
-            (east as i64 - 10_000).abs() < 200,
-            "{east} of 20000 in the east half"
-        );
+        assert!((east as i64 - 10_000).abs() < 200, "{east} of 20000 in the east half");
     }
 }

@@ -51,38 +51,20 @@ pub struct ImportReport {
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{}: {place}: {what}", path.display())]
-    Invalid {
-        path: PathBuf,
-        place: Place,
-        what: String,
-    },
+    Invalid { path: PathBuf, place: Place, what: String },
     #[error("{}: {place}: unsupported: {what}", path.display())]
-    Unsupported {
-        path: PathBuf,
-        place: Place,
-        what: String,
-    },
+    Unsupported { path: PathBuf, place: Place, what: String },
     #[error(transparent)]
     Output(#[from] FormatError),
 }
 
 impl ImportError {
     pub fn invalid(path: &Path, place: Place, what: impl Into<String>) -> ImportError {
-        ImportError::Invalid {
-            path: path.to_path_buf(),
-            place,
-            what: what.into(),
-        }
+        ImportError::Invalid { path: path.to_path_buf(), place, what: what.into() }
     }
     pub fn io(path: &Path, source: std::io::Error) -> ImportError {
-        ImportError::Io {
-            path: path.to_path_buf(),
-            source,
-        }
+        ImportError::Io { path: path.to_path_buf(), source }
     }
 }

@@ -24,19 +24,11 @@ pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
     #[error("{}: {message}", path.display())]
     Syntax { path: PathBuf, message: String },
     #[error("{}: line {line}: `{key}`: {what}", path.display())]
-    Invalid {
-        path: PathBuf,
-        line: usize,
-        key: String,
-        what: String,
-    },
+    Invalid { path: PathBuf, line: usize, key: String, what: String },
     #[error(transparent)]
     Hair(#[from] FormatError),
     #[error(transparent)]
@@ -180,24 +172,15 @@ struct ObjectToml {
 
 /// Reads and validates the scene file at `path`.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-        path: path.into(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
     parse(&text, path)
 }
 
 /// Parses scene text; `path` names it in errors and anchors relative paths.
 pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
-    let doc: SceneToml = toml::from_str(text).map_err(|e| SceneError::Syntax {
-        path: path.into(),
-        message: e.to_string(),
-    })?;
-    let ctx = Ctx {
-        text,
-        path,
-        dir: path.parent().unwrap_or(Path::new(".")),
-    };
+    let doc: SceneToml =
+        toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
+    let ctx = Ctx { text, path, dir: path.parent().unwrap_or(Path::new(".")) };
     let camera = ctx.camera(&doc.camera)?;
     let background = match &doc.background {
         None => [0.0, 0.0, 0.0, 1.0],
@@ -205,11 +188,7 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
             &[r, g, bl] => [r, g, bl, 1.0],
             &[r, g, bl, a] => [r, g, bl, a],
             _ => {
-                return Err(ctx.invalid(
-                    b.span(),
-                    "background",
-                    "expected [r, g, b] or [r, g, b, a]",
-                ));
+                return Err(ctx.invalid(b.span(), "background", "expected [r, g, b] or [r, g, b, a]"));
             }
         },
     };
@@ -248,25 +227,11 @@ struct Ctx<'a> {
 
 impl Ctx<'_> {
     fn line(&self, span: std::ops::Range<usize>) -> usize {
-        self.text.as_bytes()[..span.start.min(self.text.len())]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1
+        self.text.as_bytes()[..span.start.min(self.text.len())].iter().filter(|&&b| b == b'\n').count() + 1
     }
 
-    fn invalid(
-        &self,
-        span: std::ops::Range<usize>,
-        key: &str,
-        what: impl Into<String>,
-    ) -> SceneError {
-        SceneError::Invalid {
-            path: self.path.into(),
-            line: self.line(span),
-            key: key.into(),
-            what: what.into(),
-        }
+    fn invalid(&self, span: std::ops::Range<usize>, key: &str, what: impl Into<String>) -> SceneError {
+        SceneError::Invalid { path: self.path.into(), line: self.line(span), key: key.into(), what: what.into() }
     }
 
     fn camera(&self, c: &Spanned<CameraToml>) -> Result<Camera, SceneError> {
@@ -279,43 +244,30 @@ impl Ctx<'_> {
             width: t.width,
             height: t.height,
         };
-        camera
-            .validate()
-            .map_err(|e| self.invalid(c.span(), "camera", e))?;
+        camera.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
         Ok(camera)
     }
 
     fn light(&self, i: usize, l: &Spanned<LightToml>) -> Result<Light, SceneError> {
         let t = l.get_ref();
-        let bad =
-            |key: &str, what: &str| self.invalid(l.span(), &format!("light[{i}].{key}"), what);
+        let bad = |key: &str, what: &str| self.invalid(l.span(), &format!("light[{i}].{key}"), what);
         let direction = || {
-            let d = DVec3::from(
-                t.direction
-                    .ok_or_else(|| bad("direction", "this light needs a direction"))?,
-            );
+            let d = DVec3::from(t.direction.ok_or_else(|| bad("direction", "this light needs a direction"))?);
             if !(d.is_finite() && d.length() > 0.0) {
                 return Err(bad("direction", "must be a finite, non-zero vector"));
             }
             Ok(d.normalize())
         };
         let position = || {
-            let p = DVec3::from(
-                t.position
-                    .ok_or_else(|| bad("position", "this light needs a position"))?,
-            );
+            let p = DVec3::from(t.position.ok_or_else(|| bad("position", "this light needs a position"))?);
             if !p.is_finite() {
                 return Err(bad("position", "must be finite"));
             }
             Ok(p)
         };
         let kind = match t.kind {
-            LightType::Directional => LightKind::Directional {
-                direction: direction()?,
-            },
-            LightType::Point => LightKind::Point {
-                position: position()?,
-            },
+            LightType::Directional => LightKind::Directional { direction: direction()? },
+            LightType::Point => LightKind::Point { position: position()? },
             LightType::Spot => {
                 let cone_deg = t.cone_deg.unwrap_or(30.0);
                 let penumbra_deg = t.penumbra_deg.unwrap_or(cone_deg * 0.2);
@@ -325,12 +277,7 @@ impl Ctx<'_> {
                 if !(0.0..=cone_deg).contains(&penumbra_deg) {
                     return Err(bad("penumbra_deg", "must lie in [0, cone_deg]"));
                 }
-                LightKind::Spot {
-                    position: position()?,
-                    direction: direction()?,
-                    cone_deg,
-                    penumbra_deg,
-                }
+                LightKind::Spot { position: position()?, direction: direction()?, cone_deg, penumbra_deg }
             }
         };
         let intensity = Vec3::from(t.intensity);
@@ -358,12 +305,7 @@ impl Ctx<'_> {
         if !(1..=1024).contains(&shadow.samples) {
             return Err(bad("shadow.samples", "must lie in 1..=1024"));
         }
-        Ok(Light {
-            name: t.name.clone().unwrap_or_else(|| format!("light{i}")),
-            kind,
-            intensity,
-            shadow,
-        })
+        Ok(Light { name: t.name.clone().unwrap_or_else(|| format!("light{i}")), kind, intensity, shadow })
     }
 
     fn material(
@@ -382,27 +324,16 @@ impl Ctx<'_> {
         };
         let ok = out.colour.is_finite()
             && out.colour.min_element() >= 0.0
-            && [out.kd, out.ks, out.ka]
-                .iter()
-                .all(|v| v.is_finite() && *v >= 0.0)
+            && [out.kd, out.ks, out.ka].iter().all(|v| v.is_finite() && *v >= 0.0)
             && out.exponent.is_finite()
             && out.exponent >= 0.0;
         if !ok {
-            return Err(self.invalid(
-                span,
-                key,
-                "colour, kd, ks, ka and exponent must be finite and non-negative",
-            ));
+            return Err(self.invalid(span, key, "colour, kd, ks, ka and exponent must be finite and non-negative"));
         }
         Ok(out)
     }
 
-    fn transform(
-        &self,
-        span: std::ops::Range<usize>,
-        key: &str,
-        t: &TransformToml,
-    ) -> Result<Transform, SceneError> {
+    fn transform(&self, span: std::ops::Range<usize>, key: &str, t: &TransformToml) -> Result<Transform, SceneError> {
         let bad = |what: &str| self.invalid(span.clone(), key, what);
         let rotate = match (t.rotate, t.rotate_axis_deg) {
             (Some(_), Some(_)) => return Err(bad("give `rotate` or `rotate_axis_deg`, not both")),
@@ -416,9 +347,7 @@ impl Ctx<'_> {
             (None, Some([x, y, z, deg])) => {
                 let axis = DVec3::new(x, y, z);
                 if !(axis.is_finite() && axis.length() > 0.0 && deg.is_finite()) {
-                    return Err(bad(
-                        "`rotate_axis_deg` needs a non-zero axis and finite degrees",
-                    ));
+                    return Err(bad("`rotate_axis_deg` needs a non-zero axis and finite degrees"));
                 }
                 DQuat::from_axis_angle(axis.normalize(), deg.to_radians())
             }
@@ -436,11 +365,7 @@ impl Ctx<'_> {
         if !translate.is_finite() {
             return Err(bad("`translate` must be finite"));
         }
-        Ok(Transform {
-            translate,
-            rotate,
-            scale,
-        })
+        Ok(Transform { translate, rotate, scale })
     }
 
     fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<HairLayer, SceneError> {
@@ -450,33 +375,18 @@ impl Ctx<'_> {
             (Some(f), None) => SegmentFile::open(&self.dir.join(f))?,
             (None, Some(g)) => self.generate(h.span(), &key, g)?,
             _ => {
-                return Err(self.invalid(
-                    h.span(),
-                    &key,
-                    "give exactly one of `file` and `generate`",
-                ));
+                return Err(self.invalid(h.span(), &key, "give exactly one of `file` and `generate`"));
             }
         };
         let radius_scale = t.radius_scale.unwrap_or(1.0);
         if !(radius_scale.is_finite() && radius_scale > 0.0) {
-            return Err(self.invalid(
-                h.span(),
-                &format!("{key}.radius_scale"),
-                "must be finite and positive",
-            ));
+            return Err(self.invalid(h.span(), &format!("{key}.radius_scale"), "must be finite and positive"));
         }
         Ok(HairLayer {
             name: t.name.clone().unwrap_or_else(|| format!("hair{i}")),
             file: Arc::new(file),
-            world_from_hair: self
-                .transform(h.span(), &format!("{key}.transform"), &t.transform)?
-                .matrix(),
-            material: self.material(
-                h.span(),
-                &format!("{key}.material"),
-                Material::HAIR,
-                &t.material,
-            )?,
+            world_from_hair: self.transform(h.span(), &format!("{key}.transform"), &t.transform)?.matrix(),
+            material: self.material(h.span(), &format!("{key}.material"), Material::HAIR, &t.material)?,
             use_file_colours: t.file_colours,
             radius_scale,
         })
@@ -496,13 +406,12 @@ impl Ctx<'_> {
             Some(toml::Value::String(s)) => s,
             Some(_) => return Err(bad("`preset` must be a string".into())),
         };
-        let base = crate::hairgen::HairParams::preset(&preset)
-            .ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
+        let base =
+            crate::hairgen::HairParams::preset(&preset).ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
         let mut merged = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
         merged.extend(table);
-        let params: crate::hairgen::HairParams = merged
-            .try_into()
-            .map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
+        let params: crate::hairgen::HairParams =
+            merged.try_into().map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
         params.validate().map_err(|e| bad(e.to_string()))?;
         let name = format!("{}: {key} (generated)", self.path.display());
         let bytes = crate::hairgen::write_memory(&params, &name, WriterOptions::default())?;
@@ -516,9 +425,7 @@ impl Ctx<'_> {
         let mut transform = self.transform(o.span(), &format!("{key}.transform"), &t.transform)?;
         let mesh = match t.kind {
             ObjectType::Sphere => {
-                let radius = t
-                    .radius
-                    .ok_or_else(|| bad("radius", "a sphere needs a radius"))?;
+                let radius = t.radius.ok_or_else(|| bad("radius", "a sphere needs a radius"))?;
                 if !(radius.is_finite() && radius > 0.0) {
                     return Err(bad("radius", "must be finite and positive"));
                 }
@@ -534,10 +441,7 @@ impl Ctx<'_> {
                 let normal = DVec3::from(t.normal.unwrap_or([0.0, 1.0, 0.0]));
                 let size = t.size.unwrap_or(10.0);
                 if !(normal.is_finite() && normal.length() > 0.0 && point.is_finite()) {
-                    return Err(bad(
-                        "normal",
-                        "a plane needs a finite point and a non-zero normal",
-                    ));
+                    return Err(bad("normal", "a plane needs a finite point and a non-zero normal"));
                 }
                 if !(size.is_finite() && size > 0.0) {
                     return Err(bad("size", "must be finite and positive"));
@@ -545,10 +449,7 @@ impl Ctx<'_> {
                 Mesh::plane(point.as_vec3(), normal.as_vec3(), size as f32)
             }
             ObjectType::Mesh => {
-                let f = t
-                    .file
-                    .as_ref()
-                    .ok_or_else(|| bad("file", "a mesh needs a file"))?;
+                let f = t.file.as_ref().ok_or_else(|| bad("file", "a mesh needs a file"))?;
                 Mesh::load_obj(&self.dir.join(f))?
             }
         };
@@ -556,12 +457,7 @@ impl Ctx<'_> {
             name: t.name.clone().unwrap_or_else(|| format!("object{i}")),
             mesh: Arc::new(mesh),
             world_from_object: transform.matrix(),
-            material: self.material(
-                o.span(),
-                &format!("{key}.material"),
-                Material::SURFACE,
-                &t.material,
-            )?,
+            material: self.material(o.span(), &format!("{key}.material"), Material::SURFACE, &t.material)?,
         })
     }
 }

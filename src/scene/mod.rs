@@ -84,13 +84,7 @@ pub struct ShadowSettings {
 
 impl Default for ShadowSettings {
     fn default() -> Self {
-        ShadowSettings {
-            enabled: true,
-            resolution: 1024,
-            bias: 0.002,
-            filter_radius: 1.5,
-            samples: 16,
-        }
+        ShadowSettings { enabled: true, resolution: 1024, bias: 0.002, filter_radius: 1.5, samples: 16 }
     }
 }
 
@@ -99,20 +93,11 @@ impl Light {
     pub fn source(&self, origin: DVec3) -> LightSource {
         let intensity = self.intensity;
         match self.kind {
-            LightKind::Directional { direction } => LightSource::Directional {
-                direction: direction.normalize().as_vec3(),
-                intensity,
-            },
-            LightKind::Point { position } => LightSource::Point {
-                position: (position - origin).as_vec3(),
-                intensity,
-            },
-            LightKind::Spot {
-                position,
-                direction,
-                cone_deg,
-                penumbra_deg,
-            } => LightSource::Spot {
+            LightKind::Directional { direction } => {
+                LightSource::Directional { direction: direction.normalize().as_vec3(), intensity }
+            }
+            LightKind::Point { position } => LightSource::Point { position: (position - origin).as_vec3(), intensity },
+            LightKind::Spot { position, direction, cone_deg, penumbra_deg } => LightSource::Spot {
                 position: (position - origin).as_vec3(),
                 direction: direction.normalize().as_vec3(),
                 intensity,
@@ -154,11 +139,7 @@ pub struct Transform {
 
 impl Default for Transform {
     fn default() -> Self {
-        Transform {
-            translate: DVec3::ZERO,
-            rotate: DQuat::IDENTITY,
-            scale: DVec3::ONE,
-        }
+        Transform { translate: DVec3::ZERO, rotate: DQuat::IDENTITY, scale: DVec3::ONE }
     }
 }
 

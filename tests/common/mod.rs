@@ -13,8 +13,7 @@ pub fn write_hair(dir: &Path, name: &str, strands: &[(Vec<Vec3>, f32)]) -> PathB
     let path = dir.join(name);
     let mut w = SegmentFileWriter::create(&path, WriterOptions::default()).unwrap();
     for (points, radius) in strands {
-        w.push_strand(points, RadiusSpec::Constant(*radius), None)
-            .unwrap();
+        w.push_strand(points, RadiusSpec::Constant(*radius), None).unwrap();
     }
     w.finish().unwrap();
     path
@@ -22,9 +21,7 @@ pub fn write_hair(dir: &Path, name: &str, strands: &[(Vec<Vec3>, f32)]) -> PathB
 
 /// A straight strand from `a` to `b` with `n` points.
 pub fn line(a: Vec3, b: Vec3, n: usize) -> Vec<Vec3> {
-    (0..n)
-        .map(|i| a.lerp(b, i as f32 / (n - 1) as f32))
-        .collect()
+    (0..n).map(|i| a.lerp(b, i as f32 / (n - 1) as f32)).collect()
 }
 
 /// Parses scene text as if it were `dir/scene.toml`.
@@ -52,12 +49,7 @@ pub fn pixel(frame: &Frame, x: u32, y: u32) -> [f32; 4] {
 }
 
 pub fn max_abs_diff(a: &Frame, b: &Frame) -> f32 {
-    a.rgba
-        .iter()
-        .flatten()
-        .zip(b.rgba.iter().flatten())
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
+    a.rgba.iter().flatten().zip(b.rgba.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
 }
 
 /// Writes a PNG of |a − b| × `gain` for a failing comparison, and returns its path.

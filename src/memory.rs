@@ -1,0 +1,153 @@
+//! Memory budgets and the process's resident memory.
+//!
+//! Input: a budget given as a size (`256MiB`, `1G`, `512k`, plain bytes). Output: a
+//! [`MemoryBudget`] split into the allotments the out-of-core stages draw from, and
+//! [`ResidentMemory`] readings of `/proc/self/status` (total and anonymous) for the
+//! stats. Everything that grows with the hair — the sort buffer, record batches in
+//! flight, merge read buffers — takes its share of the budget; shadow buffers, the
+//! plate and the tiles in flight are fixed costs, reported separately.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// Parses a size: a number with an optional unit (`k`, `M`, `G`, `T`, with or
+/// without `i`/`B`; all powers of 1024).
+pub fn parse_size(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let value: f64 = number.parse().map_err(|_| format!("`{text}` is not a size (e.g. 256MiB)"))?;
+    let scale: f64 = match unit.trim().to_ascii_lowercase().trim_end_matches('b').trim_end_matches('i') {
+        "" => 1.0,
+        "k" => 1024.0,
+        "m" => 1024.0 * 1024.0,
+        "g" => 1024.0 * 1024.0 * 1024.0,
+        "t" => 1024.0 * 1024.0 * 1024.0 * 1024.0,
+        _ => return Err(format!("`{text}`: unknown unit `{unit}` (use k, M, G or T)")),
+    };
+    let bytes = value * scale;
+    if !(bytes.is_finite() && bytes >= 1.0 && bytes < 1e18) {
+        return Err(format!("`{text}` is not a usable size"));
+    }
+    Ok(bytes as u64)
+}
+
+/// The budget and its split between the stages that grow with the hair.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct MemoryBudget {
+    pub total: u64,
+    /// In-memory sort buffer (records accumulated before a spill).
+    pub sort_buffer: u64,
+    /// Record batches travelling from the project workers to the sorter.
+    pub in_flight: u64,
+    /// Read buffers of the merge over spilled runs.
+    pub merge_buffers: u64,
+}
+
+/// The default budget: a quarter of physical memory, at most 1 GiB, at least 64 MiB.
+pub fn default_budget() -> u64 {
+    let physical = physical_memory().unwrap_or(4 << 30);
+    (physical / 4).clamp(64 << 20, 1 << 30)
+}
+
+fn physical_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    status_field(&text, "MemTotal:")
+}
+
+impl MemoryBudget {
+    /// Splits `total` bytes: three quarters sort buffer, an eighth each for records
+    /// in flight and merge buffers.
+    pub fn new(total: u64) -> MemoryBudget {
+        let total = total.max(1 << 20);
+        MemoryBudget { total, sort_buffer: total / 4 * 3, in_flight: total / 8, merge_buffers: total / 8 }
+    }
+}
+
+fn status_field(text: &str, name: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with(name))?;
+    let kb: u64 = line[name.len()..].split_whitespace().next()?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Resident memory of this process, in bytes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ResidentMemory {
+    /// `VmHWM`: peak resident set (file-backed pages of memory-mapped hair included).
+    pub peak_total: u64,
+    /// The largest `RssAnon` seen while sampling: memory the process allocated.
+    pub peak_anonymous: u64,
+}
+
+fn read_status() -> Option<(u64, u64)> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    Some((status_field(&text, "VmHWM:")?, status_field(&text, "RssAnon:")?))
+}
+
+/// Samples `/proc/self/status` on a thread every few milliseconds until dropped.
+pub struct MemorySampler {
+    stop: Arc<AtomicBool>,
+    peak_anon: Arc<AtomicU64>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl MemorySampler {
+    pub fn start() -> MemorySampler {
+        let stop = Arc::new(AtomicBool::new(false));
+        let peak_anon = Arc::new(AtomicU64::new(0));
+        let (s, p) = (stop.clone(), peak_anon.clone());
+        let thread = std::thread::spawn(move || {
+            while !s.load(Ordering::Relaxed) {
+                if let Some((_, anon)) = read_status() {
+                    p.fetch_max(anon, Ordering::Relaxed);
+                }
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+        });
+        MemorySampler { stop, peak_anon, thread: Some(thread) }
+    }
+
+    /// Stops sampling and returns the peaks.
+    pub fn finish(mut self) -> ResidentMemory {
+        self.halt();
+        let (peak_total, anon) = read_status().unwrap_or((0, 0));
+        ResidentMemory { peak_total, peak_anonymous: self.peak_anon.load(Ordering::Relaxed).max(anon) }
+    }
+
+    fn halt(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for MemorySampler {
+    fn drop(&mut self) {
+        self.halt();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_with_binary_units() {
+        assert_eq!(parse_size("256MiB"), Ok(256 << 20));
+        assert_eq!(parse_size("1G"), Ok(1 << 30));
+        assert_eq!(parse_size("512k"), Ok(512 << 10));
+        assert_eq!(parse_size("1.5M"), Ok(3 << 19));
+        assert_eq!(parse_size("4096"), Ok(4096));
+        assert!(parse_size("lots").is_err());
+        assert!(parse_size("12Q").is_err());
+        assert!(parse_size("0").is_err());
+    }
+
+    #[test]
+    fn the_sampler_reads_this_process() {
+        let s = MemorySampler::start();
+        let m = s.finish();
+        assert!(m.peak_total > 0 && m.peak_anonymous > 0);
+    }
+}

@@ -1,0 +1,313 @@
+//! The write stage: finished tile rows, in order, streamed into files or a frame.
+//!
+//! Input: [`TileRow`]s — full-width bands of blended pixels — strictly top to
+//! bottom. Output: an OpenEXR written block by block as the bands arrive (scanline
+//! blocks of 16 lines, ZIP), an sRGB PNG preview written row by row, or a [`Frame`]
+//! in memory. A file streamer holds at most one block of lines beyond the band in
+//! hand, so a 16K × 16K frame never has to be in memory whole. Files go to a
+//! temporary name and are renamed by [`FrameSink::finish`]; a sink dropped without
+//! finishing removes its temporary file.
+//!
+//! Channels (sorted, as OpenEXR stores them): `A B G R` (half or float), `Z`
+//! (scene depth, float), `hair.A` (half or float), `hair.Z` (float). Depth with
+//! nothing there is written as [`crate::output::FAR_DEPTH`].
+
+use crate::camera::Camera;
+use crate::output::{FAR_DEPTH, Frame, ImageError};
+use exr::block::writer::ChunksWriter;
+use exr::block::{BlockIndex, UncompressedBlock};
+use exr::meta::BlockDescription;
+use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};
+use exr::meta::header::Header;
+use exr::prelude::{AttributeValue, Compression, f16};
+use std::path::{Path, PathBuf};
+
+/// Lines `y0..y1` of the image, full width, finished.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileRow {
+    pub y0: u32,
+    pub y1: u32,
+    pub rgba: Vec<[f32; 4]>,
+    pub hair_alpha: Vec<f32>,
+    pub hair_depth: Vec<f32>,
+    pub scene_depth: Vec<f32>,
+}
+
+/// Where finished rows go.
+pub trait FrameSink: Send {
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError>;
+    /// Called once after the last row.
+    fn finish(&mut self) -> Result<(), ImageError>;
+}
+
+/// Assembles rows into a [`Frame`] in memory.
+pub struct FrameAssembler {
+    pub frame: Frame,
+}
+
+impl FrameAssembler {
+    pub fn new(camera: &Camera) -> FrameAssembler {
+        let n = camera.width as usize * camera.height as usize;
+        FrameAssembler {
+            frame: Frame {
+                width: camera.width,
+                height: camera.height,
+                rgba: Vec::with_capacity(n),
+                scene_depth: Vec::with_capacity(n),
+                hair_alpha: Vec::with_capacity(n),
+                hair_depth: Vec::with_capacity(n),
+                camera: camera.clone(),
+            },
+        }
+    }
+}
+
+impl FrameSink for FrameAssembler {
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        self.frame.rgba.extend_from_slice(&row.rgba);
+        self.frame.hair_alpha.extend_from_slice(&row.hair_alpha);
+        self.frame.hair_depth.extend_from_slice(&row.hair_depth);
+        self.frame.scene_depth.extend_from_slice(&row.scene_depth);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        Ok(())
+    }
+}
+
+/// Sends every row to several sinks.
+pub struct Tee(pub Vec<Box<dyn FrameSink>>);
+
+impl FrameSink for Tee {
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        if let Some((last, rest)) = self.0.split_last_mut() {
+            for s in rest {
+                s.row(row.clone())?;
+            }
+            last.row(row)?;
+        }
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        self.0.iter_mut().try_for_each(|s| s.finish())
+    }
+}
+
+/// A file written under a temporary name, renamed on success, removed otherwise.
+struct PendingFile {
+    tmp: PathBuf,
+    dest: PathBuf,
+    done: bool,
+}
+
+impl PendingFile {
+    fn new(dest: &Path) -> PendingFile {
+        PendingFile { tmp: crate::format::temporary_name(dest), dest: dest.to_path_buf(), done: false }
+    }
+    fn commit(&mut self) -> Result<(), ImageError> {
+        std::fs::rename(&self.tmp, &self.dest).map_err(|source| ImageError::Io { path: self.dest.clone(), source })?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for PendingFile {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Lines received but not yet written, per channel, full width.
+#[derive(Default)]
+struct Band {
+    y0: u32,
+    rgba: Vec<[f32; 4]>,
+    hair_alpha: Vec<f32>,
+    hair_depth: Vec<f32>,
+    scene_depth: Vec<f32>,
+}
+
+impl Band {
+    fn push(&mut self, row: TileRow, width: usize) {
+        if self.rgba.is_empty() {
+            self.y0 = row.y0;
+        }
+        debug_assert_eq!(self.y0 as usize + self.rgba.len() / width, row.y0 as usize);
+        self.rgba.extend_from_slice(&row.rgba);
+        self.hair_alpha.extend_from_slice(&row.hair_alpha);
+        self.hair_depth.extend_from_slice(&row.hair_depth);
+        self.scene_depth.extend_from_slice(&row.scene_depth);
+    }
+    fn end(&self, width: usize) -> u32 {
+        self.y0 + (self.rgba.len() / width) as u32
+    }
+    fn drop_lines(&mut self, lines: usize, width: usize) {
+        let n = lines * width;
+        self.rgba.drain(..n);
+        self.hair_alpha.drain(..n);
+        self.hair_depth.drain(..n);
+        self.scene_depth.drain(..n);
+        self.y0 += lines as u32;
+    }
+}
+
+/// Streams rows into an OpenEXR file on a thread of its own.
+pub struct ExrStream {
+    rows: Option<crossbeam::channel::Sender<TileRow>>,
+    thread: Option<std::thread::JoinHandle<Result<(), ImageError>>>,
+    file: PendingFile,
+}
+
+const CHANNELS: [&str; 7] = ["A", "B", "G", "R", "Z", "hair.A", "hair.Z"];
+
+impl ExrStream {
+    /// Starts writing `path` (through a temporary name) for an image seen by `camera`.
+    pub fn create(
+        path: &Path,
+        camera: &Camera,
+        half: bool,
+        extra: &[(String, String)],
+    ) -> Result<ExrStream, ImageError> {
+        let file = PendingFile::new(path);
+        let out =
+            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
+        let header = exr_header(camera, half, extra);
+        let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
+        let (w, name) = (camera.width as usize, path.to_path_buf());
+        let thread = std::thread::spawn(move || {
+            let exr_err = |e: exr::error::Error| ImageError::Exr { path: name.clone(), what: e.to_string() };
+            exr::block::write(std::io::BufWriter::new(out), smallvec::smallvec![header], true, |meta, chunks| {
+                let mut band = Band::default();
+                let blocks: Vec<(usize, BlockIndex)> =
+                    exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
+                let mut compressor = chunks.sequential_blocks_compressor(&meta);
+                for (index, block) in blocks {
+                    let end = (block.pixel_position.y() + block.pixel_size.height()) as u32;
+                    while band.end(w) < end || band.rgba.is_empty() {
+                        let Ok(row) = rx.recv() else {
+                            return Err(exr::error::Error::Invalid(
+                                "the render ended before the image was complete".into(),
+                            ));
+                        };
+                        band.push(row, w);
+                    }
+                    let lines = block.pixel_size.height();
+                    let skip = block.pixel_position.y() - band.y0 as usize;
+                    let data = UncompressedBlock::from_lines(&meta.headers[0].channels, block, |line| {
+                        let at = (line.location.position.y() - block.pixel_position.y() + skip) * w;
+                        let r = at..at + w;
+                        let _ = match line.location.channel {
+                            c @ 0..=3 => {
+                                let k = [3, 2, 1, 0][c];
+                                if half {
+                                    line.write_samples(|x| f16::from_f32(band.rgba[r.start + x][k]))
+                                } else {
+                                    line.write_samples(|x| band.rgba[r.start + x][k])
+                                }
+                            }
+                            4 => line.write_samples(|x| far(band.scene_depth[r.start + x])),
+                            5 if half => line.write_samples(|x| f16::from_f32(band.hair_alpha[r.start + x])),
+                            5 => line.write_samples(|x| band.hair_alpha[r.start + x]),
+                            _ => line.write_samples(|x| far(band.hair_depth[r.start + x])),
+                        };
+                    });
+                    compressor.compress_block(index, data)?;
+                    band.drop_lines(skip + lines, w);
+                }
+                Ok(())
+            })
+            .map_err(exr_err)
+        });
+        Ok(ExrStream { rows: Some(tx), thread: Some(thread), file })
+    }
+
+    fn join(&mut self) -> Result<(), ImageError> {
+        self.rows.take();
+        match self.thread.take() {
+            Some(t) => t.join().unwrap_or_else(|_| {
+                Err(ImageError::Invalid { path: self.file.dest.clone(), what: "writer thread panicked".into() })
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+fn far(z: f32) -> f32 {
+    if z.is_finite() { z } else { FAR_DEPTH }
+}
+
+fn exr_header(camera: &Camera, half: bool, extra: &[(String, String)]) -> Header {
+    let colour = if half { SampleType::F16 } else { SampleType::F32 };
+    let channels = CHANNELS
+        .iter()
+        .map(|&n| {
+            let t = if n == "Z" || n == "hair.Z" { SampleType::F32 } else { colour };
+            ChannelDescription::new(n, t, false)
+        })
+        .collect();
+    let mut header = Header::new(Text::from("hairblend"), (camera.width as usize, camera.height as usize), channels)
+        .with_encoding(Compression::ZIP16, BlockDescription::ScanLines, LineOrder::Increasing);
+    let a = &mut header.own_attributes;
+    a.layer_name = None;
+    a.world_to_camera = Some(camera.camera_from_world().as_mat4().to_cols_array());
+    a.world_to_normalized_device = Some(camera.ndc_from_world().as_mat4().to_cols_array());
+    a.software_name = Some(Text::from(concat!("hairblend ", env!("CARGO_PKG_VERSION"))));
+    for (k, v) in extra {
+        a.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+    }
+    header
+}
+
+impl FrameSink for ExrStream {
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        let sent = self.rows.as_ref().is_some_and(|tx| tx.send(row).is_ok());
+        if sent { Ok(()) } else { self.join() }
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        self.join()?;
+        self.file.commit()
+    }
+}
+
+/// Streams rows into an sRGB PNG preview.
+pub struct PngStream {
+    writer: Option<png::StreamWriter<'static, std::io::BufWriter<std::fs::File>>>,
+    file: PendingFile,
+}
+
+impl PngStream {
+    pub fn create(path: &Path, width: u32, height: u32) -> Result<PngStream, ImageError> {
+        let file = PendingFile::new(path);
+        let err = |e: png::EncodingError| ImageError::Exr { path: path.into(), what: e.to_string() };
+        let out =
+            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
+        let mut enc = png::Encoder::new(std::io::BufWriter::new(out), width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let writer = enc.write_header().map_err(err)?.into_stream_writer().map_err(err)?;
+        Ok(PngStream { writer: Some(writer), file })
+    }
+}
+
+impl FrameSink for PngStream {
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        let bytes: Vec<u8> = row.rgba.iter().flat_map(|p| [srgb8(p[0]), srgb8(p[1]), srgb8(p[2])]).collect();
+        let w = self.writer.as_mut().expect("open until finish");
+        std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.tmp.clone(), source })
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        let w = self.writer.take().expect("finish once");
+        w.finish().map_err(|e| ImageError::Exr { path: self.file.dest.clone(), what: e.to_string() })?;
+        self.file.commit()
+    }
+}
+
+/// Linear to sRGB-encoded 8 bit.
+pub fn srgb8(v: f32) -> u8 {
+    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
+    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+    (s * 255.0 + 0.5) as u8
+}
