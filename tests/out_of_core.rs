@@ -1,0 +1,142 @@
+//! Bounded memory: the same bits whatever the threads, budget or spills; clean
+//! failures; no half-written outputs.
+
+mod common;
+
+use hairblend::render::RenderSettings;
+use std::path::Path;
+use std::process::Command;
+
+fn hairblend() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hairblend"))
+}
+
+fn render_file(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
+    let out = dir.join(name);
+    let o = hairblend()
+        .args(["render", "--width", "160", "--height", "128", "-o"])
+        .arg(&out)
+        .arg("--tmp-dir")
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::read(out).unwrap()
+}
+
+#[test]
+fn threads_budgets_and_spills_give_bit_identical_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = render_file(dir.path(), "a.exr", &["--threads", "2"]);
+    for (name, args) in [
+        ("b.exr", vec!["--threads", "1"]),
+        ("c.exr", vec!["--threads", "8", "--tile-size", "16"]),
+        ("d.exr", vec!["--threads", "2", "--mem-budget", "1MiB"]),
+        ("e.exr", vec!["--threads", "8", "--mem-budget", "1MiB", "--tile-size", "64"]),
+    ] {
+        assert!(render_file(dir.path(), name, &args) == reference, "{name} ({args:?}) differs from the reference");
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| !n.ends_with(".exr"))
+        .collect();
+    assert!(leftovers.is_empty(), "spill folders left behind: {leftovers:?}");
+}
+
+#[test]
+fn a_tiny_budget_really_spills_and_a_large_one_does_not() {
+    let mut scene = hairblend::scene::file::default_scene().unwrap();
+    scene.camera.width = 96;
+    scene.camera.height = 96;
+    let dir = tempfile::tempdir().unwrap();
+    let small = RenderSettings { mem_budget: 1 << 20, tmp_dir: Some(dir.path().into()), ..Default::default() };
+    let (a, sa) = common::render_with(&scene, &small);
+    let (b, sb) = common::render_with(&scene, &RenderSettings { mem_budget: 1 << 30, ..small.clone() });
+    assert!(sa.sort.runs_spilled > 5 && sa.sort.bytes_spilled > 1 << 20, "{:?}", sa.sort);
+    assert_eq!(sb.sort.runs_spilled, 0);
+    assert_eq!(sa.sort.records, sb.sort.records);
+    assert!(a.rgba == b.rgba && a.hair_alpha == b.hair_alpha && a.hair_depth == b.hair_depth);
+    assert!(sa.memory.peak_anonymous > 0 && sa.budget.unwrap().total == 1 << 20);
+}
+
+#[test]
+fn a_failing_spill_is_a_clean_error_that_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.exr");
+    let spills = dir.path().join("spills");
+    std::fs::create_dir(&spills).unwrap();
+    let o = hairblend()
+        .args(["render", "--width", "96", "--height", "96", "--mem-budget", "1MiB", "--spill-limit", "2MiB", "-o"])
+        .arg(&out)
+        .arg("--tmp-dir")
+        .arg(&spills)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("spill limit"), "{err}");
+    assert_eq!(std::fs::read_dir(&spills).unwrap().count(), 0, "spill files removed");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1, "no output, no temporary output");
+
+    // A spill folder that cannot be created: the error names it.
+    let o = hairblend()
+        .args(["render", "--width", "96", "--height", "96", "--mem-budget", "1MiB", "-o"])
+        .arg(&out)
+        .arg("--tmp-dir")
+        .arg(dir.path().join("missing/deeper"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("missing/deeper"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_killed_render_leaves_no_file_under_the_final_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("killed.exr");
+    let mut child = hairblend().args(["render", "--width", "1024", "--height", "1024", "-o"]).arg(&out).spawn().unwrap();
+    // Wait until the render has started writing its temporary file, then kill it.
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs() < 60 {
+        let started = std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(".tmp-"));
+        if started || child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success(), "the render was killed before it finished");
+    assert!(!out.exists(), "no output under its final name");
+}
+
+#[test]
+fn ctrl_c_stops_the_render_and_removes_spills_and_temporary_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let spills = dir.path().join("spills");
+    std::fs::create_dir(&spills).unwrap();
+    let out = dir.path().join("x.exr");
+    let mut child = hairblend()
+        .args(["render", "--width", "1024", "--height", "1024", "--mem-budget", "1MiB", "-o"])
+        .arg(&out)
+        .arg("--tmp-dir")
+        .arg(&spills)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    while start.elapsed().as_secs() < 120 && std::fs::read_dir(&spills).unwrap().count() == 0 {
+        assert!(child.try_wait().unwrap().is_none(), "the render ended before it spilled");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    let o = child.wait_with_output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("interrupted"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_dir(&spills).unwrap().count(), 0, "spill folder removed");
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["spills"], "no output and no temporary output");
+}
