@@ -1,23 +1,26 @@
-//! Exact box-filtered coverage of a hair segment's footprint over pixels.
+//! Box-filtered coverage of a hair segment's footprint over pixels.
 //!
 //! Input: a segment in raster space (endpoints and half-widths in pixels) and the
 //! rectangle of pixels to visit (a tile). Output: for every pixel the footprint
 //! touches, the area of the pixel it covers (the paper's alpha, before clamping to
-//! 1) and the parameter `t` along the segment of that covered part's centroid,
-//! which interpolates colour and depth.
+//! 1) and the parameter `t` along the segment where that coverage sits, which
+//! interpolates colour and depth.
 //!
-//! The footprint is the quadrilateral `p0 ± n·h0, p1 ± n·h1` (a trapezoid when the
-//! width changes along the segment). It is clipped to each pixel row, then to each
-//! pixel, and the clipped polygon's area taken: areas over all pixels sum exactly to
-//! the footprint's area, for thin hair (partial alpha) and wide hair (a covered band
-//! with soft edges) alike. All arithmetic is relative to an integer origin near the
-//! segment, so a 32,768-pixel-wide image loses no precision in the area.
+//! Two regimes, both conserving the footprint's area exactly over all pixels:
+//! - Hair at most [`THIN`] pixel wide (the usual case) takes the paper's formula,
+//!   `projected width × length of the centre line inside the pixel`, walking the
+//!   line cell by cell: a few flops per pixel.
+//! - Wider hair (close-ups) is the quadrilateral `p0 ± n·h0, p1 ± n·h1`, clipped to
+//!   each pixel row, then to each pixel, and the clipped polygon's area taken: a
+//!   band fully covered inside with soft edges.
 //!
-//! Rejected alternatives: the paper's `width × length inside the pixel` is exact
-//! only for hair narrower than a pixel and misplaces coverage along pixel edges;
+//! All arithmetic is relative to an integer origin near the segment, so a
+//! 32,768-pixel-wide image loses no precision. Rejected alternatives: the exact
+//! clip for thin hair too — it spreads a line straddling a pixel edge over both
+//! pixels, which the centre-line formula gives to one, but it made the blend stage
+//! of the default scene 4.7× slower (2.68 s against 0.57 s, release, 2 cores);
 //! supersampling costs a multiple of the samples and is still approximate. A
 //! segment seen exactly end-on has no area here (a cylinder would show a disc).
-//! Cost: one clip of a ≤ 8-vertex polygon per touched pixel.
 
 use glam::Vec2;
 
@@ -100,9 +103,106 @@ pub struct PixelRect {
     pub y1: u32,
 }
 
+/// Hair at most this many pixels wide takes the paper's formula.
+pub const THIN: f32 = 1.0;
+
 /// Calls `pixel(x, y, area, t)` for each pixel of `rect` the segment's footprint
-/// covers with positive area.
-pub fn segment_coverage(
+/// covers with positive area: the paper's `width × length inside the pixel` for
+/// hair at most [`THIN`] pixels wide, the exact clipped area for wider hair.
+pub fn segment_coverage(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect, pixel: impl FnMut(u32, u32, f32, f32)) {
+    let len2 = (p1 - p0).length_squared();
+    if !(len2 > 0.0 && len2.is_finite()) || !(h0 >= 0.0 && h1 >= 0.0) || (h0 == 0.0 && h1 == 0.0) {
+        return;
+    }
+    if 2.0 * h0.max(h1) <= THIN {
+        centerline_coverage(p0, p1, h0, h1, rect, pixel)
+    } else {
+        exact_coverage(p0, p1, h0, h1, rect, pixel)
+    }
+}
+
+/// The paper's box filter for thin hair: each pixel the centre line crosses gets
+/// the line's width (at the middle of the crossing) times the length inside it.
+/// The line is walked cell by cell (Amanatides–Woo), in coordinates relative to
+/// an integer origin near `p0`.
+pub fn centerline_coverage(
+    p0: Vec2,
+    p1: Vec2,
+    h0: f32,
+    h1: f32,
+    rect: PixelRect,
+    mut pixel: impl FnMut(u32, u32, f32, f32),
+) {
+    let origin = p0.floor();
+    let (a, d) = (p0 - origin, p1 - p0);
+    let len = d.length();
+    let lo = Vec2::new(rect.x0 as f32, rect.y0 as f32) - origin;
+    let hi = Vec2::new(rect.x1 as f32, rect.y1 as f32) - origin;
+    let (mut t0, mut t1) = (0.0f32, 1.0f32);
+    for axis in 0..2 {
+        if d[axis] == 0.0 {
+            if a[axis] < lo[axis] || a[axis] >= hi[axis] {
+                return;
+            }
+            continue;
+        }
+        let (u, v) = ((lo[axis] - a[axis]) / d[axis], (hi[axis] - a[axis]) / d[axis]);
+        t0 = t0.max(u.min(v));
+        t1 = t1.min(u.max(v));
+    }
+    if !(t0 < t1) {
+        return;
+    }
+    let start = a + d * t0;
+    let cell = [cell_of(start.x, d.x), cell_of(start.y, d.y)];
+    let step = [d.x.signum() as i64, d.y.signum() as i64];
+    let delta = [1.0 / d.x.abs(), 1.0 / d.y.abs()];
+    let mut next = [0.0f32; 2];
+    for axis in 0..2 {
+        next[axis] = if d[axis] > 0.0 {
+            (cell[axis] + 1.0 - a[axis]) / d[axis]
+        } else if d[axis] < 0.0 {
+            (cell[axis] - a[axis]) / d[axis]
+        } else {
+            f32::INFINITY
+        };
+    }
+    let (mut cx, mut cy) = (cell[0] as i64, cell[1] as i64);
+    let mut t_in = t0;
+    // A line crosses at most |dx| + |dy| + 2 cells; the cap guards against rounding.
+    for _ in 0..(d.x.abs() + d.y.abs()) as usize + 4 {
+        let t_out = next[0].min(next[1]).min(t1);
+        if t_out > t_in {
+            let tm = 0.5 * (t_in + t_out);
+            let width = 2.0 * (h0 + (h1 - h0) * tm);
+            let (x, y) = (cx + origin.x as i64, cy + origin.y as i64);
+            if x >= rect.x0 as i64 && x < rect.x1 as i64 && y >= rect.y0 as i64 && y < rect.y1 as i64 {
+                pixel(x as u32, y as u32, width * (t_out - t_in) * len, tm);
+            }
+        }
+        if t_out >= t1 {
+            break;
+        }
+        t_in = t_out;
+        if next[0] <= next[1] {
+            cx += step[0];
+            next[0] += delta[0];
+        } else {
+            cy += step[1];
+            next[1] += delta[1];
+        }
+    }
+}
+
+/// The cell of coordinate `v` for a line moving in direction `d` (a point exactly
+/// on a boundary belongs to the cell the line enters).
+fn cell_of(v: f32, d: f32) -> f32 {
+    let f = v.floor();
+    if d < 0.0 && f == v { f - 1.0 } else { f }
+}
+
+/// The exact area of the footprint quadrilateral inside each pixel.
+pub fn exact_coverage(
     p0: Vec2,
     p1: Vec2,
     h0: f32,
@@ -112,9 +212,6 @@ pub fn segment_coverage(
 ) {
     let d = p1 - p0;
     let len2 = d.length_squared();
-    if !(len2 > 0.0 && len2.is_finite()) || !(h0 >= 0.0 && h1 >= 0.0) || (h0 == 0.0 && h1 == 0.0) {
-        return;
-    }
     let origin = p0.floor();
     let (a, b) = (p0 - origin, p1 - origin);
     let n = Vec2::new(-d.y, d.x) / len2.sqrt();

@@ -86,3 +86,23 @@ mod tests {
         assert_eq!(b.extent(), Vec3::new(2.0, 2.0, 2.0));
     }
 }
+
+/// `x.floor() as i64` without a call into libm (x86-64's baseline has no
+/// rounding instruction): the truncation, stepped down for negative fractions.
+/// Saturates like `as` for huge values; NaN gives 0.
+#[inline]
+pub fn floor_i64(x: f32) -> i64 {
+    let i = x as i64;
+    if (i as f32) > x { i - 1 } else { i }
+}
+
+#[cfg(test)]
+mod floor_tests {
+    #[test]
+    fn floor_matches_the_library() {
+        for x in [-2.5f32, -2.0, -0.1, 0.0, 0.3, 1.0, 7.999, 1e9, -1e9] {
+            assert_eq!(super::floor_i64(x), x.floor() as i64, "{x}");
+        }
+        assert_eq!(super::floor_i64(f32::NAN), 0);
+    }
+}

@@ -10,7 +10,7 @@
 //! One sample per pixel: object edges are aliased, as in the paper, whose subject is
 //! the hair. Cost: O(triangles × bands) rasterization plus one shading per pixel.
 
-use crate::raster::rasterize_triangle;
+use crate::raster::BinnedTriangles;
 use crate::setup::FrameSetup;
 use crate::shadow::LightShadow;
 use glam::Vec3;
@@ -53,26 +53,20 @@ pub fn render(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>]) -> Plate 
     if setup.objects.is_empty() {
         return plate;
     }
-    let in_view: Vec<Vec<Vec3>> = setup
-        .objects
-        .par_iter()
-        .map(|o| o.positions.iter().map(|p| view.view_from_render.transform_point3(*p)).collect())
-        .collect();
+    let meshes: Vec<_> =
+        setup.objects.iter().map(|o| (o.positions.as_slice(), o.triangles.triangles.as_slice())).collect();
+    let bins = BinnedTriangles::new(view, &meshes, BAND_ROWS);
     let band = (w * BAND_ROWS) as usize;
     plate.rgba.par_chunks_mut(band).zip(plate.depth.par_chunks_mut(band)).enumerate().for_each(|(b, (rgba, depth))| {
         let y0 = b as u32 * BAND_ROWS;
         let y1 = (y0 + BAND_ROWS).min(h);
         let mut vis: Vec<Option<Visible>> = vec![None; ((y1 - y0) * w) as usize];
-        for (oi, (o, verts)) in setup.objects.iter().zip(&in_view).enumerate() {
-            for (ti, t) in o.triangles.triangles.iter().enumerate() {
-                rasterize_triangle(view, t.map(|i| verts[i as usize]), y0..y1, |x, y, d, bary| {
-                    let slot = &mut vis[((y - y0) * w + x) as usize];
-                    if slot.is_none_or(|v| d < v.depth) {
-                        *slot = Some(Visible { depth: d, object: oi as u32, triangle: ti as u32, bary });
-                    }
-                });
+        bins.rasterize_band(view, b, y0..y1, |x, y, d, bary, object, triangle| {
+            let slot = &mut vis[((y - y0) * w + x) as usize];
+            if slot.is_none_or(|v| d < v.depth) {
+                *slot = Some(Visible { depth: d, object, triangle, bary });
             }
-        }
+        });
         for (i, v) in vis.iter().enumerate() {
             if let Some(v) = v {
                 rgba[i] = shade_pixel(setup, shadows, v);

@@ -207,3 +207,75 @@ mod tests {
         assert!(n > 0 && max_depth > 10.0, "{n} pixels, max depth {max_depth}");
     }
 }
+
+/// Triangles of several meshes in one view, binned by the bands of rows they touch,
+/// so that each band of a parallel rasterization visits only its own triangles.
+pub struct BinnedTriangles<'m> {
+    triangles: Vec<&'m [[u32; 3]]>,
+    /// View-space vertices of each mesh.
+    vertices: Vec<Vec<Vec3>>,
+    /// Per band: (mesh, triangle) pairs.
+    bins: Vec<Vec<(u32, u32)>>,
+    band_rows: u32,
+}
+
+impl<'m> BinnedTriangles<'m> {
+    /// Bins `meshes` (render-space positions and triangles) for `view`.
+    pub fn new(view: &View, meshes: &[(&[Vec3], &'m [[u32; 3]])], band_rows: u32) -> BinnedTriangles<'m> {
+        use rayon::prelude::*;
+        let band_rows = band_rows.max(1);
+        let bands = view.height.div_ceil(band_rows) as usize;
+        let vertices: Vec<Vec<Vec3>> = meshes
+            .par_iter()
+            .map(|(p, _)| p.iter().map(|v| view.view_from_render.transform_point3(*v)).collect())
+            .collect();
+        let mut bins = vec![Vec::new(); bands];
+        for (m, ((_, tris), verts)) in meshes.iter().zip(&vertices).enumerate() {
+            for (t, tri) in tris.iter().enumerate() {
+                let Some((y0, y1)) = screen_rows(view, tri.map(|i| verts[i as usize])) else { continue };
+                for band in bins.iter_mut().take((y1 / band_rows + 1) as usize).skip((y0 / band_rows) as usize) {
+                    band.push((m as u32, t as u32));
+                }
+            }
+        }
+        BinnedTriangles { triangles: meshes.iter().map(|(_, t)| *t).collect(), vertices, bins, band_rows }
+    }
+
+    pub fn band_rows(&self) -> u32 {
+        self.band_rows
+    }
+
+    /// Rasterizes band `band` (rows `rows`), calling `pixel(x, y, depth, bary, mesh, triangle)`.
+    pub fn rasterize_band(
+        &self,
+        view: &View,
+        band: usize,
+        rows: std::ops::Range<u32>,
+        mut pixel: impl FnMut(u32, u32, f32, Vec3, u32, u32),
+    ) {
+        for &(m, t) in &self.bins[band] {
+            let verts = &self.vertices[m as usize];
+            let tri = self.triangles[m as usize][t as usize].map(|i| verts[i as usize]);
+            rasterize_triangle(view, tri, rows.clone(), |x, y, d, b| pixel(x, y, d, b, m, t));
+        }
+    }
+}
+
+/// The rows a view-space triangle may cover (after near clipping), clamped to the image.
+fn screen_rows(view: &View, tri: [Vec3; 3]) -> Option<(u32, u32)> {
+    let mut clipped = [ClipVertex { view: Vec3::ZERO, bary: Vec3::ZERO }; 4];
+    let n = clip_near(tri, view.near, &mut clipped);
+    if n < 3 {
+        return None;
+    }
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for c in &clipped[..n] {
+        let y = view.to_screen(c.view).y;
+        lo = lo.min(y);
+        hi = hi.max(y);
+    }
+    if !(lo.is_finite() && hi.is_finite()) || hi < 0.0 || lo >= view.height as f32 {
+        return None;
+    }
+    Some((lo.max(0.0) as u32, (hi.min(view.height as f32 - 1.0)) as u32))
+}

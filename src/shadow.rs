@@ -18,8 +18,8 @@
 //! know; a close-up light would want a wider line). Cost: O(triangles × bands) for
 //! the scene, O(segment length in texels) per hair segment.
 
-use crate::geom::Bounds;
-use crate::raster::{Projection, View, rasterize_triangle};
+use crate::geom::{Bounds, floor_i64};
+use crate::raster::{BinnedTriangles, Projection, View};
 use crate::scene::ShadowSettings;
 use crate::setup::{FrameSetup, StrandScratch};
 use crate::shading::LightSource;
@@ -122,8 +122,8 @@ impl LightShadow {
         let (w, h) = (view.width as i64, view.height as i64);
         let mut lit = 0u32;
         for o in &self.pattern {
-            let x = (s.x + o.x).floor() as i64;
-            let y = (s.y + o.y).floor() as i64;
+            let x = floor_i64(s.x + o.x);
+            let y = floor_i64(s.y + o.y);
             if x < 0 || y < 0 || x >= w || y >= h || depth <= map.composite[(y * w + x) as usize] {
                 lit += 1;
             }
@@ -317,23 +317,16 @@ fn draw_map(
 ) -> Result<ShadowMap, crate::format::FormatError> {
     let (w, h) = (view.width as usize, view.height as usize);
     let mut scene_depth = vec![EMPTY; w * h];
-    let in_view: Vec<Vec<Vec3>> = setup
-        .objects
-        .par_iter()
-        .map(|o| o.positions.iter().map(|p| view.view_from_render.transform_point3(*p)).collect())
-        .collect();
+    let meshes: Vec<_> =
+        setup.objects.iter().map(|o| (o.positions.as_slice(), o.triangles.triangles.as_slice())).collect();
+    let bins = BinnedTriangles::new(&view, &meshes, BAND_ROWS);
     scene_depth.par_chunks_mut(w * BAND_ROWS as usize).enumerate().for_each(|(band, rows)| {
         let y0 = band as u32 * BAND_ROWS;
         let y1 = (y0 + BAND_ROWS).min(view.height);
-        for (o, verts) in setup.objects.iter().zip(&in_view) {
-            for t in &o.triangles.triangles {
-                let tri = t.map(|i| verts[i as usize]);
-                rasterize_triangle(&view, tri, y0..y1, |x, y, d, _| {
-                    let texel = &mut rows[(y - y0) as usize * w + x as usize];
-                    *texel = texel.min(d);
-                });
-            }
-        }
+        bins.rasterize_band(&view, band, y0..y1, |x, y, d, _, _, _| {
+            let texel = &mut rows[(y - y0) as usize * w + x as usize];
+            *texel = texel.min(d);
+        });
     });
     stats.triangles += setup.objects.iter().map(|o| o.triangles.triangles.len() as u64).sum::<u64>();
     let hair_bits: Vec<AtomicU32> = (0..w * h).map(|_| AtomicU32::new(EMPTY.to_bits())).collect();
@@ -377,14 +370,14 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &[AtomicU32]) {
         return;
     }
     let span = (sb - sa).truncate().abs().max_element();
-    // Two samples per texel step, capped so a degenerate projection cannot hang.
-    let steps = ((span * 2.0).ceil() as u32).clamp(1, 1 << 16);
+    // A sample per texel step, capped so a degenerate projection cannot hang.
+    let steps = (span.ceil() as u32).clamp(1, 1 << 16);
     let (w, h) = (view.width as i64, view.height as i64);
     let mut last = i64::MIN;
     for i in 0..=steps {
         let t = i as f32 / steps as f32;
         let s = sa.lerp(sb, t);
-        let (x, y) = (s.x.floor() as i64, s.y.floor() as i64);
+        let (x, y) = (floor_i64(s.x), floor_i64(s.y));
         if x < 0 || y < 0 || x >= w || y >= h {
             continue;
         }

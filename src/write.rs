@@ -14,7 +14,6 @@
 
 use crate::camera::Camera;
 use crate::output::{FAR_DEPTH, Frame, ImageError};
-use exr::block::writer::ChunksWriter;
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::BlockDescription;
 use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};
@@ -182,7 +181,10 @@ impl ExrStream {
                 let mut band = Band::default();
                 let blocks: Vec<(usize, BlockIndex)> =
                     exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
-                let mut compressor = chunks.sequential_blocks_compressor(&meta);
+                // Blocks compress on a pool of their own and are written back in order,
+                // so the file's bytes do not depend on its size.
+                let mut compressor = exr::block::writer::ParallelBlocksCompressor::new(&meta, chunks)
+                    .ok_or_else(|| exr::error::Error::Invalid("no thread pool for compression".into()))?;
                 for (index, block) in blocks {
                     let end = (block.pixel_position.y() + block.pixel_size.height()) as u32;
                     while band.end(w) < end || band.rgba.is_empty() {
@@ -213,7 +215,7 @@ impl ExrStream {
                             _ => line.write_samples(|x| far(band.hair_depth[r.start + x])),
                         };
                     });
-                    compressor.compress_block(index, data)?;
+                    compressor.add_block_to_compression_queue(index, data)?;
                     band.drop_lines(skip + lines, w);
                 }
                 Ok(())

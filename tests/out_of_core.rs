@@ -96,11 +96,13 @@ fn a_failing_spill_is_a_clean_error_that_leaves_nothing_behind() {
 fn a_killed_render_leaves_no_file_under_the_final_name() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("killed.exr");
-    let mut child = hairblend().args(["render", "--width", "1024", "--height", "1024", "-o"]).arg(&out).spawn().unwrap();
+    let mut child =
+        hairblend().args(["render", "--width", "1024", "--height", "1024", "-o"]).arg(&out).spawn().unwrap();
     // Wait until the render has started writing its temporary file, then kill it.
     let start = std::time::Instant::now();
     while start.elapsed().as_secs() < 60 {
-        let started = std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(".tmp-"));
+        let started =
+            std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(".tmp-"));
         if started || child.try_wait().unwrap().is_some() {
             break;
         }
