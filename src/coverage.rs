@@ -155,19 +155,20 @@ pub fn centerline_coverage(
     }
     let start = a + d * t0;
     let cell = [cell_of(start.x, d.x), cell_of(start.y, d.y)];
-    let step = [d.x.signum() as i64, d.y.signum() as i64];
-    let delta = [1.0 / d.x.abs(), 1.0 / d.y.abs()];
-    let mut next = [0.0f32; 2];
-    for axis in 0..2 {
-        next[axis] = if d[axis] > 0.0 {
-            (cell[axis] + 1.0 - a[axis]) / d[axis]
+    let step = [d.x.signum(), d.y.signum()];
+    // Crossing parameters are computed from the boundary itself, never accumulated,
+    // so a pixel gets the same interval whichever tile the walk started in.
+    let crossing = |axis: usize, cell: f32| {
+        if d[axis] > 0.0 {
+            (cell + 1.0 - a[axis]) / d[axis]
         } else if d[axis] < 0.0 {
-            (cell[axis] - a[axis]) / d[axis]
+            (cell - a[axis]) / d[axis]
         } else {
             f32::INFINITY
-        };
-    }
-    let (mut cx, mut cy) = (cell[0] as i64, cell[1] as i64);
+        }
+    };
+    let mut cell = cell;
+    let mut next = [crossing(0, cell[0]), crossing(1, cell[1])];
     let mut t_in = t0;
     // A line crosses at most |dx| + |dy| + 2 cells; the cap guards against rounding.
     for _ in 0..(d.x.abs() + d.y.abs()) as usize + 4 {
@@ -175,7 +176,7 @@ pub fn centerline_coverage(
         if t_out > t_in {
             let tm = 0.5 * (t_in + t_out);
             let width = 2.0 * (h0 + (h1 - h0) * tm);
-            let (x, y) = (cx + origin.x as i64, cy + origin.y as i64);
+            let (x, y) = ((cell[0] + origin.x) as i64, (cell[1] + origin.y) as i64);
             if x >= rect.x0 as i64 && x < rect.x1 as i64 && y >= rect.y0 as i64 && y < rect.y1 as i64 {
                 pixel(x as u32, y as u32, width * (t_out - t_in) * len, tm);
             }
@@ -184,13 +185,9 @@ pub fn centerline_coverage(
             break;
         }
         t_in = t_out;
-        if next[0] <= next[1] {
-            cx += step[0];
-            next[0] += delta[0];
-        } else {
-            cy += step[1];
-            next[1] += delta[1];
-        }
+        let axis = if next[0] <= next[1] { 0 } else { 1 };
+        cell[axis] += step[axis];
+        next[axis] = crossing(axis, cell[axis]);
     }
 }
 
@@ -296,6 +293,30 @@ mod tests {
         assert_eq!(ts.len(), 4);
         for (x, t) in ts {
             assert!((t - (x as f32 + 0.5) / 16.0).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn every_pixel_gets_the_same_coverage_whatever_the_tiling() {
+        for (p0, p1, h) in [
+            (Vec2::new(1.3, 2.7), Vec2::new(61.9, 37.2), 0.2),
+            (Vec2::new(60.1, 1.1), Vec2::new(0.7, 62.5), 0.45),
+            (Vec2::new(3.3, 40.0), Vec2::new(59.0, 39.0), 1.7),
+        ] {
+            let collect = |size: u32| {
+                let mut all = std::collections::BTreeMap::new();
+                for ty in 0..64 / size {
+                    for tx in 0..64 / size {
+                        let rect = PixelRect { x0: tx * size, y0: ty * size, x1: (tx + 1) * size, y1: (ty + 1) * size };
+                        segment_coverage(p0, p1, h, h, rect, |x, y, a, t| {
+                            assert!(all.insert((x, y), (a.to_bits(), t.to_bits())).is_none());
+                        });
+                    }
+                }
+                all
+            };
+            assert_eq!(collect(8), collect(64));
+            assert_eq!(collect(16), collect(32));
         }
     }
 
