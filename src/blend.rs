@@ -38,6 +38,8 @@ pub struct TileImage {
     pub hair_depth: Vec<f32>,
     /// Fragments composited (pixels × records that passed the depth test).
     pub fragments: u64,
+    /// Records not even rasterized because the tile was already opaque.
+    pub records_skipped: u64,
 }
 
 impl TileImage {
@@ -48,7 +50,14 @@ impl TileImage {
             let row = (y * plate.width) as usize;
             rgba.extend_from_slice(&plate.rgba[row + rect.x0 as usize..row + rect.x1 as usize]);
         }
-        TileImage { rect, rgba, hair_alpha: vec![0.0; w * h], hair_depth: vec![NO_HAIR; w * h], fragments: 0 }
+        TileImage {
+            rect,
+            rgba,
+            hair_alpha: vec![0.0; w * h],
+            hair_depth: vec![NO_HAIR; w * h],
+            fragments: 0,
+            records_skipped: 0,
+        }
     }
 
     pub fn width(&self) -> u32 {
@@ -88,22 +97,39 @@ pub struct TileBlender<'p> {
     mode: Compositing,
     /// Front-to-back accumulation (premultiplied colour and alpha) for *under*.
     under: Vec<[f32; 4]>,
+    /// Pixels whose *under* accumulation reached opacity.
+    opaque: usize,
+    skip_opaque_tile: bool,
+}
+
+/// How a tile is blended: the compositing, and whether a tile that is opaque
+/// everywhere (*under* only) skips its remaining records — exact, since every
+/// fragment of an opaque pixel is ignored anyway.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlendMode {
+    pub compositing: Compositing,
+    pub skip_opaque_tiles: bool,
 }
 
 impl<'p> TileBlender<'p> {
-    pub fn new(rect: PixelRect, plate: &'p Plate, mode: Compositing) -> TileBlender<'p> {
+    pub fn new(rect: PixelRect, plate: &'p Plate, mode: BlendMode) -> TileBlender<'p> {
         let tile = TileImage::from_plate(rect, plate);
-        let under = match mode {
+        let under = match mode.compositing {
             Compositing::Over => Vec::new(),
             Compositing::Under { .. } => vec![[0.0; 4]; tile.rgba.len()],
         };
-        TileBlender { tile, plate, mode, under }
+        TileBlender { tile, plate, mode: mode.compositing, under, opaque: 0, skip_opaque_tile: mode.skip_opaque_tiles }
     }
 
     /// Composites one record.
     pub fn push(&mut self, r: &Record) {
+        if self.skip_opaque_tile && !self.under.is_empty() && self.opaque == self.under.len() {
+            self.tile.records_skipped += 1;
+            return;
+        }
         let rect = self.tile.rect;
         let tile = &mut self.tile;
+        let opaque = &mut self.opaque;
         match self.mode {
             Compositing::Over => fragments(r, rect, self.plate, |f| {
                 let (a, p) = (f.alpha, &mut tile.rgba[f.index]);
@@ -124,6 +150,7 @@ impl<'p> TileBlender<'p> {
                     *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
                     tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
                     tile.fragments += 1;
+                    *opaque += (p[3] >= opaque_at) as usize;
                 })
             }
         }

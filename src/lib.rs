@@ -19,6 +19,7 @@
 pub mod blend;
 pub mod camera;
 pub mod coverage;
+pub mod cull;
 pub mod error;
 pub mod format;
 pub mod geom;

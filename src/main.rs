@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use hairblend::blend::Compositing;
+use hairblend::project::Skips;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::{self, Scene};
 use hairblend::write::{ExrStream, FrameSink, PngStream, Tee};
@@ -71,6 +72,25 @@ struct RenderArgs {
     /// Where sort spills go (default: the system temporary folder).
     #[arg(long)]
     tmp_dir: Option<PathBuf>,
+    /// Turn every exact skip off (the image stays the same; for checking and timing).
+    #[arg(long)]
+    no_skip: bool,
+    /// Read chunks outside the camera frustum or hidden behind the scene anyway.
+    #[arg(long)]
+    no_chunk_cull: bool,
+    /// Draw every chunk into every shadow buffer.
+    #[arg(long)]
+    no_shadow_cull: bool,
+    /// Keep records that the scene hides in their tile.
+    #[arg(long)]
+    no_depth_cull: bool,
+    /// With --under, rasterize records of tiles that are already opaque.
+    #[arg(long)]
+    no_opaque_skip: bool,
+    /// Level of detail: where hair piles up, keep about this many layers of
+    /// coverage per pixel (a deterministic fraction of the strands, widened).
+    #[arg(long)]
+    lod: Option<f32>,
     /// Fail rather than spill more than this many bytes, e.g. 10G.
     #[arg(long, value_parser = hairblend::memory::parse_size)]
     spill_limit: Option<u64>,
@@ -104,6 +124,11 @@ impl RenderArgs {
         if !(1..=4096).contains(&self.tile_size) {
             return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
         }
+        if let Some(l) = self.lod
+            && !(l.is_finite() && l > 0.0)
+        {
+            return Err(format!("--lod {l}: must be a positive number of coverage layers"));
+        }
         if !(self.opaque_at > 0.0 && self.opaque_at <= 1.0) {
             return Err(format!("--opaque-at {}: must lie in (0, 1]", self.opaque_at));
         }
@@ -125,6 +150,13 @@ impl RenderArgs {
             mem_budget: self.mem_budget.unwrap_or_else(hairblend::memory::default_budget),
             tmp_dir: self.tmp_dir,
             spill_limit: self.spill_limit,
+            skips: Skips {
+                chunks: !(self.no_skip || self.no_chunk_cull),
+                shadow_casters: !(self.no_skip || self.no_shadow_cull),
+                behind_scene: !(self.no_skip || self.no_depth_cull),
+                opaque_tiles: !(self.no_skip || self.no_opaque_skip),
+            },
+            lod: self.lod,
         };
         Ok(RenderJob { scene, settings, output: self.output, png: self.png, stats: self.stats, half: self.half })
     }

@@ -93,3 +93,24 @@ fn shade_pixel(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>], v: &Visi
     });
     [c.x, c.y, c.z, 1.0]
 }
+
+/// The camera depth of the objects alone (`INFINITY` where none is): the same
+/// rasterization as [`render`] without shading, for the cull stage, which must run
+/// before the shadows the shading needs.
+pub fn depth(setup: &FrameSetup<'_>) -> Vec<f32> {
+    let view = &setup.view;
+    let (w, h) = (view.width, view.height);
+    let mut depth = vec![f32::INFINITY; w as usize * h as usize];
+    let meshes: Vec<_> =
+        setup.objects.iter().map(|o| (o.positions.as_slice(), o.triangles.triangles.as_slice())).collect();
+    let bins = BinnedTriangles::new(view, &meshes, BAND_ROWS);
+    depth.par_chunks_mut((w * BAND_ROWS) as usize).enumerate().for_each(|(b, rows)| {
+        let y0 = b as u32 * BAND_ROWS;
+        let y1 = (y0 + BAND_ROWS).min(h);
+        bins.rasterize_band(view, b, y0..y1, |x, y, d, _, _, _| {
+            let slot = &mut rows[((y - y0) * w + x) as usize];
+            *slot = slot.min(d);
+        });
+    });
+    depth
+}

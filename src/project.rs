@@ -17,6 +17,7 @@
 //! per segment.
 
 use crate::coverage::PixelRect;
+use crate::cull::{ChunkState, TileDepths};
 use crate::record::{Record, segment_id, sort_key, tie_break};
 use crate::render::RenderError;
 use crate::setup::{FrameSetup, StrandRef, StrandScratch};
@@ -68,6 +69,12 @@ pub struct ProjectStats {
     pub segments_culled: u64,
     pub segments_drawn: u64,
     pub records: u64,
+    /// Chunks the cull stage said the camera does not need, never read.
+    pub chunks_skipped: u64,
+    /// Records dropped because the scene hides them in their tile.
+    pub records_behind_scene: u64,
+    /// Strands level of detail left out.
+    pub lod_strands_dropped: u64,
 }
 
 impl ProjectStats {
@@ -78,6 +85,9 @@ impl ProjectStats {
         self.segments_culled += o.segments_culled;
         self.segments_drawn += o.segments_drawn;
         self.records += o.records;
+        self.chunks_skipped += o.chunks_skipped;
+        self.records_behind_scene += o.records_behind_scene;
+        self.lod_strands_dropped += o.lod_strands_dropped;
         self
     }
 }
@@ -99,19 +109,58 @@ struct Worker {
 /// Records per batch handed to the sorter.
 pub const BATCH_RECORDS: usize = 8192;
 
+/// Which exact skips are on (all by default; `hairblend render --no-skip` turns
+/// them off, and the image stays bit-identical).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Skips {
+    /// Chunks outside the camera frustum or hidden behind the scene are not read.
+    pub chunks: bool,
+    /// Per light, chunks that cannot write a texel any receiver looks at are not drawn.
+    pub shadow_casters: bool,
+    /// Records wholly behind the scene's farthest depth in their tile are dropped.
+    pub behind_scene: bool,
+    /// With *under*, a tile whose pixels are all opaque skips its remaining records.
+    pub opaque_tiles: bool,
+}
+
+impl Skips {
+    pub const ALL: Skips = Skips { chunks: true, shadow_casters: true, behind_scene: true, opaque_tiles: true };
+    pub const NONE: Skips = Skips { chunks: false, shadow_casters: false, behind_scene: false, opaque_tiles: false };
+}
+
+impl Default for Skips {
+    fn default() -> Self {
+        Skips::ALL
+    }
+}
+
+/// Everything the project stage reads.
+pub struct ProjectInput<'a> {
+    pub setup: &'a FrameSetup<'a>,
+    pub shadows: &'a [Option<LightShadow>],
+    pub tiles: Tiles,
+    pub back_to_front: bool,
+    /// Per layer and chunk, what the camera needs (from the cull stage).
+    pub chunks: &'a [Vec<ChunkState>],
+    pub tile_depths: Option<&'a TileDepths>,
+    pub skips: Skips,
+    /// Level of detail: keep about this many layers of coverage per pixel (None: all strands).
+    pub lod: Option<f32>,
+}
+
 /// Projects every hair layer into records, handing them to `emit` in batches of at
-/// most [`BATCH_RECORDS`] from the worker threads. `back_to_front` picks the key
-/// order the compositing wants. Stops early with the error `emit` returns.
+/// most [`BATCH_RECORDS`] from the worker threads. Stops early with the error
+/// `emit` returns.
 pub fn project(
-    setup: &FrameSetup<'_>,
-    shadows: &[Option<LightShadow>],
-    tiles: Tiles,
-    back_to_front: bool,
+    input: &ProjectInput<'_>,
     emit: &(dyn Fn(Vec<Record>) -> Result<(), RenderError> + Sync),
 ) -> Result<ProjectStats, RenderError> {
     let mut stats = ProjectStats::default();
-    for (layer_index, hair) in setup.hair.iter().enumerate() {
-        let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
+    for (layer_index, hair) in input.setup.hair.iter().enumerate() {
+        let states = &input.chunks[layer_index];
+        let chunks: Vec<usize> =
+            (0..hair.chunk_bounds.len()).filter(|&c| !input.skips.chunks || states[c] == ChunkState::Visible).collect();
+        stats.chunks_skipped += (hair.chunk_bounds.len() - chunks.len()) as u64;
         let layer_stats = chunks
             .par_iter()
             .map_init(
@@ -120,14 +169,21 @@ pub fn project(
                     crate::render::check_stop()?;
                     let mut st = ProjectStats::default();
                     let Worker { scratch, points, batch } = w;
+                    let keep = match input.lod {
+                        Some(target) => lod_fraction(input.setup, hair, c, scratch, target)?,
+                        None => 1.0,
+                    };
                     let mut failed = None;
                     hair.for_each_strand(c, scratch, |s| {
                         if failed.is_some() {
                             return;
                         }
-                        shade_strand(setup, shadows, hair.layer, &s, points, &mut st);
-                        let ids = (layer_index, s.first_point, back_to_front);
-                        emit_segments(setup, tiles, ids, points, batch, &mut st);
+                        if keep < 1.0 && !lod_keeps(s.first_point, keep) {
+                            st.lod_strands_dropped += 1;
+                            return;
+                        }
+                        shade_strand(input.setup, input.shadows, hair.layer, &s, keep, points, &mut st);
+                        emit_segments(input, (layer_index, s.first_point), points, batch, &mut st);
                         if batch.len() >= BATCH_RECORDS {
                             failed = emit(std::mem::take(batch)).err();
                         }
@@ -147,6 +203,53 @@ pub fn project(
     Ok(stats)
 }
 
+/// The fraction of a chunk's strands level of detail keeps: `target` layers of
+/// coverage over the chunk's screen footprint, against what all its strands cover.
+fn lod_fraction(
+    setup: &FrameSetup<'_>,
+    hair: &crate::setup::RenderHair<'_>,
+    chunk: usize,
+    scratch: &mut StrandScratch,
+    target: f32,
+) -> Result<f32, RenderError> {
+    let raster = setup.camera.raster_projection();
+    let view = &setup.view;
+    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    let mut coverage = 0.0f64;
+    hair.for_each_strand(chunk, scratch, |s| {
+        let mut prev: Option<(Vec2, f32)> = None;
+        for (p, r) in s.points.iter().zip(s.radii) {
+            let c = view.view_from_render.transform_point3(*p);
+            if c.z < view.near {
+                prev = None;
+                continue;
+            }
+            let q = raster.project(c);
+            lo = lo.min(q);
+            hi = hi.max(q);
+            let w = 2.0 * r * raster.focal / c.z;
+            if let Some((pq, pw)) = prev {
+                coverage += (0.5 * (w + pw) * (q - pq).length()) as f64;
+            }
+            prev = Some((q, w));
+        }
+    })?;
+    let size = Vec2::new(setup.camera.width as f32, setup.camera.height as f32);
+    let extent = (hi.min(size) - lo.max(Vec2::ZERO)).max(Vec2::ONE);
+    let density = coverage / (extent.x * extent.y) as f64;
+    Ok(if density > target as f64 { (target as f64 / density) as f32 } else { 1.0 })
+}
+
+/// Whether level of detail keeps the strand whose first point has this index: a
+/// hash of the index against the kept fraction, the same in every frame and run.
+fn lod_keeps(first_point: u64, keep: f32) -> bool {
+    let mut x = first_point.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^= x >> 31;
+    ((x >> 40) as f32) < keep * (1u64 << 24) as f32
+}
+
 /// The unit tangent at each point: the normalized mean of its segments' directions.
 fn tangent(points: &[Vec3], i: usize) -> Vec3 {
     let dir = |a: usize, b: usize| (points[b] - points[a]).normalize_or_zero();
@@ -164,9 +267,12 @@ fn shade_strand(
     shadows: &[Option<LightShadow>],
     layer: &crate::scene::HairLayer,
     s: &StrandRef<'_>,
+    keep: f32,
     out: &mut Vec<CameraPoint>,
     stats: &mut ProjectStats,
 ) {
+    // Level of detail widens the strands it keeps so coverage is preserved.
+    let widen = 1.0 / keep;
     let mut material = layer.material;
     if layer.use_file_colours
         && let Some(c) = s.colour
@@ -187,7 +293,7 @@ fn shade_strand(
             shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
         });
         let p_cam = setup.view.view_from_render.transform_point3(p);
-        out.push(CameraPoint { p: p_cam, colour, radius: s.radii[i] });
+        out.push(CameraPoint { p: p_cam, colour, radius: s.radii[i] * widen });
     }
     stats.points_shaded += s.points.len() as u64;
 }
@@ -212,13 +318,14 @@ fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, 
 }
 
 fn emit_segments(
-    setup: &FrameSetup<'_>,
-    tiles: Tiles,
-    (layer, first_point, back_to_front): (usize, u64, bool),
+    input: &ProjectInput<'_>,
+    (layer, first_point): (usize, u64),
     points: &[CameraPoint],
     out: &mut Vec<Record>,
     stats: &mut ProjectStats,
 ) {
+    let (setup, tiles, back_to_front) = (input.setup, input.tiles, input.back_to_front);
+    let behind = if input.skips.behind_scene { input.tile_depths } else { None };
     let view = &setup.view;
     let raster = setup.camera.raster_projection();
     for k in 1..points.len() {
@@ -247,7 +354,12 @@ fn emit_segments(
         let depth = 0.5 * (1.0 / seg.inv_z0 + 1.0 / seg.inv_z1);
         let id = tie_break(segment_id(layer, first_point + k as u64 - 1), back_to_front);
         let before = out.len();
+        let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
         seg.bin(tiles, |tile| {
+            if behind.is_some_and(|d| nearest > d.max[tile as usize]) {
+                stats.records_behind_scene += 1;
+                return;
+            }
             out.push(Record {
                 key: sort_key(tile, depth, back_to_front),
                 id,

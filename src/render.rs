@@ -17,11 +17,11 @@
 //! stages write disjoint outputs or merge order-independently, and fragments
 //! compose in the total order of [`crate::record::Record::order`].
 
-use crate::blend::{Compositing, TileBlender};
+use crate::blend::{BlendMode, Compositing, TileBlender};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
 use crate::output::{Frame, ImageError};
 use crate::plate::Plate;
-use crate::project::{ProjectStats, Tiles};
+use crate::project::{ProjectStats, Skips, Tiles};
 use crate::record::{Record, key_tile};
 use crate::scene::Scene;
 use crate::setup::FrameSetup;
@@ -51,6 +51,10 @@ pub struct RenderSettings {
     pub tmp_dir: Option<PathBuf>,
     /// The most bytes the sort may spill.
     pub spill_limit: Option<u64>,
+    /// The exact skips (all on by default).
+    pub skips: Skips,
+    /// Level of detail: keep about this many layers of hair coverage per pixel.
+    pub lod: Option<f32>,
 }
 
 impl Default for RenderSettings {
@@ -64,6 +68,8 @@ impl Default for RenderSettings {
             mem_budget: crate::memory::default_budget(),
             tmp_dir: None,
             spill_limit: None,
+            skips: Skips::ALL,
+            lod: None,
         }
     }
 }
@@ -101,6 +107,8 @@ pub fn check_stop() -> Result<(), RenderError> {
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct StageSeconds {
     pub setup: f64,
+    /// The depth-only pass of the objects and the chunk classification.
+    pub cull: f64,
     pub shadow: f64,
     pub scene: f64,
     /// Projecting and shading, including handing records to the sorter (and the
@@ -130,6 +138,7 @@ pub struct RenderStats {
     pub height: u32,
     pub threads: usize,
     pub seconds: StageSeconds,
+    pub cull: crate::cull::CullStats,
     pub shadow: ShadowStats,
     pub project: ProjectStats,
     pub sort: SortStats,
@@ -213,8 +222,27 @@ fn render_on_pool(
     (stats.width, stats.height) = (w, h);
     lap(&mut stats.seconds.setup);
 
+    let tiles = Tiles::new(w, h, settings.tile_size);
+    // A plate from elsewhere brings its depth; rendered objects get a depth-only pass.
+    let scene_depth = match &loaded_plate {
+        Some(p) => Some(p.depth.clone()),
+        None if !setup.objects.is_empty() => Some(crate::plate::depth(&setup)),
+        None => None,
+    };
+    let tile_depths = scene_depth.as_deref().map(|d| crate::cull::TileDepths::new(d, tiles));
+    drop(scene_depth);
+    let chunk_states = crate::cull::classify(&setup, tile_depths.as_ref(), &mut stats.cull);
+    let visible_hair = crate::cull::visible_bounds(&setup, &chunk_states);
+    lap(&mut stats.seconds.cull);
+
     let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
-    let shadows = crate::shadow::build(&setup, &shadow_settings, &mut stats.shadow)?;
+    let shadows = crate::shadow::build(
+        &setup,
+        &shadow_settings,
+        &visible_hair,
+        settings.skips.shadow_casters,
+        &mut stats.shadow,
+    )?;
     if let Some(dir) = &settings.shadow_maps {
         write_shadow_maps(dir, &scene, &shadows)?;
     }
@@ -230,13 +258,22 @@ fn render_on_pool(
     lap(&mut stats.seconds.scene);
     check_stop()?;
 
-    let tiles = Tiles::new(w, h, settings.tile_size);
     let budget = MemoryBudget::new(settings.mem_budget);
     stats.budget = Some(budget);
     let back_to_front = settings.compositing == Compositing::Over;
     let spill =
         SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
-    let (sorter, project_stats) = project_and_collect(&setup, &shadows, tiles, back_to_front, budget, spill)?;
+    let input = crate::project::ProjectInput {
+        setup: &setup,
+        shadows: &shadows,
+        tiles,
+        back_to_front,
+        chunks: &chunk_states,
+        tile_depths: tile_depths.as_ref(),
+        skips: settings.skips,
+        lod: settings.lod,
+    };
+    let (sorter, project_stats) = project_and_collect(&input, budget, spill)?;
     stats.project = project_stats;
     lap(&mut stats.seconds.project);
 
@@ -246,7 +283,8 @@ fn render_on_pool(
 
     let window = 2 * threads + 2;
     stats.fixed.rows_in_flight = (window as u64) * (w as u64) * (tiles.size as u64) * 28;
-    let blended = blend_rows(&sorted, &plate, tiles, settings.compositing, threads, window, budget, sink)?;
+    let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
+    let blended = blend_rows(&sorted, &plate, tiles, mode, threads, window, budget, sink)?;
     stats.tiles = tiles.count();
     (stats.tiles_with_hair, stats.fragments, stats.nonfinite_values) = blended;
     lap(&mut stats.seconds.blend);
@@ -256,17 +294,14 @@ fn render_on_pool(
 
 /// Runs the project stage, feeding a sorter on its own thread.
 fn project_and_collect(
-    setup: &FrameSetup<'_>,
-    shadows: &[Option<crate::shadow::LightShadow>],
-    tiles: Tiles,
-    back_to_front: bool,
+    input: &crate::project::ProjectInput<'_>,
     budget: MemoryBudget,
     spill: SpillSettings,
 ) -> Result<(Sorter, ProjectStats), RenderError> {
     let batch_bytes = (crate::project::BATCH_RECORDS * crate::record::RECORD_BYTES) as u64;
     let capacity = (budget.in_flight / batch_bytes).max(2) as usize;
     let (tx, rx) = crossbeam::channel::bounded::<Vec<Record>>(capacity);
-    let mut sorter = Sorter::new(tiles.count(), budget.sort_buffer, spill);
+    let mut sorter = Sorter::new(input.tiles.count(), budget.sort_buffer, spill);
     std::thread::scope(|scope| {
         let consumer = scope.spawn(move || -> Result<Sorter, RenderError> {
             for batch in rx {
@@ -276,7 +311,7 @@ fn project_and_collect(
             Ok(sorter)
         });
         let emit = |batch: Vec<Record>| tx.send(batch).map_err(|_| RenderError::Interrupted);
-        let projected = crate::project::project(setup, shadows, tiles, back_to_front, &emit);
+        let projected = crate::project::project(input, &emit);
         drop(tx);
         let sorter = consumer.join().map_err(|_| RenderError::Settings("the sorter thread panicked".into()))?;
         // The sorter's own error explains a failed hand-over, so it comes first.
@@ -292,7 +327,7 @@ fn blend_rows(
     sorted: &SortedRecords,
     plate: &Plate,
     tiles: Tiles,
-    mode: Compositing,
+    mode: BlendMode,
     threads: usize,
     window: usize,
     budget: MemoryBudget,
@@ -378,7 +413,7 @@ fn blend_row(
     sorted: &SortedRecords,
     plate: &Plate,
     tiles: Tiles,
-    mode: Compositing,
+    mode: BlendMode,
     buffer: usize,
 ) -> Result<(TileRow, RowCounts), RenderError> {
     let (t0, t1) = (row * tiles.columns, (row + 1) * tiles.columns);

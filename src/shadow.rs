@@ -18,6 +18,7 @@
 //! know; a close-up light would want a wider line). Cost: O(triangles × bands) for
 //! the scene, O(segment length in texels) per hair segment.
 
+use crate::cull::chunk_reaches_view;
 use crate::geom::{Bounds, floor_i64};
 use crate::raster::{BinnedTriangles, Projection, View};
 use crate::scene::ShadowSettings;
@@ -57,24 +58,36 @@ pub struct ShadowStats {
     pub hair_segments: u64,
     pub triangles: u64,
     pub bytes: u64,
+    /// Chunks a light view did not need, summed over views.
+    pub chunks_culled: u64,
+    /// Lights with shadows off (no pass at all).
+    pub lights_without_shadows: u32,
 }
 
 /// Builds the shadow of every light; `None` where shadows are off.
+/// `visible_hair` is the box of the hair the camera needs (from the cull stage):
+/// only it, the bounded objects and the visible part of each plane receive.
+/// With `cull_casters`, a chunk that cannot write a texel any receiver looks at is
+/// not drawn (the result is the same).
 pub fn build(
     setup: &FrameSetup<'_>,
     settings: &[ShadowSettings],
+    visible_hair: &Bounds,
+    cull_casters: bool,
     stats: &mut ShadowStats,
 ) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
-    let interest = interest(setup);
+    let interest = interest(setup, visible_hair);
     let mut out = Vec::new();
     for (light, s) in setup.lights.iter().zip(settings) {
-        if !s.enabled || interest.casters.is_empty() {
+        if !s.enabled || interest.casters.is_empty() || interest.receivers.is_empty() {
+            stats.lights_without_shadows += (!s.enabled) as u32;
             out.push(None);
             continue;
         }
         let mut maps = Vec::new();
         for view in fit_views(light, s.resolution, &interest) {
-            let map = draw_map(setup, view, stats)?;
+            let far = cull_casters.then(|| receivers_far(&view, &interest.receivers, s.bias));
+            let map = draw_map(setup, view, far, stats)?;
             stats.maps += 1;
             stats.texels += map.composite.len() as u64;
             stats.bytes += 3 * 4 * map.composite.len() as u64;
@@ -153,8 +166,8 @@ struct Interest {
     all: Bounds,
 }
 
-fn interest(setup: &FrameSetup<'_>) -> Interest {
-    let mut receivers = Bounds::EMPTY;
+fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds) -> Interest {
+    let mut receivers = *visible_hair;
     let mut casters = Bounds::EMPTY;
     let mut all = Bounds::EMPTY;
     for h in &setup.hair {
@@ -173,8 +186,17 @@ fn interest(setup: &FrameSetup<'_>) -> Interest {
             }
         }
     }
-    receivers = receivers.union(&casters);
-    Interest { receivers, casters, all: all.union(&receivers) }
+    for o in setup.objects.iter().filter(|o| !o.is_plane) {
+        receivers = receivers.union(&o.bounds);
+    }
+    Interest { receivers, casters, all: all.union(&receivers).union(&casters) }
+}
+
+/// The farthest depth of a receiver in `view`, plus a margin for the bias and the
+/// normal offset of surface lookups.
+fn receivers_far(view: &View, receivers: &Bounds, bias: f32) -> f32 {
+    let b = receivers.transformed(&view.view_from_render);
+    b.max.z + bias + 0.02 * (b.max.z - b.min.z).abs() + 4.0 * view.texel_size(b.max.z)
 }
 
 /// The part of a render-space polygon inside the camera frustum.
@@ -313,6 +335,7 @@ const BAND_ROWS: u32 = 32;
 fn draw_map(
     setup: &FrameSetup<'_>,
     view: View,
+    cull_beyond: Option<f32>,
     stats: &mut ShadowStats,
 ) -> Result<ShadowMap, crate::format::FormatError> {
     let (w, h) = (view.width as usize, view.height as usize);
@@ -332,7 +355,10 @@ fn draw_map(
     let hair_bits: Vec<AtomicU32> = (0..w * h).map(|_| AtomicU32::new(EMPTY.to_bits())).collect();
     let mut segments = 0u64;
     for hair in &setup.hair {
-        let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
+        let chunks: Vec<usize> = (0..hair.chunk_bounds.len())
+            .filter(|&c| cull_beyond.is_none_or(|far| chunk_reaches_view(&view, &hair.chunk_bounds[c], far)))
+            .collect();
+        stats.chunks_culled += (hair.chunk_bounds.len() - chunks.len()) as u64;
         segments += chunks
             .par_iter()
             .map_init(StrandScratch::default, |scratch, &c| {
