@@ -7,11 +7,30 @@
 //! length before anything is allocated from it.
 //!
 //! Errors name the file and the place (line or byte offset). Strands with fewer
-//! than two points are dropped and counted, not fatal.
+//! than two points are dropped and counted, not fatal; the sink never sees them.
+//!
+//! Cost: one pass over the input; memory is one strand (plus, for OBJ, the vertex
+//! list, which the format's indexing requires). `docs/formats.md` describes what
+//! each importer reads and ignores.
+
+mod binary;
+pub mod cyhair;
+pub mod mitsuba;
+pub mod obj;
+pub mod pbrt;
+mod pbrt_tokens;
+mod text;
+pub mod tressfx_ascii;
+pub mod tressfx_binary;
+pub mod usc;
+
+pub use text::MAX_LINE;
 
 use crate::error::Place;
 use crate::format::FormatError;
+use crate::mmap::MappedFile;
 use glam::Vec3;
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 /// One strand as an importer produces it.
@@ -22,6 +41,17 @@ pub struct Strand {
     pub radii: Option<Vec<f32>>,
     /// A linear RGB colour, when the format has one.
     pub colour: Option<[f32; 3]>,
+}
+
+impl Strand {
+    /// Empties the strand for reuse, keeping its allocations.
+    pub fn clear(&mut self) {
+        self.points.clear();
+        if let Some(r) = &mut self.radii {
+            r.clear();
+        }
+        self.colour = None;
+    }
 }
 
 /// The supported input formats.
@@ -37,14 +67,71 @@ pub enum HairFormat {
     Mitsuba,
 }
 
+impl HairFormat {
+    pub const ALL: [HairFormat; 8] = [
+        HairFormat::TressFxAscii,
+        HairFormat::TressFx3,
+        HairFormat::TressFx4,
+        HairFormat::CyHair,
+        HairFormat::Usc,
+        HairFormat::Obj,
+        HairFormat::Pbrt,
+        HairFormat::Mitsuba,
+    ];
+
+    /// The name used on the command line (`--format`).
+    pub fn name(self) -> &'static str {
+        match self {
+            HairFormat::TressFxAscii => "tressfx-ascii",
+            HairFormat::TressFx3 => "tressfx3",
+            HairFormat::TressFx4 => "tressfx4",
+            HairFormat::CyHair => "hair",
+            HairFormat::Usc => "usc",
+            HairFormat::Obj => "obj",
+            HairFormat::Pbrt => "pbrt",
+            HairFormat::Mitsuba => "mitsuba",
+        }
+    }
+
+    /// The format with this command-line name (also `cyhair` for `hair`).
+    pub fn from_name(name: &str) -> Option<HairFormat> {
+        let name = name.to_ascii_lowercase();
+        if name == "cyhair" {
+            return Some(HairFormat::CyHair);
+        }
+        HairFormat::ALL.into_iter().find(|f| f.name() == name)
+    }
+
+    fn is_binary(self) -> bool {
+        matches!(self, HairFormat::TressFx3 | HairFormat::TressFx4 | HairFormat::CyHair | HairFormat::Usc)
+    }
+}
+
 /// What an import read.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ImportReport {
+    /// Strands handed to the sink (each with at least two points).
     pub strands: u64,
+    /// Points of those strands.
     pub points: u64,
     /// Strands with fewer than two points, skipped.
     pub dropped_strands: u64,
     pub bytes_read: u64,
+}
+
+impl ImportReport {
+    /// Segments of the strands handed to the sink.
+    pub fn segments(&self) -> u64 {
+        self.points - self.strands
+    }
+
+    /// Adds another import's counts (for several inputs merged into one file).
+    pub fn add(&mut self, other: &ImportReport) {
+        self.strands += other.strands;
+        self.points += other.points;
+        self.dropped_strands += other.dropped_strands;
+        self.bytes_read += other.bytes_read;
+    }
 }
 
 /// An error reading a hair file.
@@ -66,5 +153,197 @@ impl ImportError {
     }
     pub fn io(path: &Path, source: std::io::Error) -> ImportError {
         ImportError::Io { path: path.to_path_buf(), source }
+    }
+    pub fn unsupported(path: &Path, place: Place, what: impl Into<String>) -> ImportError {
+        ImportError::Unsupported { path: path.to_path_buf(), place, what: what.into() }
+    }
+}
+
+/// The sink strands are handed to.
+pub type Sink<'a> = dyn FnMut(&Strand) -> Result<(), ImportError> + 'a;
+
+/// Hands strands to the sink, dropping and counting those with fewer than two points.
+pub(crate) struct Emitter<'s, 'a> {
+    sink: &'s mut Sink<'a>,
+    report: ImportReport,
+}
+
+impl<'s, 'a> Emitter<'s, 'a> {
+    fn new(sink: &'s mut Sink<'a>) -> Self {
+        Emitter { sink, report: ImportReport::default() }
+    }
+
+    pub fn emit(&mut self, strand: &Strand) -> Result<(), ImportError> {
+        if strand.points.len() < 2 {
+            self.report.dropped_strands += 1;
+            return Ok(());
+        }
+        debug_assert!(strand.radii.as_ref().is_none_or(|r| r.len() == strand.points.len()));
+        self.report.strands += 1;
+        self.report.points += strand.points.len() as u64;
+        (self.sink)(strand)
+    }
+}
+
+/// Guesses the format of `path`: by magic bytes first, then by extension.
+///
+/// `HAIR` → Cem Yuksel HAIR; a `.tfx` whose first f32 is 3.0 or 4.0 → TressFX
+/// binary; a first line starting with `version` → TressFX ASCII; then `.data` →
+/// USC, `.obj`, `.pbrt`, `.txt` → Mitsuba.
+pub fn detect(path: &Path) -> Result<HairFormat, ImportError> {
+    let mut head = [0u8; 64];
+    let mut file = std::fs::File::open(path).map_err(|e| ImportError::io(path, e))?;
+    let mut n = 0;
+    while n < head.len() {
+        match file.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(ImportError::io(path, e)),
+        }
+    }
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
+    detect_from(&head[..n], &ext).ok_or_else(|| {
+        ImportError::unsupported(
+            path,
+            Place::Whole,
+            "cannot tell the hair format from the contents or extension; name it with --format",
+        )
+    })
+}
+
+fn detect_from(head: &[u8], ext: &str) -> Option<HairFormat> {
+    if head.starts_with(b"HAIR") {
+        return Some(HairFormat::CyHair);
+    }
+    if ext == "tfx" && head.len() >= 4 {
+        let version = f32::from_le_bytes([head[0], head[1], head[2], head[3]]);
+        if version == 3.0 {
+            return Some(HairFormat::TressFx3);
+        }
+        if version == 4.0 {
+            return Some(HairFormat::TressFx4);
+        }
+    }
+    let first_word = head.split(|b| b.is_ascii_whitespace()).find(|w| !w.is_empty());
+    if first_word == Some(b"version".as_slice()) {
+        return Some(HairFormat::TressFxAscii);
+    }
+    match ext {
+        "data" => Some(HairFormat::Usc),
+        "obj" => Some(HairFormat::Obj),
+        "pbrt" => Some(HairFormat::Pbrt),
+        "txt" => Some(HairFormat::Mitsuba),
+        _ => None,
+    }
+}
+
+/// Reads the file at `path` in `format`, handing each strand of two or more points
+/// to `sink`. A sink error stops the import and is returned.
+pub fn import(path: &Path, format: HairFormat, sink: &mut Sink<'_>) -> Result<ImportReport, ImportError> {
+    let mut report = if format.is_binary() {
+        let map = MappedFile::open(path).map_err(|e| ImportError::io(path, e))?;
+        read_binary(path, map.bytes(), format, sink)?
+    } else {
+        let file = std::fs::File::open(path).map_err(|e| ImportError::io(path, e))?;
+        let mut input = BufReader::with_capacity(1 << 16, file);
+        read_text(path, &mut input, format, sink)?
+    };
+    report.bytes_read = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    Ok(report)
+}
+
+/// Like [`import`], for a file already in memory; `name` is used in errors.
+pub fn import_bytes(
+    name: &Path,
+    bytes: &[u8],
+    format: HairFormat,
+    sink: &mut Sink<'_>,
+) -> Result<ImportReport, ImportError> {
+    let mut report = if format.is_binary() {
+        read_binary(name, bytes, format, sink)?
+    } else {
+        let mut input: &[u8] = bytes;
+        read_text(name, &mut input, format, sink)?
+    };
+    report.bytes_read = bytes.len() as u64;
+    Ok(report)
+}
+
+fn read_binary(
+    path: &Path,
+    bytes: &[u8],
+    format: HairFormat,
+    sink: &mut Sink<'_>,
+) -> Result<ImportReport, ImportError> {
+    let mut out = Emitter::new(sink);
+    let file = binary::Bytes::new(path, bytes);
+    match format {
+        HairFormat::TressFx3 => tressfx_binary::read(&file, 3, &mut out)?,
+        HairFormat::TressFx4 => tressfx_binary::read(&file, 4, &mut out)?,
+        HairFormat::CyHair => cyhair::read(&file, &mut out)?,
+        HairFormat::Usc => usc::read(&file, &mut out)?,
+        _ => unreachable!("text formats are read by read_text"),
+    }
+    Ok(out.report)
+}
+
+fn read_text(
+    path: &Path,
+    input: &mut dyn BufRead,
+    format: HairFormat,
+    sink: &mut Sink<'_>,
+) -> Result<ImportReport, ImportError> {
+    let mut out = Emitter::new(sink);
+    match format {
+        HairFormat::TressFxAscii => tressfx_ascii::read(&mut text::Lines::new(path, input), &mut out)?,
+        HairFormat::Obj => obj::read(&mut text::Lines::new(path, input), &mut out)?,
+        HairFormat::Mitsuba => mitsuba::read(&mut text::Lines::new(path, input), &mut out)?,
+        HairFormat::Pbrt => pbrt::read(path, input, &mut out)?,
+        _ => unreachable!("binary formats are read by read_binary"),
+    }
+    Ok(out.report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn detects_by_magic_then_extension() {
+        assert_eq!(detect_from(b"HAIR\0\0\0\0", "bin"), Some(HairFormat::CyHair));
+        assert_eq!(detect_from(&3.0f32.to_le_bytes(), "tfx"), Some(HairFormat::TressFx3));
+        assert_eq!(detect_from(&4.0f32.to_le_bytes(), "tfx"), Some(HairFormat::TressFx4));
+        assert_eq!(detect_from(&4.0f32.to_le_bytes(), "bin"), None);
+        assert_eq!(detect_from(b"version 2.0\nscale 1\n", "tfx"), Some(HairFormat::TressFxAscii));
+        assert_eq!(detect_from(b"\x10\0\0\0", "data"), Some(HairFormat::Usc));
+        assert_eq!(detect_from(b"v 1 2 3", "obj"), Some(HairFormat::Obj));
+        assert_eq!(detect_from(b"Shape", "pbrt"), Some(HairFormat::Pbrt));
+        assert_eq!(detect_from(b"1 2 3", "txt"), Some(HairFormat::Mitsuba));
+        assert_eq!(detect_from(b"", "xyz"), None);
+    }
+
+    #[test]
+    fn format_names_round_trip() {
+        for f in HairFormat::ALL {
+            assert_eq!(HairFormat::from_name(f.name()), Some(f));
+        }
+        assert_eq!(HairFormat::from_name("CyHair"), Some(HairFormat::CyHair));
+        assert_eq!(HairFormat::from_name("nope"), None);
+    }
+
+    #[test]
+    fn short_strands_are_dropped_before_the_sink() {
+        let mut seen = 0;
+        let mut sink = |_: &Strand| -> Result<(), ImportError> {
+            seen += 1;
+            Ok(())
+        };
+        let mut out = Emitter::new(&mut sink);
+        out.emit(&Strand { points: vec![Vec3::ZERO], ..Default::default() }).unwrap();
+        out.emit(&Strand { points: vec![Vec3::ZERO, Vec3::X], ..Default::default() }).unwrap();
+        let r = out.report;
+        assert_eq!((r.strands, r.points, r.dropped_strands, r.segments()), (1, 2, 1, 1));
+        assert_eq!(seen, 1);
     }
 }
