@@ -7,10 +7,13 @@
 //! ([`import`]) or generated ([`hairgen`]); a frame is rendered from a scene
 //! ([`scene`]) by the stages in data-flow order.
 
+pub mod convert;
 pub mod error;
+pub mod export;
 pub mod format;
 pub mod geom;
 pub mod import;
+pub mod info;
 pub mod mmap;
 
 pub use error::Place;

@@ -26,7 +26,7 @@ mod writer;
 
 pub use layout::{ChunkEntry, Codec, Header};
 pub use reader::{ChunkData, SegmentFile, StrandView, VerifyReport};
-pub use writer::{RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
+pub use writer::{temporary_name, RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
 
 use crate::error::Place;
 use std::path::PathBuf;

@@ -1,0 +1,366 @@
+//! The conversion driver: hair files in, one segment file out.
+//!
+//! Input: a [`ConvertRequest`] of raw command-line values (strings and numbers as
+//! typed). [`ConvertSettings::from_request`] validates all of them, and detects
+//! every input's format, before any work starts, so a typo costs nothing. Output:
+//! [`convert`] streams every input through its importer, applies the transform,
+//! and pushes the strands into one [`SegmentFileWriter`]; several inputs merge into
+//! one file.
+//!
+//! Conventions:
+//! - The transform is `p' = R · (s · p) + t`: uniform scale `s` first, then the
+//!   rotation about an axis through the origin, then the translation.
+//! - Radii read from a file are in the file's units and are scaled by `|s|`.
+//!   `--radius` (default [`DEFAULT_RADIUS`]) is in **output** units and applies only
+//!   to strands whose format carries no radius; it is not scaled.
+//!
+//! Invariants: on any error the writer is dropped, which removes its temporary
+//! file, so no partial output appears under the output name. Cost: one pass over
+//! each input; memory is the writer's window plus one strand.
+
+use crate::format::{Codec, FormatError, RadiusSpec, SegmentFileWriter, WriterOptions};
+use crate::geom::Bounds;
+use crate::import::{self, HairFormat, ImportError, ImportReport, Strand};
+use glam::{Quat, Vec3};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The radius given to strands whose format has none: 0.0035 output units, a
+/// 70 µm-thick human hair when the units are centimetres (as most of the sample
+/// assets are). Pass `--radius` for files in other units.
+pub const DEFAULT_RADIUS: f32 = 0.0035;
+
+/// Raw conversion options as the user typed them.
+#[derive(Clone, Debug, Default)]
+pub struct ConvertRequest {
+    pub inputs: Vec<PathBuf>,
+    pub output: PathBuf,
+    pub format: Option<String>,
+    pub scale: Option<f32>,
+    /// `X,Y,Z`.
+    pub translate: Option<String>,
+    /// `AXIS_X,AXIS_Y,AXIS_Z,DEGREES`.
+    pub rotate: Option<String>,
+    pub radius: Option<f32>,
+    /// `raw`, `zstd` or `zstd:LEVEL`.
+    pub compress: Option<String>,
+    pub chunk_points: Option<u32>,
+}
+
+/// A similarity transform applied to every point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    pub scale: f32,
+    pub rotation: Quat,
+    pub translation: Vec3,
+}
+
+impl Transform {
+    pub const IDENTITY: Transform = Transform { scale: 1.0, rotation: Quat::IDENTITY, translation: Vec3::ZERO };
+
+    pub fn is_identity(&self) -> bool {
+        *self == Transform::IDENTITY
+    }
+
+    #[inline]
+    pub fn point(&self, p: Vec3) -> Vec3 {
+        self.rotation * (p * self.scale) + self.translation
+    }
+
+    /// A radius in input units, in output units.
+    #[inline]
+    pub fn radius(&self, r: f32) -> f32 {
+        r * self.scale.abs()
+    }
+}
+
+/// Validated conversion settings.
+#[derive(Clone, Debug)]
+pub struct ConvertSettings {
+    /// Each input with its (named or detected) format.
+    pub inputs: Vec<(PathBuf, HairFormat)>,
+    pub output: PathBuf,
+    pub transform: Transform,
+    /// The radius of strands whose format has none, in output units.
+    pub default_radius: f32,
+    pub writer: WriterOptions,
+}
+
+/// An error of a conversion.
+#[derive(Debug, thiserror::Error)]
+pub enum ConvertError {
+    #[error("{0}")]
+    Settings(String),
+    #[error(transparent)]
+    Import(#[from] ImportError),
+    #[error(transparent)]
+    Output(#[from] FormatError),
+}
+
+fn settings_error(what: impl Into<String>) -> ConvertError {
+    ConvertError::Settings(what.into())
+}
+
+/// Parses `N` comma-separated finite numbers (spaces allowed) for option `flag`.
+pub fn parse_numbers<const N: usize>(text: &str, flag: &str) -> Result<[f32; N], ConvertError> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != N {
+        return Err(settings_error(format!("{flag} needs {N} comma-separated numbers, got `{text}`")));
+    }
+    let mut out = [0.0f32; N];
+    for (o, p) in out.iter_mut().zip(parts) {
+        *o = p
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| settings_error(format!("{flag}: `{p}` is not a finite number")))?;
+    }
+    Ok(out)
+}
+
+/// Parses `raw`, `none`, `zstd` or `zstd:LEVEL`.
+pub fn parse_codec(text: &str) -> Result<Codec, ConvertError> {
+    let range = zstd::compression_level_range();
+    match text.split_once(':') {
+        None if text == "raw" || text == "none" => Ok(Codec::Raw),
+        None if text == "zstd" => Ok(Codec::Zstd(zstd::DEFAULT_COMPRESSION_LEVEL)),
+        Some(("zstd", level)) => match level.parse::<i32>() {
+            Ok(l) if range.contains(&l) => Ok(Codec::Zstd(l)),
+            _ => Err(settings_error(format!(
+                "--compress: zstd level `{level}` is not an integer in {}..={}",
+                range.start(),
+                range.end()
+            ))),
+        },
+        _ => Err(settings_error(format!("--compress: `{text}` is not raw, zstd or zstd:LEVEL"))),
+    }
+}
+
+/// Parses `--rotate AXIS_X,AXIS_Y,AXIS_Z,DEGREES` into a rotation.
+pub fn parse_rotation(text: &str) -> Result<Quat, ConvertError> {
+    let [x, y, z, degrees] = parse_numbers::<4>(text, "--rotate")?;
+    let axis = Vec3::new(x, y, z);
+    if !(axis.length_squared() > 0.0) || !axis.length_squared().is_finite() {
+        return Err(settings_error(format!("--rotate: axis ({x}, {y}, {z}) has no direction")));
+    }
+    Ok(Quat::from_axis_angle(axis.normalize(), degrees.to_radians()))
+}
+
+impl ConvertSettings {
+    /// Validates every option and detects each input's format.
+    pub fn from_request(req: &ConvertRequest) -> Result<ConvertSettings, ConvertError> {
+        if req.inputs.is_empty() {
+            return Err(settings_error("no input files"));
+        }
+        let named = match &req.format {
+            None => None,
+            Some(name) => Some(HairFormat::from_name(name).ok_or_else(|| {
+                let names: Vec<&str> = HairFormat::ALL.iter().map(|f| f.name()).collect();
+                settings_error(format!("--format: unknown format `{name}` (one of {})", names.join(", ")))
+            })?),
+        };
+        let mut inputs = Vec::with_capacity(req.inputs.len());
+        for path in &req.inputs {
+            if same_file(path, &req.output) {
+                return Err(settings_error(format!("{}: the output would overwrite this input", path.display())));
+            }
+            let format = match named {
+                Some(f) => f,
+                None => import::detect(path)?,
+            };
+            inputs.push((path.clone(), format));
+        }
+        let scale = req.scale.unwrap_or(1.0);
+        if !(scale.is_finite() && scale != 0.0) {
+            return Err(settings_error(format!("--scale {scale} must be finite and non-zero")));
+        }
+        let translation = match &req.translate {
+            Some(t) => Vec3::from_array(parse_numbers::<3>(t, "--translate")?),
+            None => Vec3::ZERO,
+        };
+        let rotation = match &req.rotate {
+            Some(r) => parse_rotation(r)?,
+            None => Quat::IDENTITY,
+        };
+        let default_radius = req.radius.unwrap_or(DEFAULT_RADIUS);
+        if !(default_radius.is_finite() && default_radius >= 0.0) {
+            return Err(settings_error(format!("--radius {default_radius} must be finite and not negative")));
+        }
+        let mut writer = WriterOptions::default();
+        if let Some(c) = &req.compress {
+            writer.codec = parse_codec(c)?;
+        }
+        if let Some(n) = req.chunk_points {
+            let max = crate::format::layout::MAX_STRAND_POINTS;
+            if !(2..=max).contains(&n) {
+                return Err(settings_error(format!("--chunk-points {n} must be in 2..={max}")));
+            }
+            writer.chunk_points = n;
+        }
+        Ok(ConvertSettings {
+            inputs,
+            output: req.output.clone(),
+            transform: Transform { scale, rotation, translation },
+            default_radius,
+            writer,
+        })
+    }
+}
+
+/// Whether two paths name the same existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// What a conversion did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ConvertReport {
+    pub inputs: usize,
+    /// The imports' counts, summed over the inputs.
+    pub read: ImportReport,
+    pub strands: u64,
+    pub points: u64,
+    pub segments: u64,
+    pub dropped_strands: u64,
+    pub chunks: u32,
+    pub output_bytes: u64,
+    pub bounds: Bounds,
+    pub seconds: f64,
+}
+
+impl ConvertReport {
+    /// Input megabytes (10^6 bytes) per second.
+    pub fn mb_per_second(&self) -> f64 {
+        self.read.bytes_read as f64 / 1e6 / self.seconds.max(1e-9)
+    }
+
+    pub fn points_per_second(&self) -> f64 {
+        self.points as f64 / self.seconds.max(1e-9)
+    }
+}
+
+impl fmt::Display for ConvertReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(f, "inputs           {} ({} bytes)", self.inputs, self.read.bytes_read)?;
+        writeln!(f, "strands          {}", self.strands)?;
+        writeln!(f, "points           {}", self.points)?;
+        writeln!(f, "segments         {}", self.segments)?;
+        writeln!(f, "dropped strands  {} (fewer than 2 points)", self.dropped_strands)?;
+        writeln!(f, "chunks           {}", self.chunks)?;
+        writeln!(f, "output bytes     {}", self.output_bytes)?;
+        writeln!(f, "bounds           {} .. {}", self.bounds.min, self.bounds.max)?;
+        writeln!(f, "time             {:.3} s", self.seconds)?;
+        writeln!(f, "speed            {:.1} MB/s, {:.0} points/s", self.mb_per_second(), self.points_per_second())
+    }
+}
+
+/// Converts every input into the settings' output file.
+pub fn convert(settings: &ConvertSettings) -> Result<ConvertReport, ConvertError> {
+    let start = Instant::now();
+    let mut writer = SegmentFileWriter::create(&settings.output, settings.writer.clone())?;
+    let mut read = ImportReport::default();
+    let mut scratch = Scratch::default();
+    for (path, format) in &settings.inputs {
+        let report = import::import(path, *format, &mut |s: &Strand| {
+            push(&mut writer, settings, &mut scratch, s).map_err(ImportError::from)
+        })?;
+        read.add(&report);
+    }
+    // Until `finish` returns, an error drops the writer, which removes its temporary file.
+    let summary = writer.finish()?;
+    Ok(ConvertReport {
+        inputs: settings.inputs.len(),
+        strands: summary.strands,
+        points: summary.points,
+        segments: summary.segments,
+        dropped_strands: read.dropped_strands + summary.dropped_strands,
+        chunks: summary.chunks,
+        output_bytes: summary.bytes,
+        bounds: summary.bounds,
+        seconds: start.elapsed().as_secs_f64(),
+        read,
+    })
+}
+
+/// Buffers for a transformed strand, reused across strands.
+#[derive(Default)]
+struct Scratch {
+    points: Vec<Vec3>,
+    radii: Vec<f32>,
+}
+
+fn push(
+    writer: &mut SegmentFileWriter,
+    settings: &ConvertSettings,
+    scratch: &mut Scratch,
+    s: &Strand,
+) -> Result<(), FormatError> {
+    let t = &settings.transform;
+    let points: &[Vec3] = if t.is_identity() {
+        &s.points
+    } else {
+        scratch.points.clear();
+        scratch.points.extend(s.points.iter().map(|&p| t.point(p)));
+        &scratch.points
+    };
+    let radius = match &s.radii {
+        None => RadiusSpec::Constant(settings.default_radius),
+        Some(r) if t.scale == 1.0 => RadiusSpec::PerPoint(r),
+        Some(r) => {
+            scratch.radii.clear();
+            scratch.radii.extend(r.iter().map(|&r| t.radius(r)));
+            RadiusSpec::PerPoint(&scratch.radii)
+        }
+    };
+    writer.push_strand(points, radius, s.colour)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn options_parse_and_reject_bad_values() {
+        assert_eq!(parse_numbers::<3>("1, -2,3.5", "--translate").unwrap(), [1.0, -2.0, 3.5]);
+        assert!(parse_numbers::<3>("1,2", "--translate").is_err());
+        assert!(parse_numbers::<3>("1,2,nan", "--translate").is_err());
+        assert_eq!(parse_codec("zstd:7").unwrap(), Codec::Zstd(7));
+        assert_eq!(parse_codec("raw").unwrap(), Codec::Raw);
+        assert!(parse_codec("zstd:99").is_err());
+        assert!(parse_codec("lz4").is_err());
+        assert!(parse_rotation("0,0,0,90").is_err());
+        let q = parse_rotation("0,0,1,90").unwrap();
+        assert!((q * Vec3::X - Vec3::Y).length() < 1e-6);
+    }
+
+    #[test]
+    fn transform_scales_then_rotates_then_translates() {
+        let t = Transform { scale: 2.0, rotation: parse_rotation("0,0,1,90").unwrap(), translation: Vec3::Z };
+        assert!((t.point(Vec3::X) - Vec3::new(0.0, 2.0, 1.0)).length() < 1e-6);
+        assert_eq!(Transform { scale: -3.0, ..Transform::IDENTITY }.radius(0.5), 1.5);
+    }
+
+    #[test]
+    fn settings_are_checked_before_work() {
+        let req = |f: &dyn Fn(&mut ConvertRequest)| {
+            let mut r = ConvertRequest {
+                inputs: vec!["in.data".into()],
+                output: "out.hsf".into(),
+                format: Some("usc".into()),
+                ..Default::default()
+            };
+            f(&mut r);
+            ConvertSettings::from_request(&r)
+        };
+        assert!(req(&|_| {}).is_ok());
+        assert!(req(&|r| r.scale = Some(0.0)).is_err());
+        assert!(req(&|r| r.radius = Some(-1.0)).is_err());
+        assert!(req(&|r| r.chunk_points = Some(1)).is_err());
+        assert!(req(&|r| r.format = Some("fbx".into())).unwrap_err().to_string().contains("fbx"));
+        assert!(req(&|r| r.inputs.clear()).is_err());
+    }
+}

@@ -1,0 +1,134 @@
+//! `hairconv`: convert hair files to the segment file (`.hsf`), inspect, verify and
+//! export it.
+//!
+//! A thin command-line layer: clap parses the flags into the library's raw request
+//! types, the library validates them ([`hairblend::convert::ConvertSettings`]) and
+//! does the work. Every error is printed on stderr naming the file and the place in
+//! it, and the exit status is non-zero; outputs are written under a temporary name
+//! and renamed only when complete, so a failed run leaves no partial file.
+
+use clap::{Parser, Subcommand};
+use hairblend::convert::{self, ConvertRequest, ConvertSettings};
+use hairblend::export::{self, ExportFormat};
+use hairblend::format::SegmentFile;
+use hairblend::info;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "hairconv", version, about = "Convert, inspect, verify and export hair segment files")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba) into one .hsf file.
+    Convert {
+        /// Input files; several are merged into one output.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The output segment file.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba); detected when absent.
+        #[arg(long)]
+        format: Option<String>,
+        /// Uniform scale, applied first.
+        #[arg(long, allow_hyphen_values = true)]
+        scale: Option<f32>,
+        /// Translation X,Y,Z, applied last.
+        #[arg(long, allow_hyphen_values = true)]
+        translate: Option<String>,
+        /// Rotation AXIS_X,AXIS_Y,AXIS_Z,DEGREES about the origin, after the scale.
+        #[arg(long, allow_hyphen_values = true)]
+        rotate: Option<String>,
+        /// Radius of strands whose format has none, in output units [default: 0.0035].
+        #[arg(long)]
+        radius: Option<f32>,
+        /// Payload compression: raw, zstd or zstd:LEVEL.
+        #[arg(long)]
+        compress: Option<String>,
+        /// The most points per chunk.
+        #[arg(long)]
+        chunk_points: Option<u32>,
+    },
+    /// Print counts, sizes, compression and quantization precision of a .hsf file.
+    Info {
+        file: PathBuf,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Check every checksum and structure of a .hsf file.
+    Verify { file: PathBuf },
+    /// Export a .hsf file to Mitsuba text (.txt), Cem Yuksel HAIR (.hair) or OBJ (.obj).
+    Export {
+        file: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// mitsuba, hair or obj; from the output's extension when absent.
+        #[arg(long)]
+        format: Option<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse().command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hairconv: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
+    match command {
+        Command::Convert { inputs, output, format, scale, translate, rotate, radius, compress, chunk_points } => {
+            let request =
+                ConvertRequest { inputs, output, format, scale, translate, rotate, radius, compress, chunk_points };
+            let settings = ConvertSettings::from_request(&request)?;
+            let report = convert::convert(&settings)?;
+            print!("{report}");
+        }
+        Command::Info { file, json } => {
+            let info = info::inspect(&SegmentFile::open(&file)?);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info)?);
+            } else {
+                print!("{info}");
+            }
+        }
+        Command::Verify { file } => {
+            let report = SegmentFile::open(&file)?.verify()?;
+            println!(
+                "{}: ok: {} chunks, {} strands, {} points, {} payload bytes checked",
+                file.display(),
+                report.chunks,
+                report.strands,
+                report.points,
+                report.stored_bytes
+            );
+        }
+        Command::Export { file, output, format } => {
+            let format = match format {
+                Some(name) => ExportFormat::from_name(&name)
+                    .ok_or_else(|| format!("--format: unknown export format `{name}` (mitsuba, hair or obj)"))?,
+                None => ExportFormat::from_path(&output).ok_or_else(|| {
+                    format!("{}: cannot tell the export format from the extension; use --format", output.display())
+                })?,
+            };
+            let report = export::export(&SegmentFile::open(&file)?, &output, format)?;
+            println!(
+                "{}: {} strands, {} points, {} bytes",
+                output.display(),
+                report.strands,
+                report.points,
+                report.bytes
+            );
+        }
+    }
+    Ok(())
+}
