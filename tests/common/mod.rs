@@ -1,0 +1,103 @@
+//! Helpers shared by the integration tests: the real data files, reading whole
+//! files, and matching strands order-independently.
+#![allow(dead_code)]
+
+use glam::Vec3;
+use hairblend::convert::{self, ConvertRequest, ConvertSettings};
+use hairblend::format::{SegmentFile, quantize};
+use hairblend::geom::Bounds;
+use hairblend::import::{self, HairFormat, ImportReport, Strand};
+use std::path::{Path, PathBuf};
+
+/// A file of the shared data set; panics (fails the test) when it is missing.
+pub fn data(rel: &str) -> PathBuf {
+    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/")).join(rel);
+    assert!(path.is_file(), "test data {} is missing: the tests need ../shared/data next to the crate", path.display());
+    path
+}
+
+/// Every strand of a file, in file order.
+pub fn read_all(path: &Path, format: HairFormat) -> (Vec<Strand>, ImportReport) {
+    let mut strands = Vec::new();
+    let report = import::import(path, format, &mut |s: &Strand| {
+        strands.push(s.clone());
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    (strands, report)
+}
+
+pub fn bounds_of(strands: &[Strand]) -> Bounds {
+    let mut b = Bounds::EMPTY;
+    for s in strands {
+        for &p in &s.points {
+            b.extend(p);
+        }
+    }
+    b
+}
+
+/// Asserts `b` equals the README's rounded box within `tol`.
+pub fn assert_bounds(b: &Bounds, min: [f32; 3], max: [f32; 3], tol: f32) {
+    let ok = (b.min - Vec3::from(min)).abs().cmple(Vec3::splat(tol)).all()
+        && (b.max - Vec3::from(max)).abs().cmple(Vec3::splat(tol)).all();
+    assert!(ok, "bounds {} .. {} differ from {min:?} .. {max:?} by more than {tol}", b.min, b.max);
+}
+
+/// Converts inputs to `out` with the library driver.
+pub fn convert_to(inputs: &[&Path], out: &Path, compress: Option<&str>) -> convert::ConvertReport {
+    let req = ConvertRequest {
+        inputs: inputs.iter().map(|p| p.to_path_buf()).collect(),
+        output: out.to_path_buf(),
+        compress: compress.map(str::to_string),
+        chunk_points: Some(20_000),
+        ..Default::default()
+    };
+    let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
+    convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Every strand of a segment file as (points, radii, colour), in file order, and
+/// the largest per-axis quantization bound of its chunks.
+pub fn decode_all(file: &SegmentFile) -> (Vec<Strand>, Vec3) {
+    let mut out = Vec::new();
+    let mut scratch = Vec::new();
+    let mut bound = Vec3::ZERO;
+    for c in 0..file.chunks().len() {
+        bound = bound.max(quantize::point_error_bound(&file.chunks()[c].bounds));
+        let data = file.chunk(c, &mut scratch).unwrap_or_else(|e| panic!("{e}"));
+        for s in data.strands() {
+            let mut points = Vec::new();
+            data.strand_points(s, &mut points);
+            let radii = Some((s.first..s.first + s.count).map(|i| data.radius(i)).collect());
+            out.push(Strand { points, radii, colour: data.colour(s.index) });
+        }
+    }
+    (out, bound)
+}
+
+/// Checks that every strand of `want` has a distinct partner in `got` with the same
+/// point count and every point within `tol` per axis; strands may be in any order
+/// (the writer reorders them by Morton code). Returns the partners' indices.
+pub fn match_strands(want: &[Strand], got: &[Strand], tol: Vec3) -> Vec<usize> {
+    assert_eq!(want.len(), got.len(), "strand counts differ");
+    let mut by_x: Vec<usize> = (0..got.len()).collect();
+    by_x.sort_by(|&a, &b| got[a].points[0].x.total_cmp(&got[b].points[0].x));
+    let xs: Vec<f32> = by_x.iter().map(|&i| got[i].points[0].x).collect();
+    let mut used = vec![false; got.len()];
+    let close = |a: &Strand, b: &Strand| {
+        a.points.len() == b.points.len()
+            && a.points.iter().zip(&b.points).all(|(p, q)| (*p - *q).abs().cmple(tol).all())
+    };
+    let mut partners = Vec::with_capacity(want.len());
+    for (k, s) in want.iter().enumerate() {
+        let x = s.points[0].x;
+        let lo = xs.partition_point(|&v| v < x - tol.x);
+        let hi = xs.partition_point(|&v| v <= x + tol.x);
+        let found = (lo..hi).map(|j| by_x[j]).find(|&j| !used[j] && close(s, &got[j]));
+        let j = found.unwrap_or_else(|| panic!("strand {k} (root {}) has no partner within {tol}", s.points[0]));
+        used[j] = true;
+        partners.push(j);
+    }
+    partners
+}
