@@ -1,0 +1,217 @@
+//! The `hairconv` binary end to end: convert, info, verify, export, and its errors
+//! (message naming the file and place, non-zero exit, no partial output).
+
+mod common;
+
+use common::data;
+use hairblend::format::SegmentFile;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn hairconv(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hairconv")).args(args).output().expect("hairconv runs")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// Asserts a run failed with stderr containing every one of `words`.
+fn assert_fails(o: &Output, words: &[&str]) {
+    let (out, err) = text(o);
+    assert!(!o.status.success(), "expected failure; stdout {out}");
+    for w in words {
+        assert!(err.contains(w), "stderr lacks `{w}`: {err}");
+    }
+}
+
+/// The names in `dir` (to check no temporary or partial file is left).
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    v.sort();
+    v
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+#[test]
+fn convert_prints_a_report_and_info_reads_it_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("h.hsf");
+    let input = data("usc/harolongo.data");
+    let o = hairconv(&["convert", p(&input), "-o", p(&out), "--compress", "zstd:5", "--chunk-points", "8000"]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    for want in [
+        "strands          7905",
+        "points           166005",
+        "segments         158100",
+        "dropped strands  0",
+        "MB/s",
+        "points/s",
+    ] {
+        assert!(stdout.contains(want), "report lacks `{want}`: {stdout}");
+    }
+    assert_eq!(names(dir.path()), ["h.hsf"]);
+
+    let o = hairconv(&["info", p(&out), "--json"]);
+    assert!(o.status.success());
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(info["strands"], 7905);
+    assert_eq!(info["points"], 166005);
+    assert_eq!(info["segments"], 158100);
+    assert!(info["chunks"].as_u64().unwrap() >= 21, "8000-point chunks");
+    assert!(info["compression_ratio"].as_f64().unwrap() > 1.0);
+    let rel = info["worst_relative_error"].as_f64().unwrap();
+    assert!(rel > 0.9 / 131070.0 && rel < 1.1 / 131070.0, "{rel}");
+    assert_eq!(info["radius_min"].as_f64().unwrap() as f32, 0.0035, "the default radius");
+
+    let o = hairconv(&["info", p(&out)]);
+    assert!(text(&o).0.contains("quantization error"));
+    let o = hairconv(&["verify", p(&out)]);
+    assert!(o.status.success(), "{}", text(&o).1);
+}
+
+#[test]
+fn transform_flags_move_the_bounds() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("m.hsf");
+    let input = data("tressfx/Ratboy_mohawk_v4.tfx");
+    let o = hairconv(&[
+        "convert",
+        p(&input),
+        "-o",
+        p(&out),
+        "--scale",
+        "100",
+        "--rotate",
+        "0,1,0,180",
+        "--translate",
+        "-1,2,3",
+        "--radius",
+        "0.01",
+    ]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let h = SegmentFile::open(&out).unwrap().header().clone();
+    // x → -100x - 1, y → 100y + 2, z → -100z + 3 (a half turn about y).
+    let want_min = [-0.117 * 100.0 - 1.0, 0.214 * 100.0 + 2.0, -0.271 * 100.0 + 3.0];
+    for (got, want) in h.bounds.min.to_array().iter().zip(want_min) {
+        assert!((got - want).abs() < 0.06, "{got} vs {want}");
+    }
+    assert_eq!(h.max_radius, 0.01, "--radius is in output units, not scaled");
+}
+
+#[test]
+fn a_flipped_payload_byte_fails_verify_naming_the_chunk() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f.hsf");
+    let input = data("tressfx/TestHair1_v3.tfx");
+    assert!(hairconv(&["convert", p(&input), "-o", p(&out), "--chunk-points", "4000"]).status.success());
+    let file = SegmentFile::open(&out).unwrap();
+    let chunk = &file.chunks()[3];
+    let at = chunk.offset as usize + chunk.stored_size as usize / 2;
+    drop(file);
+    let mut bytes = std::fs::read(&out).unwrap();
+    bytes[at] ^= 0x10;
+    std::fs::write(&out, &bytes).unwrap();
+    assert_fails(&hairconv(&["verify", p(&out)]), &["f.hsf", "chunk 3", "checksum"]);
+}
+
+#[test]
+fn export_writes_each_format_and_it_converts_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let hsf = dir.path().join("s.hsf");
+    let input = data("tressfx/sintel_hair_v4.tfx");
+    assert!(hairconv(&["convert", p(&input), "-o", p(&hsf)]).status.success());
+    for name in ["s.txt", "s.hair", "s.obj"] {
+        let out = dir.path().join(name);
+        let o = hairconv(&["export", p(&hsf), "-o", p(&out)]);
+        assert!(o.status.success(), "{}", text(&o).1);
+        let back = dir.path().join(format!("{name}.hsf"));
+        let o = hairconv(&["convert", p(&out), "-o", p(&back)]);
+        assert!(text(&o).0.contains("strands          228"), "{name}: {}", text(&o).1);
+    }
+    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("x.abc"))]);
+    assert_fails(&o, &["x.abc", "--format"]);
+    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("x.abc")), "--format", "obj"]);
+    assert!(o.status.success());
+}
+
+#[test]
+fn errors_name_the_file_and_place_and_leave_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.hsf");
+    // A missing input.
+    let missing = dir.path().join("nope.data");
+    assert_fails(&hairconv(&["convert", p(&missing), "-o", p(&out)]), &["nope.data"]);
+    // A truncated HAIR file: the error names the header field that does not fit.
+    let cut = dir.path().join("cut.hair");
+    let bytes = std::fs::read(data("cyhair/harolongo.hair")).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert_fails(&hairconv(&["convert", p(&cut), "-o", p(&out)]), &["cut.hair", "byte 8", "do not fit"]);
+    // Garbage in the middle of a text file: the error names the line.
+    let bad = dir.path().join("bad.tfx");
+    let mut t = std::fs::read_to_string(data("tressfx_ascii/ruby_short_hair_16_guide.tfx")).unwrap();
+    t = t.replacen("19.6351 80.6315 23.2766", "19.6351 eighty 23.2766", 1);
+    std::fs::write(&bad, t).unwrap();
+    assert_fails(&hairconv(&["convert", p(&bad), "-o", p(&out)]), &["bad.tfx", "line 13", "eighty"]);
+    // A good input followed by a bad one: nothing is written.
+    let good = data("tressfx/sintel_hair_v4.tfx");
+    assert_fails(&hairconv(&["convert", p(&good), p(&bad), "-o", p(&out)]), &["bad.tfx"]);
+    // Bad flags are refused before any work.
+    assert_fails(&hairconv(&["convert", p(&good), "-o", p(&out), "--scale", "0"]), &["--scale"]);
+    assert_fails(&hairconv(&["convert", p(&good), "-o", p(&out), "--translate", "1,2"]), &["--translate"]);
+    assert_fails(&hairconv(&["convert", p(&good), "-o", p(&out), "--compress", "lz4"]), &["--compress"]);
+    assert_fails(&hairconv(&["convert", p(&good), "-o", p(&out), "--format", "fbx"]), &["fbx"]);
+    assert_fails(&hairconv(&["verify", p(&bad)]), &["bad.tfx", "magic"]);
+    assert_eq!(names(dir.path()), ["bad.tfx", "cut.hair"], "no output, no temporary file");
+}
+
+/// Headers claiming billions of items must fail with a message, not by trying to
+/// allocate for them: run under a 1 GiB address-space limit, where an allocation
+/// sized by the claimed count (16 GiB or more) would abort the process.
+#[test]
+fn hostile_headers_fail_cleanly_under_a_memory_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut hair = b"HAIR".to_vec();
+    for v in [u32::MAX, u32::MAX, 3, 0] {
+        hair.extend(v.to_le_bytes());
+    }
+    hair.resize(1024, 0);
+    let mut usc = i32::MAX.to_le_bytes().to_vec();
+    usc.extend([0u8; 1020]);
+    let mut usc2 = 1i32.to_le_bytes().to_vec();
+    usc2.extend(i32::MAX.to_le_bytes());
+    usc2.extend([0u8; 1016]);
+    let mut tfx4 = 4.0f32.to_le_bytes().to_vec();
+    for v in [u32::MAX, u32::MAX, 160] {
+        tfx4.extend(v.to_le_bytes());
+    }
+    tfx4.resize(1024, 0);
+    let ascii = "version 2.0\nnumStrands 4000000000\nstrand 0 numVerts 4000000000 texcoord 0 0\n1 2 3\n";
+    let cases: [(&str, &[u8], &str); 5] = [
+        ("h.hair", &hair, "byte 4"),
+        ("u.data", &usc, "byte 0"),
+        ("u2.data", &usc2, "byte 8"),
+        ("t.tfx", &tfx4, "byte 160"),
+        ("a.tfx", ascii.as_bytes(), "line 4"),
+    ];
+    for (name, bytes, place) in cases {
+        let input = dir.path().join(name);
+        std::fs::write(&input, bytes).unwrap();
+        let out = dir.path().join("o.hsf");
+        let o = Command::new("sh")
+            .arg("-c")
+            .arg("ulimit -v 1048576 && exec \"$0\" \"$@\"")
+            .arg(env!("CARGO_BIN_EXE_hairconv"))
+            .args(["convert", p(&input), "-o", p(&out)])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(1), "{name}: a clean error, not an abort: {}", text(&o).1);
+        assert_fails(&o, &[name, place]);
+        assert!(!out.exists());
+    }
+}
