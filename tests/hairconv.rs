@@ -187,17 +187,19 @@ fn hostile_headers_fail_cleanly_under_a_memory_limit() {
     usc2.extend(i32::MAX.to_le_bytes());
     usc2.extend([0u8; 1016]);
     let mut tfx4 = 4.0f32.to_le_bytes().to_vec();
-    for v in [u32::MAX, u32::MAX, 160] {
+    for v in [u32::MAX, 32, 160] {
         tfx4.extend(v.to_le_bytes());
     }
     tfx4.resize(1024, 0);
     let ascii = "version 2.0\nnumStrands 4000000000\nstrand 0 numVerts 4000000000 texcoord 0 0\n1 2 3\n";
-    let cases: [(&str, &[u8], &str); 5] = [
+    let ascii2 = "version 2.0\nnumStrands 4000000000\nstrand 0 numVerts 4000000 texcoord 0 0\n1 2 3\n";
+    let cases: [(&str, &[u8], &str); 6] = [
+        ("a2.tfx", ascii2.as_bytes(), "line 4"),
         ("h.hair", &hair, "byte 4"),
         ("u.data", &usc, "byte 0"),
-        ("u2.data", &usc2, "byte 8"),
+        ("u2.data", &usc2, "byte 4"),
         ("t.tfx", &tfx4, "byte 160"),
-        ("a.tfx", ascii.as_bytes(), "line 4"),
+        ("a.tfx", ascii.as_bytes(), "line 3"),
     ];
     for (name, bytes, place) in cases {
         let input = dir.path().join(name);

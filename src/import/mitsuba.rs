@@ -11,7 +11,7 @@
 //! line. Cost: one pass, one strand in memory.
 
 use super::text::{self, Lines};
-use super::{Emitter, ImportError, Strand};
+use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 use glam::Vec3;
 
 pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(), ImportError> {
@@ -42,6 +42,9 @@ pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(
         }
         if has_radius && v[3] < 0.0 {
             return Err(lines.invalid(format!("radius {} is negative", v[3])));
+        }
+        if strand.points.len() >= MAX_STRAND_POINTS as usize {
+            return Err(lines.invalid(format!("a strand longer than {MAX_STRAND_POINTS} points")));
         }
         strand.points.push(Vec3::new(v[0], v[1], v[2]));
         if let Some(r) = &mut strand.radii {

@@ -8,6 +8,8 @@
 //!
 //! Errors name the file and the place (line or byte offset). Strands with fewer
 //! than two points are dropped and counted, not fatal; the sink never sees them.
+//! A strand longer than [`MAX_STRAND_POINTS`] (the segment file's limit) is an
+//! error as soon as it is seen, so one runaway strand cannot grow without bound.
 //!
 //! Cost: one pass over the input; memory is one strand (plus, for OBJ, the vertex
 //! list, which the format's indexing requires). `docs/formats.md` describes what
@@ -24,6 +26,7 @@ pub mod tressfx_ascii;
 pub mod tressfx_binary;
 pub mod usc;
 
+pub use crate::format::layout::MAX_STRAND_POINTS;
 pub use text::MAX_LINE;
 
 use crate::error::Place;

@@ -16,7 +16,7 @@
 //! may refer to any earlier vertex; one strand besides.
 
 use super::text::{self, Lines};
-use super::{Emitter, ImportError, Strand};
+use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 use glam::Vec3;
 
 /// The most vertices kept (12 bytes each: 3 GiB), so a runaway file errors out
@@ -77,6 +77,9 @@ fn read_line(
         st.strand.clear();
     }
     let skip = usize::from(continues);
+    if st.strand.points.len() + resolved.len() > MAX_STRAND_POINTS as usize {
+        return Err(lines.invalid(format!("a strand longer than {MAX_STRAND_POINTS} points")));
+    }
     st.strand.points.extend(resolved[skip..].iter().map(|&i| st.vertices[i]));
     st.last = resolved.last().copied();
     Ok(())

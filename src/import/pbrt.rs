@@ -26,7 +26,7 @@
 //! curve's parameters and its tessellation.
 
 use super::pbrt_tokens::{Kind, Tokens, is_directive};
-use super::{Emitter, ImportError, Strand};
+use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 use glam::Vec3;
 use std::io::BufRead;
 use std::path::Path;
@@ -36,8 +36,9 @@ use std::path::Path;
 pub const FLATNESS: f32 = 0.01;
 /// The deepest subdivision: at most 2^8 = 256 pieces per Bézier segment.
 pub const MAX_DEPTH: u32 = 8;
-/// The most numbers in one parameter list (48 Mi f32s): a runaway list errors out.
-const MAX_VALUES: usize = 3 << 24;
+/// The most numbers in one parameter list (three per point of the longest strand):
+/// a runaway list errors out.
+const MAX_VALUES: usize = 3 * MAX_STRAND_POINTS as usize;
 
 /// The parameters of one curve that matter.
 #[derive(Default)]
@@ -233,6 +234,9 @@ fn tessellate_curve(tokens: &Tokens<'_>, curve: &Curve, strand: &mut Strand) -> 
             params.push(0.0);
         }
         flatten(b, 0.0, 1.0, 0, &mut params);
+        if strand.points.len() + params.len() > MAX_STRAND_POINTS as usize {
+            return Err(at(format!("the tessellated curve has more than {MAX_STRAND_POINTS} points")));
+        }
         for &t in &params {
             strand.points.push(eval(b, t));
             if let Some((w0, w1)) = widths {

@@ -19,7 +19,7 @@
 //! point lines. Cost: one pass, one strand in memory.
 
 use super::text::{self, Lines};
-use super::{Emitter, ImportError, Strand};
+use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 use glam::Vec3;
 
 /// The header fields that matter.
@@ -105,7 +105,11 @@ fn parse_strand_line(lines: &Lines<'_>, line: &str) -> Result<u64, ImportError> 
     let mut f = text::fields(line);
     while let Some(word) = f.next() {
         if word == "numVerts" {
-            return count(lines, f.next(), "numVerts");
+            let n = count(lines, f.next(), "numVerts")?;
+            if n > MAX_STRAND_POINTS as u64 {
+                return Err(lines.invalid(format!("numVerts {n} exceeds the limit of {MAX_STRAND_POINTS}")));
+            }
+            return Ok(n);
         }
     }
     Err(lines.invalid("`strand` line without `numVerts K`"))

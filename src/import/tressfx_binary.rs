@@ -12,7 +12,7 @@
 //! arithmetic before any point is read. Cost: one pass over the map.
 
 use super::binary::{self, Bytes};
-use super::{Emitter, ImportError, Strand};
+use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 
 pub(crate) fn read(file: &Bytes<'_>, version: u32, out: &mut Emitter<'_, '_>) -> Result<(), ImportError> {
     let found = file.f32(0, "version")?;
@@ -21,6 +21,9 @@ pub(crate) fn read(file: &Bytes<'_>, version: u32, out: &mut Emitter<'_, '_>) ->
     }
     let strands = file.u32(4, "strand count")? as u64;
     let per_strand = file.u32(8, "points per strand")? as u64;
+    if per_strand > MAX_STRAND_POINTS as u64 {
+        return Err(file.invalid(8, format!("{per_strand} points per strand exceed the limit of {MAX_STRAND_POINTS}")));
+    }
     let (offset_at, stride, header_len) = if version == 3 { (144, 3, 148) } else { (12, 4, 16) };
     let offset = file.u32(offset_at, "points offset")? as u64;
     if offset < header_len {
@@ -78,6 +81,12 @@ mod tests {
         let mut b = v4(3, 4);
         b[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
         b[8..12].copy_from_slice(&u32::MAX.to_le_bytes());
+        let e = import_bytes(Path::new("a.tfx"), &b, HairFormat::TressFx4, &mut |_: &Strand| Ok(()))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("byte 8") && e.contains("limit"), "{e}");
+        let mut b = v4(3, 4);
+        b[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
         let e = import_bytes(Path::new("a.tfx"), &b, HairFormat::TressFx4, &mut |_: &Strand| Ok(()))
             .unwrap_err()
             .to_string();

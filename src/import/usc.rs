@@ -11,7 +11,7 @@
 //! pass over the map, one strand in memory.
 
 use super::binary::{self, Bytes};
-use super::{Emitter, ImportError, Strand};
+use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 
 pub(crate) fn read(file: &Bytes<'_>, out: &mut Emitter<'_, '_>) -> Result<(), ImportError> {
     let strands = file.i32(0, "strand count")?;
@@ -24,6 +24,9 @@ pub(crate) fn read(file: &Bytes<'_>, out: &mut Emitter<'_, '_>) -> Result<(), Im
     for _ in 0..strands {
         let n = file.i32(at, "point count")?;
         let n = u64::try_from(n).map_err(|_| file.invalid(at, format!("negative point count {n}")))?;
+        if n > MAX_STRAND_POINTS as u64 {
+            return Err(file.invalid(at, format!("{n} points exceed the limit of {MAX_STRAND_POINTS} per strand")));
+        }
         let points = file.slice(at + 4, n, 12, "points")?;
         strand.clear();
         binary::read_points(file, points, at + 4, 0, n as usize, 3, &mut strand.points)?;
@@ -69,7 +72,7 @@ mod tests {
         assert!(parse(&b).unwrap_err().contains("byte 0"));
         let mut b = file(&[2]);
         b[4..8].copy_from_slice(&i32::MAX.to_le_bytes());
-        assert!(parse(&b).unwrap_err().contains("byte 8"), "points start at byte 8");
+        assert!(parse(&b).unwrap_err().contains("byte 4"), "the count is at byte 4");
         let mut b = file(&[2]);
         b[4..8].copy_from_slice(&(-5i32).to_le_bytes());
         assert!(parse(&b).unwrap_err().contains("negative"));

@@ -1,0 +1,192 @@
+//! Mutation tests: every importer, on a small valid file of its format, with bit
+//! flips at many offsets and truncations at many lengths. Each result must be `Ok`
+//! or `Err`: a panic (index out of range, overflow, failed allocation) fails the
+//! test. The strands that do come out are pushed through the segment file writer,
+//! so its checks are exercised by the same inputs.
+
+mod common;
+
+use common::data;
+use glam::Vec3;
+use hairblend::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
+use hairblend::import::{self, HairFormat, ImportError, Strand};
+use std::path::Path;
+
+/// Imports `bytes` into an in-memory segment file; `Ok` or `Err`, never a panic.
+fn run(format: HairFormat, bytes: &[u8]) -> Result<u64, ImportError> {
+    let options = WriterOptions { chunk_points: 64, ..Default::default() };
+    let mut writer = SegmentFileWriter::in_memory("m.hsf", options)?;
+    let report = import::import_bytes(Path::new("m"), bytes, format, &mut |s: &Strand| {
+        let radius = match &s.radii {
+            Some(r) => RadiusSpec::PerPoint(r),
+            None => RadiusSpec::Constant(0.01),
+        };
+        writer.push_strand(&s.points, radius, s.colour)?;
+        Ok(())
+    })?;
+    let (bytes, _) = writer.finish_to_memory()?;
+    SegmentFile::from_bytes(bytes, "m.hsf")?.verify()?;
+    Ok(report.strands)
+}
+
+/// Applies truncations and bit flips to `valid`, which must import with `strands` strands.
+fn mutate(format: HairFormat, valid: &[u8], strands: u64) {
+    assert_eq!(run(format, valid).unwrap_or_else(|e| panic!("{format:?}: {e}")), strands, "{format:?}");
+    let step = (valid.len() / 1500).max(1);
+    for len in (0..valid.len()).step_by(step) {
+        let _ = run(format, &valid[..len]);
+    }
+    let mut b = valid.to_vec();
+    for at in (0..valid.len()).step_by(step) {
+        for bit in [0u8, 2, 5, 7] {
+            b[at] ^= 1 << bit;
+            let _ = run(format, &b);
+            b[at] ^= 1 << bit;
+        }
+        // Whole-byte replacements that text parsers care about.
+        for v in [0u8, b'\n', b'-', b'.', 0xff, b'e'] {
+            let old = b[at];
+            b[at] = v;
+            let _ = run(format, &b);
+            b[at] = old;
+        }
+    }
+}
+
+/// A cut-down real USC file: its first `n` strands.
+fn usc_prefix(n: usize) -> Vec<u8> {
+    let all = std::fs::read(data("usc/harolongo.data")).unwrap();
+    let mut at = 4;
+    for _ in 0..n {
+        let k = i32::from_le_bytes(all[at..at + 4].try_into().unwrap()) as usize;
+        at += 4 + 12 * k;
+    }
+    let mut out = (n as i32).to_le_bytes().to_vec();
+    out.extend_from_slice(&all[4..at]);
+    out
+}
+
+/// A cut-down real TressFX binary file: its first `n` strands.
+fn tressfx_prefix(file: &str, offset_at: usize, stride: usize, n: u32) -> Vec<u8> {
+    let all = std::fs::read(data(file)).unwrap();
+    let per = u32::from_le_bytes(all[8..12].try_into().unwrap()) as usize;
+    let offset = u32::from_le_bytes(all[offset_at..offset_at + 4].try_into().unwrap()) as usize;
+    let mut out = all[..offset + n as usize * per * stride * 4].to_vec();
+    out[4..8].copy_from_slice(&n.to_le_bytes());
+    out
+}
+
+/// A cut-down real TressFX ASCII file: its header and first `n` strands.
+fn ascii_prefix(n: usize) -> Vec<u8> {
+    let text = std::fs::read_to_string(data("tressfx_ascii/ruby_short_hair_16_guide.tfx")).unwrap();
+    let cut = text.find(&format!("strand {n} ")).unwrap();
+    text[..cut].replace("numStrands 1867", &format!("numStrands {n}")).into_bytes()
+}
+
+/// A HAIR file with the given flags (segments, points, thickness, transparency, colours).
+fn hair(flags: u32, strands: &[Vec<Vec3>]) -> Vec<u8> {
+    let points: Vec<Vec3> = strands.iter().flatten().copied().collect();
+    let mut b = b"HAIR".to_vec();
+    let default_segments = strands[0].len() as u32 - 1;
+    for v in [strands.len() as u32, points.len() as u32, flags, default_segments] {
+        b.extend(v.to_le_bytes());
+    }
+    for v in [0.02f32, 1.0, 0.4, 0.3, 0.2] {
+        b.extend(v.to_le_bytes());
+    }
+    b.resize(128, 0);
+    if flags & 1 != 0 {
+        for s in strands {
+            b.extend((s.len() as u16 - 1).to_le_bytes());
+        }
+    }
+    let floats = |b: &mut Vec<u8>, v: &mut dyn Iterator<Item = f32>| v.for_each(|x| b.extend(x.to_le_bytes()));
+    if flags & 2 != 0 {
+        floats(&mut b, &mut points.iter().flat_map(|p| p.to_array()));
+    }
+    if flags & 4 != 0 {
+        floats(&mut b, &mut (0..points.len()).map(|i| 0.01 + i as f32 * 1e-4));
+    }
+    if flags & 8 != 0 {
+        floats(&mut b, &mut (0..points.len()).map(|_| 0.5));
+    }
+    if flags & 16 != 0 {
+        floats(&mut b, &mut (0..points.len()).flat_map(|i| [0.1, 0.2, i as f32 / 100.0]));
+    }
+    b
+}
+
+fn helix_strands(n: usize, len: usize) -> Vec<Vec<Vec3>> {
+    (0..n)
+        .map(|s| {
+            (0..len)
+                .map(|k| {
+                    let t = k as f32 * 0.4 + s as f32;
+                    Vec3::new(t.cos() + s as f32, k as f32 * 0.1, t.sin())
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn usc_mutations() {
+    mutate(HairFormat::Usc, &usc_prefix(12), 12);
+}
+
+#[test]
+fn tressfx_binary_mutations() {
+    mutate(HairFormat::TressFx3, &tressfx_prefix("tressfx/ponytail_tail_v3.tfx", 144, 3, 4), 4);
+    mutate(HairFormat::TressFx4, &tressfx_prefix("tressfx/sintel_hair_v4.tfx", 12, 4, 3), 3);
+}
+
+#[test]
+fn tressfx_ascii_mutations() {
+    mutate(HairFormat::TressFxAscii, &ascii_prefix(4), 4);
+}
+
+#[test]
+fn hair_mutations_with_every_flag_combination() {
+    let strands = helix_strands(3, 5);
+    for flags in (0u32..32).filter(|f| f & 2 != 0) {
+        mutate(HairFormat::CyHair, &hair(flags, &strands), 3);
+    }
+    // A flags-0x3 file with real geometry, as in the data set.
+    let (real, _) = common::read_all(&data("cyhair/ratboy_mohawk.hair"), HairFormat::CyHair);
+    let real: Vec<Vec<Vec3>> = real.into_iter().take(3).map(|s| s.points).collect();
+    mutate(HairFormat::CyHair, &hair(3, &real), 3);
+}
+
+#[test]
+fn obj_mutations() {
+    let text = "# polylines\nv 0 0 0\nv 0 1 0\nv 0 2 0.5\nvt 0 0\nl 1 2 3\no second\n\
+        v 1 0 0\nv 1 1 0\nv 1 2 0\nl -3/1 -2/1 -1/1\nv 2 0 0\nv 2 1 0\nl 7 8\nl 8 1\nf 1 2 3\n";
+    mutate(HairFormat::Obj, text.as_bytes(), 3);
+}
+
+#[test]
+fn pbrt_mutations() {
+    let text = "# curves\nLookAt 0 0 5 0 0 0 0 1 0\nWorldBegin\nAttributeBegin\n\
+        Material \"hair\" \"float eumelanin\" [ 1.3 ]\n\
+        Shape \"curve\" \"string type\" [ \"cylinder\" ] \"point3 P\" [ 0 0 0 0.5 1 0 -0.5 2 0 0 3 0 ] \"float width0\" [ 0.02 ] \"float width1\" [ 0.01 ]\n\
+        Shape \"curve\" \"string basis\" \"bspline\" \"point P\" [ 1 0 0 1.5 1 0 0.5 2 0 1 3 0 1 4 1 ] \"float width\" 0.01\n\
+        Shape \"curve\" \"integer degree\" 2 \"point P\" [ 2 0 0 3 1 0 2 2 0 ] \"string type\" \"flat\"\n\
+        Shape \"trianglemesh\" \"point3 P\" [ 0 0 0 1 0 0 0 1 0 ] \"integer indices\" [ 0 1 2 ]\n\
+        AttributeEnd\n";
+    mutate(HairFormat::Pbrt, text.as_bytes(), 3);
+}
+
+#[test]
+fn mitsuba_mutations() {
+    let text = "# x y z radius\n0 0 0 0.01\n0 1 0 0.01\n0 2 0.5 0.005\n\n1 0 0\n1 1 0\n\n\n2,0,0,0.1\n2,1,0,0.1\n";
+    mutate(HairFormat::Mitsuba, text.as_bytes(), 3);
+}
+
+#[test]
+fn a_file_without_newlines_is_an_error_not_an_allocation() {
+    let long = vec![b'1'; hairblend::import::MAX_LINE * 2];
+    for format in [HairFormat::Mitsuba, HairFormat::Obj, HairFormat::TressFxAscii, HairFormat::Pbrt] {
+        let e = run(format, &long).unwrap_err().to_string();
+        assert!(e.contains("longer than"), "{format:?}: {e}");
+    }
+}
