@@ -78,8 +78,33 @@ impl<'a> Lines<'a> {
 }
 
 /// The fields of a line: separated by whitespace and/or commas (exporters differ).
-pub(crate) fn fields(line: &str) -> impl Iterator<Item = &str> {
-    line.split(|c: char| c.is_ascii_whitespace() || c == ',').filter(|s| !s.is_empty())
+pub(crate) fn fields(line: &str) -> Fields<'_> {
+    Fields { line, at: 0 }
+}
+
+/// The iterator of [`fields`]. It scans bytes, not chars: the separators are
+/// ASCII, so every cut falls on a char boundary, and a byte scan is several times
+/// faster than `str::split` with a char predicate (it was the hottest part of
+/// reading a large Mitsuba file).
+pub(crate) struct Fields<'a> {
+    line: &'a str,
+    at: usize,
+}
+
+fn is_separator(b: u8) -> bool {
+    b.is_ascii_whitespace() || b == b','
+}
+
+impl<'a> Iterator for Fields<'a> {
+    type Item = &'a str;
+
+    fn next(&mut self) -> Option<&'a str> {
+        let bytes = self.line.as_bytes();
+        let start = self.at + bytes.get(self.at..)?.iter().position(|&b| !is_separator(b))?;
+        let len = bytes[start..].iter().position(|&b| is_separator(b)).unwrap_or(bytes.len() - start);
+        self.at = start + len;
+        self.line.get(start..start + len)
+    }
 }
 
 /// Parses a finite f32; the error text names what was expected.
@@ -157,6 +182,9 @@ mod tests {
     fn fields_split_on_commas_tabs_and_spaces() {
         let f: Vec<&str> = fields("1.0,2.0\t 3 ,, 4").collect();
         assert_eq!(f, ["1.0", "2.0", "3", "4"]);
+        let f: Vec<&str> = fields(" ,é 1\u{a0}2, ").collect();
+        assert_eq!(f, ["é", "1\u{a0}2"], "only ASCII separators split");
+        assert_eq!(fields("").count(), 0);
         assert!(finite("nan", "x").is_err());
         assert!(finite("inf", "x").is_err());
         assert!(finite("1e40", "x").is_err(), "overflows f32 to infinity");
