@@ -2,7 +2,7 @@
 //!
 //! Input: one control point per line, `x y z radius` or `x y z` (numbers separated
 //! by spaces, tabs or commas); a blank line ends a strand; lines starting with `#`
-//! are comments (and do not end a strand).
+//! are comments (and do not end a strand), and `#` after the numbers starts one.
 //!
 //! Output: one strand per block of point lines; a radius per point when the lines
 //! carry one (Mitsuba's radius is a radius, not a width), no colour. A strand must
@@ -24,6 +24,8 @@ pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(
         if trimmed.starts_with('#') {
             continue;
         }
+        // A comment after the numbers is allowed too.
+        let trimmed = trimmed.split('#').next().unwrap_or("");
         let mut v = [0.0f32; 4];
         let n = text::numbers(text::fields(trimmed), "point", &mut v).map_err(|e| lines.invalid(e))?;
         match n {
@@ -86,7 +88,8 @@ mod tests {
     #[test]
     fn strands_split_on_blank_lines_with_and_without_radius() {
         let (s, r) =
-            parse("# head\n0 0 0 0.1\n0 1 0 0.2\n\n\n1 0 0\n# mid-strand comment\n1 1 0\n1 2 0\n\n5 5 5\n").unwrap();
+            parse("# head\n0 0 0 0.1 # root\n0 1 0 0.2\n\n\n1 0 0\n# mid-strand comment\n1 1 0\n1 2 0\n\n5 5 5\n")
+                .unwrap();
         assert_eq!(s.len(), 2);
         assert_eq!(s[0].radii.as_deref(), Some(&[0.1, 0.2][..]));
         assert_eq!(s[1].radii, None);

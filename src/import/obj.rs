@@ -4,7 +4,8 @@
 //! 1-based or negative (relative to the vertices defined so far); `i/t` index pairs
 //! keep the vertex part. Every other statement (`vt`, `vn`, `f`, `o`, `g`, `usemtl`,
 //! comments, …) is ignored. Indices must refer to vertices defined before the
-//! `l` that uses them, so a strand can be emitted as soon as it is read.
+//! `l` that uses them, so a strand can be emitted as soon as it is read. `#`
+//! starts a comment anywhere on a line.
 //!
 //! Output: one strand per `l` statement, no radius, no colour. An `l` that starts
 //! at the vertex the previous `l` ended at continues the same strand: exporters such
@@ -33,7 +34,8 @@ struct State {
 pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(), ImportError> {
     let mut st = State { vertices: Vec::new(), strand: Strand::default(), last: None };
     while lines.next_line()? {
-        let line = lines.text();
+        // `#` starts a comment, also after a statement.
+        let line = lines.text().split('#').next().unwrap_or("");
         let mut f = line.split_ascii_whitespace();
         match f.next() {
             Some("v") => {
@@ -113,7 +115,9 @@ mod tests {
 
     #[test]
     fn positive_and_negative_indices() {
-        let got = parse("# hair\nv 0 0 0\nv 0 1 0\nv 0 2 0\nl 1 2 3\nv 5 0 0\nv 5 1 0\nl -2 -1\nf 1 2 3\n").unwrap();
+        let got =
+            parse("# hair\nv 0 0 0\nv 0 1 0 # root\nv 0 2 0\nl 1 2 3 # strand\nv 5 0 0\nv 5 1 0\nl -2 -1\nf 1 2 3\n")
+                .unwrap();
         assert_eq!(got.len(), 2);
         assert_eq!(got[0].len(), 3);
         assert_eq!(got[1], vec![[5.0, 0.0, 0.0], [5.0, 1.0, 0.0]]);
