@@ -141,7 +141,8 @@ pub fn parse_codec(text: &str) -> Result<Codec, ConvertError> {
 pub fn parse_rotation(text: &str) -> Result<Quat, ConvertError> {
     let [x, y, z, degrees] = parse_numbers::<4>(text, "--rotate")?;
     let axis = Vec3::new(x, y, z);
-    if !(axis.length_squared() > 0.0) || !axis.length_squared().is_finite() {
+    let length = axis.length_squared();
+    if !length.is_finite() || length <= 0.0 {
         return Err(settings_error(format!("--rotate: axis ({x}, {y}, {z}) has no direction")));
     }
     Ok(Quat::from_axis_angle(axis.normalize(), degrees.to_radians()))

@@ -214,7 +214,7 @@ fn tessellate_curve(tokens: &Tokens<'_>, curve: &Curve, strand: &mut Strand) -> 
         Some("bspline") => true,
         Some(b) => return Err(unsupported(format!("curve basis `{b}`"))),
     };
-    if curve.points.is_empty() || curve.points.len() % 3 != 0 {
+    if curve.points.is_empty() || !curve.points.len().is_multiple_of(3) {
         return Err(at(format!("curve `P` has {} numbers, not a non-empty multiple of 3", curve.points.len())));
     }
     let cp: Vec<Vec3> = curve.points.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
@@ -259,7 +259,7 @@ fn bezier_segments(cp: &[Vec3], degree: usize, bspline: bool) -> Result<Vec<[Vec
     }
     let segments: Vec<[Vec3; 4]> = match (bspline, degree) {
         (false, d) => {
-            if (n - 1) % d != 0 {
+            if !(n - 1).is_multiple_of(d) {
                 return Err(format!("a degree-{d} Bézier curve needs {} + {d}k control points, found {n}", d + 1));
             }
             cp.windows(d + 1)
@@ -305,7 +305,7 @@ pub(crate) fn is_flat(b: &[Vec3; 4]) -> bool {
         }
         let t = d.dot(chord) / c2;
         // An inner point beyond the chord's ends folds the curve back on itself.
-        let along = t >= -FLATNESS && t <= 1.0 + FLATNESS;
+        let along = (-FLATNESS..=1.0 + FLATNESS).contains(&t);
         along && (d - chord * t).length() <= tolerance
     })
 }

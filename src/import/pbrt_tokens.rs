@@ -27,7 +27,7 @@ pub(crate) struct Tokens<'a> {
     input: &'a mut dyn BufRead,
     path: &'a Path,
     /// The line the next byte is on.
-    line: u64,
+    next_line: u64,
     /// The line the last token started on.
     token_line: u64,
     text: String,
@@ -35,7 +35,7 @@ pub(crate) struct Tokens<'a> {
 
 impl<'a> Tokens<'a> {
     pub fn new(path: &'a Path, input: &'a mut dyn BufRead) -> Tokens<'a> {
-        Tokens { input, path, line: 1, token_line: 1, text: String::new() }
+        Tokens { input, path, next_line: 1, token_line: 1, text: String::new() }
     }
 
     /// The text of the last `Word` or `Str` token.
@@ -76,7 +76,7 @@ impl<'a> Tokens<'a> {
         let mut in_comment = false;
         while let Some(b) = self.peek()? {
             if b == b'\n' {
-                self.line += 1;
+                self.next_line += 1;
                 in_comment = false;
             } else if b == b'#' {
                 in_comment = true;
@@ -91,7 +91,7 @@ impl<'a> Tokens<'a> {
     /// The next token, or `None` at the end of the input.
     pub fn next(&mut self) -> Result<Option<Kind>, ImportError> {
         self.skip_blank()?;
-        self.token_line = self.line;
+        self.token_line = self.next_line;
         let Some(b) = self.peek()? else {
             return Ok(None);
         };

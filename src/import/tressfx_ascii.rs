@@ -82,10 +82,8 @@ fn read_header(lines: &mut Lines<'_>, header: &mut Header) -> Result<Option<u64>
                 }
                 header.scale = s.x;
             }
-            "rotation" => {
-                if value(&mut f, "rotation").map_err(|e| lines.invalid(e))? != Vec3::ZERO {
-                    return Err(lines.unsupported("a non-zero header rotation; convert with --rotate instead"));
-                }
+            "rotation" if value(&mut f, "rotation").map_err(|e| lines.invalid(e))? != Vec3::ZERO => {
+                return Err(lines.unsupported("a non-zero header rotation; convert with --rotate instead"));
             }
             "translation" => header.translation = value(&mut f, "translation").map_err(|e| lines.invalid(e))?,
             "numStrands" => header.strands = Some(count(lines, f.next(), "numStrands")?),
