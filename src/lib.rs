@@ -18,13 +18,16 @@
 
 pub mod blend;
 pub mod camera;
+pub mod convert;
 pub mod coverage;
 pub mod cull;
 pub mod error;
+pub mod export;
 pub mod format;
 pub mod geom;
 pub mod hairgen;
 pub mod import;
+pub mod info;
 pub mod memory;
 pub mod mesh;
 pub mod mmap;
