@@ -96,6 +96,13 @@ pub fn classify(setup: &FrameSetup<'_>, depths: Option<&TileDepths>, stats: &mut
         .collect()
 }
 
+/// Whether the camera may see each object (its box is neither outside the frustum
+/// nor behind the scene everywhere it projects; an object never hides itself,
+/// since its own depth is part of the tile bounds).
+pub fn visible_objects(setup: &FrameSetup<'_>, depths: Option<&TileDepths>) -> Vec<bool> {
+    setup.objects.iter().map(|o| chunk_state(&setup.view, &o.bounds, depths) == ChunkState::Visible).collect()
+}
+
 /// The box of the visible chunks.
 pub fn visible_bounds(setup: &FrameSetup<'_>, states: &[Vec<ChunkState>]) -> Bounds {
     let mut out = Bounds::EMPTY;

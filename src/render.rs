@@ -148,6 +148,8 @@ pub struct RenderStats {
     pub tiles: u32,
     pub tiles_with_hair: u32,
     pub fragments: u64,
+    /// Records of tiles already opaque, not rasterized (*under* only).
+    pub records_skipped_opaque: u64,
     /// Output values that were not finite and were replaced (should stay 0).
     pub nonfinite_values: u64,
 }
@@ -233,6 +235,7 @@ fn render_on_pool(
     drop(scene_depth);
     let chunk_states = crate::cull::classify(&setup, tile_depths.as_ref(), &mut stats.cull);
     let visible_hair = crate::cull::visible_bounds(&setup, &chunk_states);
+    let visible_objects = crate::cull::visible_objects(&setup, tile_depths.as_ref());
     lap(&mut stats.seconds.cull);
 
     let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
@@ -240,6 +243,7 @@ fn render_on_pool(
         &setup,
         &shadow_settings,
         &visible_hair,
+        &visible_objects,
         settings.skips.shadow_casters,
         &mut stats.shadow,
     )?;
@@ -286,7 +290,10 @@ fn render_on_pool(
     let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
     let blended = blend_rows(&sorted, &plate, tiles, mode, threads, window, budget, sink)?;
     stats.tiles = tiles.count();
-    (stats.tiles_with_hair, stats.fragments, stats.nonfinite_values) = blended;
+    stats.tiles_with_hair = blended.tiles_with_hair;
+    stats.fragments = blended.fragments;
+    stats.nonfinite_values = blended.nonfinite;
+    stats.records_skipped_opaque = blended.records_skipped;
     lap(&mut stats.seconds.blend);
     stats.seconds.total = start.elapsed().as_secs_f64();
     Ok(stats)
@@ -321,7 +328,6 @@ fn project_and_collect(
 }
 
 /// Blends every tile row on `threads` workers and hands rows to `sink` in order.
-/// Returns (tiles with hair, fragments, non-finite values replaced).
 #[allow(clippy::too_many_arguments)]
 fn blend_rows(
     sorted: &SortedRecords,
@@ -332,7 +338,7 @@ fn blend_rows(
     window: usize,
     budget: MemoryBudget,
     sink: &mut dyn FrameSink,
-) -> Result<(u32, u64, u64), RenderError> {
+) -> Result<RowCounts, RenderError> {
     let buffer = (budget.merge_buffers / ((sorted.runs().max(1) * window) as u64)).clamp(16 << 10, 1 << 20) as usize;
     let (tokens_tx, tokens_rx) = crossbeam::channel::bounded::<()>(window);
     for _ in 0..window {
@@ -376,6 +382,7 @@ struct RowCounts {
     tiles_with_hair: u32,
     fragments: u64,
     nonfinite: u64,
+    records_skipped: u64,
 }
 
 /// Receives rows in any order and hands them to the sink in order.
@@ -384,7 +391,7 @@ fn write_in_order(
     total: u32,
     tokens: &crossbeam::channel::Sender<()>,
     sink: &mut dyn FrameSink,
-) -> Result<(u32, u64, u64), RenderError> {
+) -> Result<RowCounts, RenderError> {
     let mut waiting = std::collections::BTreeMap::new();
     let mut next = 0u32;
     let mut counts = RowCounts::default();
@@ -397,6 +404,7 @@ fn write_in_order(
         counts.tiles_with_hair += c.tiles_with_hair;
         counts.fragments += c.fragments;
         counts.nonfinite += c.nonfinite;
+        counts.records_skipped += c.records_skipped;
         while let Some(row) = waiting.remove(&next) {
             sink.row(row)?;
             next += 1;
@@ -404,7 +412,7 @@ fn write_in_order(
         }
     }
     sink.finish()?;
-    Ok((counts.tiles_with_hair, counts.fragments, counts.nonfinite))
+    Ok(counts)
 }
 
 /// Blends the tiles of one tile row from the merged record stream.
@@ -444,6 +452,7 @@ fn blend_row(
         counts.tiles_with_hair += any as u32;
         let tile = blender.finish();
         counts.fragments += tile.fragments;
+        counts.records_skipped += tile.records_skipped;
         let tw = tile.width() as usize;
         for (k, y) in (tile.rect.y0..tile.rect.y1).enumerate() {
             let dst = (y - y0) as usize * w + tile.rect.x0 as usize;

@@ -65,18 +65,20 @@ pub struct ShadowStats {
 }
 
 /// Builds the shadow of every light; `None` where shadows are off.
-/// `visible_hair` is the box of the hair the camera needs (from the cull stage):
-/// only it, the bounded objects and the visible part of each plane receive.
+/// `visible_hair` is the box of the hair the camera needs and `visible_objects`
+/// which objects it may see (from the cull stage): only they, and the visible part
+/// of each plane, receive.
 /// With `cull_casters`, a chunk that cannot write a texel any receiver looks at is
 /// not drawn (the result is the same).
 pub fn build(
     setup: &FrameSetup<'_>,
     settings: &[ShadowSettings],
     visible_hair: &Bounds,
+    visible_objects: &[bool],
     cull_casters: bool,
     stats: &mut ShadowStats,
 ) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
-    let interest = interest(setup, visible_hair);
+    let interest = interest(setup, visible_hair, visible_objects);
     let mut out = Vec::new();
     for (light, s) in setup.lights.iter().zip(settings) {
         if !s.enabled || interest.casters.is_empty() || interest.receivers.is_empty() {
@@ -166,7 +168,7 @@ struct Interest {
     all: Bounds,
 }
 
-fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds) -> Interest {
+fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds, visible_objects: &[bool]) -> Interest {
     let mut receivers = *visible_hair;
     let mut casters = Bounds::EMPTY;
     let mut all = Bounds::EMPTY;
@@ -186,7 +188,7 @@ fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds) -> Interest {
             }
         }
     }
-    for o in setup.objects.iter().filter(|o| !o.is_plane) {
+    for (o, _) in setup.objects.iter().zip(visible_objects).filter(|(o, v)| !o.is_plane && **v) {
         receivers = receivers.union(&o.bounds);
     }
     Interest { receivers, casters, all: all.union(&receivers).union(&casters) }
