@@ -31,6 +31,7 @@ pub mod plate;
 pub mod project;
 pub mod raster;
 pub mod record;
+pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod setup;

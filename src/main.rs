@@ -68,12 +68,25 @@ struct RenderArgs {
     /// Write each light's composite shadow buffer as an EXR depth map into this folder.
     #[arg(long)]
     shadow_maps: Option<PathBuf>,
+    /// Render the slow, exact reference instead: supersampled ray tracing of the hair
+    /// as round tubes, with shadow rays.
+    #[arg(long)]
+    reference: bool,
+    /// With --reference: samples per pixel.
+    #[arg(long, default_value_t = 64)]
+    spp: u32,
+    /// With --reference: radius of each point light as a disc (scene units; for a
+    /// directional light the tangent of its angular radius). 0 = point lights.
+    #[arg(long, default_value_t = 0.0)]
+    light_radius: f64,
 }
 
 /// Validated render settings and what to do with the result.
 struct RenderJob {
     scene: Scene,
     settings: RenderSettings,
+    /// Render the reference with these settings instead of the fast path.
+    reference: Option<hairblend::reference::ReferenceSettings>,
     output: PathBuf,
     png: Option<PathBuf>,
     stats: Option<PathBuf>,
@@ -104,6 +117,28 @@ impl RenderArgs {
                 self.opaque_at
             ));
         }
+        if self.reference && (self.plate.is_some() || self.under || self.shadow_maps.is_some()) {
+            return Err("--reference traces the whole scene: --plate, --under and --shadow-maps do not apply".into());
+        }
+        if !self.reference && (self.spp != 64 || self.light_radius != 0.0) {
+            return Err("--spp and --light-radius need --reference".into());
+        }
+        if !(1..=65536).contains(&self.spp) {
+            return Err(format!("--spp {}: must be 1..=65536", self.spp));
+        }
+        if !(self.light_radius.is_finite() && self.light_radius >= 0.0) {
+            return Err(format!(
+                "--light-radius {}: must be finite and non-negative",
+                self.light_radius
+            ));
+        }
+        let reference = self
+            .reference
+            .then(|| hairblend::reference::ReferenceSettings {
+                spp: self.spp,
+                light_radius: self.light_radius,
+                threads: self.threads,
+            });
         let mut scene = load_scene(self.scene.as_ref())?;
         if let Some(w) = self.width {
             scene.camera.width = w;
@@ -132,6 +167,7 @@ impl RenderArgs {
         Ok(RenderJob {
             scene,
             settings,
+            reference,
             output: self.output,
             png: self.png,
             stats: self.stats,
@@ -140,26 +176,69 @@ impl RenderArgs {
     }
 }
 
-fn run_render(job: RenderJob) -> Result<RenderStats, String> {
+/// What the render printed in the end: size, what was drawn, seconds.
+struct Summary {
+    width: u32,
+    height: u32,
+    drawn: String,
+    seconds: f64,
+}
+
+fn run_render(job: RenderJob) -> Result<Summary, String> {
+    if let Some(settings) = &job.reference {
+        let (frame, mut stats) =
+            hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
+        let t = std::time::Instant::now();
+        write_frame(&job, &frame)?;
+        let write = t.elapsed().as_secs_f64();
+        stats.seconds.total += write;
+        if let Some(path) = &job.stats {
+            write_json(path, &stats)?;
+        }
+        return Ok(Summary {
+            width: stats.width,
+            height: stats.height,
+            drawn: format!(
+                "reference at {} spp, {} segments, {} shadow rays",
+                stats.spp, stats.segments, stats.shadow_rays
+            ),
+            seconds: stats.seconds.total,
+        });
+    }
     let (frame, mut stats) =
         hairblend::render::render(&job.scene, &job.settings).map_err(|e| e.to_string())?;
     let t = std::time::Instant::now();
-    hairblend::output::write_exr(&frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
-    if let Some(png) = &job.png {
-        hairblend::output::write_png(&frame, png).map_err(|e| e.to_string())?;
-    }
+    write_frame(&job, &frame)?;
     stats.seconds.write = t.elapsed().as_secs_f64();
     if let Some(path) = &job.stats {
-        let json = serde_json::to_string_pretty(&stats).expect("stats serialize");
-        hairblend::output::write_atomically(path, |tmp| {
-            std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io {
-                path: tmp.into(),
-                source,
-            })
-        })
-        .map_err(|e| e.to_string())?;
+        write_json(path, &stats)?;
     }
-    Ok(stats)
+    let s: &RenderStats = &stats;
+    Ok(Summary {
+        width: s.width,
+        height: s.height,
+        drawn: format!("{} segments drawn", s.project.segments_drawn),
+        seconds: s.seconds.total + s.seconds.write,
+    })
+}
+
+fn write_frame(job: &RenderJob, frame: &hairblend::output::Frame) -> Result<(), String> {
+    hairblend::output::write_exr(frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
+    if let Some(png) = &job.png {
+        hairblend::output::write_png(frame, png).map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
+    let json = serde_json::to_string_pretty(value).expect("stats serialize");
+    hairblend::output::write_atomically(path, |tmp| {
+        std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io {
+            path: tmp.into(),
+            source,
+        })
+    })
+    .map_err(|e| e.to_string())
 }
 
 fn info(path: Option<&PathBuf>) -> Result<(), String> {
@@ -225,12 +304,12 @@ fn main() -> ExitCode {
             let output = job.output.clone();
             run_render(job).map(|s| {
                 eprintln!(
-                    "{}: {}×{}, {} segments drawn, {:.3} s",
+                    "{}: {}×{}, {}, {:.3} s",
                     output.display(),
                     s.width,
                     s.height,
-                    s.project.segments_drawn,
-                    s.seconds.total + s.seconds.write
+                    s.drawn,
+                    s.seconds
                 )
             })
         }),

@@ -1,0 +1,252 @@
+//! The reference renderer against analytic answers and against the fast path.
+
+mod common;
+
+use common::*;
+use glam::Vec3;
+use hairblend::reference::{ReferenceSettings, render as reference};
+
+fn ref_render(s: &hairblend::scene::Scene, spp: u32) -> hairblend::output::Frame {
+    let settings = ReferenceSettings {
+        spp,
+        ..Default::default()
+    };
+    reference(s, &settings).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+/// Overlap of `[a, b]` with `[lo, hi]`.
+fn overlap(a: f64, b: f64, lo: f64, hi: f64) -> f64 {
+    (b.min(hi) - a.max(lo)).max(0.0)
+}
+
+/// A long horizontal tube at depth 2 seen by a 64×32 camera: its silhouette is
+/// the band between the two planes through the eye tangent to the cylinder,
+/// rows `cy − f·tan(α0 ± β)` with `α0` the elevation of the axis and
+/// `β = asin(r / D)`, so each pixel's exact coverage is the band's overlap with it.
+fn tube_scene(dir: &std::path::Path) -> (hairblend::scene::Scene, Vec<f64>) {
+    let (w, h, fov) = (64u32, 32u32, 60.0f64);
+    let focal = h as f64 * 0.5 / (fov.to_radians() * 0.5).tan();
+    let centre_row = 16.3;
+    let y0 = 2.0 * (16.0 - centre_row) / focal;
+    let r = 0.35 * (y0 * y0 + 4.0f64).sqrt() / focal;
+    write_hair(
+        dir,
+        "tube.hsf",
+        &[(
+            vec![
+                Vec3::new(-4.0, y0 as f32, -2.0),
+                Vec3::new(4.0, y0 as f32, -2.0),
+            ],
+            r as f32,
+        )],
+    );
+    let text = format!(
+        "ambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"tube.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\n",
+        camera(w, h, fov as f32)
+    );
+    let d = (y0 * y0 + 4.0).sqrt();
+    let (alpha0, beta) = ((y0 / 2.0).atan(), (r / d).asin());
+    let top = 16.0 - focal * (alpha0 + beta).tan();
+    let bottom = 16.0 - focal * (alpha0 - beta).tan();
+    let rows = (0..h)
+        .map(|j| overlap(j as f64, j as f64 + 1.0, top, bottom))
+        .collect();
+    (scene(dir, &text), rows)
+}
+
+#[test]
+fn a_single_tube_agrees_with_its_analytic_coverage_and_converges() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, rows) = tube_scene(dir.path());
+    assert!(
+        (rows.iter().sum::<f64>() - 0.7).abs() < 0.01,
+        "band {rows:?}"
+    );
+    let mut errors = Vec::new();
+    for spp in [1u32, 4, 16, 64, 256] {
+        let f = ref_render(&s, spp);
+        let mut sum = 0.0;
+        let mut worst: f64 = 0.0;
+        for y in 0..32 {
+            for x in 0..64 {
+                let i = (y * 64 + x) as usize;
+                let e = (f.hair_alpha[i] as f64 - rows[y as usize]).abs();
+                sum += e;
+                worst = worst.max(e);
+                // Radiance 1 over transparent black: colour equals alpha.
+                assert!((f.rgba[i][0] - f.hair_alpha[i]).abs() < 1e-6);
+                assert!((f.rgba[i][3] - f.hair_alpha[i]).abs() < 1e-6);
+            }
+        }
+        let mean = sum / (64.0 * 2.0);
+        errors.push((spp, mean, worst));
+    }
+    for w in errors.windows(2) {
+        assert!(w[1].1 < w[0].1, "error must fall as spp grows: {errors:?}");
+    }
+    let (_, mean, worst) = errors[errors.len() - 1];
+    assert!(mean < 0.01 && worst < 0.08, "256 spp: {errors:?}");
+    // The mean over the band's rows is unbiased: the total matches to 0.2 %.
+    let f = ref_render(&s, 256);
+    let total: f64 = f.hair_alpha.iter().map(|&a| a as f64).sum();
+    let want = 64.0 * rows.iter().sum::<f64>();
+    assert!((total - want).abs() < 2e-3 * want, "{total} vs {want}");
+}
+
+#[test]
+fn the_reference_does_not_depend_on_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, _) = tube_scene(dir.path());
+    let one = reference(
+        &s,
+        &ReferenceSettings {
+            spp: 9,
+            threads: Some(1),
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .0;
+    let three = reference(
+        &s,
+        &ReferenceSettings {
+            spp: 9,
+            threads: Some(3),
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .0;
+    assert_eq!(one.rgba, three.rgba);
+    assert_eq!(one.hair_alpha, three.hair_alpha);
+}
+
+/// Thin strands, lit and unlit, with a sphere behind: the fast path and the
+/// reference must agree on summed coverage and on the hair's radiance.
+#[test]
+fn the_fast_path_and_the_reference_agree_on_coverage_and_shading() {
+    let dir = tempfile::tempdir().unwrap();
+    let strands: Vec<_> = (0..8)
+        .map(|i| {
+            let y = -0.5 + 0.13 * i as f32;
+            (
+                line(Vec3::new(-0.6, y, -2.0), Vec3::new(0.6, y + 0.05, -2.1), 9),
+                0.002,
+            )
+        })
+        .collect();
+    write_hair(dir.path(), "h.hsf", &strands);
+    let text = format!(
+        "ambient = [0.1, 0.1, 0.1]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.3, -0.5, -1.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ enabled = false }}\n[[hair]]\nfile = \"h.hsf\"\nmaterial = {{ colour = [0.8, 0.6, 0.4], kd = 0.7, ks = 0.3, exponent = 20.0 }}\n",
+        camera(96, 96, 50.0)
+    );
+    let s = scene(dir.path(), &text);
+    let (fast, _) = render(&s);
+    let refr = ref_render(&s, 64);
+    let sum = |f: &hairblend::output::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let (a, b) = (sum(&fast), sum(&refr));
+    assert!(
+        (a - b).abs() < 0.03 * b,
+        "coverage: fast {a}, reference {b}"
+    );
+    // Coverage-weighted mean radiance (premultiplied colour over alpha, summed).
+    let colour = |f: &hairblend::output::Frame| f.rgba.iter().map(|p| p[0] as f64).sum::<f64>();
+    let (ca, cb) = (colour(&fast) / a, colour(&refr) / b);
+    assert!(
+        (ca - cb).abs() < 0.03 * cb,
+        "radiance: fast {ca}, reference {cb}"
+    );
+    assert!(refr.rgba.iter().flatten().all(|v| v.is_finite()));
+}
+
+/// A strand under a sphere lit from above: shadow rays darken the umbra, leave
+/// the rest lit, and a disc light softens the edge.
+#[test]
+fn shadow_rays_cast_the_sphere_on_the_hair_and_a_disc_light_softens_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let focal = 64.0 / 30f32.to_radians().tan();
+    write_hair(
+        dir.path(),
+        "h.hsf",
+        &[(
+            line(Vec3::new(-0.8, 0.0, -2.0), Vec3::new(0.8, 0.0, -2.0), 81),
+            3.0 / focal,
+        )],
+    );
+    let text = format!(
+        "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"point\"\nposition = [0.0, 3.0, -2.0]\nintensity = [9.0, 9.0, 9.0]\n[[hair]]\nfile = \"h.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], kd = 1.0, ks = 0.0, ka = 0.0 }}\n[[object]]\ntype = \"sphere\"\ncenter = [0.0, 0.5, -2.0]\nradius = 0.2\n",
+        camera(128, 128, 60.0)
+    );
+    let s = scene(dir.path(), &text);
+    let row = |f: &hairblend::output::Frame| -> Vec<f32> {
+        (0..128)
+            .map(|x| {
+                let p = pixel(f, x, 64);
+                if p[3] > 0.0 { p[0] / p[3] } else { 0.0 }
+            })
+            .collect()
+    };
+    let hard = row(&ref_render(&s, 16));
+    let soft_settings = ReferenceSettings {
+        spp: 16,
+        light_radius: 0.4,
+        ..Default::default()
+    };
+    let soft = row(&reference(&s, &soft_settings).unwrap().0);
+    // Umbra under the sphere: the shadow of radius 0.2·3/2.5 = 0.24 → ±15 columns.
+    assert!(hard[64] < 1e-3, "umbra {}", hard[64]);
+    assert!(
+        hard[30] > 0.8 && hard[98] > 0.8,
+        "lit {} {}",
+        hard[30],
+        hard[98]
+    );
+    let partial = |r: &[f32]| r.iter().filter(|&&v| v > 0.05 && v < 0.85).count();
+    assert!(
+        partial(&soft) > partial(&hard) + 4,
+        "penumbra {} vs {}",
+        partial(&soft),
+        partial(&hard)
+    );
+}
+
+#[test]
+fn the_command_renders_the_reference_and_rejects_bad_flags() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, _) = tube_scene(dir.path());
+    let text = format!(
+        "ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"tube.hsf\"\n",
+        camera(32, 16, 60.0)
+    );
+    let scene_path = dir.path().join("tube.toml");
+    std::fs::write(&scene_path, text).unwrap();
+    let out = dir.path().join("ref.exr");
+    let run = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_hairblend"))
+            .arg("render")
+            .arg(&scene_path)
+            .arg("-o")
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let ok = run(&["--reference", "--spp", "4", "--light-radius", "0.1"]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stderr).contains("reference at 4 spp"));
+    let plate = hairblend::output::read_plate(&out).unwrap().plate;
+    assert_eq!((plate.width, plate.height), (32, 16));
+    for bad in [
+        &["--spp", "4"][..],
+        &["--reference", "--spp", "0"],
+        &["--reference", "--light-radius", "-1"],
+        &["--reference", "--under"],
+    ] {
+        let r = run(bad);
+        assert!(!r.status.success(), "{bad:?} must fail");
+    }
+}
