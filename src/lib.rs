@@ -16,6 +16,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod bench;
 pub mod blend;
 pub mod camera;
 pub mod coverage;
@@ -25,7 +26,9 @@ pub mod geom;
 pub mod hairgen;
 pub mod import;
 pub mod mesh;
+pub mod metrics;
 pub mod mmap;
+pub mod opacity;
 pub mod output;
 pub mod plate;
 pub mod project;

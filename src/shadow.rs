@@ -47,6 +47,8 @@ pub struct LightShadow {
     pub bias: f32,
     /// Percentage-closer sample offsets in texels.
     pub pattern: Vec<Vec2>,
+    /// Deep opacity maps, one per map, when the light's technique asks for them.
+    pub opacity: Vec<crate::opacity::OpacityMap>,
 }
 
 /// Counts of the shadow pass, for the stats.
@@ -73,17 +75,24 @@ pub fn build(
             continue;
         }
         let mut maps = Vec::new();
+        let mut opacity = Vec::new();
         for view in fit_views(light, s.resolution, &interest) {
             let map = draw_map(setup, view, stats)?;
             stats.maps += 1;
             stats.texels += map.composite.len() as u64;
             stats.bytes += 3 * 4 * map.composite.len() as u64;
+            if s.technique == crate::scene::ShadowTechnique::Opacity {
+                let o = crate::opacity::build(setup, &map, s)?;
+                stats.bytes += o.bytes();
+                opacity.push(o);
+            }
             maps.push(map);
         }
         out.push(Some(LightShadow {
             maps,
             bias: s.bias,
             pattern: vogel_disc(s.samples, s.filter_radius),
+            opacity,
         }));
     }
     Ok(out)
@@ -110,7 +119,9 @@ impl LightShadow {
     /// the direction to the light: it is moved along the normal by a texel and a
     /// half, more at grazing light (where a texel spans more depth), against acne.
     pub fn visibility(&self, p: Vec3, surface: Option<(Vec3, Vec3)>) -> f32 {
-        let Some(map) = self.pick(p) else { return 1.0 };
+        let Some((index, map)) = self.pick(p) else {
+            return 1.0;
+        };
         let view = &map.view;
         let mut q = view.view_from_render.transform_point3(p);
         if let Some((n, to_light)) = surface {
@@ -123,6 +134,9 @@ impl LightShadow {
         }
         let s = view.to_screen(q);
         let depth = q.z - self.bias;
+        if let Some(opacity) = self.opacity.get(index) {
+            return opacity.visibility(map, s, depth, &self.pattern);
+        }
         let (w, h) = (view.width as i64, view.height as i64);
         let mut lit = 0u32;
         for o in &self.pattern {
@@ -136,8 +150,8 @@ impl LightShadow {
     }
 
     /// The map whose view axis points most directly at `p` (the only one, or a cube face).
-    fn pick(&self, p: Vec3) -> Option<&ShadowMap> {
-        self.maps.iter().max_by(|a, b| {
+    fn pick(&self, p: Vec3) -> Option<(usize, &ShadowMap)> {
+        self.maps.iter().enumerate().max_by(|(_, a), (_, b)| {
             let za = a.view.view_from_render.transform_point3(p);
             let zb = b.view.view_from_render.transform_point3(p);
             (za.z / za.length()).total_cmp(&(zb.z / zb.length()))

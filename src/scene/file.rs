@@ -6,7 +6,9 @@
 //! line of their table. Paths are relative to the scene file's folder. The README
 //! holds a full example; `default_scene.toml` beside this file is another.
 
-use super::{HairLayer, Light, LightKind, Object, Scene, ShadowSettings, Transform};
+use super::{
+    HairLayer, Light, LightKind, Object, Scene, ShadowSettings, ShadowTechnique, Transform,
+};
 use crate::camera::Camera;
 use crate::format::{FormatError, SegmentFile, WriterOptions};
 use crate::mesh::{Mesh, MeshError};
@@ -105,6 +107,9 @@ struct ShadowToml {
     bias: Option<f32>,
     filter_radius: Option<f32>,
     samples: Option<u32>,
+    technique: Option<ShadowTechnique>,
+    layers: Option<u32>,
+    layer_depth: Option<f32>,
 }
 
 #[derive(Deserialize, Default)]
@@ -345,6 +350,9 @@ impl Ctx<'_> {
             bias: s.bias.unwrap_or(d.bias),
             filter_radius: s.filter_radius.unwrap_or(d.filter_radius),
             samples: s.samples.unwrap_or(d.samples),
+            technique: s.technique.unwrap_or(d.technique),
+            layers: s.layers.unwrap_or(d.layers),
+            layer_depth: s.layer_depth.unwrap_or(d.layer_depth),
         };
         if !(1..=16384).contains(&shadow.resolution) {
             return Err(bad("shadow.resolution", "must lie in 1..=16384"));
@@ -357,6 +365,15 @@ impl Ctx<'_> {
         }
         if !(1..=1024).contains(&shadow.samples) {
             return Err(bad("shadow.samples", "must lie in 1..=1024"));
+        }
+        if !(1..=64).contains(&shadow.layers) {
+            return Err(bad("shadow.layers", "must lie in 1..=64"));
+        }
+        if !(shadow.layer_depth.is_finite() && shadow.layer_depth >= 0.0) {
+            return Err(bad(
+                "shadow.layer_depth",
+                "must be finite and non-negative (0: automatic)",
+            ));
         }
         Ok(Light {
             name: t.name.clone().unwrap_or_else(|| format!("light{i}")),

@@ -80,6 +80,24 @@ pub struct ShadowSettings {
     pub filter_radius: f32,
     /// Samples per lookup.
     pub samples: u32,
+    /// How hair casts shadows: a binary depth buffer (the paper) or deep opacity maps.
+    pub technique: ShadowTechnique,
+    /// Deep opacity maps: the number of opacity layers behind the first hair.
+    pub layers: u32,
+    /// Deep opacity maps: the depth of each layer in world units (0: a 64th of the
+    /// hair's bounding-box diagonal).
+    pub layer_depth: f32,
+}
+
+/// How a light's shadow of the hair is computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShadowTechnique {
+    /// The composite depth buffer, hair and scene alike opaque (LeBlanc et al.).
+    #[default]
+    Buffer,
+    /// Deep opacity maps for the hair (Yuksel & Keyser 2008), a depth buffer for the scene.
+    Opacity,
 }
 
 impl Default for ShadowSettings {
@@ -90,6 +108,9 @@ impl Default for ShadowSettings {
             bias: 0.002,
             filter_radius: 1.5,
             samples: 16,
+            technique: ShadowTechnique::Buffer,
+            layers: 4,
+            layer_depth: 0.0,
         }
     }
 }

@@ -1,0 +1,36 @@
+//! The logic of the `hairbench` program (the binary only parses arguments):
+//! comparing renders and sweeping settings for time against error.
+//!
+//! [`tradeoff`] renders a scene's reference once (cached), then the fast path at
+//! many settings, timing and measuring each; [`plot`] draws the result as SVG;
+//! [`realdata`] prepares the segment files of the real-data benchmark scenes.
+
+pub mod plot;
+pub mod realdata;
+pub mod tradeoff;
+
+use crate::metrics::{Comparison, Mask};
+
+/// One line of text per comparison, for people.
+pub fn describe(c: &Comparison) -> String {
+    let mask = match c.mask {
+        Mask::All => "all pixels",
+        Mask::Hair => "hair pixels",
+    };
+    let mut s = format!(
+        "{} {mask}\nRGB    RMSE {:.6}  PSNR {:.2} dB  mean |e| {:.6}  max |e| {:.6}\nalpha  RMSE {:.6}  PSNR {:.2} dB  mean |e| {:.6}  max |e| {:.6}",
+        c.pixels,
+        c.rgb.rmse,
+        c.rgb.psnr,
+        c.rgb.mean_abs,
+        c.rgb.max_abs,
+        c.alpha.rmse,
+        c.alpha.psnr,
+        c.alpha.mean_abs,
+        c.alpha.max_abs
+    );
+    if let Some(f) = c.flip {
+        s += &format!("\nFLIP   mean {f:.6}");
+    }
+    s
+}
