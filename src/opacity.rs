@@ -16,8 +16,8 @@
 //! once). Each hair adds `τ = −ln(1 − α)`, so that the transmittance of hairs in one
 //! texel is exactly `∏(1 − α)`. The binary buffer is the limit `α = 1`.
 //!
-//! Invariants: accumulation is an atomic integer add of τ in units of 2⁻²⁰, which is
-//! order-independent, so the map never depends on the thread count; a strand's
+//! Invariants: accumulation is an atomic, saturating integer add of τ in units of
+//! 2⁻¹², which is order-independent, so the map never depends on the thread count; a strand's
 //! consecutive segments do not count their shared joint texel twice. Cost: one
 //! more pass over the hair per view (the depth pass is the buffer technique's
 //! own), `layers` f32 per texel.
@@ -28,10 +28,11 @@ use crate::setup::{FrameSetup, StrandScratch};
 use crate::shadow::ShadowMap;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU32, Ordering};
 
-/// Fixed-point units of accumulated optical depth.
-const UNIT: f64 = (1u64 << 20) as f64;
+/// Fixed-point units of accumulated optical depth: 2⁻¹² (a hair of opacity 0.01
+/// rounds by 1 %, one of 0.16 — a 40 µm hair in a 0.5 mm texel — by 0.1 %).
+const UNIT: f64 = (1u64 << 12) as f64;
 /// The largest opacity one hair has in one texel (keeps τ finite).
 const MAX_ALPHA: f32 = 0.999;
 
@@ -67,10 +68,13 @@ pub fn build(
     let d = layer_depth(setup, settings);
     let view = &map.view;
     let texels = view.width as usize * view.height as usize;
-    let acc: Vec<AtomicU64> = (0..texels * layers as usize)
-        .map(|_| AtomicU64::new(0))
+    // Layer-major planes: most of a segment's texels fall in one layer, so its
+    // writes stay within one plane the size of a depth buffer (cache-friendly).
+    let acc: Vec<AtomicU32> = (0..texels * layers as usize)
+        .map(|_| AtomicU32::new(0))
         .collect();
     let target = Target {
+        texels,
         view,
         z0: &map.hair_depth,
         layers,
@@ -92,12 +96,13 @@ pub fn build(
             })
             .collect::<Result<Vec<()>, _>>()?;
     }
-    // Prefix sums over the layers: the optical depth through the end of each.
+    // Prefix sums over the layers, texel-major: the optical depth through the end
+    // of each layer.
     let mut optical_depth = Vec::with_capacity(acc.len());
-    for texel in acc.chunks(layers as usize) {
+    for t in 0..texels {
         let mut sum = 0u64;
-        for a in texel {
-            sum = sum.saturating_add(a.load(Ordering::Relaxed));
+        for k in 0..layers as usize {
+            sum += acc[k * texels + t].load(Ordering::Relaxed) as u64;
             optical_depth.push((sum as f64 / UNIT) as f32);
         }
     }
@@ -110,11 +115,12 @@ pub fn build(
 
 /// Where a pass writes: the view, the first-hair depths and the accumulators.
 struct Target<'a> {
+    texels: usize,
     view: &'a View,
     z0: &'a [f32],
     layers: u32,
     layer_depth: f32,
-    acc: &'a [AtomicU64],
+    acc: &'a [AtomicU32],
 }
 
 impl Target<'_> {
@@ -140,13 +146,24 @@ impl Target<'_> {
         // The same stepping as the depth pass: two samples per texel, capped.
         let span = (sb - sa).truncate().abs().max_element();
         let steps = ((span * 2.0).ceil() as u32).clamp(1, 1 << 16);
+        // One opacity per segment, at its middle: a texel's size changes little along
+        // one segment, and this keeps the logarithm out of the per-texel loop.
+        let alpha = (2.0 * r / view.texel_size(0.5 * (a.z + b.z))).clamp(0.0, MAX_ALPHA);
+        if !(alpha > 0.0) {
+            return skip;
+        }
+        let units = (-(1.0 - alpha as f64).ln() * UNIT).round() as u32;
         let (w, h) = (view.width as i64, view.height as i64);
         let mut last = skip;
         for i in 0..=steps {
             let t = i as f32 / steps as f32;
             let s = sa.lerp(sb, t);
-            let (x, y) = (s.x.floor() as i64, s.y.floor() as i64);
-            if x < 0 || y < 0 || x >= w || y >= h {
+            // Truncation is floor for the non-negative coordinates kept (and cheaper).
+            if !(s.x >= 0.0 && s.y >= 0.0) {
+                continue;
+            }
+            let (x, y) = (s.x as i64, s.y as i64);
+            if x >= w || y >= h {
                 continue;
             }
             let index = (y * w + x) as usize;
@@ -155,20 +172,17 @@ impl Target<'_> {
             }
             last = index;
             let z = a.z + (b.z - a.z) * t;
-            let alpha = (2.0 * r / view.texel_size(z)).clamp(0.0, MAX_ALPHA);
-            if !(alpha > 0.0) {
-                continue;
-            }
-            let tau = -(1.0 - alpha as f64).ln();
             let z0 = self.z0[index];
             let layer = if z0.is_finite() && z > z0 {
                 (((z - z0) / self.layer_depth) as u32).min(self.layers - 1)
             } else {
                 0
             };
-            let units = (tau * UNIT).round() as u64;
-            self.acc[index * self.layers as usize + layer as usize]
-                .fetch_add(units, Ordering::Relaxed);
+            // Saturating, so a pathological pile of hair cannot wrap around to clear.
+            let cell = &self.acc[layer as usize * self.texels + index];
+            let _ = cell.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| {
+                Some(v.saturating_add(units))
+            });
         }
         last
     }
@@ -199,12 +213,13 @@ impl OpacityMap {
         let (w, h) = (map.view.width as i64, map.view.height as i64);
         let mut lit = 0.0f32;
         for o in pattern {
-            let x = (s.x + o.x).floor() as i64;
-            let y = (s.y + o.y).floor() as i64;
-            if x < 0 || y < 0 || x >= w || y >= h {
+            let (fx, fy) = (s.x + o.x, s.y + o.y);
+            // Outside the view nothing casts; truncation is floor inside it.
+            if !(fx >= 0.0 && fy >= 0.0 && fx < w as f32 && fy < h as f32) {
                 lit += 1.0;
                 continue;
             }
+            let (x, y) = ((fx as i64).min(w - 1), (fy as i64).min(h - 1));
             let index = (y * w + x) as usize;
             if depth > map.scene_depth[index] {
                 continue;
