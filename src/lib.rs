@@ -16,6 +16,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod bench;
 pub mod blend;
 pub mod camera;
 pub mod convert;
@@ -30,12 +31,15 @@ pub mod import;
 pub mod info;
 pub mod memory;
 pub mod mesh;
+pub mod metrics;
 pub mod mmap;
+pub mod opacity;
 pub mod output;
 pub mod plate;
 pub mod project;
 pub mod raster;
 pub mod record;
+pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod setup;

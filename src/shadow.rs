@@ -48,6 +48,8 @@ pub struct LightShadow {
     pub bias: f32,
     /// Percentage-closer sample offsets in texels.
     pub pattern: Vec<Vec2>,
+    /// Deep opacity maps, one per map, when the light's technique asks for them.
+    pub opacity: Vec<crate::opacity::OpacityMap>,
 }
 
 /// Counts of the shadow pass, for the stats.
@@ -87,15 +89,21 @@ pub fn build(
             continue;
         }
         let mut maps = Vec::new();
+        let mut opacity = Vec::new();
         for view in fit_views(light, s.resolution, &interest) {
             let far = cull_casters.then(|| receivers_far(&view, &interest.receivers, s.bias));
             let map = draw_map(setup, view, far, stats)?;
             stats.maps += 1;
             stats.texels += map.composite.len() as u64;
             stats.bytes += 3 * 4 * map.composite.len() as u64;
+            if s.technique == crate::scene::ShadowTechnique::Opacity {
+                let o = crate::opacity::build(setup, &map, s)?;
+                stats.bytes += o.bytes();
+                opacity.push(o);
+            }
             maps.push(map);
         }
-        out.push(Some(LightShadow { maps, bias: s.bias, pattern: vogel_disc(s.samples, s.filter_radius) }));
+        out.push(Some(LightShadow { maps, bias: s.bias, pattern: vogel_disc(s.samples, s.filter_radius), opacity }));
     }
     Ok(out)
 }
@@ -121,7 +129,9 @@ impl LightShadow {
     /// the direction to the light: it is moved along the normal by a texel and a
     /// half, more at grazing light (where a texel spans more depth), against acne.
     pub fn visibility(&self, p: Vec3, surface: Option<(Vec3, Vec3)>) -> f32 {
-        let Some(map) = self.pick(p) else { return 1.0 };
+        let Some((index, map)) = self.pick(p) else {
+            return 1.0;
+        };
         let view = &map.view;
         let mut q = view.view_from_render.transform_point3(p);
         if let Some((n, to_light)) = surface {
@@ -134,6 +144,9 @@ impl LightShadow {
         }
         let s = view.to_screen(q);
         let depth = q.z - self.bias;
+        if let Some(opacity) = self.opacity.get(index) {
+            return opacity.visibility(map, s, depth, &self.pattern);
+        }
         let (w, h) = (view.width as i64, view.height as i64);
         let mut lit = 0u32;
         for o in &self.pattern {
@@ -147,8 +160,8 @@ impl LightShadow {
     }
 
     /// The map whose view axis points most directly at `p` (the only one, or a cube face).
-    fn pick(&self, p: Vec3) -> Option<&ShadowMap> {
-        self.maps.iter().max_by(|a, b| {
+    fn pick(&self, p: Vec3) -> Option<(usize, &ShadowMap)> {
+        self.maps.iter().enumerate().max_by(|(_, a), (_, b)| {
             let za = a.view.view_from_render.transform_point3(p);
             let zb = b.view.view_from_render.transform_point3(p);
             (za.z / za.length()).total_cmp(&(zb.z / zb.length()))
@@ -367,7 +380,8 @@ fn draw_map(
                 let mut n = 0u64;
                 hair.for_each_strand(c, scratch, |s| {
                     for k in 1..s.points.len() {
-                        draw_hair_segment(&view, s.points[k - 1], s.points[k], &hair_bits);
+                        let r = s.radii[k - 1].max(s.radii[k]);
+                        draw_hair_segment(&view, s.points[k - 1], s.points[k], r, &hair_bits);
                         n += 1;
                     }
                 })
@@ -381,8 +395,10 @@ fn draw_map(
     Ok(ShadowMap { view, scene_depth, hair_depth, composite })
 }
 
-/// Writes the depth of a hair segment into every texel it passes through.
-fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &[AtomicU32]) {
+/// Writes the depth of a hair segment into every texel its footprint covers: a
+/// line one texel wide while the hair is thinner than a texel (the usual case),
+/// a band of the hair's width when a close light makes texels finer than the hair.
+fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &[AtomicU32]) {
     let mut a = view.view_from_render.transform_point3(a);
     let mut b = view.view_from_render.transform_point3(b);
     if a.z < view.near && b.z < view.near {
@@ -397,25 +413,28 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &[AtomicU32]) {
     if !(sa.is_finite() && sb.is_finite()) {
         return;
     }
+    let half = (radius / view.texel_size(a.z.min(b.z))).min(64.0);
+    let reach = if half < 0.5 { 0 } else { half.round() as i64 };
     let span = (sb - sa).truncate().abs().max_element();
-    // A sample per texel step, capped so a degenerate projection cannot hang.
-    let steps = (span.ceil() as u32).clamp(1, 1 << 16);
+    // Two samples per texel step so diagonals leave no gaps, capped so a
+    // degenerate projection cannot hang.
+    let steps = ((2.0 * span).ceil() as u32).clamp(1, 1 << 16);
     let (w, h) = (view.width as i64, view.height as i64);
-    let mut last = i64::MIN;
+    let mut last = (i64::MIN, i64::MIN);
     for i in 0..=steps {
         let t = i as f32 / steps as f32;
         let s = sa.lerp(sb, t);
         let (x, y) = (floor_i64(s.x), floor_i64(s.y));
-        if x < 0 || y < 0 || x >= w || y >= h {
+        if (x, y) == last {
             continue;
         }
-        let index = y * w + x;
-        if index == last {
-            continue;
+        last = (x, y);
+        let z = (a.z + (b.z - a.z) * t).max(0.0).to_bits();
+        for ty in (y - reach).max(0)..=(y + reach).min(h - 1) {
+            for tx in (x - reach).max(0)..=(x + reach).min(w - 1) {
+                depth[(ty * w + tx) as usize].fetch_min(z, Ordering::Relaxed);
+            }
         }
-        last = index;
-        let z = a.z + (b.z - a.z) * t;
-        depth[index as usize].fetch_min(z.max(0.0).to_bits(), Ordering::Relaxed);
     }
 }
 
