@@ -13,7 +13,8 @@
 //! to every caster towards the light, so texels are not spent on ground nobody sees.
 //!
 //! Invariants: the buffers depend only on the geometry, never on thread count —
-//! hair depth is merged with an atomic minimum, which is order-independent.
+//! workers draw hair into private buffers merged by minimum, which is
+//! order-independent.
 //! Hair is drawn one texel wide (its radius is far below a texel in every scene we
 //! know; a close-up light would want a wider line). Cost: O(triangles × bands) for
 //! the scene, O(segment length in texels) per hair segment.
@@ -26,7 +27,6 @@ use crate::setup::{FrameSetup, StrandScratch};
 use crate::shading::LightSource;
 use glam::{Mat4, Vec2, Vec3, Vec4};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Depth of an empty texel.
 pub const EMPTY: f32 = f32::INFINITY;
@@ -367,30 +367,45 @@ fn draw_map(
         });
     });
     stats.triangles += setup.objects.iter().map(|o| o.triangles.triangles.len() as u64).sum::<u64>();
-    let hair_bits: Vec<AtomicU32> = (0..w * h).map(|_| AtomicU32::new(EMPTY.to_bits())).collect();
-    let mut segments = 0u64;
-    for hair in &setup.hair {
-        let chunks: Vec<usize> = (0..hair.chunk_bounds.len())
-            .filter(|&c| cull_beyond.is_none_or(|far| chunk_reaches_view(&view, &hair.chunk_bounds[c], far)))
-            .collect();
-        stats.chunks_culled += (hair.chunk_bounds.len() - chunks.len()) as u64;
-        segments += chunks
-            .par_iter()
-            .map_init(StrandScratch::default, |scratch, &c| {
-                let mut n = 0u64;
-                hair.for_each_strand(c, scratch, |s| {
+    // Each worker draws a contiguous run of chunks into a buffer of its own (plain
+    // stores, no cache line shared between cores); the buffers merge by minimum,
+    // which does not depend on the split. Rejected: one buffer of atomics, whose
+    // contended read-modify-writes made this pass 2× slower on the paper scene.
+    let mut work: Vec<(usize, usize)> = Vec::new();
+    for (l, hair) in setup.hair.iter().enumerate() {
+        let before = work.len();
+        work.extend(
+            (0..hair.chunk_bounds.len())
+                .filter(|&c| cull_beyond.is_none_or(|far| chunk_reaches_view(&view, &hair.chunk_bounds[c], far)))
+                .map(|c| (l, c)),
+        );
+        stats.chunks_culled += (hair.chunk_bounds.len() - (work.len() - before)) as u64;
+    }
+    let groups = rayon::current_num_threads().clamp(1, work.len().max(1));
+    let per_group = work.len().div_ceil(groups).max(1);
+    let drawn: Vec<(Vec<f32>, u64)> = work
+        .par_chunks(per_group)
+        .map(|run| {
+            let mut depth = vec![EMPTY; w * h];
+            let mut scratch = StrandScratch::default();
+            let mut n = 0u64;
+            for &(l, c) in run {
+                setup.hair[l].for_each_strand(c, &mut scratch, |s| {
                     for k in 1..s.points.len() {
                         let r = s.radii[k - 1].max(s.radii[k]);
-                        draw_hair_segment(&view, s.points[k - 1], s.points[k], r, &hair_bits);
+                        draw_hair_segment(&view, s.points[k - 1], s.points[k], r, &mut depth);
                         n += 1;
                     }
-                })
-                .map(|_| n)
-            })
-            .sum::<Result<u64, _>>()?;
+                })?;
+            }
+            Ok((depth, n))
+        })
+        .collect::<Result<_, crate::format::FormatError>>()?;
+    let mut hair_depth = vec![EMPTY; w * h];
+    for (d, n) in drawn {
+        stats.hair_segments += n;
+        hair_depth.par_iter_mut().zip(d.par_iter()).for_each(|(a, b)| *a = a.min(*b));
     }
-    stats.hair_segments += segments;
-    let hair_depth: Vec<f32> = hair_bits.into_iter().map(|b| f32::from_bits(b.into_inner())).collect();
     let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
     Ok(ShadowMap { view, scene_depth, hair_depth, composite })
 }
@@ -398,7 +413,7 @@ fn draw_map(
 /// Writes the depth of a hair segment into every texel its footprint covers: a
 /// line one texel wide while the hair is thinner than a texel (the usual case),
 /// a band of the hair's width when a close light makes texels finer than the hair.
-fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &[AtomicU32]) {
+fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &mut [f32]) {
     let mut a = view.view_from_render.transform_point3(a);
     let mut b = view.view_from_render.transform_point3(b);
     if a.z < view.near && b.z < view.near {
@@ -416,9 +431,9 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &[Atomic
     let half = (radius / view.texel_size(a.z.min(b.z))).min(64.0);
     let reach = if half < 0.5 { 0 } else { half.round() as i64 };
     let span = (sb - sa).truncate().abs().max_element();
-    // Two samples per texel step so diagonals leave no gaps, capped so a
+    // One sample per texel along the major axis (an 8-connected line), capped so a
     // degenerate projection cannot hang.
-    let steps = ((2.0 * span).ceil() as u32).clamp(1, 1 << 16);
+    let steps = (span.ceil() as u32).clamp(1, 1 << 16);
     let (w, h) = (view.width as i64, view.height as i64);
     let mut last = (i64::MIN, i64::MIN);
     for i in 0..=steps {
@@ -429,10 +444,18 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &[Atomic
             continue;
         }
         last = (x, y);
-        let z = (a.z + (b.z - a.z) * t).max(0.0).to_bits();
+        let z = (a.z + (b.z - a.z) * t).max(0.0);
+        if reach == 0 {
+            if x >= 0 && y >= 0 && x < w && y < h {
+                let texel = &mut depth[(y * w + x) as usize];
+                *texel = texel.min(z);
+            }
+            continue;
+        }
         for ty in (y - reach).max(0)..=(y + reach).min(h - 1) {
             for tx in (x - reach).max(0)..=(x + reach).min(w - 1) {
-                depth[(ty * w + tx) as usize].fetch_min(z, Ordering::Relaxed);
+                let texel = &mut depth[(ty * w + tx) as usize];
+                *texel = texel.min(z);
             }
         }
     }

@@ -22,6 +22,11 @@ enum Command {
     /// Render a scene's reference once (cached), then sweep the fast path's settings,
     /// timing each and measuring its error; write a CSV, a JSON and an SVG plot.
     Tradeoff(hairblend::bench::tradeoff::TradeoffArgs),
+    /// Seconds, items per second and share of the frame of every stage, against the
+    /// machine's memory speed.
+    Throughput(hairblend::bench::throughput::ThroughputArgs),
+    /// Time and memory of renders of generated hair of growing size under a budget.
+    Scale(hairblend::bench::scale::ScaleArgs),
 }
 
 #[derive(clap::Args)]
@@ -66,6 +71,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Compare(args) => compare(args),
         Command::Tradeoff(args) => hairblend::bench::tradeoff::run(&args),
+        Command::Throughput(args) => hairblend::bench::throughput::run(&args),
+        Command::Scale(args) => hairblend::bench::scale::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

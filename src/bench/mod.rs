@@ -1,5 +1,6 @@
 //! The logic of the `hairbench` program (the binary only parses arguments):
-//! comparing renders and sweeping settings for time against error.
+//! comparing renders, sweeping settings for time against error, and measuring
+//! throughput per stage and scaling with the hair's size.
 //!
 //! [`tradeoff`] renders a scene's reference once (cached), then the fast path at
 //! many settings, timing and measuring each; [`plot`] draws the result as SVG;
@@ -7,6 +8,8 @@
 
 pub mod plot;
 pub mod realdata;
+pub mod scale;
+pub mod throughput;
 pub mod tradeoff;
 
 use crate::metrics::{Comparison, Mask};

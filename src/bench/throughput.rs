@@ -1,0 +1,214 @@
+//! `hairbench throughput`: seconds and items per second of every stage.
+//!
+//! Input: a scene file and [`ThroughputArgs`]. Output: a table on stdout (and JSON
+//! with `--json`): per stage the median seconds over `runs` renders, the items it
+//! processed (chunks, shadow segments and texels, pixels, segments, records,
+//! fragments), items per second, and the stage's share of the frame; and, measured
+//! in the same run, the time to read the hair files' bytes through the memory map
+//! and to copy them in memory, so each stage can be quoted as a multiple of what
+//! merely touching its input costs on this machine.
+//!
+//! Renders stream into a temporary EXR, as `hairblend render` does, so the blend
+//! figure includes the writer it overlaps with. Cost: `runs` renders.
+
+use crate::render::{RenderSettings, RenderStats};
+use crate::scene::Scene;
+use crate::write::ExrStream;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Arguments of `hairbench throughput`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ThroughputArgs {
+    /// The scene file (TOML); the embedded default scene without one.
+    pub scene: Option<PathBuf>,
+    /// Renders; medians are reported.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    #[arg(long)]
+    pub width: Option<u32>,
+    #[arg(long)]
+    pub height: Option<u32>,
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Turn every exact skip off (to measure what the skips save).
+    #[arg(long)]
+    pub no_skip: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One stage's figures.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct StageRow {
+    pub stage: &'static str,
+    pub seconds: f64,
+    pub items: u64,
+    pub unit: &'static str,
+    pub per_second: f64,
+    pub share: f64,
+}
+
+/// What `hairbench throughput` measured.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Throughput {
+    pub scene: String,
+    pub runs: usize,
+    pub total_seconds: f64,
+    pub stages: Vec<StageRow>,
+    pub hair_bytes: u64,
+    /// Reading every hair byte through the memory map (GB/s).
+    pub mmap_read_gb_per_s: f64,
+    /// Copying the same bytes in memory (GB/s).
+    pub memcpy_gb_per_s: f64,
+    /// The frame's time as a multiple of reading its hair bytes once.
+    pub frame_over_read: f64,
+    pub last_stats: RenderStats,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { 0.0 } else { v[v.len() / 2] }
+}
+
+/// Renders `scene` `runs` times and measures its stages and the machine's memory speed.
+pub fn measure(scene: &Scene, settings: &RenderSettings, runs: usize) -> Result<Throughput, String> {
+    let dir = tempfile_dir()?;
+    let out = dir.join("throughput.exr");
+    let mut all = Vec::new();
+    for _ in 0..runs.max(1) {
+        let camera = crate::render::frame_camera(scene, settings).map_err(|e| e.to_string())?;
+        let mut sink = ExrStream::create(&out, &camera, false, &[]).map_err(|e| e.to_string())?;
+        all.push(crate::render::render_to(scene, settings, &mut sink).map_err(|e| e.to_string())?);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let last = all.last().expect("at least one run").clone();
+    let med = |f: fn(&RenderStats) -> f64| median(all.iter().map(f).collect());
+    let total = med(|s| s.seconds.total);
+    let pixels = last.width as u64 * last.height as u64;
+    let rows: Vec<(&'static str, f64, u64, &'static str)> = vec![
+        ("setup", med(|s| s.seconds.setup), scene.hair.iter().map(|h| h.file.chunks().len() as u64).sum(), "chunks"),
+        ("cull", med(|s| s.seconds.cull), last.cull.chunks, "chunks"),
+        ("shadow", med(|s| s.seconds.shadow), last.shadow.hair_segments, "segments"),
+        ("scene", med(|s| s.seconds.scene), pixels, "pixels"),
+        ("project+shade", med(|s| s.seconds.project), last.project.segments_read, "segments"),
+        ("sort", med(|s| s.seconds.sort), last.sort.records, "records"),
+        ("blend+write", med(|s| s.seconds.blend), last.fragments, "fragments"),
+    ];
+    let stages = rows
+        .into_iter()
+        .map(|(stage, seconds, items, unit)| StageRow {
+            stage,
+            seconds,
+            items,
+            unit,
+            per_second: if seconds > 0.0 { items as f64 / seconds } else { 0.0 },
+            share: if total > 0.0 { seconds / total } else { 0.0 },
+        })
+        .collect();
+    let (hair_bytes, read_s, copy_s) = memory_speed(scene);
+    let gbps = |s: f64| if s > 0.0 { hair_bytes as f64 / s / 1e9 } else { 0.0 };
+    Ok(Throughput {
+        scene: scene.source.display().to_string(),
+        runs: all.len(),
+        total_seconds: total,
+        stages,
+        hair_bytes,
+        mmap_read_gb_per_s: gbps(read_s),
+        memcpy_gb_per_s: gbps(copy_s),
+        frame_over_read: if read_s > 0.0 { total / read_s } else { 0.0 },
+        last_stats: last,
+    })
+}
+
+fn tempfile_dir() -> Result<PathBuf, String> {
+    let dir = std::env::temp_dir().join(format!("hairbench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    Ok(dir)
+}
+
+/// Bytes of every hair file, and the median seconds to read them through the map
+/// (summing them as u64 words, so every byte is touched) and to copy them.
+fn memory_speed(scene: &Scene) -> (u64, f64, f64) {
+    let files: Vec<&[u8]> = scene.hair.iter().map(|h| h.file.bytes()).collect();
+    let bytes: u64 = files.iter().map(|f| f.len() as u64).sum();
+    let read = median(
+        (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                let mut sum = 0u64;
+                for f in &files {
+                    for w in f.chunks_exact(8) {
+                        sum = sum.wrapping_add(u64::from_le_bytes(w.try_into().expect("8 bytes")));
+                    }
+                }
+                std::hint::black_box(sum);
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    );
+    let mut buffer = Vec::with_capacity(files.iter().map(|f| f.len()).max().unwrap_or(0));
+    let copy = median(
+        (0..5)
+            .map(|_| {
+                let t = Instant::now();
+                for f in &files {
+                    buffer.clear();
+                    buffer.extend_from_slice(f);
+                    std::hint::black_box(&buffer);
+                }
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    );
+    (bytes, read, copy)
+}
+
+/// The table for people.
+pub fn describe(t: &Throughput) -> String {
+    let mut s = format!("{} — median of {} runs: {:.3} s per frame\n", t.scene, t.runs, t.total_seconds);
+    s += &format!("{:<14} {:>9} {:>12} {:<10} {:>14} {:>7}\n", "stage", "seconds", "items", "", "items/s", "share");
+    for r in &t.stages {
+        s += &format!(
+            "{:<14} {:>9.4} {:>12} {:<10} {:>14.3e} {:>6.1}%\n",
+            r.stage,
+            r.seconds,
+            r.items,
+            r.unit,
+            r.per_second,
+            100.0 * r.share
+        );
+    }
+    s += &format!(
+        "hair files: {} bytes; read through the map {:.2} GB/s, memcpy {:.2} GB/s; the frame costs {:.0}× reading its hair once",
+        t.hair_bytes, t.mmap_read_gb_per_s, t.memcpy_gb_per_s, t.frame_over_read
+    );
+    s
+}
+
+/// Runs `hairbench throughput`.
+pub fn run(args: &ThroughputArgs) -> Result<(), String> {
+    let mut scene = match &args.scene {
+        Some(p) => crate::scene::load(p),
+        None => crate::scene::file::default_scene(),
+    }
+    .map_err(|e| e.to_string())?;
+    if let Some(w) = args.width {
+        scene.camera.width = w;
+    }
+    if let Some(h) = args.height {
+        scene.camera.height = h;
+    }
+    let mut settings = RenderSettings { threads: args.threads, ..Default::default() };
+    if args.no_skip {
+        settings.skips = crate::project::Skips::NONE;
+    }
+    let t = measure(&scene, &settings, args.runs)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&t).expect("serialize"));
+    } else {
+        println!("{}", describe(&t));
+    }
+    Ok(())
+}
