@@ -16,10 +16,12 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod animation;
 pub mod blend;
 pub mod camera;
 pub mod coverage;
 pub mod error;
+pub mod fingerprint;
 pub mod format;
 pub mod geom;
 pub mod hairgen;
@@ -32,7 +34,9 @@ pub mod project;
 pub mod raster;
 pub mod record;
 pub mod render;
+pub mod reuse;
 pub mod scene;
+pub mod sequence;
 pub mod setup;
 pub mod shading;
 pub mod shadow;

@@ -1,9 +1,11 @@
 //! The `hairblend` command: render a scene, or describe it.
 
 use clap::{Parser, Subcommand};
+use hairblend::animation::{FramePattern, FrameRange};
 use hairblend::blend::Compositing;
 use hairblend::render::{RenderSettings, RenderStats};
-use hairblend::scene::{self, Scene};
+use hairblend::scene::{self, AnimatedScene, Scene};
+use hairblend::sequence::{Progress, SequenceJob};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -68,6 +70,26 @@ struct RenderArgs {
     /// Write each light's composite shadow buffer as an EXR depth map into this folder.
     #[arg(long)]
     shadow_maps: Option<PathBuf>,
+    /// Render these frames: N, A-B or A-B:STEP (inclusive). Paths may then hold
+    /// `{frame}` or `{frame:04}`; an animated scene renders its whole range without it.
+    #[arg(long)]
+    frames: Option<FrameRange>,
+    /// Skip frames whose output is whole and made from the same inputs.
+    #[arg(long)]
+    resume: bool,
+    /// Go on rendering the other frames when one fails (the exit code still fails).
+    #[arg(long)]
+    keep_going: bool,
+    /// Print nothing but failures.
+    #[arg(long, short)]
+    quiet: bool,
+    /// Append a JSON line per frame (and a summary) to this file.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Rebuild shadow buffers every frame instead of reusing them while lights and
+    /// geometry hold still (same images; for measurements).
+    #[arg(long)]
+    no_reuse: bool,
 }
 
 /// Validated render settings and what to do with the result.
@@ -88,8 +110,112 @@ fn load_scene(path: Option<&PathBuf>) -> Result<Scene, String> {
     .map_err(|e| e.to_string())
 }
 
+fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
+    match path {
+        Some(p) => scene::load_sequence(p),
+        None => scene::file::default_sequence(),
+    }
+    .map_err(|e| e.to_string())
+}
+
+/// `hairblend render`: a still, or a sequence of frames.
+fn render(args: RenderArgs) -> Result<bool, String> {
+    let animated = load_sequence(args.scene.as_ref())?;
+    if args.is_sequence(&animated) {
+        let job = args.sequence(animated)?;
+        let report = hairblend::sequence::run(&job).map_err(|e| e.to_string())?;
+        for (frame, e) in &report.failed {
+            eprintln!("hairblend: frame {frame} failed: {e}");
+        }
+        return Ok(report.success());
+    }
+    let job = args.validate(animated.base().clone())?;
+    let output = job.output.clone();
+    let s = run_render(job)?;
+    eprintln!(
+        "{}: {}×{}, {} segments drawn, {:.3} s",
+        output.display(),
+        s.width,
+        s.height,
+        s.project.segments_drawn,
+        s.seconds.total + s.seconds.write
+    );
+    Ok(true)
+}
+
 impl RenderArgs {
-    fn validate(self) -> Result<RenderJob, String> {
+    /// A sequence when asked for frames, resume, a log, or when the scene is animated.
+    fn is_sequence(&self, scene: &AnimatedScene) -> bool {
+        self.frames.is_some()
+            || self.resume
+            || self.keep_going
+            || self.log.is_some()
+            || scene.is_animated()
+    }
+
+    fn sequence(self, scene: AnimatedScene) -> Result<SequenceJob, String> {
+        self.check_flags()?;
+        if self.stats.is_some() {
+            return Err(
+                "--stats is for a still: a sequence writes its stats with --log FILE.jsonl".into(),
+            );
+        }
+        let frames: Vec<u32> = match (self.frames, scene.frame_range()) {
+            (Some(r), _) | (None, Some(r)) => r.frames().collect(),
+            (None, None) => vec![scene.first_frame()],
+        };
+        let pattern = |flag: &str, p: &PathBuf| {
+            FramePattern::parse(&p.to_string_lossy()).map_err(|e| format!("{flag}: {e}"))
+        };
+        let progress = if self.quiet {
+            Progress::Quiet
+        } else {
+            Progress::Auto
+        };
+        Ok(SequenceJob {
+            frames,
+            output: pattern("-o", &self.output)?,
+            png: self.png.as_ref().map(|p| pattern("--png", p)).transpose()?,
+            plate: self
+                .plate
+                .as_ref()
+                .map(|p| pattern("--plate", p))
+                .transpose()?,
+            shadow_maps: self
+                .shadow_maps
+                .as_ref()
+                .map(|p| pattern("--shadow-maps", p))
+                .transpose()?,
+            settings: RenderSettings {
+                threads: self.threads,
+                tile_size: self.tile_size,
+                compositing: self.compositing(),
+                plate: None,
+                shadow_maps: None,
+            },
+            width: self.width,
+            height: self.height,
+            half: self.half,
+            resume: self.resume,
+            keep_going: self.keep_going,
+            reuse: !self.no_reuse,
+            log: self.log,
+            progress,
+            scene,
+        })
+    }
+
+    fn compositing(&self) -> Compositing {
+        if self.under {
+            Compositing::Under {
+                opaque_at: self.opaque_at,
+            }
+        } else {
+            Compositing::Over
+        }
+    }
+
+    fn check_flags(&self) -> Result<(), String> {
         if let Some(t) = self.threads
             && !(1..=1024).contains(&t)
         {
@@ -104,7 +230,11 @@ impl RenderArgs {
                 self.opaque_at
             ));
         }
-        let mut scene = load_scene(self.scene.as_ref())?;
+        Ok(())
+    }
+
+    fn validate(self, mut scene: Scene) -> Result<RenderJob, String> {
+        self.check_flags()?;
         if let Some(w) = self.width {
             scene.camera.width = w;
         }
@@ -115,13 +245,7 @@ impl RenderArgs {
             .camera
             .validate()
             .map_err(|e| format!("--width/--height: {e}"))?;
-        let compositing = if self.under {
-            Compositing::Under {
-                opaque_at: self.opaque_at,
-            }
-        } else {
-            Compositing::Over
-        };
+        let compositing = self.compositing();
         let settings = RenderSettings {
             threads: self.threads,
             tile_size: self.tile_size,
@@ -221,23 +345,13 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Render(args) => args.validate().and_then(|job| {
-            let output = job.output.clone();
-            run_render(job).map(|s| {
-                eprintln!(
-                    "{}: {}×{}, {} segments drawn, {:.3} s",
-                    output.display(),
-                    s.width,
-                    s.height,
-                    s.project.segments_drawn,
-                    s.seconds.total + s.seconds.write
-                )
-            })
-        }),
-        Command::Info { scene } => info(scene.as_ref()),
+        Command::Render(args) => render(args),
+        Command::Info { scene } => info(scene.as_ref()).map(|_| true),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(true) => ExitCode::SUCCESS,
+        // Some frames failed; each was reported as it failed.
+        Ok(false) => ExitCode::FAILURE,
         Err(e) => {
             eprintln!("hairblend: {e}");
             ExitCode::FAILURE

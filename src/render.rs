@@ -82,6 +82,9 @@ pub struct RenderStats {
     pub fragments: u64,
     /// Output values that were not finite and were replaced (should stay 0).
     pub nonfinite_values: u64,
+    /// Shadow buffers taken from the previous frame instead of built
+    /// ([`render_with_cache`]).
+    pub shadow_maps_reused: u32,
 }
 
 /// Renders one frame of `scene`.
@@ -89,6 +92,26 @@ pub fn render(
     scene: &Scene,
     settings: &RenderSettings,
 ) -> Result<(Frame, RenderStats), RenderError> {
+    let (pool, threads) = thread_pool(settings)?;
+    pool.install(|| render_on_pool(scene, settings, threads, None))
+}
+
+/// Renders one frame of a sequence, reusing from `cache` what the previous frame
+/// left there (shadow buffers, while lights and geometry are unchanged; see
+/// [`crate::reuse`]). The image depends only on the scene and the settings, not on
+/// what is cached; its shadow buffers are fitted to the whole scene rather than
+/// to the camera, so it can differ from [`render`]'s still in shadow sharpness.
+pub fn render_with_cache(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: &mut crate::reuse::FrameCache,
+) -> Result<(Frame, RenderStats), RenderError> {
+    let (pool, threads) = thread_pool(settings)?;
+    pool.install(|| render_on_pool(scene, settings, threads, Some(cache)))
+}
+
+/// A pool of the requested size, and that size.
+fn thread_pool(settings: &RenderSettings) -> Result<(rayon::ThreadPool, usize), RenderError> {
     let threads = settings
         .threads
         .unwrap_or_else(rayon::current_num_threads)
@@ -97,13 +120,14 @@ pub fn render(
         .num_threads(threads)
         .build()
         .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
-    pool.install(|| render_on_pool(scene, settings, threads))
+    Ok((pool, threads))
 }
 
 fn render_on_pool(
     scene: &Scene,
     settings: &RenderSettings,
     threads: usize,
+    cache: Option<&mut crate::reuse::FrameCache>,
 ) -> Result<(Frame, RenderStats), RenderError> {
     let start = Instant::now();
     let mut stats = RenderStats {
@@ -135,20 +159,31 @@ fn render_on_pool(
     lap(&mut stats.seconds.setup);
 
     let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
-    let shadows = crate::shadow::build(&setup, &shadow_settings, &mut stats.shadow)?;
+    let built;
+    let shadows = match cache {
+        None => {
+            built = crate::shadow::build(&setup, &shadow_settings, &mut stats.shadow)?;
+            &built[..]
+        }
+        Some(cache) => {
+            stats.shadow_maps_reused =
+                cache.prepare(&scene, &shadow_settings, &mut stats.shadow)?;
+            cache.shadows()
+        }
+    };
     if let Some(dir) = &settings.shadow_maps {
-        write_shadow_maps(dir, &scene, &shadows)?;
+        write_shadow_maps(dir, &scene, shadows)?;
     }
     lap(&mut stats.seconds.shadow);
 
     let plate = match loaded {
         Some(l) => l.plate,
-        None => crate::plate::render(&setup, &shadows),
+        None => crate::plate::render(&setup, shadows),
     };
     lap(&mut stats.seconds.scene);
 
     let tiles = Tiles::new(w, h, settings.tile_size);
-    let (mut records, project_stats) = crate::project::project(&setup, &shadows, tiles)?;
+    let (mut records, project_stats) = crate::project::project(&setup, shadows, tiles)?;
     stats.project = project_stats;
     lap(&mut stats.seconds.project);
 

@@ -59,13 +59,35 @@ pub struct ShadowStats {
     pub bytes: u64,
 }
 
+/// What a shadow view is fitted to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fit {
+    /// The receivers the camera sees (planes clipped to its frustum): the sharpest
+    /// buffers for one frame.
+    Camera,
+    /// Whole receivers, whatever the camera sees: the buffers do not depend on the
+    /// camera, so a sequence can reuse them while the camera moves
+    /// ([`crate::reuse`]).
+    Scene,
+}
+
 /// Builds the shadow of every light; `None` where shadows are off.
 pub fn build(
     setup: &FrameSetup<'_>,
     settings: &[ShadowSettings],
     stats: &mut ShadowStats,
 ) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
-    let interest = interest(setup);
+    build_fitted(setup, settings, Fit::Camera, stats)
+}
+
+/// [`build`] with a choice of what the views are fitted to.
+pub fn build_fitted(
+    setup: &FrameSetup<'_>,
+    settings: &[ShadowSettings],
+    fit: Fit,
+    stats: &mut ShadowStats,
+) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
+    let interest = interest(setup, fit);
     let mut out = Vec::new();
     for (light, s) in setup.lights.iter().zip(settings) {
         if !s.enabled || interest.casters.is_empty() {
@@ -157,7 +179,7 @@ struct Interest {
     all: Bounds,
 }
 
-fn interest(setup: &FrameSetup<'_>) -> Interest {
+fn interest(setup: &FrameSetup<'_>, fit: Fit) -> Interest {
     let mut receivers = Bounds::EMPTY;
     let mut casters = Bounds::EMPTY;
     let mut all = Bounds::EMPTY;
@@ -168,6 +190,10 @@ fn interest(setup: &FrameSetup<'_>) -> Interest {
         all = all.union(&o.bounds);
         if !o.is_plane {
             casters = casters.union(&o.bounds);
+            continue;
+        }
+        if fit == Fit::Scene {
+            receivers = receivers.union(&o.bounds);
             continue;
         }
         for t in &o.triangles.triangles {

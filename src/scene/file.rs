@@ -6,7 +6,10 @@
 //! line of their table. Paths are relative to the scene file's folder. The README
 //! holds a full example; `default_scene.toml` beside this file is another.
 
+use super::animated::{AnimatedScene, FileSequence, HairAnim, ObjectAnim, object_matrix};
+use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
 use super::{HairLayer, Light, LightKind, Object, Scene, ShadowSettings, Transform};
+use crate::animation::FramePattern;
 use crate::camera::Camera;
 use crate::format::{FormatError, SegmentFile, WriterOptions};
 use crate::mesh::{Mesh, MeshError};
@@ -37,6 +40,31 @@ pub enum SceneError {
         key: String,
         what: String,
     },
+    #[error("{}: line {line}: `{key}`: at frame {frame}: {what}", path.display())]
+    Frame {
+        path: PathBuf,
+        line: usize,
+        key: String,
+        frame: u32,
+        what: String,
+    },
+    #[error("{}: line {line}: `{key}`: frame {frame}: no file {} (from the pattern `{pattern}`)", path.display(), file.display())]
+    MissingFrame {
+        path: PathBuf,
+        line: usize,
+        key: String,
+        frame: u32,
+        file: PathBuf,
+        pattern: String,
+    },
+    #[error("{}: line {line}: frame {frame} lies outside the scene's animation, frames {start}-{end}", path.display())]
+    OutOfRange {
+        path: PathBuf,
+        line: usize,
+        frame: u32,
+        start: u32,
+        end: u32,
+    },
     #[error(transparent)]
     Hair(#[from] FormatError),
     #[error(transparent)]
@@ -46,6 +74,7 @@ pub enum SceneError {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SceneToml {
+    animation: Option<Spanned<keys::AnimationToml>>,
     camera: Spanned<CameraToml>,
     ambient: Option<[f32; 3]>,
     background: Option<Spanned<Vec<f32>>>,
@@ -61,17 +90,15 @@ struct SceneToml {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CameraToml {
-    origin: [f64; 3],
-    target: [f64; 3],
-    #[serde(default = "default_up")]
-    up: [f64; 3],
-    fov_y_deg: f64,
+    /// `origin`, `target` and `fov_y_deg` may be left out where `animate` keys them.
+    origin: Option<[f64; 3]>,
+    target: Option<[f64; 3]>,
+    up: Option<[f64; 3]>,
+    fov_y_deg: Option<f64>,
     width: u32,
     height: u32,
-}
-
-fn default_up() -> [f64; 3] {
-    [0.0, 1.0, 0.0]
+    #[serde(default)]
+    animate: CameraAnimate,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
@@ -90,11 +117,13 @@ struct LightToml {
     kind: LightType,
     direction: Option<[f64; 3]>,
     position: Option<[f64; 3]>,
-    intensity: [f32; 3],
+    intensity: Option<[f32; 3]>,
     cone_deg: Option<f64>,
     penumbra_deg: Option<f64>,
     #[serde(default)]
     shadow: ShadowToml,
+    #[serde(default)]
+    animate: LightAnimate,
 }
 
 #[derive(Deserialize, Default)]
@@ -128,9 +157,9 @@ struct TransformToml {
     scale: Option<ScaleToml>,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(untagged)]
-enum ScaleToml {
+pub(super) enum ScaleToml {
     Uniform(f64),
     PerAxis([f64; 3]),
 }
@@ -150,6 +179,8 @@ struct HairToml {
     radius_scale: Option<f32>,
     #[serde(default)]
     transform: TransformToml,
+    #[serde(default)]
+    animate: TransformAnimate,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
@@ -176,9 +207,12 @@ struct ObjectToml {
     material: MaterialToml,
     #[serde(default)]
     transform: TransformToml,
+    #[serde(default)]
+    animate: TransformAnimate,
 }
 
-/// Reads and validates the scene file at `path`.
+/// Reads and validates the scene file at `path`: a still, or an animated
+/// scene's first frame.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.into(),
@@ -187,17 +221,38 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     parse(&text, path)
 }
 
-/// Parses scene text; `path` names it in errors and anchors relative paths.
+/// Parses scene text; `path` names it in errors and anchors relative paths. An
+/// animated scene gives its first frame ([`parse_sequence`] gives every frame).
 pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
+    let scene = parse_sequence(text, path)?;
+    if scene.is_animated() {
+        scene.scene_at(scene.first_frame())
+    } else {
+        Ok(scene.base)
+    }
+}
+
+pub use super::animated::load_sequence;
+
+/// Parses a scene file with its animation; checks every frame of its
+/// `[animation]` range (values and per-frame files) before returning.
+pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneError> {
     let doc: SceneToml = toml::from_str(text).map_err(|e| SceneError::Syntax {
         path: path.into(),
         message: e.to_string(),
     })?;
-    let ctx = Ctx {
+    let mut ctx = Ctx {
         text,
         path,
         dir: path.parent().unwrap_or(Path::new(".")),
+        first_frame: None,
     };
+    let animation = doc
+        .animation
+        .as_ref()
+        .map(|a| ctx.animation(a))
+        .transpose()?;
+    ctx.first_frame = animation.map(|a| a.start);
     let camera = ctx.camera(&doc.camera)?;
     let background = match &doc.background {
         None => [0.0, 0.0, 0.0, 1.0],
@@ -213,6 +268,10 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
             }
         },
     };
+    let plate = match &doc.plate {
+        None => None,
+        Some(p) => Some(ctx.file_pattern(doc.camera.span(), "plate", p)?),
+    };
     let mut scene = Scene {
         source: path.to_path_buf(),
         camera,
@@ -221,18 +280,56 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
         lights: Vec::new(),
         hair: Vec::new(),
         objects: Vec::new(),
-        plate: doc.plate.map(|p| ctx.dir.join(p)),
+        plate: plate.as_ref().map(|p| ctx.first_path(p)),
+    };
+    let mut anim = AnimatedScene {
+        camera: ctx.camera_tracks(&doc.camera.get_ref().animate)?,
+        lights: Vec::new(),
+        hair: Vec::new(),
+        objects: Vec::new(),
+        plate: plate.filter(|p| p.pattern.has_frame()),
+        animation,
+        base: Scene {
+            lights: Vec::new(),
+            hair: Vec::new(),
+            objects: Vec::new(),
+            ..scene.clone()
+        },
     };
     for (i, l) in doc.lights.iter().enumerate() {
-        scene.lights.push(ctx.light(i, l)?);
+        let light = ctx.light(i, l)?;
+        let (has_position, has_direction) = match light.kind {
+            LightKind::Directional { .. } => (false, true),
+            LightKind::Point { .. } => (true, false),
+            LightKind::Spot { .. } => (true, true),
+        };
+        anim.lights.push(ctx.light_tracks(
+            i,
+            l.span(),
+            &l.get_ref().animate,
+            has_position,
+            has_direction,
+        )?);
+        scene.lights.push(light);
     }
     for (i, h) in doc.hair.iter().enumerate() {
-        scene.hair.push(ctx.hair(i, h)?);
+        let (layer, a) = ctx.hair(i, h)?;
+        scene.hair.push(layer);
+        anim.hair.push(a);
     }
     for (i, o) in doc.objects.iter().enumerate() {
-        scene.objects.push(ctx.object(i, o)?);
+        let (object, a) = ctx.object(i, o)?;
+        scene.objects.push(object);
+        anim.objects.push(a);
     }
-    Ok(scene)
+    anim.base = scene;
+    if anim.animation.is_none() {
+        ctx.refuse_animation_without_range(&anim)?;
+    }
+    if let Some(range) = anim.frame_range() {
+        anim.check_frames(range.frames())?;
+    }
+    Ok(anim)
 }
 
 /// The embedded default scene.
@@ -240,14 +337,22 @@ pub fn default_scene() -> Result<Scene, SceneError> {
     parse(DEFAULT_SCENE, Path::new("<default scene>"))
 }
 
-struct Ctx<'a> {
+/// The embedded default scene as a (still) sequence.
+pub fn default_sequence() -> Result<AnimatedScene, SceneError> {
+    parse_sequence(DEFAULT_SCENE, Path::new("<default scene>"))
+}
+
+pub(super) struct Ctx<'a> {
     text: &'a str,
     path: &'a Path,
     dir: &'a Path,
+    /// The animation's first frame: the frame whose files a `{frame}` pattern opens
+    /// for the static scene.
+    first_frame: Option<u32>,
 }
 
 impl Ctx<'_> {
-    fn line(&self, span: std::ops::Range<usize>) -> usize {
+    pub(super) fn line(&self, span: std::ops::Range<usize>) -> usize {
         self.text.as_bytes()[..span.start.min(self.text.len())]
             .iter()
             .filter(|&&b| b == b'\n')
@@ -255,7 +360,7 @@ impl Ctx<'_> {
             + 1
     }
 
-    fn invalid(
+    pub(super) fn invalid(
         &self,
         span: std::ops::Range<usize>,
         key: &str,
@@ -271,11 +376,34 @@ impl Ctx<'_> {
 
     fn camera(&self, c: &Spanned<CameraToml>) -> Result<Camera, SceneError> {
         let t = c.get_ref();
+        let a = &t.animate;
+        let missing = |key: &str| {
+            self.invalid(
+                c.span(),
+                &format!("camera.{key}"),
+                "missing: give a value or animate it",
+            )
+        };
         let camera = Camera {
-            origin: t.origin.into(),
-            target: t.target.into(),
-            up: t.up.into(),
-            fov_y_deg: t.fov_y_deg,
+            origin: t
+                .origin
+                .or_else(|| keys::first_value(&a.origin))
+                .ok_or_else(|| missing("origin"))?
+                .into(),
+            target: t
+                .target
+                .or_else(|| keys::first_value(&a.target))
+                .ok_or_else(|| missing("target"))?
+                .into(),
+            up: t
+                .up
+                .or_else(|| keys::first_value(&a.up))
+                .unwrap_or([0.0, 1.0, 0.0])
+                .into(),
+            fov_y_deg: t
+                .fov_y_deg
+                .or_else(|| keys::first_value(&a.fov_y_deg))
+                .ok_or_else(|| missing("fov_y_deg"))?,
             width: t.width,
             height: t.height,
         };
@@ -292,6 +420,7 @@ impl Ctx<'_> {
         let direction = || {
             let d = DVec3::from(
                 t.direction
+                    .or_else(|| keys::first_value(&t.animate.direction))
                     .ok_or_else(|| bad("direction", "this light needs a direction"))?,
             );
             if !(d.is_finite() && d.length() > 0.0) {
@@ -302,6 +431,7 @@ impl Ctx<'_> {
         let position = || {
             let p = DVec3::from(
                 t.position
+                    .or_else(|| keys::first_value(&t.animate.position))
                     .ok_or_else(|| bad("position", "this light needs a position"))?,
             );
             if !p.is_finite() {
@@ -333,7 +463,11 @@ impl Ctx<'_> {
                 }
             }
         };
-        let intensity = Vec3::from(t.intensity);
+        let intensity = t
+            .intensity
+            .map(Vec3::from)
+            .or_else(|| keys::first_value(&t.animate.intensity).map(|v| DVec3::from(v).as_vec3()))
+            .ok_or_else(|| bad("intensity", "missing: give a value or animate it"))?;
         if !(intensity.is_finite() && intensity.min_element() >= 0.0) {
             return Err(bad("intensity", "must be finite and non-negative"));
         }
@@ -443,11 +577,41 @@ impl Ctx<'_> {
         })
     }
 
-    fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<HairLayer, SceneError> {
+    fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<(HairLayer, HairAnim), SceneError> {
         let t = h.get_ref();
         let key = format!("hair[{i}]");
+        let mut sequence = None;
         let file = match (&t.file, &t.generate) {
-            (Some(f), None) => SegmentFile::open(&self.dir.join(f))?,
+            (Some(f), None) => {
+                let pattern = self.file_pattern(h.span(), &format!("{key}.file"), f)?;
+                if pattern.pattern.has_frame() && self.first_frame.is_none() {
+                    return Err(self.invalid(
+                        h.span(),
+                        &format!("{key}.file"),
+                        "a `{frame}` pattern needs an `[animation]` table with `start` and `end`",
+                    ));
+                }
+                let path = self.first_path(&pattern);
+                if pattern.pattern.has_frame() {
+                    sequence = Some(pattern);
+                }
+                if !path.is_file() && sequence.is_some() {
+                    // Name the pattern, the line and the frame, as every frame's check will.
+                    let p = sequence
+                        .as_ref()
+                        .map(|s| s.pattern.to_string())
+                        .unwrap_or_default();
+                    return Err(SceneError::MissingFrame {
+                        path: self.path.into(),
+                        line: self.line(h.span()),
+                        key: format!("{key}.file"),
+                        frame: self.first_frame.unwrap_or(1),
+                        file: path,
+                        pattern: p,
+                    });
+                }
+                SegmentFile::open(&path)?
+            }
             (None, Some(g)) => self.generate(h.span(), &key, g)?,
             _ => {
                 return Err(self.invalid(
@@ -465,12 +629,12 @@ impl Ctx<'_> {
                 "must be finite and positive",
             ));
         }
-        Ok(HairLayer {
+        let transform = self.transform(h.span(), &format!("{key}.transform"), &t.transform)?;
+        let tracks = self.transform_tracks(&key, h.span(), &t.animate)?;
+        let layer = HairLayer {
             name: t.name.clone().unwrap_or_else(|| format!("hair{i}")),
             file: Arc::new(file),
-            world_from_hair: self
-                .transform(h.span(), &format!("{key}.transform"), &t.transform)?
-                .matrix(),
+            world_from_hair: transform.matrix(),
             material: self.material(
                 h.span(),
                 &format!("{key}.material"),
@@ -479,7 +643,82 @@ impl Ctx<'_> {
             )?,
             use_file_colours: t.file_colours,
             radius_scale,
+        };
+        Ok((
+            layer,
+            HairAnim {
+                transform,
+                tracks,
+                file: sequence,
+            },
+        ))
+    }
+
+    /// A file name as a `{frame}` pattern, relative to the scene's folder.
+    fn file_pattern(
+        &self,
+        span: std::ops::Range<usize>,
+        key: &str,
+        text: &str,
+    ) -> Result<FileSequence, SceneError> {
+        let pattern = FramePattern::parse(text)
+            .map_err(|e| self.invalid(span.clone(), key, e.to_string()))?;
+        Ok(FileSequence {
+            pattern,
+            dir: self.dir.to_path_buf(),
+            line: self.line(span),
+            key: key.into(),
         })
+    }
+
+    /// The file a pattern names for the static scene (the animation's first frame).
+    fn first_path(&self, f: &FileSequence) -> PathBuf {
+        f.path(self.first_frame.unwrap_or(1))
+    }
+
+    /// Tracks and `{frame}` patterns need a frame range to check them against.
+    fn refuse_animation_without_range(&self, a: &AnimatedScene) -> Result<(), SceneError> {
+        let mut lines: Vec<(usize, String)> = Vec::new();
+        if let Some(l) = a.camera.line() {
+            lines.push((l, "camera.animate".into()));
+        }
+        for (i, l) in a.lights.iter().enumerate() {
+            let first = [&l.position, &l.direction, &l.intensity]
+                .into_iter()
+                .flatten()
+                .map(|t| t.line)
+                .min();
+            if let Some(line) = first {
+                lines.push((line, format!("light[{i}].animate")));
+            }
+        }
+        for (i, h) in a.hair.iter().enumerate() {
+            if let Some(l) = h.tracks.line() {
+                lines.push((l, format!("hair[{i}].animate")));
+            }
+            if let Some(f) = &h.file {
+                lines.push((f.line, f.key.clone()));
+            }
+        }
+        for (i, o) in a.objects.iter().enumerate() {
+            if let Some(l) = o.tracks.line() {
+                lines.push((l, format!("object[{i}].animate")));
+            }
+        }
+        if let Some(p) = &a.plate {
+            lines.push((p.line, p.key.clone()));
+        }
+        match lines.into_iter().min() {
+            None => Ok(()),
+            Some((line, key)) => Err(SceneError::Invalid {
+                path: self.path.into(),
+                line,
+                key,
+                what:
+                    "keys and `{frame}` patterns need an `[animation]` table with `start` and `end`"
+                        .into(),
+            }),
+        }
     }
 
     /// Generates a hair layer into memory from a `hairgen` preset and overrides.
@@ -509,11 +748,17 @@ impl Ctx<'_> {
         Ok(SegmentFile::from_bytes(bytes, &name)?)
     }
 
-    fn object(&self, i: usize, o: &Spanned<ObjectToml>) -> Result<Object, SceneError> {
+    fn object(
+        &self,
+        i: usize,
+        o: &Spanned<ObjectToml>,
+    ) -> Result<(Object, ObjectAnim), SceneError> {
         let t = o.get_ref();
         let key = format!("object[{i}]");
         let bad = |k: &str, what: &str| self.invalid(o.span(), &format!("{key}.{k}"), what);
-        let mut transform = self.transform(o.span(), &format!("{key}.transform"), &t.transform)?;
+        let transform = self.transform(o.span(), &format!("{key}.transform"), &t.transform)?;
+        let tracks = self.transform_tracks(&key, o.span(), &t.animate)?;
+        let mut sphere = None;
         let mesh = match t.kind {
             ObjectType::Sphere => {
                 let radius = t
@@ -523,10 +768,10 @@ impl Ctx<'_> {
                     return Err(bad("radius", "must be finite and positive"));
                 }
                 let center = DVec3::from(t.center.unwrap_or([0.0; 3]));
-                // The sphere's centre and radius become part of its transform so that
-                // the tessellation is done once, at unit size.
-                transform.translate += transform.rotate * (transform.scale * center);
-                transform.scale *= radius;
+                if !center.is_finite() {
+                    return Err(bad("center", "must be finite"));
+                }
+                sphere = Some((center, radius));
                 Mesh::sphere(1.0, 64)
             }
             ObjectType::Plane => {
@@ -552,16 +797,24 @@ impl Ctx<'_> {
                 Mesh::load_obj(&self.dir.join(f))?
             }
         };
-        Ok(Object {
+        let object = Object {
             name: t.name.clone().unwrap_or_else(|| format!("object{i}")),
             mesh: Arc::new(mesh),
-            world_from_object: transform.matrix(),
+            world_from_object: object_matrix(transform, sphere),
             material: self.material(
                 o.span(),
                 &format!("{key}.material"),
                 Material::SURFACE,
                 &t.material,
             )?,
-        })
+        };
+        Ok((
+            object,
+            ObjectAnim {
+                transform,
+                sphere,
+                tracks,
+            },
+        ))
     }
 }

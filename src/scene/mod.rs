@@ -2,13 +2,17 @@
 //!
 //! Input: a TOML scene file ([`file`] documents and parses it) or the embedded
 //! default scene. Output: a [`Scene`], fully validated and with its hair files
-//! open and its meshes loaded, so the renderer never fails on scene content.
+//! open and its meshes loaded, so the renderer never fails on scene content; for
+//! an animated file, an [`AnimatedScene`] ([`animated`], with the tracks of
+//! [`keys`]) that gives the `Scene` of each frame.
 //!
 //! Positions are f64 in world space; the renderer moves everything into render
 //! space (world translated so the camera sits at the origin) before it rounds to
 //! f32, so scenes far from the world origin render as precisely as scenes near it.
 
+pub mod animated;
 pub mod file;
+pub mod keys;
 
 use crate::camera::Camera;
 use crate::format::SegmentFile;
@@ -18,7 +22,9 @@ use glam::{DMat4, DQuat, DVec3, Vec3};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-pub use file::{SceneError, load, parse};
+pub use animated::{AnimatedScene, load_sequence};
+pub use file::{SceneError, load, parse, parse_sequence};
+pub use keys::Animation;
 
 /// Everything one frame is rendered from.
 #[derive(Clone)]

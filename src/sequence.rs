@@ -1,0 +1,535 @@
+//! The frame loop: a range of frames of a scene rendered to numbered files.
+//!
+//! Input: a [`SequenceJob`] — an [`AnimatedScene`], the frames, output patterns
+//! and what to do on resume and failure. Output: one EXR (and optional PNG) per
+//! frame, a JSON-lines log, progress on the terminal, and a [`SequenceReport`].
+//!
+//! Order of work: every frame the job asks for is checked before the first is
+//! rendered (frame in range, values valid, per-frame files present, outputs
+//! distinct), so a bad scene fails at once, naming its line or the missing file;
+//! then stale temporaries of the job's outputs are removed (a killed run leaves
+//! them); then frame by frame: scene, fingerprint, resume check, render, write.
+//!
+//! Invariants:
+//! - *Frames are independent.* A frame's pixels depend on the scene file, the
+//!   files it names and the frame number, never on the frames rendered before it
+//!   (shadow reuse gives bit-identical buffers, see [`crate::reuse`]), so ranges
+//!   split across machines give the same files, byte for byte, as one run.
+//! - *Files appear whole.* Each file is written under a temporary name and renamed
+//!   when complete; the PNG is written before the EXR, so an EXR under its final
+//!   name means its frame is done.
+//! - *Resume trusts only what it checks.* A frame is skipped only if its EXR reads
+//!   back whole, carries the fingerprint of this frame's inputs
+//!   ([`crate::fingerprint`]), and its PNG (when asked for) decodes.
+//! - The EXR header carries exactly one extra attribute: the exr crate writes
+//!   extra attributes in hash-map order, so two would make the bytes differ from
+//!   run to run.
+//!
+//! Cost: per frame, the render, plus a fingerprint (hair headers and chunk tables)
+//! and, on resume, one read of the existing EXR.
+
+use crate::animation::FramePattern;
+use crate::fingerprint::{self, Fingerprinter, FrameOptions};
+use crate::render::{RenderSettings, RenderStats};
+use crate::reuse::FrameCache;
+use crate::scene::{AnimatedScene, Scene, SceneError};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How progress is shown.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Progress {
+    /// A bar when stdout is a terminal, lines otherwise.
+    Auto,
+    Bar,
+    /// One line per frame on stdout.
+    Lines,
+    /// Nothing but failures (on stderr).
+    Quiet,
+}
+
+/// A sequence to render.
+pub struct SequenceJob {
+    pub scene: AnimatedScene,
+    pub frames: Vec<u32>,
+    pub output: FramePattern,
+    pub png: Option<FramePattern>,
+    /// A plate per frame (or one plate) to composite onto, overriding the scene's.
+    pub plate: Option<FramePattern>,
+    /// A folder per frame for the shadow buffers.
+    pub shadow_maps: Option<FramePattern>,
+    /// Everything but the plate and shadow-map folder, which are per frame.
+    pub settings: RenderSettings,
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub half: bool,
+    pub resume: bool,
+    pub keep_going: bool,
+    /// Reuse shadow buffers across frames (off: rebuild the same buffers every frame).
+    pub reuse: bool,
+    /// Append one JSON object per frame here.
+    pub log: Option<PathBuf>,
+    pub progress: Progress,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SequenceReport {
+    pub rendered: Vec<u32>,
+    pub skipped: Vec<u32>,
+    pub failed: Vec<(u32, String)>,
+    /// Frames not attempted because an earlier one failed (without `keep_going`).
+    pub not_attempted: Vec<u32>,
+    pub seconds: f64,
+}
+
+impl SequenceReport {
+    /// Whether every frame was rendered or found current.
+    pub fn success(&self) -> bool {
+        self.failed.is_empty() && self.not_attempted.is_empty()
+    }
+}
+
+/// A problem found before any frame was rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum SequenceError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    #[error("{0}")]
+    Job(String),
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// How one frame ended.
+enum Outcome {
+    Rendered {
+        stats: Box<RenderStats>,
+        seconds: f64,
+        fingerprint: String,
+    },
+    Skipped {
+        fingerprint: String,
+    },
+}
+
+/// Renders the job's frames; per-frame failures are in the report, problems
+/// found up front are the error.
+pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
+    let start = Instant::now();
+    check(job)?;
+    let mut log = match &job.log {
+        None => None,
+        Some(path) => Some(open_log(path)?),
+    };
+    prepare_outputs(job)?;
+    let display = Display::new(job.progress, job.frames.len());
+    let mut cache = FrameCache::new(job.reuse);
+    let mut fingerprints = Fingerprinter::default();
+    let mut report = SequenceReport::default();
+    for (index, &frame) in job.frames.iter().enumerate() {
+        let t = Instant::now();
+        let result = render_frame(job, frame, &mut cache, &mut fingerprints, &mut |stage| {
+            display.stage(frame, stage)
+        });
+        let output = job.output.path(frame);
+        let mut line = serde_json::json!({
+            "frame": frame,
+            "output": output,
+            "seconds": t.elapsed().as_secs_f64(),
+        });
+        match result {
+            Ok(Outcome::Rendered {
+                stats,
+                seconds,
+                fingerprint,
+            }) => {
+                display.done(
+                    index,
+                    frame,
+                    &format!(
+                        "rendered {} in {seconds:.3} s{}",
+                        output.display(),
+                        reuse_note(&stats)
+                    ),
+                );
+                line["status"] = "rendered".into();
+                line["fingerprint"] = fingerprint.into();
+                line["reused"] = serde_json::json!({
+                    "shadow_maps": stats.shadow_maps_reused,
+                    "static_hair_layers": static_layers(&job.scene),
+                });
+                line["files_read"] = serde_json::json!(job.scene.files_at(frame));
+                line["stats"] = serde_json::to_value(&*stats).unwrap_or_default();
+                report.rendered.push(frame);
+            }
+            Ok(Outcome::Skipped { fingerprint }) => {
+                display.done(
+                    index,
+                    frame,
+                    &format!("skipped, {} is current", output.display()),
+                );
+                line["status"] = "skipped".into();
+                line["fingerprint"] = fingerprint.into();
+                report.skipped.push(frame);
+            }
+            Err(e) => {
+                display.failed(index, frame, &e);
+                line["status"] = "failed".into();
+                line["error"] = e.clone().into();
+                report.failed.push((frame, e));
+            }
+        }
+        if let Some(log) = &mut log {
+            write_log(log, job, &line)?;
+        }
+        if !report.failed.is_empty() && !job.keep_going {
+            report.not_attempted = job.frames[index + 1..].to_vec();
+            break;
+        }
+    }
+    report.seconds = start.elapsed().as_secs_f64();
+    display.finish(&report);
+    if let Some(log) = &mut log {
+        let summary = serde_json::json!({
+            "summary": true,
+            "frames": job.frames.len(),
+            "rendered": report.rendered.len(),
+            "skipped": report.skipped.len(),
+            "failed": report.failed.iter().map(|(f, e)| serde_json::json!({"frame": f, "error": e})).collect::<Vec<_>>(),
+            "not_attempted": report.not_attempted,
+            "success": report.success(),
+            "seconds": report.seconds,
+        });
+        write_log(log, job, &summary)?;
+    }
+    Ok(report)
+}
+
+fn reuse_note(stats: &RenderStats) -> String {
+    match stats.shadow_maps_reused {
+        0 => String::new(),
+        n => format!(
+            ", {n} shadow buffer{} reused",
+            if n == 1 { "" } else { "s" }
+        ),
+    }
+}
+
+fn static_layers(scene: &AnimatedScene) -> usize {
+    (0..scene.base().hair.len())
+        .filter(|&i| scene.hair_is_static(i))
+        .count()
+}
+
+/// Everything that can be known before the first frame.
+fn check(job: &SequenceJob) -> Result<(), SequenceError> {
+    if job.frames.is_empty() {
+        return Err(SequenceError::Job("no frames to render".into()));
+    }
+    let several = job.frames.len() > 1;
+    for (flag, p) in [
+        ("-o", Some(&job.output)),
+        ("--png", job.png.as_ref()),
+        ("--shadow-maps", job.shadow_maps.as_ref()),
+    ] {
+        if let Some(p) = p
+            && several
+            && !p.has_frame()
+        {
+            return Err(SequenceError::Job(format!(
+                "{flag} `{p}` names one file for {} frames: put `{{frame}}` (e.g. `{{frame:04}}`) in it",
+                job.frames.len()
+            )));
+        }
+    }
+    let distinct: BTreeSet<&u32> = job.frames.iter().collect();
+    if distinct.len() != job.frames.len() {
+        return Err(SequenceError::Job("a frame is listed twice".into()));
+    }
+    job.scene.check_frames(job.frames.iter().copied())?;
+    if let Some(p) = &job.plate {
+        for &f in &job.frames {
+            if !p.path(f).is_file() {
+                return Err(SequenceError::Job(format!(
+                    "--plate: frame {f}: no file {} (from the pattern `{p}`)",
+                    p.path(f).display()
+                )));
+            }
+        }
+    }
+    let mut camera = job.scene.base().camera.clone();
+    camera.width = job.width.unwrap_or(camera.width);
+    camera.height = job.height.unwrap_or(camera.height);
+    camera
+        .validate()
+        .map_err(|e| SequenceError::Job(format!("--width/--height: {e}")))?;
+    Ok(())
+}
+
+/// Creates the output folders and removes temporaries a killed run left for
+/// this job's frames (only those: another job may be writing its own).
+fn prepare_outputs(job: &SequenceJob) -> Result<(), SequenceError> {
+    let mut names: BTreeMap<PathBuf, BTreeSet<std::ffi::OsString>> = BTreeMap::new();
+    for &f in &job.frames {
+        for p in [Some(&job.output), job.png.as_ref()].into_iter().flatten() {
+            let path = p.path(f);
+            let dir = match path.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+                _ => PathBuf::from("."),
+            };
+            if let Some(name) = path.file_name() {
+                names.entry(dir).or_default().insert(name.to_os_string());
+            }
+        }
+    }
+    for (dir, outputs) in names {
+        std::fs::create_dir_all(&dir).map_err(|source| SequenceError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        let io = |source| SequenceError::Io {
+            path: dir.clone(),
+            source,
+        };
+        for entry in std::fs::read_dir(&dir).map_err(io)? {
+            let entry = entry.map_err(io)?;
+            let name = entry.file_name();
+            let Some((stem, pid)) = name.to_str().and_then(|n| n.rsplit_once(".tmp-")) else {
+                continue;
+            };
+            if !pid.is_empty()
+                && pid.bytes().all(|b| b.is_ascii_digit())
+                && outputs.contains(std::ffi::OsStr::new(stem))
+            {
+                // A file that is already gone (another cleaner) is not an error.
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+    Ok(())
+}
+
+fn render_frame(
+    job: &SequenceJob,
+    frame: u32,
+    cache: &mut FrameCache,
+    fingerprints: &mut Fingerprinter,
+    stage: &mut dyn FnMut(&str),
+) -> Result<Outcome, String> {
+    stage("loading");
+    let mut scene: Scene = job.scene.scene_at(frame).map_err(|e| e.to_string())?;
+    scene.camera.width = job.width.unwrap_or(scene.camera.width);
+    scene.camera.height = job.height.unwrap_or(scene.camera.height);
+    let mut settings = job.settings.clone();
+    settings.plate = job.plate.as_ref().map(|p| p.path(frame));
+    settings.shadow_maps = job.shadow_maps.as_ref().map(|p| p.path(frame));
+    let plate = settings.plate.clone().or_else(|| scene.plate.clone());
+    let options = FrameOptions {
+        compositing: settings.compositing,
+        half: job.half,
+    };
+    let fingerprint = fingerprints
+        .frame(&scene, plate.as_deref(), &options)
+        .map_err(|e| {
+            format!(
+                "{}: {e}",
+                plate.as_deref().unwrap_or(Path::new("?")).display()
+            )
+        })?;
+    let fingerprint = fingerprint::to_text(fingerprint);
+    let exr = job.output.path(frame);
+    let png = job.png.as_ref().map(|p| p.path(frame));
+    if job.resume {
+        stage("checking");
+        if is_current(&exr, png.as_deref(), &fingerprint).is_ok() {
+            return Ok(Outcome::Skipped { fingerprint });
+        }
+    }
+    stage("rendering");
+    let t = Instant::now();
+    let (image, mut stats) =
+        crate::render::render_with_cache(&scene, &settings, cache).map_err(|e| e.to_string())?;
+    stage("writing");
+    let w = Instant::now();
+    if let Some(png) = &png {
+        crate::output::write_png(&image, png).map_err(|e| e.to_string())?;
+    }
+    crate::output::write_exr(
+        &image,
+        &exr,
+        job.half,
+        &[(fingerprint::ATTRIBUTE, fingerprint.clone())],
+    )
+    .map_err(|e| e.to_string())?;
+    stats.seconds.write = w.elapsed().as_secs_f64();
+    Ok(Outcome::Rendered {
+        stats: Box::new(stats),
+        seconds: t.elapsed().as_secs_f64(),
+        fingerprint,
+    })
+}
+
+/// Whether the frame on disk is whole and made from the same inputs; the error
+/// says why not.
+pub fn is_current(exr: &Path, png: Option<&Path>, fingerprint: &str) -> Result<(), String> {
+    if !exr.is_file() {
+        return Err("no file".into());
+    }
+    let meta = exr::meta::MetaData::read_from_file(exr, false).map_err(|e| e.to_string())?;
+    let found = meta
+        .headers
+        .first()
+        .and_then(|h| {
+            h.own_attributes
+                .other
+                .get(&exr::prelude::Text::from(fingerprint::ATTRIBUTE))
+        })
+        .and_then(|v| match v {
+            exr::prelude::AttributeValue::Text(t) => Some(t.to_string()),
+            _ => None,
+        });
+    if found.as_deref() != Some(fingerprint) {
+        return Err(format!("fingerprint {found:?} is not {fingerprint}"));
+    }
+    use exr::prelude::{ReadChannels, ReadLayers};
+    exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .all_layers()
+        .all_attributes()
+        .from_file(exr)
+        .map_err(|e| e.to_string())?;
+    if let Some(png) = png {
+        let file = std::fs::File::open(png).map_err(|e| e.to_string())?;
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .map_err(|e| e.to_string())?;
+        let mut buf = vec![0; reader.output_buffer_size().ok_or("PNG too large")?];
+        reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+fn open_log(path: &Path) -> Result<std::fs::File, SequenceError> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| SequenceError::Io {
+            path: dir.into(),
+            source,
+        })?;
+    }
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)
+        .map_err(|source| SequenceError::Io {
+            path: path.into(),
+            source,
+        })
+}
+
+/// Appends one line, whole, so a killed run leaves complete lines behind.
+fn write_log(
+    log: &mut std::fs::File,
+    job: &SequenceJob,
+    value: &serde_json::Value,
+) -> Result<(), SequenceError> {
+    let mut line = value.to_string();
+    line.push('\n');
+    log.write_all(line.as_bytes())
+        .map_err(|source| SequenceError::Io {
+            path: job.log.clone().unwrap_or_default(),
+            source,
+        })
+}
+
+/// The terminal side: a bar, lines, or silence.
+struct Display {
+    bar: Option<indicatif::ProgressBar>,
+    lines: bool,
+    total: usize,
+}
+
+impl Display {
+    fn new(progress: Progress, total: usize) -> Display {
+        use std::io::IsTerminal;
+        let progress = match progress {
+            Progress::Auto if std::io::stdout().is_terminal() => Progress::Bar,
+            Progress::Auto => Progress::Lines,
+            p => p,
+        };
+        let bar = (progress == Progress::Bar).then(|| {
+            let bar = indicatif::ProgressBar::with_draw_target(
+                Some(total as u64),
+                indicatif::ProgressDrawTarget::stdout(),
+            );
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{wide_bar}] {pos}/{len} frames · {msg} · ETA {eta}",
+            ) {
+                bar.set_style(style.progress_chars("=> "));
+            }
+            bar
+        });
+        Display {
+            bar,
+            lines: progress == Progress::Lines,
+            total,
+        }
+    }
+
+    fn stage(&self, frame: u32, stage: &str) {
+        if let Some(bar) = &self.bar {
+            bar.set_message(format!("frame {frame}: {stage}"));
+        }
+    }
+
+    fn done(&self, index: usize, frame: u32, what: &str) {
+        if let Some(bar) = &self.bar {
+            bar.inc(1);
+        }
+        if self.lines {
+            println!("frame {frame} ({}/{}): {what}", index + 1, self.total);
+        }
+    }
+
+    fn failed(&self, index: usize, frame: u32, error: &str) {
+        let text = format!(
+            "frame {frame} ({}/{}): FAILED: {error}",
+            index + 1,
+            self.total
+        );
+        match &self.bar {
+            Some(bar) => {
+                bar.suspend(|| eprintln!("{text}"));
+                bar.inc(1);
+            }
+            None => eprintln!("{text}"),
+        }
+    }
+
+    fn finish(&self, report: &SequenceReport) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+        if self.bar.is_some() || self.lines {
+            println!(
+                "{} rendered, {} skipped (current), {} failed{} in {:.1} s",
+                report.rendered.len(),
+                report.skipped.len(),
+                report.failed.len(),
+                if report.not_attempted.is_empty() {
+                    String::new()
+                } else {
+                    format!(", {} not attempted", report.not_attempted.len())
+                },
+                report.seconds
+            );
+        }
+    }
+}
