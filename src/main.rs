@@ -102,14 +102,6 @@ struct RenderJob {
     half: bool,
 }
 
-fn load_scene(path: Option<&PathBuf>) -> Result<Scene, String> {
-    match path {
-        Some(p) => scene::load(p),
-        None => scene::file::default_scene(),
-    }
-    .map_err(|e| e.to_string())
-}
-
 fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
     match path {
         Some(p) => scene::load_sequence(p),
@@ -287,7 +279,16 @@ fn run_render(job: RenderJob) -> Result<RenderStats, String> {
 }
 
 fn info(path: Option<&PathBuf>) -> Result<(), String> {
-    let scene = load_scene(path)?;
+    let animated = load_sequence(path)?;
+    if let Some(a) = animated.animation() {
+        println!(
+            "animation: frames {}-{} at {} fps (values below: frame {})",
+            a.start, a.end, a.fps, a.start
+        );
+    }
+    let scene = animated
+        .scene_at(animated.first_frame())
+        .map_err(|e| e.to_string())?;
     let c = &scene.camera;
     println!("scene: {}", scene.source.display());
     println!(

@@ -6,10 +6,9 @@
 //! line of their table. Paths are relative to the scene file's folder. The README
 //! holds a full example; `default_scene.toml` beside this file is another.
 
-use super::animated::{AnimatedScene, FileSequence, HairAnim, ObjectAnim, object_matrix};
+use super::animated::{AnimatedScene, HairAnim, ObjectAnim, object_matrix};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
 use super::{HairLayer, Light, LightKind, Object, Scene, ShadowSettings, Transform};
-use crate::animation::FramePattern;
 use crate::camera::Camera;
 use crate::format::{FormatError, SegmentFile, WriterOptions};
 use crate::mesh::{Mesh, MeshError};
@@ -344,11 +343,11 @@ pub fn default_sequence() -> Result<AnimatedScene, SceneError> {
 
 pub(super) struct Ctx<'a> {
     text: &'a str,
-    path: &'a Path,
-    dir: &'a Path,
+    pub(super) path: &'a Path,
+    pub(super) dir: &'a Path,
     /// The animation's first frame: the frame whose files a `{frame}` pattern opens
     /// for the static scene.
-    first_frame: Option<u32>,
+    pub(super) first_frame: Option<u32>,
 }
 
 impl Ctx<'_> {
@@ -652,73 +651,6 @@ impl Ctx<'_> {
                 file: sequence,
             },
         ))
-    }
-
-    /// A file name as a `{frame}` pattern, relative to the scene's folder.
-    fn file_pattern(
-        &self,
-        span: std::ops::Range<usize>,
-        key: &str,
-        text: &str,
-    ) -> Result<FileSequence, SceneError> {
-        let pattern = FramePattern::parse(text)
-            .map_err(|e| self.invalid(span.clone(), key, e.to_string()))?;
-        Ok(FileSequence {
-            pattern,
-            dir: self.dir.to_path_buf(),
-            line: self.line(span),
-            key: key.into(),
-        })
-    }
-
-    /// The file a pattern names for the static scene (the animation's first frame).
-    fn first_path(&self, f: &FileSequence) -> PathBuf {
-        f.path(self.first_frame.unwrap_or(1))
-    }
-
-    /// Tracks and `{frame}` patterns need a frame range to check them against.
-    fn refuse_animation_without_range(&self, a: &AnimatedScene) -> Result<(), SceneError> {
-        let mut lines: Vec<(usize, String)> = Vec::new();
-        if let Some(l) = a.camera.line() {
-            lines.push((l, "camera.animate".into()));
-        }
-        for (i, l) in a.lights.iter().enumerate() {
-            let first = [&l.position, &l.direction, &l.intensity]
-                .into_iter()
-                .flatten()
-                .map(|t| t.line)
-                .min();
-            if let Some(line) = first {
-                lines.push((line, format!("light[{i}].animate")));
-            }
-        }
-        for (i, h) in a.hair.iter().enumerate() {
-            if let Some(l) = h.tracks.line() {
-                lines.push((l, format!("hair[{i}].animate")));
-            }
-            if let Some(f) = &h.file {
-                lines.push((f.line, f.key.clone()));
-            }
-        }
-        for (i, o) in a.objects.iter().enumerate() {
-            if let Some(l) = o.tracks.line() {
-                lines.push((l, format!("object[{i}].animate")));
-            }
-        }
-        if let Some(p) = &a.plate {
-            lines.push((p.line, p.key.clone()));
-        }
-        match lines.into_iter().min() {
-            None => Ok(()),
-            Some((line, key)) => Err(SceneError::Invalid {
-                path: self.path.into(),
-                line,
-                key,
-                what:
-                    "keys and `{frame}` patterns need an `[animation]` table with `start` and `end`"
-                        .into(),
-            }),
-        }
     }
 
     /// Generates a hair layer into memory from a `hairgen` preset and overrides.

@@ -10,12 +10,15 @@
 //! their line; a key frame out of order, a NaN or infinite value, a frame number
 //! out of range are errors naming the key's line.
 
+use super::animated::{AnimatedScene, FileSequence};
 use super::file::{Ctx, ScaleToml};
 use super::{SceneError, Transform};
+use crate::animation::FramePattern;
 use crate::animation::track::align_hemispheres;
 use crate::animation::{Animatable, Interpolation, Key, MAX_FRAME, Track, TrackError};
 use glam::{DQuat, DVec3};
 use serde::Deserialize;
+use std::path::PathBuf;
 use toml::Spanned;
 
 /// `[animation]`: the frames the scene is animated over.
@@ -195,6 +198,76 @@ pub(super) fn first_value<V: Clone>(t: &TrackOf<V>) -> Option<V> {
 }
 
 impl Ctx<'_> {
+    /// A file name as a `{frame}` pattern, relative to the scene's folder.
+    pub(super) fn file_pattern(
+        &self,
+        span: std::ops::Range<usize>,
+        key: &str,
+        text: &str,
+    ) -> Result<FileSequence, SceneError> {
+        let pattern = FramePattern::parse(text)
+            .map_err(|e| self.invalid(span.clone(), key, e.to_string()))?;
+        Ok(FileSequence {
+            pattern,
+            dir: self.dir.to_path_buf(),
+            line: self.line(span),
+            key: key.into(),
+        })
+    }
+
+    /// The file a pattern names for the static scene (the animation's first frame).
+    pub(super) fn first_path(&self, f: &FileSequence) -> PathBuf {
+        f.path(self.first_frame.unwrap_or(1))
+    }
+
+    /// Tracks and `{frame}` patterns need a frame range to check them against.
+    pub(super) fn refuse_animation_without_range(
+        &self,
+        a: &AnimatedScene,
+    ) -> Result<(), SceneError> {
+        let mut lines: Vec<(usize, String)> = Vec::new();
+        if let Some(l) = a.camera.line() {
+            lines.push((l, "camera.animate".into()));
+        }
+        for (i, l) in a.lights.iter().enumerate() {
+            let first = [&l.position, &l.direction, &l.intensity]
+                .into_iter()
+                .flatten()
+                .map(|t| t.line)
+                .min();
+            if let Some(line) = first {
+                lines.push((line, format!("light[{i}].animate")));
+            }
+        }
+        for (i, h) in a.hair.iter().enumerate() {
+            if let Some(l) = h.tracks.line() {
+                lines.push((l, format!("hair[{i}].animate")));
+            }
+            if let Some(f) = &h.file {
+                lines.push((f.line, f.key.clone()));
+            }
+        }
+        for (i, o) in a.objects.iter().enumerate() {
+            if let Some(l) = o.tracks.line() {
+                lines.push((l, format!("object[{i}].animate")));
+            }
+        }
+        if let Some(p) = &a.plate {
+            lines.push((p.line, p.key.clone()));
+        }
+        match lines.into_iter().min() {
+            None => Ok(()),
+            Some((line, key)) => Err(SceneError::Invalid {
+                path: self.path.into(),
+                line,
+                key,
+                what:
+                    "keys and `{frame}` patterns need an `[animation]` table with `start` and `end`"
+                        .into(),
+            }),
+        }
+    }
+
     pub(super) fn animation(&self, a: &Spanned<AnimationToml>) -> Result<Animation, SceneError> {
         let t = a.get_ref();
         let bad =
