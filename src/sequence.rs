@@ -474,6 +474,8 @@ impl Display {
             ) {
                 bar.set_style(style.progress_chars("=> "));
             }
+            // Frames take seconds: keep the clock and the ETA moving between them.
+            bar.enable_steady_tick(std::time::Duration::from_millis(500));
             bar
         });
         Display {

@@ -25,8 +25,7 @@ const CAMERA: &str = "[camera]\norigin = [0.0, 0.0, 1.0]\ntarget = [0.0, 0.0, 0.
 #[test]
 fn tracks_in_the_scene_file_give_each_frame_its_values() {
     let dir = tempfile::tempdir().unwrap();
-    let text = format!(
-        r#"[animation]
+    let text = r#"[animation]
 start = 1
 end = 10
 fps = 25
@@ -35,15 +34,15 @@ fps = 25
 target = [0.0, 0.0, 0.0]
 width = 32
 height = 32
-animate.origin = {{ keys = [{{ frame = 1, value = [0.0, 0.0, 1.0] }}, {{ frame = 9, value = [0.0, 0.0, 3.0] }}] }}
-animate.fov_y_deg = {{ interpolation = "step", keys = [{{ frame = 1, value = 40.0 }}, {{ frame = 5, value = 20.0 }}] }}
+animate.origin = { keys = [{ frame = 1, value = [0.0, 0.0, 1.0] }, { frame = 9, value = [0.0, 0.0, 3.0] }] }
+animate.fov_y_deg = { interpolation = "step", keys = [{ frame = 1, value = 40.0 }, { frame = 5, value = 20.0 }] }
 
 [[light]]
 type = "directional"
 direction = [0.0, -1.0, 0.0]
 intensity = [1.0, 1.0, 1.0]
 [light.animate.direction]
-keys = [{{ frame = 1, value = [0.0, -2.0, 0.0] }}, {{ frame = 3, value = [-2.0, 0.0, 0.0] }}]
+keys = [{ frame = 1, value = [0.0, -2.0, 0.0] }, { frame = 3, value = [-2.0, 0.0, 0.0] }]
 
 [[object]]
 type = "sphere"
@@ -51,12 +50,11 @@ radius = 0.5
 center = [0.0, 1.0, 0.0]
 [object.animate.rotate]
 interpolation = "smooth"
-keys = [{{ frame = 1, value = [0.0, 0.0, 0.0, 1.0] }}, {{ frame = 5, value = [0.0, 0.7071067811865476, 0.0, 0.7071067811865476] }}]
+keys = [{ frame = 1, value = [0.0, 0.0, 0.0, 1.0] }, { frame = 5, value = [0.0, 0.7071067811865476, 0.0, 0.7071067811865476] }]
 [object.animate]
-translate = {{ keys = [{{ frame = 5, value = [1.0, 0.0, 0.0] }}] }}
-"#
-    );
-    let a = animated(dir.path(), &text);
+translate = { keys = [{ frame = 5, value = [1.0, 0.0, 0.0] }] }
+"#;
+    let a = animated(dir.path(), text);
     assert_eq!(a.frame_range().map(|r| (r.start, r.end)), Some((1, 10)));
     assert_eq!(a.animation().unwrap().fps, 25.0);
     let s5 = a.scene_at(5).unwrap();
@@ -86,7 +84,7 @@ translate = {{ keys = [{{ frame = 5, value = [1.0, 0.0, 0.0] }}] }}
     let q = DQuat::from_axis_angle(DVec3::Y, 45f64.to_radians());
     assert!((x - q * DVec3::X).length() < 1e-9, "{x}");
     // scene::parse gives the first frame of an animated file.
-    let first = hairblend::scene::parse(&text, &dir.path().join("scene.toml")).unwrap();
+    let first = hairblend::scene::parse(text, &dir.path().join("scene.toml")).unwrap();
     assert_eq!(first.camera.origin, DVec3::new(0.0, 0.0, 1.0));
 }
 

@@ -85,7 +85,7 @@ fn write_scene(dir: &Path, text: &str) -> PathBuf {
 }
 
 fn render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    let o = hairblend()
+    hairblend()
         .arg("render")
         .arg(scene)
         .arg("-o")
@@ -93,8 +93,7 @@ fn render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
         .args(["--threads", "2"])
         .args(extra)
         .output()
-        .unwrap();
-    o
+        .unwrap()
 }
 
 fn files_in(dir: &Path) -> Vec<String> {

@@ -15,6 +15,13 @@
 //! Cost: `scene_at` clones the static scene (reference-counted hair and meshes)
 //! and maps one file per hair layer with a `{frame}` pattern (header and chunk
 //! table checked, no payload read).
+//!
+//! ```no_run
+//! let shot = hairblend::scene::load_sequence("shot.toml".as_ref())?;
+//! shot.check_frames(1..=48)?; // every frame's values and files, before any work
+//! let scene = shot.scene_at(12)?;
+//! # Ok::<(), hairblend::scene::SceneError>(())
+//! ```
 
 use super::keys::{Animation, CameraTracks, LightTracks, TransformTracks};
 use super::{LightKind, Scene, SceneError, Transform};
