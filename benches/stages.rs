@@ -18,7 +18,8 @@ use std::sync::Mutex;
 
 fn scene() -> Scene {
     let mut scene = hairblend::scene::file::default_scene().expect("the default scene loads");
-    let text = hairblend::scene::file::DEFAULT_SCENE.replace("{ preset = \"default\" }", "{ preset = \"default\", strands = 20000 }");
+    let text = hairblend::scene::file::DEFAULT_SCENE
+        .replace("{ preset = \"default\" }", "{ preset = \"default\", strands = 20000 }");
     scene.hair = hairblend::scene::parse(&text, "bench.toml".as_ref()).expect("scene parses").hair;
     scene.camera.width = 512;
     scene.camera.height = 512;
@@ -36,7 +37,8 @@ fn bench(c: &mut Criterion) {
     let visible = visible_bounds(&setup, &states);
     let objects = visible_objects(&setup, Some(&depths));
     let settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
-    let shadows = hairblend::shadow::build(&setup, &settings, &visible, &objects, true, &mut Default::default()).unwrap();
+    let shadows =
+        hairblend::shadow::build(&setup, &settings, &visible, &objects, true, &mut Default::default()).unwrap();
     let plate = hairblend::plate::render(&setup, &shadows);
     let input = ProjectInput {
         setup: &setup,
@@ -72,7 +74,9 @@ fn bench(c: &mut Criterion) {
     });
     g.throughput(Throughput::Elements(segments * scene.lights.len() as u64));
     g.bench_function("shadow pass", |b| {
-        b.iter(|| hairblend::shadow::build(&setup, &settings, &visible, &objects, true, &mut Default::default()).unwrap())
+        b.iter(|| {
+            hairblend::shadow::build(&setup, &settings, &visible, &objects, true, &mut Default::default()).unwrap()
+        })
     });
     g.throughput(Throughput::Elements(512 * 512));
     g.bench_function("scene pass", |b| b.iter(|| black_box(hairblend::plate::render(&setup, &shadows))));
@@ -80,7 +84,11 @@ fn bench(c: &mut Criterion) {
     g.bench_function("project and shade", |b| b.iter(|| black_box(collect())));
     g.throughput(Throughput::Elements(records.len() as u64));
     g.bench_function("bin and sort", |b| {
-        b.iter_batched(|| records.clone(), |mut r| hairblend::sort::sort_in_place(&mut r, tiles.count()), criterion::BatchSize::LargeInput)
+        b.iter_batched(
+            || records.clone(),
+            |mut r| hairblend::sort::sort_in_place(&mut r, tiles.count()),
+            criterion::BatchSize::LargeInput,
+        )
     });
     let starts = hairblend::sort::sort_in_place(&mut records, tiles.count());
     let mode = BlendMode { compositing: Compositing::Over, skip_opaque_tiles: true };

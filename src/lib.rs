@@ -16,6 +16,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod animation;
 pub mod bench;
 pub mod blend;
 pub mod camera;
@@ -24,6 +25,7 @@ pub mod coverage;
 pub mod cull;
 pub mod error;
 pub mod export;
+pub mod fingerprint;
 pub mod format;
 pub mod geom;
 pub mod hairgen;
@@ -41,7 +43,9 @@ pub mod raster;
 pub mod record;
 pub mod reference;
 pub mod render;
+pub mod reuse;
 pub mod scene;
+pub mod sequence;
 pub mod setup;
 pub mod shading;
 pub mod shadow;

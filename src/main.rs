@@ -1,10 +1,11 @@
-//! The `hairblend` command: render a scene, or describe it.
+//! The `hairblend` command: render a scene (a still or a sequence), or describe it.
+
+mod cli;
 
 use clap::{Parser, Subcommand};
-use hairblend::blend::Compositing;
-use hairblend::project::Skips;
-use hairblend::render::{RenderSettings, RenderStats};
-use hairblend::scene::{self, Scene};
+use cli::{RenderArgs, RenderJob};
+use hairblend::render::RenderStats;
+use hairblend::scene::{self, AnimatedScene};
 use hairblend::write::{ExrStream, FrameSink, PngStream, Tee};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -16,6 +17,8 @@ struct Cli {
     command: Command,
 }
 
+// Parsed once per run: the size of the render variant does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand)]
 enum Command {
     /// Render a scene (or the embedded default scene) to an EXR.
@@ -27,177 +30,30 @@ enum Command {
     },
 }
 
-#[derive(clap::Args)]
-struct RenderArgs {
-    /// The scene file (TOML); the embedded default scene without one.
-    scene: Option<PathBuf>,
-    /// The EXR to write.
-    #[arg(short, long)]
-    output: PathBuf,
-    /// Also write an sRGB PNG preview here.
-    #[arg(long)]
-    png: Option<PathBuf>,
-    /// Write render statistics as JSON here.
-    #[arg(long)]
-    stats: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Override the camera's image width (and height, with --height).
-    #[arg(long)]
-    width: Option<u32>,
-    #[arg(long)]
-    height: Option<u32>,
-    /// Write colour and alpha as half floats (depth stays float).
-    #[arg(long)]
-    half: bool,
-    /// Tile side in pixels.
-    #[arg(long, default_value_t = 32)]
-    tile_size: u32,
-    /// Composite onto this EXR (RGBA + a depth channel) instead of the scene's objects.
-    #[arg(long)]
-    plate: Option<PathBuf>,
-    /// Composite front to back with *under* (stops per pixel once opaque) instead of *over*.
-    #[arg(long)]
-    under: bool,
-    /// With --under: alpha at which a pixel counts as opaque (1 = exact).
-    #[arg(long, default_value_t = 1.0)]
-    opaque_at: f32,
-    /// Write each light's composite shadow buffer as an EXR depth map into this folder.
-    #[arg(long)]
-    shadow_maps: Option<PathBuf>,
-    /// Memory for everything that grows with the hair, e.g. 256MiB (default: a quarter of RAM, at most 1 GiB).
-    #[arg(long, value_parser = hairblend::memory::parse_size)]
-    mem_budget: Option<u64>,
-    /// Where sort spills go (default: the system temporary folder).
-    #[arg(long)]
-    tmp_dir: Option<PathBuf>,
-    /// Turn every exact skip off (the image stays the same; for checking and timing).
-    #[arg(long)]
-    no_skip: bool,
-    /// Read chunks outside the camera frustum or hidden behind the scene anyway.
-    #[arg(long)]
-    no_chunk_cull: bool,
-    /// Draw every chunk into every shadow buffer.
-    #[arg(long)]
-    no_shadow_cull: bool,
-    /// Keep records that the scene hides in their tile.
-    #[arg(long)]
-    no_depth_cull: bool,
-    /// With --under, rasterize records of tiles that are already opaque.
-    #[arg(long)]
-    no_opaque_skip: bool,
-    /// Level of detail: where hair piles up, keep about this many layers of
-    /// coverage per pixel (a deterministic fraction of the strands, widened).
-    #[arg(long)]
-    lod: Option<f32>,
-    /// Fail rather than spill more than this many bytes, e.g. 10G.
-    #[arg(long, value_parser = hairblend::memory::parse_size)]
-    spill_limit: Option<u64>,
-    /// Render the slow, exact reference instead: supersampled ray tracing of the hair
-    /// as round tubes, with shadow rays.
-    #[arg(long)]
-    reference: bool,
-    /// With --reference: samples per pixel.
-    #[arg(long, default_value_t = 64)]
-    spp: u32,
-    /// With --reference: radius of each point light as a disc (scene units; for a
-    /// directional light the tangent of its angular radius). 0 = point lights.
-    #[arg(long, default_value_t = 0.0)]
-    light_radius: f64,
-}
-
-/// Validated render settings and what to do with the result.
-struct RenderJob {
-    scene: Scene,
-    settings: RenderSettings,
-    /// Render the reference with these settings instead of the fast path.
-    reference: Option<hairblend::reference::ReferenceSettings>,
-    output: PathBuf,
-    png: Option<PathBuf>,
-    stats: Option<PathBuf>,
-    half: bool,
-}
-
-fn load_scene(path: Option<&PathBuf>) -> Result<Scene, String> {
+fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
     match path {
-        Some(p) => scene::load(p),
-        None => scene::file::default_scene(),
+        Some(p) => scene::load_sequence(p),
+        None => scene::file::default_sequence(),
     }
     .map_err(|e| e.to_string())
 }
 
-impl RenderArgs {
-    fn validate(self) -> Result<RenderJob, String> {
-        if let Some(t) = self.threads
-            && !(1..=1024).contains(&t)
-        {
-            return Err(format!("--threads {t}: must be 1..=1024"));
+/// `hairblend render`: a still, or a sequence of frames. `Ok(false)`: some frames failed.
+fn render(args: RenderArgs) -> Result<bool, String> {
+    let animated = load_sequence(args.scene.as_ref())?;
+    if args.is_sequence(&animated) {
+        let job = args.sequence(animated)?;
+        let report = hairblend::sequence::run(&job).map_err(|e| e.to_string())?;
+        for (frame, e) in &report.failed {
+            eprintln!("hairblend: frame {frame} failed: {e}");
         }
-        if !(1..=4096).contains(&self.tile_size) {
-            return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
-        }
-        if let Some(l) = self.lod
-            && !(l.is_finite() && l > 0.0)
-        {
-            return Err(format!("--lod {l}: must be a positive number of coverage layers"));
-        }
-        if !(self.opaque_at > 0.0 && self.opaque_at <= 1.0) {
-            return Err(format!("--opaque-at {}: must lie in (0, 1]", self.opaque_at));
-        }
-        if self.reference && (self.plate.is_some() || self.under || self.shadow_maps.is_some()) {
-            return Err("--reference traces the whole scene: --plate, --under and --shadow-maps do not apply".into());
-        }
-        if !self.reference && (self.spp != 64 || self.light_radius != 0.0) {
-            return Err("--spp and --light-radius need --reference".into());
-        }
-        if !(1..=65536).contains(&self.spp) {
-            return Err(format!("--spp {}: must be 1..=65536", self.spp));
-        }
-        if !(self.light_radius.is_finite() && self.light_radius >= 0.0) {
-            return Err(format!("--light-radius {}: must be finite and non-negative", self.light_radius));
-        }
-        let reference = self.reference.then(|| hairblend::reference::ReferenceSettings {
-            spp: self.spp,
-            light_radius: self.light_radius,
-            threads: self.threads,
-        });
-        let mut scene = load_scene(self.scene.as_ref())?;
-        if let Some(w) = self.width {
-            scene.camera.width = w;
-        }
-        if let Some(h) = self.height {
-            scene.camera.height = h;
-        }
-        scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
-        let compositing = if self.under { Compositing::Under { opaque_at: self.opaque_at } } else { Compositing::Over };
-        let settings = RenderSettings {
-            threads: self.threads,
-            tile_size: self.tile_size,
-            compositing,
-            plate: self.plate,
-            shadow_maps: self.shadow_maps,
-            mem_budget: self.mem_budget.unwrap_or_else(hairblend::memory::default_budget),
-            tmp_dir: self.tmp_dir,
-            spill_limit: self.spill_limit,
-            skips: Skips {
-                chunks: !(self.no_skip || self.no_chunk_cull),
-                shadow_casters: !(self.no_skip || self.no_shadow_cull),
-                behind_scene: !(self.no_skip || self.no_depth_cull),
-                opaque_tiles: !(self.no_skip || self.no_opaque_skip),
-            },
-            lod: self.lod,
-        };
-        Ok(RenderJob {
-            scene,
-            settings,
-            reference,
-            output: self.output,
-            png: self.png,
-            stats: self.stats,
-            half: self.half,
-        })
+        return Ok(report.success());
     }
+    let job = args.still(animated.base().clone())?;
+    let output = job.output.clone();
+    let s = run_render(job)?;
+    eprintln!("{}: {}×{}, {}, {:.3} s", output.display(), s.width, s.height, s.drawn, s.seconds);
+    Ok(true)
 }
 
 /// What the render printed in the end: size, what was drawn, seconds.
@@ -212,20 +68,17 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
         let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
-        write_frame(&job, &frame)?;
+        hairblend::output::write_exr(&frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
+        if let Some(png) = &job.png {
+            hairblend::output::write_png(&frame, png).map_err(|e| e.to_string())?;
+        }
         stats.seconds.total += t.elapsed().as_secs_f64();
         if let Some(path) = &job.stats {
             write_json(path, &stats)?;
         }
-        return Ok(Summary {
-            width: stats.width,
-            height: stats.height,
-            drawn: format!(
-                "reference at {} spp, {} segments, {} shadow rays",
-                stats.spp, stats.segments, stats.shadow_rays
-            ),
-            seconds: stats.seconds.total,
-        });
+        let drawn =
+            format!("reference at {} spp, {} segments, {} shadow rays", stats.spp, stats.segments, stats.shadow_rays);
+        return Ok(Summary { width: stats.width, height: stats.height, drawn, seconds: stats.seconds.total });
     }
     // The fast path streams rows into the files as they are blended.
     let camera = hairblend::render::frame_camera(&job.scene, &job.settings).map_err(|e| e.to_string())?;
@@ -239,20 +92,8 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
         write_json(path, &stats)?;
     }
     let s: &RenderStats = &stats;
-    Ok(Summary {
-        width: s.width,
-        height: s.height,
-        drawn: format!("{} segments drawn", s.project.segments_drawn),
-        seconds: s.seconds.total,
-    })
-}
-
-fn write_frame(job: &RenderJob, frame: &hairblend::output::Frame) -> Result<(), String> {
-    hairblend::output::write_exr(frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
-    if let Some(png) = &job.png {
-        hairblend::output::write_png(frame, png).map_err(|e| e.to_string())?;
-    }
-    Ok(())
+    let drawn = format!("{} segments drawn", s.project.segments_drawn);
+    Ok(Summary { width: s.width, height: s.height, drawn, seconds: s.seconds.total })
 }
 
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
@@ -264,7 +105,11 @@ fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(
 }
 
 fn info(path: Option<&PathBuf>) -> Result<(), String> {
-    let scene = load_scene(path)?;
+    let animated = load_sequence(path)?;
+    if let Some(a) = animated.animation() {
+        println!("animation: frames {}-{} at {} fps (values below: frame {})", a.start, a.end, a.fps, a.start);
+    }
+    let scene = animated.scene_at(animated.first_frame()).map_err(|e| e.to_string())?;
     let c = &scene.camera;
     println!("scene: {}", scene.source.display());
     println!(
@@ -313,15 +158,13 @@ fn main() -> ExitCode {
     // temporary files and spills before exiting with an error.
     let _ = ctrlc::set_handler(hairblend::render::request_stop);
     let result = match cli.command {
-        Command::Render(args) => args.validate().and_then(|job| {
-            let output = job.output.clone();
-            run_render(job)
-                .map(|s| eprintln!("{}: {}×{}, {}, {:.3} s", output.display(), s.width, s.height, s.drawn, s.seconds))
-        }),
-        Command::Info { scene } => info(scene.as_ref()),
+        Command::Render(args) => render(args),
+        Command::Info { scene } => info(scene.as_ref()).map(|_| true),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(true) => ExitCode::SUCCESS,
+        // Some frames failed; each was reported as it failed.
+        Ok(false) => ExitCode::FAILURE,
         Err(e) => {
             eprintln!("hairblend: {e}");
             ExitCode::FAILURE

@@ -152,6 +152,9 @@ pub struct RenderStats {
     pub records_skipped_opaque: u64,
     /// Output values that were not finite and were replaced (should stay 0).
     pub nonfinite_values: u64,
+    /// Shadow buffers taken from the previous frame instead of built
+    /// ([`render_with_cache`]).
+    pub shadow_maps_reused: u32,
 }
 
 /// Renders one frame of `scene` into memory.
@@ -186,10 +189,36 @@ pub fn frame_camera(scene: &Scene, settings: &RenderSettings) -> Result<crate::c
     Ok(output_camera(scene, settings)?.0)
 }
 
+/// Renders one frame of a sequence into memory, reusing from `cache` what the
+/// previous frame left there (shadow buffers, while lights and geometry are
+/// unchanged; see [`crate::reuse`]). The image depends only on the scene and the
+/// settings, not on what is cached; its shadow buffers are fitted to the whole
+/// scene rather than to the camera, so it can differ from [`render`]'s still in
+/// shadow sharpness.
+pub fn render_with_cache(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: &mut crate::reuse::FrameCache,
+) -> Result<(Frame, RenderStats), RenderError> {
+    let camera = output_camera(scene, settings)?.0;
+    let mut sink = FrameAssembler::new(&camera);
+    let stats = render_to_cached(scene, settings, Some(cache), &mut sink)?;
+    Ok((sink.frame, stats))
+}
+
 /// Renders one frame of `scene`, streaming finished rows into `sink`.
 pub fn render_to(
     scene: &Scene,
     settings: &RenderSettings,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
+    render_to_cached(scene, settings, None, sink)
+}
+
+fn render_to_cached(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: Option<&mut crate::reuse::FrameCache>,
     sink: &mut dyn FrameSink,
 ) -> Result<RenderStats, RenderError> {
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
@@ -198,7 +227,7 @@ pub fn render_to(
         .build()
         .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
     let sampler = MemorySampler::start();
-    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, sink))?;
+    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, cache, sink))?;
     stats.memory = sampler.finish();
     Ok(stats)
 }
@@ -207,6 +236,7 @@ fn render_on_pool(
     scene: &Scene,
     settings: &RenderSettings,
     threads: usize,
+    cache: Option<&mut crate::reuse::FrameCache>,
     sink: &mut dyn FrameSink,
 ) -> Result<RenderStats, RenderError> {
     let start = Instant::now();
@@ -239,16 +269,25 @@ fn render_on_pool(
     lap(&mut stats.seconds.cull);
 
     let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
-    let shadows = crate::shadow::build(
-        &setup,
-        &shadow_settings,
-        &visible_hair,
-        &visible_objects,
-        settings.skips.shadow_casters,
-        &mut stats.shadow,
-    )?;
+    let built;
+    let shadows = match cache {
+        None => {
+            built = crate::shadow::build(
+                &setup,
+                &shadow_settings,
+                crate::shadow::Receivers::Visible { hair: &visible_hair, objects: &visible_objects },
+                settings.skips.shadow_casters,
+                &mut stats.shadow,
+            )?;
+            &built[..]
+        }
+        Some(cache) => {
+            stats.shadow_maps_reused = cache.prepare(&scene, &shadow_settings, &mut stats.shadow)?;
+            cache.shadows()
+        }
+    };
     if let Some(dir) = &settings.shadow_maps {
-        write_shadow_maps(dir, &scene, &shadows)?;
+        write_shadow_maps(dir, &scene, shadows)?;
     }
     stats.fixed.shadow_buffers = stats.shadow.bytes;
     lap(&mut stats.seconds.shadow);
@@ -256,7 +295,7 @@ fn render_on_pool(
 
     let plate = match loaded_plate {
         Some(p) => p,
-        None => crate::plate::render(&setup, &shadows),
+        None => crate::plate::render(&setup, shadows),
     };
     stats.fixed.plate = plate.rgba.len() as u64 * 20;
     lap(&mut stats.seconds.scene);
@@ -269,7 +308,7 @@ fn render_on_pool(
         SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
     let input = crate::project::ProjectInput {
         setup: &setup,
-        shadows: &shadows,
+        shadows,
         tiles,
         back_to_front,
         chunks: &chunk_states,

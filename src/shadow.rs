@@ -66,21 +66,30 @@ pub struct ShadowStats {
     pub lights_without_shadows: u32,
 }
 
-/// Builds the shadow of every light; `None` where shadows are off.
-/// `visible_hair` is the box of the hair the camera needs and `visible_objects`
-/// which objects it may see (from the cull stage): only they, and the visible part
-/// of each plane, receive.
-/// With `cull_casters`, a chunk that cannot write a texel any receiver looks at is
-/// not drawn (the result is the same).
+/// What a shadow view is fitted to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Receivers<'a> {
+    /// The receivers the camera sees — the hair the cull stage kept (`hair`), the
+    /// objects it may see (`objects`), planes clipped to the frustum: the sharpest
+    /// buffers for one frame.
+    Visible { hair: &'a Bounds, objects: &'a [bool] },
+    /// Whole receivers, whatever the camera sees: the buffers do not depend on the
+    /// camera, so a sequence can reuse them while the camera moves
+    /// ([`crate::reuse`]).
+    Scene,
+}
+
+/// Builds the shadow of every light; `None` where shadows are off. The views are
+/// fitted to `receivers`. With `cull_casters`, a chunk that cannot write a texel
+/// any receiver looks at is not drawn (the result is the same).
 pub fn build(
     setup: &FrameSetup<'_>,
     settings: &[ShadowSettings],
-    visible_hair: &Bounds,
-    visible_objects: &[bool],
+    receivers: Receivers<'_>,
     cull_casters: bool,
     stats: &mut ShadowStats,
 ) -> Result<Vec<Option<LightShadow>>, crate::format::FormatError> {
-    let interest = interest(setup, visible_hair, visible_objects);
+    let interest = interest(setup, &receivers);
     let mut out = Vec::new();
     for (light, s) in setup.lights.iter().zip(settings) {
         if !s.enabled || interest.casters.is_empty() || interest.receivers.is_empty() {
@@ -181,8 +190,12 @@ struct Interest {
     all: Bounds,
 }
 
-fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds, visible_objects: &[bool]) -> Interest {
-    let mut receivers = *visible_hair;
+fn interest(setup: &FrameSetup<'_>, fit: &Receivers<'_>) -> Interest {
+    let (visible_hair, visible_objects) = match fit {
+        Receivers::Visible { hair, objects } => (**hair, Some(*objects)),
+        Receivers::Scene => (setup.hair.iter().fold(Bounds::EMPTY, |b, h| b.union(&h.bounds())), None),
+    };
+    let mut receivers = visible_hair;
     let mut casters = Bounds::EMPTY;
     let mut all = Bounds::EMPTY;
     for h in &setup.hair {
@@ -194,6 +207,10 @@ fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds, visible_objects: &[bo
             casters = casters.union(&o.bounds);
             continue;
         }
+        if visible_objects.is_none() {
+            receivers = receivers.union(&o.bounds);
+            continue;
+        }
         for t in &o.triangles.triangles {
             let poly: Vec<Vec3> = t.iter().map(|&i| o.positions[i as usize]).collect();
             for p in clip_to_camera(setup, poly) {
@@ -201,8 +218,10 @@ fn interest(setup: &FrameSetup<'_>, visible_hair: &Bounds, visible_objects: &[bo
             }
         }
     }
-    for (o, _) in setup.objects.iter().zip(visible_objects).filter(|(o, v)| !o.is_plane && **v) {
-        receivers = receivers.union(&o.bounds);
+    for (i, o) in setup.objects.iter().enumerate().filter(|(_, o)| !o.is_plane) {
+        if visible_objects.is_none_or(|v| v[i]) {
+            receivers = receivers.union(&o.bounds);
+        }
     }
     Interest { receivers, casters, all: all.union(&receivers).union(&casters) }
 }

@@ -1,0 +1,249 @@
+//! The arguments of `hairblend render`, and their translation into validated
+//! settings: a still's [`RenderJob`] or a sequence's [`SequenceJob`].
+
+use hairblend::animation::{FramePattern, FrameRange};
+use hairblend::blend::Compositing;
+use hairblend::project::Skips;
+use hairblend::reference::ReferenceSettings;
+use hairblend::render::RenderSettings;
+use hairblend::scene::{AnimatedScene, Scene};
+use hairblend::sequence::{Progress, SequenceJob};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct RenderArgs {
+    /// The scene file (TOML); the embedded default scene without one.
+    pub scene: Option<PathBuf>,
+    /// The EXR to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Also write an sRGB PNG preview here.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// Write render statistics as JSON here.
+    #[arg(long)]
+    pub stats: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Override the camera's image width (and height, with --height).
+    #[arg(long)]
+    pub width: Option<u32>,
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Write colour and alpha as half floats (depth stays float).
+    #[arg(long)]
+    pub half: bool,
+    /// Tile side in pixels.
+    #[arg(long, default_value_t = 32)]
+    pub tile_size: u32,
+    /// Composite onto this EXR (RGBA + a depth channel) instead of the scene's objects.
+    #[arg(long)]
+    pub plate: Option<PathBuf>,
+    /// Composite front to back with *under* (stops per pixel once opaque) instead of *over*.
+    #[arg(long)]
+    pub under: bool,
+    /// With --under: alpha at which a pixel counts as opaque (1 = exact).
+    #[arg(long, default_value_t = 1.0)]
+    pub opaque_at: f32,
+    /// Write each light's composite shadow buffer as an EXR depth map into this folder.
+    #[arg(long)]
+    pub shadow_maps: Option<PathBuf>,
+    /// Memory for everything that grows with the hair, e.g. 256MiB (default: a quarter of RAM, at most 1 GiB).
+    #[arg(long, value_parser = hairblend::memory::parse_size)]
+    pub mem_budget: Option<u64>,
+    /// Where sort spills go (default: the system temporary folder).
+    #[arg(long)]
+    pub tmp_dir: Option<PathBuf>,
+    /// Turn every exact skip off (the image stays the same; for checking and timing).
+    #[arg(long)]
+    pub no_skip: bool,
+    /// Read chunks outside the camera frustum or hidden behind the scene anyway.
+    #[arg(long)]
+    pub no_chunk_cull: bool,
+    /// Draw every chunk into every shadow buffer.
+    #[arg(long)]
+    pub no_shadow_cull: bool,
+    /// Keep records that the scene hides in their tile.
+    #[arg(long)]
+    pub no_depth_cull: bool,
+    /// With --under, rasterize records of tiles that are already opaque.
+    #[arg(long)]
+    pub no_opaque_skip: bool,
+    /// Level of detail: where hair piles up, keep about this many layers of
+    /// coverage per pixel (a deterministic fraction of the strands, widened).
+    #[arg(long)]
+    pub lod: Option<f32>,
+    /// Fail rather than spill more than this many bytes, e.g. 10G.
+    #[arg(long, value_parser = hairblend::memory::parse_size)]
+    pub spill_limit: Option<u64>,
+    /// Render the slow, exact reference instead: supersampled ray tracing of the hair
+    /// as round tubes, with shadow rays.
+    #[arg(long)]
+    pub reference: bool,
+    /// With --reference: samples per pixel.
+    #[arg(long, default_value_t = 64)]
+    pub spp: u32,
+    /// With --reference: radius of each point light as a disc (scene units; for a
+    /// directional light the tangent of its angular radius). 0 = point lights.
+    #[arg(long, default_value_t = 0.0)]
+    pub light_radius: f64,
+    /// Render these frames: N, A-B or A-B:STEP (inclusive). Paths may then hold
+    /// `{frame}` or `{frame:04}`; an animated scene renders its whole range without it.
+    #[arg(long)]
+    pub frames: Option<FrameRange>,
+    /// Skip frames whose output is whole and made from the same inputs.
+    #[arg(long)]
+    pub resume: bool,
+    /// Go on rendering the other frames when one fails (the exit code still fails).
+    #[arg(long)]
+    pub keep_going: bool,
+    /// Print nothing but failures.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Append a JSON line per frame (and a summary) to this file.
+    #[arg(long)]
+    pub log: Option<PathBuf>,
+    /// Rebuild shadow buffers every frame instead of reusing them while lights and
+    /// geometry hold still (same images; for measurements).
+    #[arg(long)]
+    pub no_reuse: bool,
+}
+
+/// A validated still render and what to do with the result.
+pub struct RenderJob {
+    pub scene: Scene,
+    pub settings: RenderSettings,
+    pub reference: Option<ReferenceSettings>,
+    pub output: PathBuf,
+    pub png: Option<PathBuf>,
+    pub stats: Option<PathBuf>,
+    pub half: bool,
+}
+
+impl RenderArgs {
+    /// A sequence when asked for frames, resume, a log, or when the scene is animated.
+    pub fn is_sequence(&self, scene: &AnimatedScene) -> bool {
+        self.frames.is_some() || self.resume || self.keep_going || self.log.is_some() || scene.is_animated()
+    }
+
+    fn compositing(&self) -> Compositing {
+        if self.under { Compositing::Under { opaque_at: self.opaque_at } } else { Compositing::Over }
+    }
+
+    /// The settings a still and every frame of a sequence share.
+    fn settings(&self) -> RenderSettings {
+        let no = |flag: bool| !(self.no_skip || flag);
+        RenderSettings {
+            threads: self.threads,
+            tile_size: self.tile_size,
+            compositing: self.compositing(),
+            plate: None,
+            shadow_maps: None,
+            mem_budget: self.mem_budget.unwrap_or_else(hairblend::memory::default_budget),
+            tmp_dir: self.tmp_dir.clone(),
+            spill_limit: self.spill_limit,
+            skips: Skips {
+                chunks: no(self.no_chunk_cull),
+                shadow_casters: no(self.no_shadow_cull),
+                behind_scene: no(self.no_depth_cull),
+                opaque_tiles: no(self.no_opaque_skip),
+            },
+            lod: self.lod,
+        }
+    }
+
+    fn check_flags(&self) -> Result<(), String> {
+        if let Some(t) = self.threads
+            && !(1..=1024).contains(&t)
+        {
+            return Err(format!("--threads {t}: must be 1..=1024"));
+        }
+        if !(1..=4096).contains(&self.tile_size) {
+            return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
+        }
+        if let Some(l) = self.lod
+            && !(l.is_finite() && l > 0.0)
+        {
+            return Err(format!("--lod {l}: must be a positive number of coverage layers"));
+        }
+        if !(self.opaque_at > 0.0 && self.opaque_at <= 1.0) {
+            return Err(format!("--opaque-at {}: must lie in (0, 1]", self.opaque_at));
+        }
+        if self.reference && (self.plate.is_some() || self.under || self.shadow_maps.is_some()) {
+            return Err("--reference traces the whole scene: --plate, --under and --shadow-maps do not apply".into());
+        }
+        if !self.reference && (self.spp != 64 || self.light_radius != 0.0) {
+            return Err("--spp and --light-radius need --reference".into());
+        }
+        if !(1..=65536).contains(&self.spp) {
+            return Err(format!("--spp {}: must be 1..=65536", self.spp));
+        }
+        if !(self.light_radius.is_finite() && self.light_radius >= 0.0) {
+            return Err(format!("--light-radius {}: must be finite and non-negative", self.light_radius));
+        }
+        Ok(())
+    }
+
+    /// A still render of `scene`.
+    pub fn still(self, mut scene: Scene) -> Result<RenderJob, String> {
+        self.check_flags()?;
+        if let Some(w) = self.width {
+            scene.camera.width = w;
+        }
+        if let Some(h) = self.height {
+            scene.camera.height = h;
+        }
+        scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
+        let reference = self.reference.then(|| ReferenceSettings {
+            spp: self.spp,
+            light_radius: self.light_radius,
+            threads: self.threads,
+        });
+        let settings =
+            RenderSettings { plate: self.plate.clone(), shadow_maps: self.shadow_maps.clone(), ..self.settings() };
+        Ok(RenderJob {
+            scene,
+            settings,
+            reference,
+            output: self.output,
+            png: self.png,
+            stats: self.stats,
+            half: self.half,
+        })
+    }
+
+    /// A sequence of frames of `scene`.
+    pub fn sequence(self, scene: AnimatedScene) -> Result<SequenceJob, String> {
+        self.check_flags()?;
+        if self.stats.is_some() {
+            return Err("--stats is for a still: a sequence writes its stats with --log FILE.jsonl".into());
+        }
+        if self.reference {
+            return Err("--reference renders stills".into());
+        }
+        let frames: Vec<u32> = match (self.frames, scene.frame_range()) {
+            (Some(r), _) | (None, Some(r)) => r.frames().collect(),
+            (None, None) => vec![scene.first_frame()],
+        };
+        let pattern =
+            |flag: &str, p: &PathBuf| FramePattern::parse(&p.to_string_lossy()).map_err(|e| format!("{flag}: {e}"));
+        Ok(SequenceJob {
+            frames,
+            output: pattern("-o", &self.output)?,
+            png: self.png.as_ref().map(|p| pattern("--png", p)).transpose()?,
+            plate: self.plate.as_ref().map(|p| pattern("--plate", p)).transpose()?,
+            shadow_maps: self.shadow_maps.as_ref().map(|p| pattern("--shadow-maps", p)).transpose()?,
+            settings: self.settings(),
+            width: self.width,
+            height: self.height,
+            half: self.half,
+            resume: self.resume,
+            keep_going: self.keep_going,
+            reuse: !self.no_reuse,
+            log: self.log.clone(),
+            progress: if self.quiet { Progress::Quiet } else { Progress::Auto },
+            scene,
+        })
+    }
+}
