@@ -97,6 +97,7 @@ struct CameraPoint {
 struct Worker {
     scratch: StrandScratch,
     points: Vec<CameraPoint>,
+    tangents: Vec<Vec3>,
 }
 
 /// Projects every hair layer into records.
@@ -115,13 +116,18 @@ pub fn project(
                 || Worker {
                     scratch: StrandScratch::default(),
                     points: Vec::new(),
+                    tangents: Vec::new(),
                 },
                 |w, &c| {
                     let mut out = Vec::new();
                     let mut st = ProjectStats::default();
-                    let Worker { scratch, points } = w;
+                    let Worker {
+                        scratch,
+                        points,
+                        tangents,
+                    } = w;
                     hair.for_each_strand(c, scratch, |s| {
-                        shade_strand(setup, shadows, hair.layer, &s, points, &mut st);
+                        shade_strand(setup, shadows, hair.layer, &s, points, tangents, &mut st);
                         emit_segments(
                             setup,
                             tiles,
@@ -144,16 +150,33 @@ pub fn project(
     Ok((records, stats))
 }
 
-/// The unit tangent at each point: the normalized mean of its segments' directions.
-fn tangent(points: &[Vec3], i: usize) -> Vec3 {
-    let dir = |a: usize, b: usize| (points[b] - points[a]).normalize_or_zero();
-    let t = match (i > 0, i + 1 < points.len()) {
-        (true, true) => dir(i - 1, i) + dir(i, i + 1),
-        (true, false) => dir(i - 1, i),
-        (false, true) => dir(i, i + 1),
-        (false, false) => Vec3::ZERO,
-    };
-    t.normalize_or_zero()
+/// The unit tangents of a strand: at each point the normalized mean of the
+/// directions to its nearest *distinct* neighbours on either side, so repeated
+/// points (zero-length segments) get the tangent the strand has there without
+/// them; zero where the whole strand is one point. O(points): the look-ahead only
+/// moves forward.
+fn tangents(points: &[Vec3], out: &mut Vec<Vec3>) {
+    out.clear();
+    let n = points.len();
+    let mut prev: Option<usize> = None;
+    let mut next = 0usize;
+    for i in 0..n {
+        if i > 0 && points[i] != points[i - 1] {
+            prev = Some(i - 1);
+        }
+        next = next.max(i + 1);
+        while next < n && points[next] == points[i] {
+            next += 1;
+        }
+        let mut t = Vec3::ZERO;
+        if let Some(p) = prev {
+            t += (points[i] - points[p]).normalize_or_zero();
+        }
+        if next < n {
+            t += (points[next] - points[i]).normalize_or_zero();
+        }
+        out.push(t.normalize_or_zero());
+    }
 }
 
 fn shade_strand(
@@ -162,6 +185,7 @@ fn shade_strand(
     layer: &crate::scene::HairLayer,
     s: &StrandRef<'_>,
     out: &mut Vec<CameraPoint>,
+    tangent_buf: &mut Vec<Vec3>,
     stats: &mut ProjectStats,
 ) {
     let mut material = layer.material;
@@ -171,11 +195,13 @@ fn shade_strand(
         material.colour = Vec3::from(c);
     }
     out.clear();
+    tangents(s.points, tangent_buf);
     let mut last_tangent = Vec3::X;
     for (i, &p) in s.points.iter().enumerate() {
-        let mut t = tangent(s.points, i);
+        let mut t = tangent_buf[i];
         if t == Vec3::ZERO {
-            // Repeated points: keep the strand's last direction (finite shading).
+            // A strand that is one point, or opposite segments: keep the last
+            // direction (finite shading).
             t = last_tangent;
         }
         last_tangent = t;
