@@ -227,6 +227,8 @@ pub struct Row {
     pub setting: Setting,
     /// Median wall time of the render (s).
     pub seconds: f64,
+    /// The fastest run (s): less disturbed by other work on a shared machine.
+    pub seconds_min: f64,
     pub runs: Vec<f64>,
     pub rmse: f64,
     pub psnr: f64,
@@ -499,6 +501,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
             label: setting.label(),
             setting: setting.clone(),
             seconds: median(&times),
+            seconds_min: times.iter().copied().fold(f64::INFINITY, f64::min),
             runs: times,
             rmse: all.rgb.rmse,
             psnr: all.rgb.psnr,
@@ -554,14 +557,16 @@ fn write_outputs(
     rows: &[Row],
     metric: &str,
 ) -> Result<(), String> {
-    let mut csv =
-        String::from("knob,value,seconds,rmse,psnr,rmse_hair,flip,flip_hair,shadow_rmse,pareto\n");
+    let mut csv = String::from(
+        "knob,value,seconds,seconds_min,rmse,psnr,rmse_hair,flip,flip_hair,shadow_rmse,pareto\n",
+    );
     for r in rows {
         csv += &format!(
-            "{},{},{:.4},{:.6},{:.3},{:.6},{:.6},{:.6},{:.6},{}\n",
+            "{},{},{:.4},{:.4},{:.6},{:.3},{:.6},{:.6},{:.6},{:.6},{}\n",
             r.setting.knob,
             r.setting.value,
             r.seconds,
+            r.seconds_min,
             r.rmse,
             r.psnr,
             r.rmse_hair,

@@ -683,7 +683,7 @@ struct PixelOut {
 }
 
 /// SplitMix64's finalizer over two words: a deterministic, well-mixed hash.
-pub(crate) fn hash(a: u64, b: u64) -> u64 {
+pub fn hash(a: u64, b: u64) -> u64 {
     let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_add(0x632B_E59B_D9B4_E019);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
