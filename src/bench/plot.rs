@@ -128,10 +128,15 @@ pub fn svg(title: &str, y_label: &str, points: &[Point]) -> String {
     for (i, p) in finite.iter().enumerate() {
         let on_front = front.contains(&i);
         let (px, py) = (x(p.seconds), y(p.error));
+        // Labels near the right edge go to the left of their point.
+        let (lx, anchor) = if px > w - right - 160.0 {
+            (px - 6.0, "end")
+        } else {
+            (px + 6.0, "start")
+        };
         s += &format!(
-            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"4\" fill=\"{}\" stroke=\"#333\"/>\n<text x=\"{:.1}\" y=\"{:.1}\" fill=\"#333\">{}</text>\n",
+            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"4\" fill=\"{}\" stroke=\"#333\"/>\n<text x=\"{lx:.1}\" y=\"{:.1}\" fill=\"#333\" text-anchor=\"{anchor}\">{}</text>\n",
             if on_front { "#c33" } else { "white" },
-            px + 6.0,
             py - 4.0,
             escape(&p.label)
         );
