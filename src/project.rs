@@ -104,6 +104,7 @@ struct Worker {
     scratch: StrandScratch,
     points: Vec<CameraPoint>,
     batch: Vec<Record>,
+    tangents: Vec<Vec3>,
 }
 
 /// Records per batch handed to the sorter.
@@ -164,11 +165,16 @@ pub fn project(
         let layer_stats = chunks
             .par_iter()
             .map_init(
-                || Worker { scratch: StrandScratch::default(), points: Vec::new(), batch: Vec::new() },
+                || Worker {
+                    scratch: StrandScratch::default(),
+                    points: Vec::new(),
+                    batch: Vec::new(),
+                    tangents: Vec::new(),
+                },
                 |w, &c| -> Result<ProjectStats, RenderError> {
                     crate::render::check_stop()?;
                     let mut st = ProjectStats::default();
-                    let Worker { scratch, points, batch } = w;
+                    let Worker { scratch, points, batch, tangents } = w;
                     let keep = match input.lod {
                         Some(target) => lod_fraction(input.setup, hair, c, scratch, target)?,
                         None => 1.0,
@@ -182,7 +188,7 @@ pub fn project(
                             st.lod_strands_dropped += 1;
                             return;
                         }
-                        shade_strand(input.setup, input.shadows, hair.layer, &s, keep, points, &mut st);
+                        shade_strand(input.setup, input.shadows, hair.layer, &s, keep, points, tangents, &mut st);
                         emit_segments(input, (layer_index, s.first_point), points, batch, &mut st);
                         if batch.len() >= BATCH_RECORDS {
                             failed = emit(std::mem::take(batch)).err();
@@ -250,16 +256,33 @@ fn lod_keeps(first_point: u64, keep: f32) -> bool {
     ((x >> 40) as f32) < keep * (1u64 << 24) as f32
 }
 
-/// The unit tangent at each point: the normalized mean of its segments' directions.
-fn tangent(points: &[Vec3], i: usize) -> Vec3 {
-    let dir = |a: usize, b: usize| (points[b] - points[a]).normalize_or_zero();
-    let t = match (i > 0, i + 1 < points.len()) {
-        (true, true) => dir(i - 1, i) + dir(i, i + 1),
-        (true, false) => dir(i - 1, i),
-        (false, true) => dir(i, i + 1),
-        (false, false) => Vec3::ZERO,
-    };
-    t.normalize_or_zero()
+/// The unit tangents of a strand: at each point the normalized mean of the
+/// directions to its nearest *distinct* neighbours on either side, so repeated
+/// points (zero-length segments) get the tangent the strand has there without
+/// them; zero where the whole strand is one point. O(points): the look-ahead only
+/// moves forward.
+fn tangents(points: &[Vec3], out: &mut Vec<Vec3>) {
+    out.clear();
+    let n = points.len();
+    let mut prev: Option<usize> = None;
+    let mut next = 0usize;
+    for i in 0..n {
+        if i > 0 && points[i] != points[i - 1] {
+            prev = Some(i - 1);
+        }
+        next = next.max(i + 1);
+        while next < n && points[next] == points[i] {
+            next += 1;
+        }
+        let mut t = Vec3::ZERO;
+        if let Some(p) = prev {
+            t += (points[i] - points[p]).normalize_or_zero();
+        }
+        if next < n {
+            t += (points[next] - points[i]).normalize_or_zero();
+        }
+        out.push(t.normalize_or_zero());
+    }
 }
 
 fn shade_strand(
@@ -269,6 +292,7 @@ fn shade_strand(
     s: &StrandRef<'_>,
     keep: f32,
     out: &mut Vec<CameraPoint>,
+    tangent_buf: &mut Vec<Vec3>,
     stats: &mut ProjectStats,
 ) {
     // Level of detail widens the strands it keeps so coverage is preserved.
@@ -280,11 +304,13 @@ fn shade_strand(
         material.colour = Vec3::from(c);
     }
     out.clear();
+    tangents(s.points, tangent_buf);
     let mut last_tangent = Vec3::X;
     for (i, &p) in s.points.iter().enumerate() {
-        let mut t = tangent(s.points, i);
+        let mut t = tangent_buf[i];
         if t == Vec3::ZERO {
-            // Repeated points: keep the strand's last direction (finite shading).
+            // A strand that is one point, or opposite segments: keep the last
+            // direction (finite shading).
             t = last_tangent;
         }
         last_tangent = t;

@@ -411,8 +411,7 @@ fn draw_map(
             for &(l, c) in run {
                 setup.hair[l].for_each_strand(c, &mut scratch, |s| {
                     for k in 1..s.points.len() {
-                        let r = s.radii[k - 1].max(s.radii[k]);
-                        draw_hair_segment(&view, s.points[k - 1], s.points[k], r, &mut depth);
+                        draw_hair_segment(&view, s.points[k - 1], s.points[k], &mut depth);
                         n += 1;
                     }
                 })?;
@@ -429,10 +428,12 @@ fn draw_map(
     Ok(ShadowMap { view, scene_depth, hair_depth, composite })
 }
 
-/// Writes the depth of a hair segment into every texel its footprint covers: a
-/// line one texel wide while the hair is thinner than a texel (the usual case),
-/// a band of the hair's width when a close light makes texels finer than the hair.
-fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &mut [f32]) {
+/// Writes the depth of a hair segment's axis into every texel it passes through,
+/// one texel wide as in the paper. Rejected: a band of the hair's width where
+/// texels are finer than the hair — the strand's own lookups, taken on its axis,
+/// then see its near surface and shadow themselves unless the bias grows by the
+/// radius (the stress suite's bias sweep found it).
+fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &mut [f32]) {
     let mut a = view.view_from_render.transform_point3(a);
     let mut b = view.view_from_render.transform_point3(b);
     if a.z < view.near && b.z < view.near {
@@ -447,8 +448,6 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &mut [f3
     if !(sa.is_finite() && sb.is_finite()) {
         return;
     }
-    let half = (radius / view.texel_size(a.z.min(b.z))).min(64.0);
-    let reach = if half < 0.5 { 0 } else { half.round() as i64 };
     let span = (sb - sa).truncate().abs().max_element();
     // One sample per texel along the major axis (an 8-connected line), capped so a
     // degenerate projection cannot hang.
@@ -463,19 +462,10 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, radius: f32, depth: &mut [f3
             continue;
         }
         last = (x, y);
-        let z = (a.z + (b.z - a.z) * t).max(0.0);
-        if reach == 0 {
-            if x >= 0 && y >= 0 && x < w && y < h {
-                let texel = &mut depth[(y * w + x) as usize];
-                *texel = texel.min(z);
-            }
-            continue;
-        }
-        for ty in (y - reach).max(0)..=(y + reach).min(h - 1) {
-            for tx in (x - reach).max(0)..=(x + reach).min(w - 1) {
-                let texel = &mut depth[(ty * w + tx) as usize];
-                *texel = texel.min(z);
-            }
+        if x >= 0 && y >= 0 && x < w && y < h {
+            let z = (a.z + (b.z - a.z) * t).max(0.0);
+            let texel = &mut depth[(y * w + x) as usize];
+            *texel = texel.min(z);
         }
     }
 }
