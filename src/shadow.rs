@@ -386,10 +386,6 @@ fn draw_map(
         });
     });
     stats.triangles += setup.objects.iter().map(|o| o.triangles.triangles.len() as u64).sum::<u64>();
-    // Each worker draws a contiguous run of chunks into a buffer of its own (plain
-    // stores, no cache line shared between cores); the buffers merge by minimum,
-    // which does not depend on the split. Rejected: one buffer of atomics, whose
-    // contended read-modify-writes made this pass 2× slower on the paper scene.
     let mut work: Vec<(usize, usize)> = Vec::new();
     for (l, hair) in setup.hair.iter().enumerate() {
         let before = work.len();
@@ -400,44 +396,78 @@ fn draw_map(
         );
         stats.chunks_culled += (hair.chunk_bounds.len() - (work.len() - before)) as u64;
     }
-    let groups = rayon::current_num_threads().clamp(1, work.len().max(1));
-    let per_group = work.len().div_ceil(groups).max(1);
-    let drawn: Vec<(Vec<f32>, u64)> = work
-        .par_chunks(per_group)
-        .map(|run| {
-            let mut depth = vec![EMPTY; w * h];
-            let mut scratch = StrandScratch::default();
-            let mut n = 0u64;
-            for &(l, c) in run {
-                setup.hair[l].for_each_strand(c, &mut scratch, |s| {
-                    for k in 1..s.points.len() {
-                        draw_hair_segment(&view, s.points[k - 1], s.points[k], &mut depth);
-                        n += 1;
-                    }
-                })?;
-            }
-            Ok((depth, n))
-        })
-        .collect::<Result<_, crate::format::FormatError>>()?;
     let mut hair_depth = vec![EMPTY; w * h];
-    for (d, n) in drawn {
-        stats.hair_segments += n;
-        hair_depth.par_iter_mut().zip(d.par_iter()).for_each(|(a, b)| *a = a.min(*b));
+    let mut start = 0;
+    while start < work.len() {
+        let mut end = start;
+        let mut batch = 0u64;
+        while end < work.len() && (end == start || batch < HAIR_BATCH_SEGMENTS) {
+            let (l, c) = work[end];
+            batch += setup.hair[l].layer.file.chunks()[c].segment_count() as u64;
+            end += 1;
+        }
+        stats.hair_segments += draw_hair_batch(setup, &view, &work[start..end], &mut hair_depth)?;
+        start = end;
     }
     let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
     Ok(ShadowMap { view, scene_depth, hair_depth, composite })
 }
 
-/// Writes the depth of a hair segment's axis into every texel it passes through,
-/// one texel wide as in the paper. Rejected: a band of the hair's width where
-/// texels are finer than the hair — the strand's own lookups, taken on its axis,
-/// then see its near surface and shadow themselves unless the bias grows by the
-/// radius (the stress suite's bias sweep found it).
-fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &mut [f32]) {
+/// Segments projected at once into a light view: bounds the batch buffer (24 bytes
+/// a segment), whatever the size of the hair.
+const HAIR_BATCH_SEGMENTS: u64 = 1 << 20;
+
+/// Rows of the shadow buffer one worker draws at a time: 64 rows of a 1024-wide
+/// buffer are 256 KiB, which stays in a core's L2 cache.
+const HAIR_BAND_ROWS: usize = 64;
+
+/// A segment in a light view's raster space: x, y and depth of both ends.
+type ScreenSegment = [f32; 6];
+
+/// Draws the hair of `chunks` into `depth`, in two passes: the chunks are
+/// projected in parallel into a batch of screen-space segments, then bands of rows
+/// draw, in parallel, every segment that crosses them. Each band is one worker's:
+/// plain stores, no cache line shared, a working set that fits the cache.
+/// Rejected alternatives, measured on the paper scene: one buffer of atomics
+/// (contended read-modify-writes, 2× slower); a private full buffer per worker
+/// merged by minimum (8 MiB for two workers thrashed the 8 MiB L3, ~1.5× slower).
+fn draw_hair_batch(
+    setup: &FrameSetup<'_>,
+    view: &View,
+    chunks: &[(usize, usize)],
+    depth: &mut [f32],
+) -> Result<u64, crate::format::FormatError> {
+    let projected: Vec<Vec<ScreenSegment>> = chunks
+        .par_iter()
+        .map_init(StrandScratch::default, |scratch, &(l, c)| {
+            let mut out = Vec::new();
+            setup.hair[l].for_each_strand(c, scratch, |s| {
+                for k in 1..s.points.len() {
+                    out.extend(project_hair_segment(view, s.points[k - 1], s.points[k]));
+                }
+            })?;
+            Ok(out)
+        })
+        .collect::<Result<_, crate::format::FormatError>>()?;
+    let w = view.width as usize;
+    depth.par_chunks_mut(w * HAIR_BAND_ROWS).enumerate().for_each(|(band, rows)| {
+        let y0 = (band * HAIR_BAND_ROWS) as f32;
+        let y1 = y0 + (rows.len() / w) as f32;
+        for seg in projected.iter().flatten() {
+            if seg[1].max(seg[4]) >= y0 && seg[1].min(seg[4]) < y1 {
+                draw_hair_segment(seg, w, y0 as i64, rows);
+            }
+        }
+    });
+    Ok(chunks.iter().map(|&(l, c)| setup.hair[l].layer.file.chunks()[c].segment_count() as u64).sum())
+}
+
+/// A hair segment's axis in `view`'s raster space, cut at the near plane.
+fn project_hair_segment(view: &View, a: Vec3, b: Vec3) -> Option<ScreenSegment> {
     let mut a = view.view_from_render.transform_point3(a);
     let mut b = view.view_from_render.transform_point3(b);
     if a.z < view.near && b.z < view.near {
-        return;
+        return None;
     }
     if a.z < view.near {
         a = a.lerp(b, (view.near - a.z) / (b.z - a.z));
@@ -445,28 +475,49 @@ fn draw_hair_segment(view: &View, a: Vec3, b: Vec3, depth: &mut [f32]) {
         b = b.lerp(a, (view.near - b.z) / (a.z - b.z));
     }
     let (sa, sb) = (view.to_screen(a), view.to_screen(b));
-    if !(sa.is_finite() && sb.is_finite()) {
-        return;
+    let right = view.width as f32 + 1.0;
+    if !(sa.is_finite() && sb.is_finite()) || sa.x.max(sb.x) < -1.0 || sa.x.min(sb.x) > right {
+        return None;
     }
-    let span = (sb - sa).truncate().abs().max_element();
-    // One sample per texel along the major axis (an 8-connected line), capped so a
-    // degenerate projection cannot hang.
+    Some([sa.x, sa.y, a.z, sb.x, sb.y, b.z])
+}
+
+/// Writes the depth of a hair segment's axis into every texel of the band `rows`
+/// (starting at row `y0`) it passes through: one sample per texel along the major
+/// axis (an 8-connected line, one texel wide as in the paper), each the same
+/// sample whichever band draws it. Rejected: a line of the hair's width where
+/// texels are finer than the hair — the strand's own lookups, taken on its axis,
+/// then see its near surface and shadow themselves unless the bias grows by the
+/// radius (the stress suite's bias sweep found it).
+fn draw_hair_segment(seg: &ScreenSegment, w: usize, y0: i64, rows: &mut [f32]) {
+    let (sa, sb) = (Vec2::new(seg[0], seg[1]), Vec2::new(seg[3], seg[4]));
+    let span = (sb - sa).abs().max_element();
+    // Capped so a degenerate projection cannot hang.
     let steps = (span.ceil() as u32).clamp(1, 1 << 16);
-    let (w, h) = (view.width as i64, view.height as i64);
-    let mut last = (i64::MIN, i64::MIN);
-    for i in 0..=steps {
-        let t = i as f32 / steps as f32;
-        let s = sa.lerp(sb, t);
-        let (x, y) = (floor_i64(s.x), floor_i64(s.y));
-        if (x, y) == last {
-            continue;
+    let h = (rows.len() / w) as i64;
+    let (w, dy) = (w as i64, sb.y - sa.y);
+    // The samples whose row may lie in the band; each is still checked below.
+    let (mut i0, mut i1) = (0u32, steps);
+    if dy != 0.0 {
+        let ta = (y0 as f32 - sa.y) / dy;
+        let tb = ((y0 + h) as f32 - sa.y) / dy;
+        let (lo, hi) = (ta.min(tb), ta.max(tb));
+        i0 = ((lo * steps as f32).floor().max(0.0) as u32).saturating_sub(1).min(steps);
+        i1 = ((hi * steps as f32).ceil().max(0.0) as u32).saturating_add(1).min(steps);
+    }
+    // Stepped incrementally from the band's first sample: the positions depend on
+    // the band layout (fixed), never on the thread count.
+    let inv = 1.0 / steps as f32;
+    let d = Vec3::new((sb.x - sa.x) * inv, (sb.y - sa.y) * inv, (seg[5] - seg[2]) * inv);
+    let mut p = Vec3::new(sa.x, sa.y - y0 as f32, seg[2]) + d * i0 as f32;
+    let (wf, hf) = (w as f32, h as f32);
+    for _ in i0..=i1 {
+        // Truncation is the floor for the non-negative coordinates that pass.
+        if p.x >= 0.0 && p.y >= 0.0 && p.x < wf && p.y < hf {
+            let texel = &mut rows[p.y as usize * w as usize + p.x as usize];
+            *texel = texel.min(p.z.max(0.0));
         }
-        last = (x, y);
-        if x >= 0 && y >= 0 && x < w && y < h {
-            let z = (a.z + (b.z - a.z) * t).max(0.0);
-            let texel = &mut depth[(y * w + x) as usize];
-            *texel = texel.min(z);
-        }
+        p += d;
     }
 }
 
