@@ -1,6 +1,6 @@
 //! The scene: camera, lights, hair layers, objects and background of one frame.
 //!
-//! Input: a TOML scene file ([`file`] documents and parses it) or the embedded
+//! Input: a TOML scene file ([`mod@file`] documents and parses it) or the embedded
 //! default scene. Output: a [`Scene`], fully validated and with its hair files
 //! open and its meshes loaded, so the renderer never fails on scene content; for
 //! an animated file, an [`AnimatedScene`] ([`animated`], with the tracks of
