@@ -13,6 +13,7 @@ use hairblend::record::{Record, key_tile};
 use hairblend::render::{RenderSettings, render};
 use hairblend::scene::Scene;
 use hairblend::setup::FrameSetup;
+use hairblend::shadow::Receivers;
 use std::hint::black_box;
 use std::sync::Mutex;
 
@@ -37,8 +38,14 @@ fn bench(c: &mut Criterion) {
     let visible = visible_bounds(&setup, &states);
     let objects = visible_objects(&setup, Some(&depths));
     let settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
-    let shadows =
-        hairblend::shadow::build(&setup, &settings, &visible, &objects, true, &mut Default::default()).unwrap();
+    let shadows = hairblend::shadow::build(
+        &setup,
+        &settings,
+        Receivers::Visible { hair: &visible, objects: &objects },
+        true,
+        &mut Default::default(),
+    )
+    .unwrap();
     let plate = hairblend::plate::render(&setup, &shadows);
     let input = ProjectInput {
         setup: &setup,
@@ -75,7 +82,14 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(segments * scene.lights.len() as u64));
     g.bench_function("shadow pass", |b| {
         b.iter(|| {
-            hairblend::shadow::build(&setup, &settings, &visible, &objects, true, &mut Default::default()).unwrap()
+            hairblend::shadow::build(
+                &setup,
+                &settings,
+                Receivers::Visible { hair: &visible, objects: &objects },
+                true,
+                &mut Default::default(),
+            )
+            .unwrap()
         })
     });
     g.throughput(Throughput::Elements(512 * 512));

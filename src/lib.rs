@@ -16,6 +16,10 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+// NaN-safe range checks are written `!(x >= lo && x <= hi)` on purpose: a NaN
+// fails them, where the suggested `partial_cmp` rewrites would be easy to get wrong.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod animation;
 pub mod bench;
 pub mod blend;
