@@ -99,8 +99,17 @@ pub fn classify(setup: &FrameSetup<'_>, depths: Option<&TileDepths>, stats: &mut
 /// Whether the camera may see each object (its box is neither outside the frustum
 /// nor behind the scene everywhere it projects; an object never hides itself,
 /// since its own depth is part of the tile bounds).
+/// A plane is judged by its part inside the frustum (its whole box usually reaches
+/// behind the camera, which would make it visible by default).
 pub fn visible_objects(setup: &FrameSetup<'_>, depths: Option<&TileDepths>) -> Vec<bool> {
-    setup.objects.iter().map(|o| chunk_state(&setup.view, &o.bounds, depths) == ChunkState::Visible).collect()
+    setup
+        .objects
+        .iter()
+        .map(|o| {
+            let b = if o.is_plane { crate::shadow::in_camera_view(setup, o) } else { o.bounds };
+            !b.is_empty() && chunk_state(&setup.view, &b, depths) == ChunkState::Visible
+        })
+        .collect()
 }
 
 /// The box of the visible chunks.

@@ -201,7 +201,7 @@ fn interest(setup: &FrameSetup<'_>, fit: &Receivers<'_>) -> Interest {
     for h in &setup.hair {
         casters = casters.union(&h.bounds());
     }
-    for o in &setup.objects {
+    for (i, o) in setup.objects.iter().enumerate() {
         all = all.union(&o.bounds);
         if !o.is_plane {
             casters = casters.union(&o.bounds);
@@ -211,11 +211,8 @@ fn interest(setup: &FrameSetup<'_>, fit: &Receivers<'_>) -> Interest {
             receivers = receivers.union(&o.bounds);
             continue;
         }
-        for t in &o.triangles.triangles {
-            let poly: Vec<Vec3> = t.iter().map(|&i| o.positions[i as usize]).collect();
-            for p in clip_to_camera(setup, poly) {
-                receivers.extend(p);
-            }
+        if visible_objects.is_none_or(|v| v[i]) {
+            receivers = receivers.union(&in_camera_view(setup, o));
         }
     }
     for (i, o) in setup.objects.iter().enumerate().filter(|(_, o)| !o.is_plane) {
@@ -231,6 +228,18 @@ fn interest(setup: &FrameSetup<'_>, fit: &Receivers<'_>) -> Interest {
 fn receivers_far(view: &View, receivers: &Bounds, bias: f32) -> f32 {
     let b = receivers.transformed(&view.view_from_render);
     b.max.z + bias + 0.02 * (b.max.z - b.min.z).abs() + 4.0 * view.texel_size(b.max.z)
+}
+
+/// The box of the part of an object's triangles inside the camera frustum.
+pub fn in_camera_view(setup: &FrameSetup<'_>, o: &crate::setup::RenderObject) -> Bounds {
+    let mut b = Bounds::EMPTY;
+    for t in &o.triangles.triangles {
+        let poly: Vec<Vec3> = t.iter().map(|&i| o.positions[i as usize]).collect();
+        for p in clip_to_camera(setup, poly) {
+            b.extend(p);
+        }
+    }
+    b
 }
 
 /// The part of a render-space polygon inside the camera frustum.
