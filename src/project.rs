@@ -105,6 +105,7 @@ struct Worker {
     points: Vec<CameraPoint>,
     batch: Vec<Record>,
     tangents: Vec<Vec3>,
+    drawable: Vec<bool>,
 }
 
 /// Records per batch handed to the sorter.
@@ -170,11 +171,12 @@ pub fn project(
                     points: Vec::new(),
                     batch: Vec::new(),
                     tangents: Vec::new(),
+                    drawable: Vec::new(),
                 },
                 |w, &c| -> Result<ProjectStats, RenderError> {
                     crate::render::check_stop()?;
                     let mut st = ProjectStats::default();
-                    let Worker { scratch, points, batch, tangents } = w;
+                    let Worker { scratch, points, batch, tangents, drawable } = w;
                     let keep = match input.lod {
                         Some(target) => lod_fraction(input.setup, hair, c, scratch, target)?,
                         None => 1.0,
@@ -188,8 +190,8 @@ pub fn project(
                             st.lod_strands_dropped += 1;
                             return;
                         }
-                        shade_strand(input.setup, input.shadows, hair.layer, &s, keep, points, tangents, &mut st);
-                        emit_segments(input, (layer_index, s.first_point), points, batch, &mut st);
+                        shade_strand(input, hair.layer, &s, keep, points, drawable, tangents, &mut st);
+                        emit_segments(input, (layer_index, s.first_point), points, drawable, batch, &mut st);
                         if batch.len() >= BATCH_RECORDS {
                             failed = emit(std::mem::take(batch)).err();
                         }
@@ -285,25 +287,37 @@ fn tangents(points: &[Vec3], out: &mut Vec<Vec3>) {
     }
 }
 
+/// Shades the points of a strand that a drawable segment uses, after moving them
+/// to camera space. With the skips on, a segment that cannot draw — off screen, or
+/// behind the scene in every tile its box covers — does not ask for its points to
+/// be shaded (shading is the expensive part), and is not emitted.
+#[allow(clippy::too_many_arguments)]
 fn shade_strand(
-    setup: &FrameSetup<'_>,
-    shadows: &[Option<LightShadow>],
+    input: &ProjectInput<'_>,
     layer: &crate::scene::HairLayer,
     s: &StrandRef<'_>,
     keep: f32,
     out: &mut Vec<CameraPoint>,
+    drawable: &mut Vec<bool>,
     tangent_buf: &mut Vec<Vec3>,
     stats: &mut ProjectStats,
 ) {
+    let setup = input.setup;
     // Level of detail widens the strands it keeps so coverage is preserved.
     let widen = 1.0 / keep;
+    out.clear();
+    for (p, r) in s.points.iter().zip(s.radii) {
+        let p_cam = setup.view.view_from_render.transform_point3(*p);
+        out.push(CameraPoint { p: p_cam, colour: Vec3::ZERO, radius: r * widen });
+    }
+    drawable.clear();
+    drawable.extend((1..out.len()).map(|k| may_draw(input, out[k - 1], out[k])));
     let mut material = layer.material;
     if layer.use_file_colours
         && let Some(c) = s.colour
     {
         material.colour = Vec3::from(c);
     }
-    out.clear();
     tangents(s.points, tangent_buf);
     let mut last_tangent = Vec3::X;
     for (i, &p) in s.points.iter().enumerate() {
@@ -314,14 +328,51 @@ fn shade_strand(
             t = last_tangent;
         }
         last_tangent = t;
+        let needed = (i > 0 && drawable[i - 1]) || (i < drawable.len() && drawable[i]);
+        if !needed {
+            continue;
+        }
         let e = (-p).normalize_or(Vec3::Z);
-        let colour = shade_hair(&material, setup.ambient, t, e, p, &setup.lights, |l| {
-            shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
+        out[i].colour = shade_hair(&material, setup.ambient, t, e, p, &setup.lights, |l| {
+            input.shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
         });
-        let p_cam = setup.view.view_from_render.transform_point3(p);
-        out.push(CameraPoint { p: p_cam, colour, radius: s.radii[i] * widen });
+        stats.points_shaded += 1;
     }
-    stats.points_shaded += s.points.len() as u64;
+}
+
+/// Whether the segment `a`–`b` can put a fragment on screen (always, with the
+/// chunk skip off): it reaches the image's guard band, and, with the behind-scene
+/// skip on, its nearest end is in front of the farthest scene depth of the tiles
+/// its box covers.
+fn may_draw(input: &ProjectInput<'_>, a: CameraPoint, b: CameraPoint) -> bool {
+    if !input.skips.chunks {
+        return true;
+    }
+    let Some(seg) = screen_segment(input, a, b) else { return false };
+    let (Some(depths), true) = (input.tile_depths, input.skips.behind_scene) else { return true };
+    let g = seg.h0.max(seg.h1) + 0.5;
+    let lo = seg.p0.min(seg.p1) - Vec2::splat(g);
+    let hi = seg.p0.max(seg.p1) + Vec2::splat(g);
+    let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
+    nearest <= depths.max_over(lo.x, lo.y, hi.x, hi.y)
+}
+
+/// The segment `a`–`b` cut at the near plane, projected and clipped to the guard
+/// band; `None` when nothing of it is left.
+fn screen_segment(input: &ProjectInput<'_>, a: CameraPoint, b: CameraPoint) -> Option<ScreenSegment> {
+    let (a, b, _) = clip_near(a, b, input.setup.view.near)?;
+    let raster = input.setup.camera.raster_projection();
+    let seg = ScreenSegment {
+        p0: raster.project(a.p),
+        p1: raster.project(b.p),
+        inv_z0: 1.0 / a.p.z,
+        inv_z1: 1.0 / b.p.z,
+        h0: a.radius * raster.focal / a.p.z,
+        h1: b.radius * raster.focal / b.p.z,
+        c0: a.colour,
+        c1: b.colour,
+    };
+    seg.clip_to_guard(input.tiles.width as f32, input.tiles.height as f32)
 }
 
 /// Cuts `a`–`b` at the near plane; `None` if wholly behind it.
@@ -347,33 +398,19 @@ fn emit_segments(
     input: &ProjectInput<'_>,
     (layer, first_point): (usize, u64),
     points: &[CameraPoint],
+    drawable: &[bool],
     out: &mut Vec<Record>,
     stats: &mut ProjectStats,
 ) {
-    let (setup, tiles, back_to_front) = (input.setup, input.tiles, input.back_to_front);
+    let (tiles, back_to_front) = (input.tiles, input.back_to_front);
     let behind = if input.skips.behind_scene { input.tile_depths } else { None };
-    let view = &setup.view;
-    let raster = setup.camera.raster_projection();
+    let near = input.setup.view.near;
     for k in 1..points.len() {
         stats.segments_read += 1;
-        let Some((a, b, cut)) = clip_near(points[k - 1], points[k], view.near) else {
-            stats.segments_culled += 1;
-            continue;
-        };
-        stats.segments_clipped += cut as u64;
-        let (s0, s1) = (raster.project(a.p), raster.project(b.p));
-        let (h0, h1) = (a.radius * raster.focal / a.p.z, b.radius * raster.focal / b.p.z);
-        let seg = ScreenSegment {
-            p0: s0,
-            p1: s1,
-            inv_z0: 1.0 / a.p.z,
-            inv_z1: 1.0 / b.p.z,
-            h0,
-            h1,
-            c0: a.colour,
-            c1: b.colour,
-        };
-        let Some(seg) = seg.clip_to_guard(tiles.width as f32, tiles.height as f32) else {
+        let (a, b) = (points[k - 1], points[k]);
+        stats.segments_clipped += ((a.p.z < near) != (b.p.z < near)) as u64;
+        let seg = if drawable[k - 1] { screen_segment(input, a, b) } else { None };
+        let Some(seg) = seg else {
             stats.segments_culled += 1;
             continue;
         };
