@@ -56,7 +56,13 @@ pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(
             _ => {}
         }
     }
-    out.emit(&st.strand)
+    emit_nonempty(&st.strand, out)
+}
+
+/// Emits the strand being built, unless there is none yet: an empty strand is
+/// "no strand", not a dropped one (a 1-point `l` still counts as dropped).
+fn emit_nonempty(strand: &Strand, out: &mut Emitter<'_, '_>) -> Result<(), ImportError> {
+    if strand.points.is_empty() { Ok(()) } else { out.emit(strand) }
 }
 
 /// Adds one `l` statement to the current strand, or starts a new one.
@@ -75,7 +81,7 @@ fn read_line(
     };
     let continues = st.last == Some(first) && !st.strand.points.is_empty();
     if !continues {
-        out.emit(&st.strand)?;
+        emit_nonempty(&st.strand, out)?;
         st.strand.clear();
     }
     let skip = usize::from(continues);
@@ -111,6 +117,18 @@ mod tests {
             Ok(())
         })?;
         Ok(got)
+    }
+
+    #[test]
+    fn only_short_strands_count_as_dropped() {
+        let count = |text: &str| {
+            let r = import_bytes(Path::new("t.obj"), text.as_bytes(), HairFormat::Obj, &mut |_: &Strand| Ok(()));
+            let r = r.unwrap();
+            (r.strands, r.dropped_strands)
+        };
+        assert_eq!(count("v 0 0 0\nv 0 1 0\nl 1 2\n"), (1, 0));
+        assert_eq!(count("v 0 0 0\nv 0 1 0\nl 2\nl 1 2\n"), (1, 1));
+        assert_eq!(count("v 0 0 0\n"), (0, 0));
     }
 
     #[test]
