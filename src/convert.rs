@@ -14,9 +14,17 @@
 //!   `--radius` (default [`DEFAULT_RADIUS`]) is in **output** units and applies only
 //!   to strands whose format carries no radius; it is not scaled.
 //!
+//! Sequences ([`sequence`]): inputs holding `{frame}` (or a `frames` range) make a
+//! [`ConvertPlan::Sequence`], one conversion per frame, every frame's input checked
+//! before any is converted.
+//!
 //! Invariants: on any error the writer is dropped, which removes its temporary
 //! file, so no partial output appears under the output name. Cost: one pass over
 //! each input; memory is the writer's window plus one strand.
+
+pub mod sequence;
+
+pub use sequence::{ConvertPlan, FrameConversion, SequenceReport, convert_sequence};
 
 use crate::format::{Codec, FormatError, RadiusSpec, SegmentFileWriter, WriterOptions};
 use crate::geom::Bounds;
@@ -46,6 +54,8 @@ pub struct ConvertRequest {
     /// `raw`, `zstd` or `zstd:LEVEL`.
     pub compress: Option<String>,
     pub chunk_points: Option<u32>,
+    /// `N`, `A-B` or `A-B:STEP`: convert these frames of `{frame}` patterns.
+    pub frames: Option<String>,
 }
 
 /// A similarity transform applied to every point.
@@ -96,6 +106,10 @@ pub enum ConvertError {
     Import(#[from] ImportError),
     #[error(transparent)]
     Output(#[from] FormatError),
+    #[error(transparent)]
+    Sequence(#[from] crate::animation::pattern::SequenceError),
+    #[error("frame {frame}: {source}")]
+    Frame { frame: u32, source: Box<ConvertError> },
 }
 
 fn settings_error(what: impl Into<String>) -> ConvertError {

@@ -217,3 +217,65 @@ fn hostile_headers_fail_cleanly_under_a_memory_limit() {
         assert!(!out.exists());
     }
 }
+
+/// Writes frames of a little OBJ cache: frame `f` holds `f` strands of 3 points.
+fn write_obj_frames(dir: &Path, frames: &[u32]) {
+    for &f in frames {
+        let mut text = String::new();
+        for s in 0..f {
+            for k in 0..3 {
+                text += &format!("v {s} {k} {f}\n");
+            }
+            let first = 3 * s + 1;
+            text += &format!("l {} {} {}\n", first, first + 1, first + 2);
+        }
+        std::fs::write(dir.join(format!("hair.{f:04}.obj")), text).unwrap();
+    }
+}
+
+#[test]
+fn a_sequence_converts_every_frame_with_the_same_pattern() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let cache = dir.path().join("cache");
+    std::fs::create_dir_all(&sim).unwrap();
+    std::fs::create_dir_all(&cache).unwrap();
+    write_obj_frames(&sim, &[1, 2, 3]);
+    let input = format!("{}/hair.{{frame:04}}.obj", sim.display());
+    let output = format!("{}/hair.{{frame:04}}.hsf", cache.display());
+    let o = hairconv(&["convert", &input, "-o", &output, "--frames", "1-3"]);
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stdout.contains("frame 2: ") && stdout.contains("frames           3"), "{stdout}");
+    assert_eq!(names(&cache), ["hair.0001.hsf", "hair.0002.hsf", "hair.0003.hsf"]);
+    for f in 1..=3u32 {
+        let file = SegmentFile::open(&cache.join(format!("hair.{f:04}.hsf"))).unwrap();
+        assert_eq!(file.header().strand_count, f as u64, "frame {f} has its own strands");
+        assert!((file.header().bounds.max.z - f as f32).abs() < 1e-3);
+    }
+
+    // Without --frames the pattern converts every frame it finds.
+    write_obj_frames(&sim, &[4]);
+    let o = hairconv(&["convert", &input, "-o", &output]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert_eq!(names(&cache).len(), 4);
+    assert!(text(&o).0.contains("frames           4"));
+}
+
+#[test]
+fn a_missing_frame_is_an_error_before_any_output() {
+    let dir = tempfile::tempdir().unwrap();
+    write_obj_frames(dir.path(), &[1, 2, 4]);
+    let input = format!("{}/hair.{{frame:04}}.obj", dir.path().display());
+    let output = format!("{}/out.{{frame}}.hsf", dir.path().display());
+    let o = hairconv(&["convert", &input, "-o", &output, "--frames", "1-4"]);
+    assert_fails(&o, &["frame 3", "hair.0003.obj"]);
+    assert_eq!(names(dir.path()), ["hair.0001.obj", "hair.0002.obj", "hair.0004.obj"], "no output at all");
+    // One output file for several frames, and an output pattern with nothing to expand.
+    let one = dir.path().join("one.hsf");
+    assert_fails(&hairconv(&["convert", &input, "-o", p(&one), "--frames", "1-2"]), &["one.hsf", "{frame}"]);
+    let plain = dir.path().join("hair.0001.obj");
+    assert_fails(&hairconv(&["convert", p(&plain), "-o", &output]), &["out.{frame}.hsf", "--frames"]);
+    assert_fails(&hairconv(&["convert", &input, "-o", &output, "--frames", "4-1"]), &["--frames", "reversed"]);
+    assert_eq!(names(dir.path()).len(), 3);
+}

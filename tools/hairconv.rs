@@ -2,13 +2,13 @@
 //! export it.
 //!
 //! A thin command-line layer: clap parses the flags into the library's raw request
-//! types, the library validates them ([`hairblend::convert::ConvertSettings`]) and
+//! types, the library validates them ([`hairblend::convert::ConvertPlan`]) and
 //! does the work. Every error is printed on stderr naming the file and the place in
 //! it, and the exit status is non-zero; outputs are written under a temporary name
 //! and renamed only when complete, so a failed run leaves no partial file.
 
 use clap::{Parser, Subcommand};
-use hairblend::convert::{self, ConvertRequest, ConvertSettings};
+use hairblend::convert::{self, ConvertPlan, ConvertRequest};
 use hairblend::export::{self, ExportFormat};
 use hairblend::format::SegmentFile;
 use hairblend::info;
@@ -24,14 +24,19 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba) into one .hsf file.
+    /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba) into one .hsf file,
+    /// or a whole sequence: `hairconv convert 'sim/h.{frame:04}.obj' -o 'cache/h.{frame:04}.hsf'`.
     Convert {
-        /// Input files; several are merged into one output.
+        /// Input files; several are merged into one output. `{frame}` or `{frame:04}`
+        /// makes a sequence (every frame found, or those of --frames).
         #[arg(required = true)]
         inputs: Vec<PathBuf>,
-        /// The output segment file.
+        /// The output segment file (a `{frame}` pattern for a sequence).
         #[arg(short, long)]
         output: PathBuf,
+        /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist.
+        #[arg(long)]
+        frames: Option<String>,
         /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba); detected when absent.
         #[arg(long)]
         format: Option<String>,
@@ -86,12 +91,37 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
     match command {
-        Command::Convert { inputs, output, format, scale, translate, rotate, radius, compress, chunk_points } => {
-            let request =
-                ConvertRequest { inputs, output, format, scale, translate, rotate, radius, compress, chunk_points };
-            let settings = ConvertSettings::from_request(&request)?;
-            let report = convert::convert(&settings)?;
-            print!("{report}");
+        Command::Convert {
+            inputs,
+            output,
+            frames,
+            format,
+            scale,
+            translate,
+            rotate,
+            radius,
+            compress,
+            chunk_points,
+        } => {
+            let request = ConvertRequest {
+                inputs,
+                output,
+                frames,
+                format,
+                scale,
+                translate,
+                rotate,
+                radius,
+                compress,
+                chunk_points,
+            };
+            match ConvertPlan::from_request(&request)? {
+                ConvertPlan::Single(settings) => print!("{}", convert::convert(&settings)?),
+                ConvertPlan::Sequence(plan) => {
+                    let mut line = |job: &_, report: &_| println!("{}", convert::sequence::frame_line(job, report));
+                    print!("{}", convert::convert_sequence(&plan, &mut line)?);
+                }
+            }
         }
         Command::Info { file, json } => {
             let info = info::inspect(&SegmentFile::open(&file)?);
