@@ -13,6 +13,8 @@
 //! - Radii read from a file are in the file's units and are scaled by `|s|`.
 //!   `--radius` (default [`DEFAULT_RADIUS`]) is in **output** units and applies only
 //!   to strands whose format carries no radius; it is not scaled.
+//! - `--force-radius` (also output units, not scaled) gives every strand the same
+//!   radius, replacing the file's (for files whose thickness is a placeholder).
 //!
 //! Sequences ([`sequence`]): inputs holding `{frame}` (or a `frames` range) make a
 //! [`ConvertPlan::Sequence`], one conversion per frame, every frame's input checked
@@ -51,6 +53,9 @@ pub struct ConvertRequest {
     /// `AXIS_X,AXIS_Y,AXIS_Z,DEGREES`.
     pub rotate: Option<String>,
     pub radius: Option<f32>,
+    /// Every strand gets this radius (output units), the file's radii ignored: for
+    /// files whose thickness is a placeholder.
+    pub force_radius: Option<f32>,
     /// `raw`, `zstd` or `zstd:LEVEL`.
     pub compress: Option<String>,
     pub chunk_points: Option<u32>,
@@ -94,6 +99,8 @@ pub struct ConvertSettings {
     pub transform: Transform,
     /// The radius of strands whose format has none, in output units.
     pub default_radius: f32,
+    /// When set, the radius of every strand (output units), replacing the file's.
+    pub forced_radius: Option<f32>,
     pub writer: WriterOptions,
 }
 
@@ -202,6 +209,10 @@ impl ConvertSettings {
         if !(default_radius.is_finite() && default_radius >= 0.0) {
             return Err(settings_error(format!("--radius {default_radius} must be finite and not negative")));
         }
+        let forced_radius = req.force_radius;
+        if let Some(r) = forced_radius.filter(|r| !(r.is_finite() && *r >= 0.0)) {
+            return Err(settings_error(format!("--force-radius {r} must be finite and not negative")));
+        }
         let mut writer = WriterOptions::default();
         if let Some(c) = &req.compress {
             writer.codec = parse_codec(c)?;
@@ -218,6 +229,7 @@ impl ConvertSettings {
             output: req.output.clone(),
             transform: Transform { scale, rotation, translation },
             default_radius,
+            forced_radius,
             writer,
         })
     }
@@ -322,10 +334,11 @@ fn push(
         scratch.points.extend(s.points.iter().map(|&p| t.point(p)));
         &scratch.points
     };
-    let radius = match &s.radii {
-        None => RadiusSpec::Constant(settings.default_radius),
-        Some(r) if t.scale == 1.0 => RadiusSpec::PerPoint(r),
-        Some(r) => {
+    let radius = match (&s.radii, settings.forced_radius) {
+        (_, Some(r)) => RadiusSpec::Constant(r),
+        (None, None) => RadiusSpec::Constant(settings.default_radius),
+        (Some(r), None) if t.scale == 1.0 => RadiusSpec::PerPoint(r),
+        (Some(r), None) => {
             scratch.radii.clear();
             scratch.radii.extend(r.iter().map(|&r| t.radius(r)));
             RadiusSpec::PerPoint(&scratch.radii)
@@ -374,6 +387,7 @@ mod tests {
         assert!(req(&|_| {}).is_ok());
         assert!(req(&|r| r.scale = Some(0.0)).is_err());
         assert!(req(&|r| r.radius = Some(-1.0)).is_err());
+        assert!(req(&|r| r.force_radius = Some(f32::NAN)).is_err());
         assert!(req(&|r| r.chunk_points = Some(1)).is_err());
         assert!(req(&|r| r.format = Some("fbx".into())).unwrap_err().to_string().contains("fbx"));
         assert!(req(&|r| r.inputs.clear()).is_err());

@@ -52,6 +52,9 @@ enum Command {
         /// Radius of strands whose format has none, in output units [default: 0.0035].
         #[arg(long)]
         radius: Option<f32>,
+        /// Give every strand this radius (output units), ignoring the file's radii.
+        #[arg(long)]
+        force_radius: Option<f32>,
         /// Payload compression: raw, zstd or zstd:LEVEL.
         #[arg(long)]
         compress: Option<String>,
@@ -100,6 +103,7 @@ fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
             translate,
             rotate,
             radius,
+            force_radius,
             compress,
             chunk_points,
         } => {
@@ -112,6 +116,7 @@ fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
                 translate,
                 rotate,
                 radius,
+                force_radius,
                 compress,
                 chunk_points,
             };
