@@ -13,15 +13,25 @@
 //! is measured against the reference: RGB RMSE and mean FLIP over all pixels and
 //! over hair pixels, and the *shadow error*, the RMSE of (render − unshadowed
 //! render) against (reference − unshadowed reference), which isolates what the
-//! shadow technique contributes. Knobs are plain functions from a name to settings:
-//! adding one (a skip or level-of-detail knob) is one more arm in [`knob`].
+//! shadow technique contributes (the unshadowed render uses the setting's own
+//! level of detail and compositing, so it isolates the shadows there too). Knobs
+//! are plain functions from a name to settings, one more arm in [`knob`] each:
+//! the shadow buffers (`resolution`, `filter`, `samples`), deep opacity maps
+//! (`technique`, `layers`, `layer_depth`, `opacity_resolution`), geometry
+//! (`subdivide`), tiling (`tile`), level of detail (`lod`: about N layers of
+//! coverage per pixel), front-to-back compositing with early termination
+//! (`opaque_at`: *under*, a pixel done at that alpha) and the exact skips (`skips`:
+//! all off, against the default row's all on — the same image, so the same error,
+//! at a different time).
 //!
 //! Cost: the reference (minutes, once), then `runs` renders and one FLIP per setting.
 
 use super::plot::{Point, pareto_front, svg};
+use crate::blend::Compositing;
 use crate::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
 use crate::metrics::{self, Image, Mask};
 use crate::output::Frame;
+use crate::project::Skips;
 use crate::reference::ReferenceSettings;
 use crate::render::RenderSettings;
 use crate::scene::{Scene, ShadowTechnique};
@@ -59,7 +69,8 @@ pub struct TradeoffArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Only these knobs, comma-separated (default: all): resolution, filter, samples,
-    /// technique, layers, layer_depth, opacity_resolution, subdivide, tile.
+    /// technique, layers, layer_depth, opacity_resolution, subdivide, tile, lod,
+    /// opaque_at, skips.
     #[arg(long, value_delimiter = ',')]
     pub knobs: Vec<String>,
     /// The error plotted: rmse, rmse_hair, flip, flip_hair or shadow_rmse.
@@ -81,6 +92,12 @@ pub struct Setting {
     /// Each segment cut into this many (shading at every new point).
     pub subdivide: u32,
     pub tile_size: u32,
+    /// Level of detail: about this many layers of coverage per pixel.
+    pub lod: Option<f32>,
+    /// Composite with *under*, a pixel finished at this alpha (`None`: *over*).
+    pub opaque_at: Option<f32>,
+    /// Every exact skip off ([`Skips::NONE`]); the default is all on.
+    pub no_skips: bool,
 }
 
 impl Setting {
@@ -100,6 +117,27 @@ impl Setting {
         s.value = value.to_string();
         f(&mut s);
         s
+    }
+
+    /// The render settings of this setting.
+    fn render_settings(&self, threads: Option<usize>) -> RenderSettings {
+        RenderSettings {
+            threads,
+            tile_size: self.tile_size,
+            compositing: match self.opaque_at {
+                Some(opaque_at) => Compositing::Under { opaque_at },
+                None => Compositing::Over,
+            },
+            skips: if self.no_skips { Skips::NONE } else { Skips::ALL },
+            lod: self.lod,
+            ..Default::default()
+        }
+    }
+
+    /// What the image depends on besides the shadow knobs (tiles and skips are
+    /// exact): settings with the same key share an unshadowed render.
+    fn image_key(&self) -> (u32, Option<u32>, Option<u32>) {
+        (self.subdivide, self.lod.map(f32::to_bits), self.opaque_at.map(f32::to_bits))
     }
 
     pub fn label(&self) -> String {
@@ -136,7 +174,7 @@ impl Setting {
 }
 
 /// The knobs [`sweep`] knows, in order.
-pub const KNOBS: [&str; 9] = [
+pub const KNOBS: [&str; 12] = [
     "resolution",
     "filter",
     "samples",
@@ -146,6 +184,9 @@ pub const KNOBS: [&str; 9] = [
     "opacity_resolution",
     "subdivide",
     "tile",
+    "lod",
+    "opaque_at",
+    "skips",
 ];
 
 /// The settings of one knob, each one step away from the scene's own.
@@ -182,6 +223,9 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .to_vec(),
         "subdivide" => [2u32, 4].map(|n| Setting::with(name, n, |s| s.subdivide = n)).to_vec(),
         "tile" => [8u32, 16, 64, 128].map(|t| Setting::with(name, t, |s| s.tile_size = t)).to_vec(),
+        "lod" => [16.0f32, 8.0, 4.0, 2.0, 1.0].map(|l| Setting::with(name, l, |s| s.lod = Some(l))).to_vec(),
+        "opaque_at" => [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, a, |s| s.opaque_at = Some(a))).to_vec(),
+        "skips" => vec![Setting::with(name, "none", |s| s.no_skips = true)],
         _ => return None,
     })
 }
@@ -390,7 +434,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         &scene.lights.first().map(|l| l.shadow.clone()).unwrap_or_default(),
     );
     let mut subdivisions: HashMap<u32, Scene> = HashMap::new();
-    let mut unshadowed: HashMap<u32, Image> = HashMap::new();
+    let mut unshadowed: HashMap<(u32, Option<u32>, Option<u32>), Image> = HashMap::new();
     let mut rows = Vec::new();
     for (i, setting) in settings.iter().enumerate() {
         if !subdivisions.contains_key(&setting.subdivide) {
@@ -398,11 +442,10 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
             subdivisions.insert(setting.subdivide, s);
         }
         let base = &subdivisions[&setting.subdivide];
-        let render_settings =
-            RenderSettings { threads: args.threads, tile_size: setting.tile_size, ..Default::default() };
-        if !unshadowed.contains_key(&setting.subdivide) {
+        let render_settings = setting.render_settings(args.threads);
+        if !unshadowed.contains_key(&setting.image_key()) {
             let (f, _) = crate::render::render(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
-            unshadowed.insert(setting.subdivide, Image::from(&f));
+            unshadowed.insert(setting.image_key(), Image::from(&f));
         }
         let s = setting.apply(base, auto_depth);
         let mut times = Vec::new();
@@ -442,7 +485,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
             rmse_hair: hair.rgb.rmse,
             flip: mean(&|_| true),
             flip_hair: mean(&|k| mask[k]),
-            shadow_rmse: difference_rmse(&img, &unshadowed[&setting.subdivide], &ref_img, &ref0),
+            shadow_rmse: difference_rmse(&img, &unshadowed[&setting.image_key()], &ref_img, &ref0),
             pareto: false,
         };
         eprintln!(
@@ -540,6 +583,14 @@ mod tests {
         for k in KNOBS {
             assert!(knob(k).is_some_and(|v| !v.is_empty()), "{k}");
         }
+        let exact =
+            |k: &str| knob(k).unwrap().iter().map(|s| s.image_key()).all(|key| key == Setting::base().image_key());
+        assert!(exact("tile") && exact("skips") && exact("resolution"), "share the default's unshadowed render");
+        assert!(!exact("lod") && !exact("opaque_at") && !exact("subdivide"));
+        let under = knob("opaque_at").unwrap()[1].render_settings(None);
+        assert_eq!(under.compositing, Compositing::Under { opaque_at: 0.999 });
+        assert_eq!(knob("skips").unwrap()[0].render_settings(Some(2)).skips, Skips::NONE);
+        assert_eq!(knob("lod").unwrap()[4].render_settings(None).lod, Some(1.0));
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);
         assert_eq!(median(&[4.0, 1.0, 2.0, 3.0]), 2.5);
     }
