@@ -1,5 +1,7 @@
 //! Small golden images, compared with a tolerance; a failing comparison writes the
 //! render and a diff image under the target folder. `HAIRBLEND_BLESS=1` rewrites them.
+//! One generated scene (the default) and one of real data (harolongo, converted by
+//! the importer), so the whole path from a file people have to pixels is pinned.
 
 mod common;
 
@@ -53,4 +55,15 @@ fn default_scene_matches_its_golden_image() {
     let (frame, stats) = common::render_with(&scene, &RenderSettings::default());
     assert_eq!(stats.nonfinite_values, 0);
     check_golden(&frame, "default_128");
+}
+
+#[test]
+fn harolongo_on_a_head_matches_its_golden_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = common::harolongo_scene(dir.path(), 128, 1024);
+    let (frame, stats) = common::render_with(&scene, &RenderSettings::default());
+    assert_eq!(stats.nonfinite_values, 0);
+    let covered = frame.hair_alpha.iter().filter(|&&a| a > 0.5).count();
+    assert!(covered > 128 * 128 / 10, "the hair covers much of the frame: {covered} pixels");
+    check_golden(&frame, "harolongo_128");
 }

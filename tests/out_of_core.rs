@@ -142,3 +142,35 @@ fn ctrl_c_stops_the_render_and_removes_spills_and_temporary_files() {
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names, ["spills"], "no output and no temporary output");
 }
+
+/// Real data (harolongo, 158,100 segments): the same bits in memory with 1, 2 and
+/// 8 threads and with a 1 MiB budget that forces the sort to spill (2 and 8 threads).
+#[test]
+fn real_data_renders_bit_identically_across_threads_and_spills() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = common::harolongo_scene(dir.path(), 128, 512);
+    let base = RenderSettings { threads: Some(2), ..Default::default() };
+    let (want, s0) = common::render_with(&scene, &base);
+    assert_eq!(s0.sort.runs_spilled, 0, "the default budget holds it in memory");
+    let spills = dir.path().join("spills");
+    std::fs::create_dir(&spills).unwrap();
+    for (name, settings) in [
+        ("1 thread", RenderSettings { threads: Some(1), ..base.clone() }),
+        ("8 threads", RenderSettings { threads: Some(8), ..base.clone() }),
+        ("1 MiB", RenderSettings { mem_budget: 1 << 20, tmp_dir: Some(spills.clone()), ..base.clone() }),
+        (
+            "8 threads, 1 MiB",
+            RenderSettings { threads: Some(8), mem_budget: 1 << 20, tmp_dir: Some(spills.clone()), ..base.clone() },
+        ),
+    ] {
+        let (got, stats) = common::render_with(&scene, &settings);
+        if settings.mem_budget == 1 << 20 {
+            assert!(stats.sort.runs_spilled > 0, "{name}: the small budget spills: {:?}", stats.sort);
+        }
+        assert_eq!(stats.sort.records, s0.sort.records, "{name}");
+        assert!(got.rgba == want.rgba, "{name}: rgba differs");
+        assert!(got.hair_alpha == want.hair_alpha, "{name}: hair_alpha differs");
+        assert!(got.hair_depth == want.hair_depth, "{name}: hair_depth differs");
+    }
+    assert_eq!(std::fs::read_dir(&spills).unwrap().count(), 0, "spill files removed");
+}

@@ -164,3 +164,72 @@ pub fn match_strands(want: &[Strand], got: &[Strand], tol: Vec3) -> Vec<usize> {
     }
     partners
 }
+
+/// USC-HairSalon's harolongo (7,905 strands) converted into `dir` in metres (scale
+/// 0.01, radius 40 µm), on a head sphere fitted to its roots over a ground plane,
+/// with a key spot and a rim light, both shadowed: `bench/scenes/harolongo.toml`
+/// framed closer, at `size`×`size`, with `shadow_resolution`-texel buffers.
+pub fn harolongo_scene(dir: &Path, size: u32, shadow_resolution: u32) -> Scene {
+    let hsf = dir.join("harolongo.hsf");
+    let req = ConvertRequest {
+        inputs: vec![data("usc/harolongo.data")],
+        output: hsf.clone(),
+        scale: Some(0.01),
+        radius: Some(4e-5),
+        ..Default::default()
+    };
+    let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
+    convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"));
+    let shadow = format!("{{ resolution = {shadow_resolution}, bias = 0.002, filter_radius = 1.5, samples = 16 }}");
+    let text = format!(
+        r#"
+ambient = [0.04, 0.04, 0.05]
+background = [0.09, 0.1, 0.12]
+
+[camera]
+origin = [0.4, 0.14, -0.62]
+target = [0.0, -0.015, -0.06]
+fov_y_deg = 30.0
+width = {size}
+height = {size}
+
+[[light]]
+name = "key"
+type = "spot"
+position = [0.75, 0.85, -0.8]
+direction = [-0.75, -0.85, 0.75]
+cone_deg = 24.0
+penumbra_deg = 6.0
+intensity = [5.0, 4.7, 4.3]
+shadow = {shadow}
+
+[[light]]
+name = "rim"
+type = "directional"
+direction = [-0.35, -0.55, -0.75]
+intensity = [1.1, 1.05, 1.0]
+shadow = {shadow}
+
+[[hair]]
+name = "harolongo"
+file = "harolongo.hsf"
+material = {{ colour = [0.3, 0.18, 0.09], kd = 0.8, ks = 0.35, exponent = 60.0, ka = 1.0 }}
+
+[[object]]
+name = "head"
+type = "sphere"
+center = [-0.0005, 0.05, -0.064]
+radius = 0.082
+material = {{ colour = [0.75, 0.55, 0.45], kd = 0.9, ks = 0.08, exponent = 30.0 }}
+
+[[object]]
+name = "ground"
+type = "plane"
+point = [0.0, -0.2, 0.0]
+normal = [0.0, 1.0, 0.0]
+size = 4.0
+material = {{ colour = [0.45, 0.45, 0.42], kd = 0.9, ks = 0.0 }}
+"#
+    );
+    scene(dir, &text)
+}
