@@ -36,6 +36,7 @@ use crate::reference::ReferenceSettings;
 use crate::render::RenderSettings;
 use crate::scene::{Scene, ShadowTechnique};
 use std::collections::HashMap;
+use std::collections::hash_map::Entry;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -437,15 +438,14 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
     let mut unshadowed: HashMap<(u32, Option<u32>, Option<u32>), Image> = HashMap::new();
     let mut rows = Vec::new();
     for (i, setting) in settings.iter().enumerate() {
-        if !subdivisions.contains_key(&setting.subdivide) {
-            let s = if setting.subdivide > 1 { subdivided(&scene, setting.subdivide)? } else { scene.clone() };
-            subdivisions.insert(setting.subdivide, s);
+        if let Entry::Vacant(e) = subdivisions.entry(setting.subdivide) {
+            e.insert(if setting.subdivide > 1 { subdivided(&scene, setting.subdivide)? } else { scene.clone() });
         }
         let base = &subdivisions[&setting.subdivide];
         let render_settings = setting.render_settings(args.threads);
-        if !unshadowed.contains_key(&setting.image_key()) {
+        if let Entry::Vacant(e) = unshadowed.entry(setting.image_key()) {
             let (f, _) = crate::render::render(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
-            unshadowed.insert(setting.image_key(), Image::from(&f));
+            e.insert(Image::from(&f));
         }
         let s = setting.apply(base, auto_depth);
         let mut times = Vec::new();
