@@ -41,8 +41,8 @@ pub struct FrameConversion {
     pub settings: ConvertSettings,
 }
 
-/// The field that makes a path a pattern (`{{frame}}` is a literal and also
-/// matches, which only makes the parse decide).
+/// An input holding this makes the request a sequence. (So does the literal
+/// `{{frame}}`; it parses to no field, and then the frames must come from `--frames`.)
 const FIELD: &str = "{frame";
 
 impl ConvertPlan {
