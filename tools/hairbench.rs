@@ -59,9 +59,9 @@ fn compare(args: CompareArgs) -> Result<(), String> {
     let b = metrics::read_exr(&args.test).map_err(|e| e.to_string())?;
     let c = metrics::compare(&a, &b, args.mask, !args.no_flip).map_err(|e| e.to_string())?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&c).expect("serialize"));
+        hairblend::bench::print_line(&serde_json::to_string_pretty(&c).expect("serialize"));
     } else {
-        println!("{}", hairblend::bench::describe(&c));
+        hairblend::bench::print_line(&hairblend::bench::describe(&c));
     }
     Ok(())
 }

@@ -37,3 +37,10 @@ pub fn describe(c: &Comparison) -> String {
     }
     s
 }
+
+/// Prints a line to stdout, quietly giving up when the reader has gone (a pipe
+/// into `head`), instead of `println!`'s panic.
+pub fn print_line(text: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stdout(), "{text}");
+}

@@ -158,14 +158,14 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
         return Err(format!("{} not found: build it with `cargo build --release`", hairblend.display()));
     }
     let mib = |b: u64| b as f64 / (1 << 20) as f64;
-    println!(
+    super::print_line(&format!(
         "{:>13} {:>10} {:>12} {:>11} {:>11} {:>11} {:>11}",
         "segments", "seconds", "segments/s", "peak MiB", "anon MiB", "spilled MiB", "fixed MiB"
-    );
+    ));
     let mut rows = Vec::new();
     for &n in &sizes {
         let r = run_size(args, n, &hairblend)?;
-        println!(
+        super::print_line(&format!(
             "{:>13} {:>10.2} {:>12.3e} {:>11.1} {:>11.1} {:>11.1} {:>11.1}",
             r.segments,
             r.wall_seconds,
@@ -174,7 +174,7 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
             mib(r.peak_anonymous),
             mib(r.bytes_spilled),
             mib(r.fixed_costs)
-        );
+        ));
         rows.push(r);
     }
     let json = args.dir.join("scale.json");

@@ -206,9 +206,9 @@ pub fn run(args: &ThroughputArgs) -> Result<(), String> {
     }
     let t = measure(&scene, &settings, args.runs)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&t).expect("serialize"));
+        crate::bench::print_line(&serde_json::to_string_pretty(&t).expect("serialize"));
     } else {
-        println!("{}", describe(&t));
+        crate::bench::print_line(&describe(&t));
     }
     Ok(())
 }
