@@ -110,8 +110,11 @@ fn is_depth_channel(name: &str) -> bool {
     name == "Z" || name.ends_with(".Z") && name.to_ascii_lowercase().contains("depth")
 }
 
-/// Reads a beauty render with a depth channel to composite hair onto.
-pub fn read_plate(path: &Path) -> Result<LoadedPlate, ImageError> {
+/// The first layer of an EXR, every channel as read.
+pub type ExrLayer = exr::image::Layer<AnyChannels<FlatSamples>>;
+
+/// Reads the first valid layer of an EXR with all its channels and attributes.
+pub fn read_layer(path: &Path) -> Result<ExrLayer, ImageError> {
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
@@ -120,7 +123,12 @@ pub fn read_plate(path: &Path) -> Result<LoadedPlate, ImageError> {
         .all_attributes()
         .from_file(path)
         .map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })?;
-    let layer = &image.layer_data;
+    Ok(image.layer_data)
+}
+
+/// Reads a beauty render with a depth channel to composite hair onto.
+pub fn read_plate(path: &Path) -> Result<LoadedPlate, ImageError> {
+    let layer = &read_layer(path)?;
     let (w, h) = (layer.size.0, layer.size.1);
     let find =
         |names: &[&str]| layer.channel_data.list.iter().find(|c| names.iter().any(|n| c.name.eq_case_insensitive(n)));

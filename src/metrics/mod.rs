@@ -16,7 +16,6 @@
 pub mod flip;
 
 use crate::output::{Frame, ImageError};
-use exr::prelude::{ReadChannels, ReadLayers, read};
 use std::path::Path;
 
 /// PSNR reported for identical images (dB).
@@ -172,15 +171,7 @@ pub fn flip_map(reference: &Image, test: &Image) -> Vec<f32> {
 /// Reads the `R G B A` (and `hair.A`, if present) channels of an EXR.
 pub fn read_exr(path: &Path) -> Result<Image, CompareError> {
     let bad = |what: String| ImageError::Exr { path: path.into(), what };
-    let image = read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .map_err(|e| bad(e.to_string()))?;
-    let layer = &image.layer_data;
+    let layer = &crate::output::read_layer(path)?;
     let (w, h) = (layer.size.0, layer.size.1);
     let channel = |name: &str| -> Option<Vec<f32>> {
         layer
