@@ -42,24 +42,42 @@ use std::time::Instant;
 pub const DEFAULT_RADIUS: f32 = 0.0035;
 
 /// Raw conversion options as the user typed them.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, clap::Args)]
 pub struct ConvertRequest {
+    /// Input files; several are merged into one output. `{frame}` or `{frame:04}`
+    /// makes a sequence (every frame found, or those of --frames).
+    #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    /// The output segment file (a `{frame}` pattern for a sequence).
+    #[arg(short, long)]
     pub output: PathBuf,
+    /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba); detected when absent.
+    #[arg(long)]
     pub format: Option<String>,
+    /// Uniform scale, applied first.
+    #[arg(long, allow_hyphen_values = true)]
     pub scale: Option<f32>,
-    /// `X,Y,Z`.
+    /// Translation X,Y,Z, applied last.
+    #[arg(long, allow_hyphen_values = true)]
     pub translate: Option<String>,
-    /// `AXIS_X,AXIS_Y,AXIS_Z,DEGREES`.
+    /// Rotation AXIS_X,AXIS_Y,AXIS_Z,DEGREES about the origin, after the scale.
+    #[arg(long, allow_hyphen_values = true)]
     pub rotate: Option<String>,
+    /// Radius of strands whose format has none, in output units [default: 0.0035].
+    #[arg(long)]
     pub radius: Option<f32>,
-    /// Every strand gets this radius (output units), the file's radii ignored: for
+    /// Give every strand this radius (output units), ignoring the file's radii: for
     /// files whose thickness is a placeholder.
+    #[arg(long)]
     pub force_radius: Option<f32>,
-    /// `raw`, `zstd` or `zstd:LEVEL`.
+    /// Payload compression: raw, zstd or zstd:LEVEL.
+    #[arg(long)]
     pub compress: Option<String>,
+    /// The most points per chunk.
+    #[arg(long)]
     pub chunk_points: Option<u32>,
-    /// `N`, `A-B` or `A-B:STEP`: convert these frames of `{frame}` patterns.
+    /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist.
+    #[arg(long)]
     pub frames: Option<String>,
 }
 

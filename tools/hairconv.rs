@@ -26,42 +26,7 @@ struct Cli {
 enum Command {
     /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba) into one .hsf file,
     /// or a whole sequence: `hairconv convert 'sim/h.{frame:04}.obj' -o 'cache/h.{frame:04}.hsf'`.
-    Convert {
-        /// Input files; several are merged into one output. `{frame}` or `{frame:04}`
-        /// makes a sequence (every frame found, or those of --frames).
-        #[arg(required = true)]
-        inputs: Vec<PathBuf>,
-        /// The output segment file (a `{frame}` pattern for a sequence).
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist.
-        #[arg(long)]
-        frames: Option<String>,
-        /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba); detected when absent.
-        #[arg(long)]
-        format: Option<String>,
-        /// Uniform scale, applied first.
-        #[arg(long, allow_hyphen_values = true)]
-        scale: Option<f32>,
-        /// Translation X,Y,Z, applied last.
-        #[arg(long, allow_hyphen_values = true)]
-        translate: Option<String>,
-        /// Rotation AXIS_X,AXIS_Y,AXIS_Z,DEGREES about the origin, after the scale.
-        #[arg(long, allow_hyphen_values = true)]
-        rotate: Option<String>,
-        /// Radius of strands whose format has none, in output units [default: 0.0035].
-        #[arg(long)]
-        radius: Option<f32>,
-        /// Give every strand this radius (output units), ignoring the file's radii.
-        #[arg(long)]
-        force_radius: Option<f32>,
-        /// Payload compression: raw, zstd or zstd:LEVEL.
-        #[arg(long)]
-        compress: Option<String>,
-        /// The most points per chunk.
-        #[arg(long)]
-        chunk_points: Option<u32>,
-    },
+    Convert(ConvertRequest),
     /// Print counts, sizes, compression and quantization precision of a .hsf file.
     Info {
         file: PathBuf,
@@ -94,40 +59,13 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
     match command {
-        Command::Convert {
-            inputs,
-            output,
-            frames,
-            format,
-            scale,
-            translate,
-            rotate,
-            radius,
-            force_radius,
-            compress,
-            chunk_points,
-        } => {
-            let request = ConvertRequest {
-                inputs,
-                output,
-                frames,
-                format,
-                scale,
-                translate,
-                rotate,
-                radius,
-                force_radius,
-                compress,
-                chunk_points,
-            };
-            match ConvertPlan::from_request(&request)? {
-                ConvertPlan::Single(settings) => print!("{}", convert::convert(&settings)?),
-                ConvertPlan::Sequence(plan) => {
-                    let mut line = |job: &_, report: &_| println!("{}", convert::sequence::frame_line(job, report));
-                    print!("{}", convert::convert_sequence(&plan, &mut line)?);
-                }
+        Command::Convert(request) => match ConvertPlan::from_request(&request)? {
+            ConvertPlan::Single(settings) => print!("{}", convert::convert(&settings)?),
+            ConvertPlan::Sequence(plan) => {
+                let mut line = |job: &_, report: &_| println!("{}", convert::sequence::frame_line(job, report));
+                print!("{}", convert::convert_sequence(&plan, &mut line)?);
             }
-        }
+        },
         Command::Info { file, json } => {
             let info = info::inspect(&SegmentFile::open(&file)?);
             if json {
