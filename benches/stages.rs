@@ -31,7 +31,8 @@ fn bench(c: &mut Criterion) {
     let scene = scene();
     let setup = FrameSetup::new(&scene);
     let tiles = Tiles::new(512, 512, 32);
-    let depth = hairblend::plate::depth(&setup);
+    let bins = hairblend::plate::bins(&setup);
+    let depth = hairblend::plate::depth(&setup, &bins);
     let depths = TileDepths::new(&depth, tiles);
     let mut cull_stats = Default::default();
     let states = classify(&setup, Some(&depths), &mut cull_stats);
@@ -46,7 +47,7 @@ fn bench(c: &mut Criterion) {
         &mut Default::default(),
     )
     .unwrap();
-    let plate = hairblend::plate::render(&setup, &shadows);
+    let plate = hairblend::plate::render(&setup, &bins, &shadows);
     let input = ProjectInput {
         setup: &setup,
         shadows: &shadows,
@@ -74,7 +75,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(setup.hair[0].chunk_bounds.len() as u64));
     g.bench_function("cull", |b| {
         b.iter(|| {
-            let d = hairblend::plate::depth(&setup);
+            let d = hairblend::plate::depth(&setup, &bins);
             let t = TileDepths::new(&d, tiles);
             black_box(classify(&setup, Some(&t), &mut Default::default()))
         })
@@ -93,7 +94,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.throughput(Throughput::Elements(512 * 512));
-    g.bench_function("scene pass", |b| b.iter(|| black_box(hairblend::plate::render(&setup, &shadows))));
+    g.bench_function("scene pass", |b| b.iter(|| black_box(hairblend::plate::render(&setup, &bins, &shadows))));
     g.throughput(Throughput::Elements(segments));
     g.bench_function("project and shade", |b| b.iter(|| black_box(collect())));
     g.throughput(Throughput::Elements(records.len() as u64));

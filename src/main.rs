@@ -81,11 +81,9 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
         return Ok(Summary { width: stats.width, height: stats.height, drawn, seconds: stats.seconds.total });
     }
     // The fast path streams rows into the files as they are blended.
-    let camera = hairblend::render::frame_camera(&job.scene, &job.settings).map_err(|e| e.to_string())?;
-    let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
-    sinks.push(Box::new(ExrStream::create(&job.output, &camera, job.half, &[]).map_err(|e| e.to_string())?));
+    let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.half, &[]))];
     if let Some(png) = &job.png {
-        sinks.push(Box::new(PngStream::create(png, camera.width, camera.height).map_err(|e| e.to_string())?));
+        sinks.push(Box::new(PngStream::create(png)));
     }
     let stats = hairblend::render::render_to(&job.scene, &job.settings, &mut Tee(sinks)).map_err(|e| e.to_string())?;
     if let Some(path) = &job.stats {

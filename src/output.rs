@@ -57,12 +57,13 @@ pub type ExtraAttributes<'a> = &'a [(&'a str, String)];
 /// Writes `frame` to `path` as OpenEXR, through a temporary name.
 pub fn write_exr(frame: &Frame, path: &Path, half: bool, extra: ExtraAttributes<'_>) -> Result<(), ImageError> {
     let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let mut sink = crate::write::ExrStream::create(path, &frame.camera, half, &extra)?;
+    let mut sink = crate::write::ExrStream::create(path, half, &extra);
     write_frame(frame, &mut sink)
 }
 
 /// Sends a whole frame to a sink as one band.
 fn write_frame(frame: &Frame, sink: &mut dyn crate::write::FrameSink) -> Result<(), ImageError> {
+    sink.start(&frame.camera)?;
     sink.row(crate::write::TileRow {
         y0: 0,
         y1: frame.height,
@@ -95,7 +96,7 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), Ima
 
 /// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over black).
 pub fn write_png(frame: &Frame, path: &Path) -> Result<(), ImageError> {
-    let mut sink = crate::write::PngStream::create(path, frame.width, frame.height)?;
+    let mut sink = crate::write::PngStream::create(path);
     write_frame(frame, &mut sink)
 }
 

@@ -45,17 +45,22 @@ struct Visible {
 
 const BAND_ROWS: u32 = 16;
 
-/// Renders the objects of the scene into a plate over the background.
-pub fn render(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>]) -> Plate {
+/// The objects' triangles binned for the camera view, shared by [`depth`] and
+/// [`render`] so the frame bins them once.
+pub fn bins<'s>(setup: &'s FrameSetup<'_>) -> BinnedTriangles<'s> {
+    let meshes: Vec<_> =
+        setup.objects.iter().map(|o| (o.positions.as_slice(), o.triangles.triangles.as_slice())).collect();
+    BinnedTriangles::new(&setup.view, &meshes, BAND_ROWS)
+}
+
+/// Renders the objects of the scene (binned by [`bins`]) into a plate over the background.
+pub fn render(setup: &FrameSetup<'_>, bins: &BinnedTriangles<'_>, shadows: &[Option<LightShadow>]) -> Plate {
     let view = &setup.view;
     let (w, h) = (view.width, view.height);
     let mut plate = Plate::uniform(w, h, setup.scene.background);
     if setup.objects.is_empty() {
         return plate;
     }
-    let meshes: Vec<_> =
-        setup.objects.iter().map(|o| (o.positions.as_slice(), o.triangles.triangles.as_slice())).collect();
-    let bins = BinnedTriangles::new(view, &meshes, BAND_ROWS);
     let band = (w * BAND_ROWS) as usize;
     plate.rgba.par_chunks_mut(band).zip(plate.depth.par_chunks_mut(band)).enumerate().for_each(|(b, (rgba, depth))| {
         let y0 = b as u32 * BAND_ROWS;
@@ -97,13 +102,10 @@ fn shade_pixel(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>], v: &Visi
 /// The camera depth of the objects alone (`INFINITY` where none is): the same
 /// rasterization as [`render`] without shading, for the cull stage, which must run
 /// before the shadows the shading needs.
-pub fn depth(setup: &FrameSetup<'_>) -> Vec<f32> {
+pub fn depth(setup: &FrameSetup<'_>, bins: &BinnedTriangles<'_>) -> Vec<f32> {
     let view = &setup.view;
     let (w, h) = (view.width, view.height);
     let mut depth = vec![f32::INFINITY; w as usize * h as usize];
-    let meshes: Vec<_> =
-        setup.objects.iter().map(|o| (o.positions.as_slice(), o.triangles.triangles.as_slice())).collect();
-    let bins = BinnedTriangles::new(view, &meshes, BAND_ROWS);
     depth.par_chunks_mut((w * BAND_ROWS) as usize).enumerate().for_each(|(b, rows)| {
         let y0 = b as u32 * BAND_ROWS;
         let y1 = (y0 + BAND_ROWS).min(h);

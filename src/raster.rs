@@ -216,7 +216,6 @@ pub struct BinnedTriangles<'m> {
     vertices: Vec<Vec<Vec3>>,
     /// Per band: (mesh, triangle) pairs.
     bins: Vec<Vec<(u32, u32)>>,
-    band_rows: u32,
 }
 
 impl<'m> BinnedTriangles<'m> {
@@ -238,11 +237,7 @@ impl<'m> BinnedTriangles<'m> {
                 }
             }
         }
-        BinnedTriangles { triangles: meshes.iter().map(|(_, t)| *t).collect(), vertices, bins, band_rows }
-    }
-
-    pub fn band_rows(&self) -> u32 {
-        self.band_rows
+        BinnedTriangles { triangles: meshes.iter().map(|(_, t)| *t).collect(), vertices, bins }
     }
 
     /// Rasterizes band `band` (rows `rows`), calling `pixel(x, y, depth, bary, mesh, triangle)`.

@@ -159,10 +159,17 @@ pub struct RenderStats {
 
 /// Renders one frame of `scene` into memory.
 pub fn render(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, RenderStats), RenderError> {
-    let camera = output_camera(scene, settings)?;
-    let mut sink = FrameAssembler::new(&camera.0);
-    let stats = render_to(scene, settings, &mut sink)?;
-    Ok((sink.frame, stats))
+    render_in_memory(scene, settings, None)
+}
+
+fn render_in_memory(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: Option<&mut crate::reuse::FrameCache>,
+) -> Result<(Frame, RenderStats), RenderError> {
+    let mut sink = FrameAssembler::default();
+    let stats = render_to_cached(scene, settings, cache, &mut sink)?;
+    Ok((sink.into_frame().expect("a finished render started its sink"), stats))
 }
 
 /// The camera the frame is rendered with (a plate may bring its own) and the loaded plate.
@@ -184,11 +191,6 @@ fn output_camera(
     Ok((camera, plate))
 }
 
-/// The camera of the image `render_to` will produce (a plate's, when it names one).
-pub fn frame_camera(scene: &Scene, settings: &RenderSettings) -> Result<crate::camera::Camera, RenderError> {
-    Ok(output_camera(scene, settings)?.0)
-}
-
 /// Renders one frame of a sequence into memory, reusing from `cache` what the
 /// previous frame left there (shadow buffers, while lights and geometry are
 /// unchanged; see [`crate::reuse`]). The image depends only on the scene and the
@@ -200,10 +202,7 @@ pub fn render_with_cache(
     settings: &RenderSettings,
     cache: &mut crate::reuse::FrameCache,
 ) -> Result<(Frame, RenderStats), RenderError> {
-    let camera = output_camera(scene, settings)?.0;
-    let mut sink = FrameAssembler::new(&camera);
-    let stats = render_to_cached(scene, settings, Some(cache), &mut sink)?;
-    Ok((sink.frame, stats))
+    render_in_memory(scene, settings, Some(cache))
 }
 
 /// Renders one frame of `scene`, streaming finished rows into `sink`.
@@ -247,6 +246,7 @@ fn render_on_pool(
         clock = Instant::now();
     };
     let (camera, loaded_plate) = output_camera(scene, settings)?;
+    sink.start(&camera)?;
     let mut scene = scene.clone();
     scene.camera = camera;
     let setup = FrameSetup::new(&scene);
@@ -255,10 +255,12 @@ fn render_on_pool(
     lap(&mut stats.seconds.setup);
 
     let tiles = Tiles::new(w, h, settings.tile_size);
+    // Binned once for the depth-only pass here and the shaded scene pass below.
+    let bins = crate::plate::bins(&setup);
     // A plate from elsewhere brings its depth; rendered objects get a depth-only pass.
     let scene_depth = match &loaded_plate {
         Some(p) => Some(p.depth.clone()),
-        None if !setup.objects.is_empty() => Some(crate::plate::depth(&setup)),
+        None if !setup.objects.is_empty() => Some(crate::plate::depth(&setup, &bins)),
         None => None,
     };
     let tile_depths = scene_depth.as_deref().map(|d| crate::cull::TileDepths::new(d, tiles));
@@ -295,7 +297,7 @@ fn render_on_pool(
 
     let plate = match loaded_plate {
         Some(p) => p,
-        None => crate::plate::render(&setup, shadows),
+        None => crate::plate::render(&setup, &bins, shadows),
     };
     stats.fixed.plate = plate.rgba.len() as u64 * 20;
     lap(&mut stats.seconds.scene);

@@ -32,41 +32,54 @@ pub struct TileRow {
     pub scene_depth: Vec<f32>,
 }
 
-/// Where finished rows go.
+/// Where finished rows go. The renderer calls [`start`](Self::start) once it knows
+/// the frame's camera (a plate may bring its own), then `row` for every band top to
+/// bottom, then `finish`; so a caller never has to work out the camera (and read the
+/// plate) before the renderer does it anyway.
 pub trait FrameSink: Send {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError>;
     fn row(&mut self, row: TileRow) -> Result<(), ImageError>;
     /// Called once after the last row.
     fn finish(&mut self) -> Result<(), ImageError>;
 }
 
 /// Assembles rows into a [`Frame`] in memory.
+#[derive(Default)]
 pub struct FrameAssembler {
-    pub frame: Frame,
+    frame: Option<Frame>,
 }
 
 impl FrameAssembler {
-    pub fn new(camera: &Camera) -> FrameAssembler {
-        let n = camera.width as usize * camera.height as usize;
-        FrameAssembler {
-            frame: Frame {
-                width: camera.width,
-                height: camera.height,
-                rgba: Vec::with_capacity(n),
-                scene_depth: Vec::with_capacity(n),
-                hair_alpha: Vec::with_capacity(n),
-                hair_depth: Vec::with_capacity(n),
-                camera: camera.clone(),
-            },
-        }
+    /// The assembled frame (`None` before the render started).
+    pub fn into_frame(self) -> Option<Frame> {
+        self.frame
+    }
+
+    fn frame(&mut self) -> &mut Frame {
+        self.frame.as_mut().expect("the renderer starts a sink before its first row")
     }
 }
 
 impl FrameSink for FrameAssembler {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let n = camera.width as usize * camera.height as usize;
+        self.frame = Some(Frame {
+            width: camera.width,
+            height: camera.height,
+            rgba: Vec::with_capacity(n),
+            scene_depth: Vec::with_capacity(n),
+            hair_alpha: Vec::with_capacity(n),
+            hair_depth: Vec::with_capacity(n),
+            camera: camera.clone(),
+        });
+        Ok(())
+    }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
-        self.frame.rgba.extend_from_slice(&row.rgba);
-        self.frame.hair_alpha.extend_from_slice(&row.hair_alpha);
-        self.frame.hair_depth.extend_from_slice(&row.hair_depth);
-        self.frame.scene_depth.extend_from_slice(&row.scene_depth);
+        let frame = self.frame();
+        frame.rgba.extend_from_slice(&row.rgba);
+        frame.hair_alpha.extend_from_slice(&row.hair_alpha);
+        frame.hair_depth.extend_from_slice(&row.hair_depth);
+        frame.scene_depth.extend_from_slice(&row.scene_depth);
         Ok(())
     }
     fn finish(&mut self) -> Result<(), ImageError> {
@@ -78,6 +91,9 @@ impl FrameSink for FrameAssembler {
 pub struct Tee(pub Vec<Box<dyn FrameSink>>);
 
 impl FrameSink for Tee {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        self.0.iter_mut().try_for_each(|s| s.start(camera))
+    }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         if let Some((last, rest)) = self.0.split_last_mut() {
             for s in rest {
@@ -157,24 +173,26 @@ pub struct ExrStream {
     rows: Option<crossbeam::channel::Sender<TileRow>>,
     thread: Option<std::thread::JoinHandle<Result<(), ImageError>>>,
     file: PendingFile,
+    half: bool,
+    extra: Vec<(String, String)>,
 }
 
 const CHANNELS: [&str; 7] = ["A", "B", "G", "R", "Z", "hair.A", "hair.Z"];
 
 impl ExrStream {
-    /// Starts writing `path` (through a temporary name) for an image seen by `camera`.
-    pub fn create(
-        path: &Path,
-        camera: &Camera,
-        half: bool,
-        extra: &[(String, String)],
-    ) -> Result<ExrStream, ImageError> {
-        let file = PendingFile::new(path);
+    /// A stream into `path` (written through a temporary name once started).
+    pub fn create(path: &Path, half: bool, extra: &[(String, String)]) -> ExrStream {
+        ExrStream { rows: None, thread: None, file: PendingFile::new(path), half, extra: extra.to_vec() }
+    }
+
+    /// Creates the temporary file and starts the writer thread for `camera`'s image.
+    fn open(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let (file, half) = (&self.file, self.half);
         let out =
             std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
-        let header = exr_header(camera, half, extra);
+        let header = exr_header(camera, half, &self.extra);
         let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
-        let (w, name) = (camera.width as usize, path.to_path_buf());
+        let (w, name) = (camera.width as usize, file.dest.clone());
         let thread = std::thread::spawn(move || {
             let exr_err = |e: exr::error::Error| ImageError::Exr { path: name.clone(), what: e.to_string() };
             exr::block::write(std::io::BufWriter::new(out), smallvec::smallvec![header], true, |meta, chunks| {
@@ -222,7 +240,9 @@ impl ExrStream {
             })
             .map_err(exr_err)
         });
-        Ok(ExrStream { rows: Some(tx), thread: Some(thread), file })
+        self.rows = Some(tx);
+        self.thread = Some(thread);
+        Ok(())
     }
 
     fn join(&mut self) -> Result<(), ImageError> {
@@ -263,6 +283,9 @@ fn exr_header(camera: &Camera, half: bool, extra: &[(String, String)]) -> Header
 }
 
 impl FrameSink for ExrStream {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        self.open(camera)
+    }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         let sent = self.rows.as_ref().is_some_and(|tx| tx.send(row).is_ok());
         if sent { Ok(()) } else { self.join() }
@@ -280,28 +303,32 @@ pub struct PngStream {
 }
 
 impl PngStream {
-    pub fn create(path: &Path, width: u32, height: u32) -> Result<PngStream, ImageError> {
-        let file = PendingFile::new(path);
-        let err = |e: png::EncodingError| ImageError::Exr { path: path.into(), what: e.to_string() };
-        let out =
-            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(out), width, height);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        let writer = enc.write_header().map_err(err)?.into_stream_writer().map_err(err)?;
-        Ok(PngStream { writer: Some(writer), file })
+    /// A stream into `path` (written through a temporary name once started).
+    pub fn create(path: &Path) -> PngStream {
+        PngStream { writer: None, file: PendingFile::new(path) }
     }
 }
 
 impl FrameSink for PngStream {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let file = &self.file;
+        let err = |e: png::EncodingError| ImageError::Exr { path: file.dest.clone(), what: e.to_string() };
+        let out =
+            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
+        let mut enc = png::Encoder::new(std::io::BufWriter::new(out), camera.width, camera.height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        self.writer = Some(enc.write_header().map_err(err)?.into_stream_writer().map_err(err)?);
+        Ok(())
+    }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         let bytes: Vec<u8> = row.rgba.iter().flat_map(|p| [srgb8(p[0]), srgb8(p[1]), srgb8(p[2])]).collect();
-        let w = self.writer.as_mut().expect("open until finish");
+        let w = self.writer.as_mut().expect("started before its first row");
         std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.tmp.clone(), source })
     }
     fn finish(&mut self) -> Result<(), ImageError> {
-        let w = self.writer.take().expect("finish once");
+        let w = self.writer.take().expect("started, and finished once");
         w.finish().map_err(|e| ImageError::Exr { path: self.file.dest.clone(), what: e.to_string() })?;
         self.file.commit()
     }

@@ -44,3 +44,30 @@ pub fn print_line(text: &str) {
     use std::io::Write;
     let _ = writeln!(std::io::stdout(), "{text}");
 }
+
+/// Image size and thread overrides shared by the subcommands that render a scene.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct FrameArgs {
+    /// Override the image width.
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Override the image height.
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+impl FrameArgs {
+    /// Applies the size overrides to `scene`'s camera and checks the result.
+    pub fn apply(&self, scene: &mut crate::scene::Scene) -> Result<(), String> {
+        if let Some(w) = self.width {
+            scene.camera.width = w;
+        }
+        if let Some(h) = self.height {
+            scene.camera.height = h;
+        }
+        scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))
+    }
+}

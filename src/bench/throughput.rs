@@ -25,12 +25,8 @@ pub struct ThroughputArgs {
     /// Renders; medians are reported.
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
-    #[arg(long)]
-    pub width: Option<u32>,
-    #[arg(long)]
-    pub height: Option<u32>,
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub frame: super::FrameArgs,
     /// Turn every exact skip off (to measure what the skips save).
     #[arg(long)]
     pub no_skip: bool,
@@ -78,8 +74,7 @@ pub fn measure(scene: &Scene, settings: &RenderSettings, runs: usize) -> Result<
     let out = dir.join("throughput.exr");
     let mut all = Vec::new();
     for _ in 0..runs.max(1) {
-        let camera = crate::render::frame_camera(scene, settings).map_err(|e| e.to_string())?;
-        let mut sink = ExrStream::create(&out, &camera, false, &[]).map_err(|e| e.to_string())?;
+        let mut sink = ExrStream::create(&out, false, &[]);
         all.push(crate::render::render_to(scene, settings, &mut sink).map_err(|e| e.to_string())?);
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -194,13 +189,8 @@ pub fn run(args: &ThroughputArgs) -> Result<(), String> {
         None => crate::scene::file::default_scene(),
     }
     .map_err(|e| e.to_string())?;
-    if let Some(w) = args.width {
-        scene.camera.width = w;
-    }
-    if let Some(h) = args.height {
-        scene.camera.height = h;
-    }
-    let mut settings = RenderSettings { threads: args.threads, ..Default::default() };
+    args.frame.apply(&mut scene)?;
+    let mut settings = RenderSettings { threads: args.frame.threads, ..Default::default() };
     if args.no_skip {
         settings.skips = crate::project::Skips::NONE;
     }

@@ -61,14 +61,8 @@ pub struct TradeoffArgs {
     /// Renders per setting (the median time is reported).
     #[arg(long, default_value_t = 3)]
     pub runs: u32,
-    /// Override the image size.
-    #[arg(long)]
-    pub width: Option<u32>,
-    #[arg(long)]
-    pub height: Option<u32>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
+    #[command(flatten)]
+    pub frame: super::FrameArgs,
     /// Only these knobs, comma-separated (default: all): resolution, filter, samples,
     /// technique, layers, layer_depth, opacity_resolution, subdivide, tile, lod,
     /// opaque_at, skips.
@@ -414,14 +408,8 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
     }
     let text = std::fs::read_to_string(&args.scene).map_err(|e| format!("{}: {e}", args.scene.display()))?;
     let mut scene = crate::scene::parse(&text, &args.scene).map_err(|e| e.to_string())?;
-    if let Some(w) = args.width {
-        scene.camera.width = w;
-    }
-    if let Some(h) = args.height {
-        scene.camera.height = h;
-    }
-    scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
-    let reference = ReferenceSettings { spp: args.spp, light_radius: args.light_radius, threads: args.threads };
+    args.frame.apply(&mut scene)?;
+    let reference = ReferenceSettings { spp: args.spp, light_radius: args.light_radius, threads: args.frame.threads };
     let cache =
         args.cache.clone().unwrap_or_else(|| args.out.parent().unwrap_or(Path::new(".")).join("hairbench-cache"));
     let key = reference_key(&text, &scene, &reference, true);
@@ -442,7 +430,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
             e.insert(if setting.subdivide > 1 { subdivided(&scene, setting.subdivide)? } else { scene.clone() });
         }
         let base = &subdivisions[&setting.subdivide];
-        let render_settings = setting.render_settings(args.threads);
+        let render_settings = setting.render_settings(args.frame.threads);
         if let Entry::Vacant(e) = unshadowed.entry(setting.image_key()) {
             let (f, _) = crate::render::render(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
             e.insert(Image::from(&f));
