@@ -1,6 +1,6 @@
 //! Decode speed of segment files through the memory map, raw and zstd.
 //!
-//! Converts `../shared/data/usc/harolongo.data` once into a temporary directory
+//! Converts `data/usc/harolongo.data` (in the repository) once into a temporary directory
 //! (raw and zstd), then times decoding every chunk and dequantizing every point.
 //! Criterion reports the time per full pass and the throughput in points/s.
 
@@ -36,8 +36,8 @@ fn decode_all(file: &SegmentFile, scratch: &mut Vec<u8>) -> Vec3 {
 }
 
 fn bench(c: &mut Criterion) {
-    let input = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/usc/harolongo.data"));
-    assert!(input.is_file(), "{} is missing", input.display());
+    let input = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/usc/harolongo.data"));
+    assert!(input.is_file(), "{} is missing: the bench reads it from data/ of the repository", input.display());
     let dir = tempfile::tempdir().expect("temporary directory");
     let files = [
         ("raw", convert_to(input, dir.path().join("raw.hsf"), "raw")),

@@ -1,4 +1,4 @@
-//! The pinhole camera and its transforms, in the convention of DESIGN.md.
+//! The pinhole camera and its transforms, in the convention of `docs/design.md`.
 //!
 //! Basis: `f = normalize(target − origin)`, `r = normalize(f × up)`, `u = r × f`.
 //! Camera space is x along r, y along u, z along f (depth): left-handed, y up,
@@ -177,8 +177,9 @@ mod tests {
 
     #[test]
     fn projects_the_shared_test_vectors() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/camera_vectors.json");
-        let text = std::fs::read_to_string(path).expect("shared/data/camera_vectors.json");
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/camera_vectors.json");
+        let text = std::fs::read_to_string(path)
+            .unwrap_or_else(|e| panic!("{path}: {e} (the camera test vectors are in data/ of the repository)"));
         let vectors: Vectors = serde_json::from_str(&text).unwrap();
         assert_eq!(vectors.cameras.len(), 3);
         for case in vectors.cameras {

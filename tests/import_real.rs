@@ -1,5 +1,5 @@
-//! Every importer on the real files of ../shared/data: exact counts and bounds from
-//! its README, round trips through the segment file and through every export
+//! Every importer on the real files of the repository's `data/`: exact counts and
+//! bounds from its README, round trips through the segment file and through every export
 //! format, and raw against zstd payloads.
 
 mod common;

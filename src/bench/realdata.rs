@@ -1,7 +1,7 @@
-//! Segment files for the real-data benchmark scenes, made from the shared data.
+//! Segment files for the real-data benchmark scenes, made from the repository's `data/`.
 //!
 //! Input: a scene file whose comments name a source, e.g.
-//! `# hairbench-source: ../../../shared/data/usc/harolongo.data usc harolongo.hsf radius=0.004`
+//! `# hairbench-source: ../../data/usc/harolongo.data usc harolongo.hsf radius=0.004`
 //! — `FROM FORMAT TO [radius=R]`, paths relative to the scene. `FORMAT` is any name
 //! `hairconv convert --format` takes (`usc`, `hair`, `tressfx4`, `obj`, …) or `auto`
 //! (detected from the contents and extension). `radius=R` gives every strand radius

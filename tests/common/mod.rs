@@ -72,10 +72,15 @@ pub fn write_diff(a: &Frame, b: &Frame, name: &str, gain: f32) -> PathBuf {
     path
 }
 
-/// A file of the shared data set; panics (fails the test) when it is missing.
+/// A file of the real-data set in `data/` of the repository (see `data/README.md`);
+/// panics (fails the test) when it is missing.
 pub fn data(rel: &str) -> PathBuf {
-    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/")).join(rel);
-    assert!(path.is_file(), "test data {} is missing: the tests need ../shared/data next to the crate", path.display());
+    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/data/")).join(rel);
+    assert!(
+        path.is_file(),
+        "test data {} is missing: the tests read it from data/ of the repository (see data/README.md)",
+        path.display()
+    );
     path
 }
 
