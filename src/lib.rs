@@ -3,7 +3,7 @@
 //! Buffers* (1991).
 //!
 //! The library is organised by pipeline stage, in data-flow order (see `README.md`
-//! and `DESIGN.md`): hair is converted into the segment file ([`mod@format`]) by the
+//! and `docs/design.md`): hair is converted into the segment file ([`mod@format`]) by the
 //! importers ([`import`]) or generated ([`hairgen`]); a frame is rendered from a
 //! [`scene`] by [`render::render`], which runs [`setup`], [`shadow`], [`plate`],
 //! [`project`], [`sort`], [`blend`] and hands the result to [`output`].
