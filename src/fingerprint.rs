@@ -171,7 +171,8 @@ impl Fingerprinter {
                 }
             };
             let s = &l.shadow;
-            h.u32(s.enabled as u32).u32(s.resolution).f32(s.bias).f32(s.filter_radius).u32(s.samples);
+            h.u32(s.enabled as u32).u32(s.resolution).f32(s.bias.unwrap_or(-1.0)).f32(s.bias_texels);
+            h.f32(s.filter_radius).u32(s.samples).u32(s.technique as u32).u32(s.layers).f32(s.layer_depth);
             if shading {
                 h.vec3(l.intensity);
             }

@@ -123,7 +123,15 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
     for l in &scene.lights {
         let s = &l.shadow;
         let shadow = if s.enabled {
-            format!("shadow {}² bias {} filter {} px × {} samples", s.resolution, s.bias, s.filter_radius, s.samples)
+            let bias = s.bias.map_or(format!("{} texels", s.bias_texels), |b| format!("{b} scene units"));
+            let technique = match s.technique {
+                hairblend::scene::ShadowTechnique::Opacity => format!("deep opacity, {} layers", s.layers),
+                hairblend::scene::ShadowTechnique::Buffer => "binary buffer".into(),
+            };
+            format!(
+                "shadow {}² {technique}, bias {bias}, filter {} px × {} samples",
+                s.resolution, s.filter_radius, s.samples
+            )
         } else {
             "no shadow".into()
         };

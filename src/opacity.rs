@@ -1,26 +1,47 @@
-//! Deep opacity maps (Yuksel & Keyser 2008): semi-transparent hair shadows.
+//! Deep opacity maps (Yuksel & Keyser 2008): semi-transparent hair shadows, the
+//! default hair-shadow technique.
 //!
 //! Input: a light's shadow view with its depth buffers (the nearest hair depth per
 //! texel, `z0`, is the method's first pass) and the hair of the frame. Output: an
 //! [`OpacityMap`]: per texel, the optical depth of the hair accumulated through each
-//! of `layers` layers `[z0 + k·d, z0 + (k+1)·d)` behind the first hair (the last
-//! layer reaches to infinity). [`OpacityMap::visibility`] interpolates the optical
-//! depth linearly in depth between layer boundaries, turns it into transmittance
-//! `exp(−τ)`, multiplies it by the scene's depth test (objects stay opaque casters),
-//! and averages over the light's percentage-closer footprint.
+//! of `layers` layers `[z0 + k·d, z0 + (k+1)·d)` behind the texel's own first hair
+//! (the last layer reaches to infinity). The layer depth `d` is a 96th of the hair's
+//! bounding-box diagonal unless set: a length of the hair, never of the scene's
+//! units. [`OpacityMap::visibility`] interpolates the optical depth linearly in
+//! depth between layer boundaries, turns it into transmittance `exp(−τ)`, multiplies
+//! it by the scene's depth test (objects stay opaque casters), and filters it
+//! bilinearly between texel centres at every sample of the light's percentage-closer
+//! footprint, so no texel block shows.
 //!
-//! Opacity of a hair in a texel: the fraction of the texel its projected width
-//! covers, `α = min(2r / texel, 0.999)` at the segment's depth — a hair crossing a
-//! texel blocks a strip `2r` wide across it; the segment's length within the texel
-//! is taken as one texel (the rasterizer marks each texel a segment passes through
-//! once). Each hair adds `τ = −ln(1 − α)`, so that the transmittance of hairs in one
-//! texel is exactly `∏(1 − α)`. The binary buffer is the limit `α = 1`.
+//! Opacity of a hair in a texel: the fraction of the texel's area its projection
+//! covers, `α = 2r·ℓ / texel²` for a strand of radius `r` whose axis runs a length
+//! `ℓ` through the texel — fractional, never a whole texel for a thin hair. The
+//! strand is walked in steps of at most half a texel; the lengths of consecutive
+//! steps inside one texel (across joints too) add up before the texel receives
+//! `τ = −ln(1 − α)`, so that the transmittance of hairs in one texel is `∏(1 − α)`.
+//! The binary buffer is the limit `α = 1`.
+//!
+//! Rejected, measured with `hairbench tradeoff` against the 64-spp reference
+//! (shadow RMSE and mean hair luminance; the chosen design: paper 0.0399 and
+//! +2.5 %, harolongo ≈ 0.031 and −2 %):
+//! - layers spread over each texel's own hair, from its nearest to its farthest
+//!   hair in front of the scene: paper 0.0772 and −7.4 %; growing layers (×2, ×4,
+//!   ×8 per layer) darker still (−14 %, −18 %, −21 %); the finer of the spread and
+//!   the fixed depth per texel: 0.0775 and −13 %. Fine layers where a texel holds a
+//!   few hairs side by side make the one behind a shade of the one in front, though
+//!   side by side in a texel they rarely overlap;
+//! - one opacity per texel touched, whatever the length inside it (9f3e60c):
+//!   diagonal strands occluded up to √2 too much;
+//! - the 9f3e60c depth (a 64th of the diagonal): paper +6.3 %; a 128th: −0.8 % but
+//!   shadow RMSE 0.0466;
+//! - a bias of 0.5–4 texels on hair lookups: brighter by 1.3–8.8 points on paper,
+//!   larger shadow error (the lookup's own offset, [`crate::shadow::Receiver`],
+//!   already clears the strand itself).
 //!
 //! Invariants: accumulation is an atomic, saturating integer add of τ in units of
-//! 2⁻¹², which is order-independent, so the map never depends on the thread count; a strand's
-//! consecutive segments do not count their shared joint texel twice. Cost: one
-//! more pass over the hair per view (the depth pass is the buffer technique's
-//! own), `layers` f32 per texel.
+//! 2⁻¹², which is order-independent, so the map never depends on the thread count.
+//! Cost: one more pass over the hair per view (the depth pass is the buffer
+//! technique's own), `layers` f32 per texel, four texels per filter sample.
 
 use crate::raster::View;
 use crate::scene::ShadowSettings;
@@ -30,8 +51,8 @@ use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU32, Ordering};
 
-/// Fixed-point units of accumulated optical depth: 2⁻¹² (a hair of opacity 0.01
-/// rounds by 1 %, one of 0.16 — a 40 µm hair in a 0.5 mm texel — by 0.1 %).
+/// Fixed-point units of accumulated optical depth: 2⁻¹² (a crossing of opacity 0.01
+/// rounds by 1 %, one of 0.16 — a 40 µm hair across a 0.5 mm texel — by 0.1 %).
 const UNIT: f64 = (1u64 << 12) as f64;
 /// The largest opacity one hair has in one texel (keeps τ finite).
 const MAX_ALPHA: f32 = 0.999;
@@ -39,20 +60,31 @@ const MAX_ALPHA: f32 = 0.999;
 /// The opacity layers of one shadow view.
 pub struct OpacityMap {
     pub layers: u32,
-    /// Depth of one layer, in the view's depth units (render space).
+    /// Depth of one layer, in the view's depth units (render space), and its reciprocal.
     pub layer_depth: f32,
+    pub inv_layer_depth: f32,
+    /// Per texel, the reciprocal depth of the last layer, which reaches from its
+    /// start to the farthest hair in it (at least `layer_depth`).
+    pub inv_last_depth: Vec<f32>,
     /// Per texel, `layers` values: the optical depth accumulated from `z0` to the far
     /// end of each layer (non-decreasing).
     pub optical_depth: Vec<f32>,
 }
 
-/// The layer depth a setting asks for, in render units.
+/// The automatic layer depth is the hair's bounding-box diagonal over this: a
+/// length of the hair itself, so the layers scale with the scene (measured in
+/// `hairbench tradeoff`: 64 — 9f3e60c's — left the paper scene's hair 6 % too
+/// bright, 128 made it 1 % too dark with a 17 % larger shadow error).
+const LAYER_DEPTH_DIVISOR: f32 = 96.0;
+
+/// The layer depth a setting asks for, in render units: its own, or a 96th of the
+/// hair's bounding-box diagonal.
 pub fn layer_depth(setup: &FrameSetup<'_>, settings: &ShadowSettings) -> f32 {
     if settings.layer_depth > 0.0 {
         return settings.layer_depth;
     }
     let b = setup.hair.iter().fold(crate::geom::Bounds::EMPTY, |a, h| a.union(&h.bounds()));
-    (b.extent().length() / 64.0).max(1e-12)
+    (b.extent().length() / LAYER_DEPTH_DIVISOR).max(f32::MIN_POSITIVE)
 }
 
 /// Builds the opacity layers of `map` from every hair segment.
@@ -68,18 +100,21 @@ pub fn build(
     // Layer-major planes: most of a segment's texels fall in one layer, so its
     // writes stay within one plane the size of a depth buffer (cache-friendly).
     let acc: Vec<AtomicU32> = (0..texels * layers as usize).map(|_| AtomicU32::new(0)).collect();
-    let target = Target { texels, view, z0: &map.hair_depth, layers, layer_depth: d, acc: &acc };
+    let last_end: Vec<AtomicU32> = (0..texels).map(|_| AtomicU32::new(0)).collect();
+    let target =
+        Target { texels, view, z0: &map.hair_depth, layers, inv_layer_depth: 1.0 / d, acc: &acc, last_end: &last_end };
     for hair in &setup.hair {
         let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
         chunks
             .par_iter()
             .map_init(StrandScratch::default, |scratch, &c| {
                 hair.for_each_strand(c, scratch, |s| {
-                    let mut last = usize::MAX;
+                    let mut run = Run::EMPTY;
                     for k in 1..s.points.len() {
                         let r = 0.5 * (s.radii[k - 1] + s.radii[k]);
-                        last = target.segment(s.points[k - 1], s.points[k], r, last);
+                        target.segment(s.points[k - 1], s.points[k], r, &mut run);
                     }
+                    target.flush(&run);
                 })
             })
             .collect::<Result<Vec<()>, _>>()?;
@@ -94,29 +129,57 @@ pub fn build(
             optical_depth.push((sum as f64 / UNIT) as f32);
         }
     }
-    Ok(OpacityMap { layers, layer_depth: d, optical_depth })
+    // The last layer ends at its farthest hair (at least a layer deep), so a point
+    // inside it is not shadowed by the hair behind it.
+    let last_depth = last_end
+        .iter()
+        .zip(&map.hair_depth)
+        .map(|(bits, &z0)| {
+            let start = z0 + (layers - 1) as f32 * d;
+            1.0 / (f32::from_bits(bits.load(Ordering::Relaxed)) - start).max(d)
+        })
+        .collect();
+    Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, inv_last_depth: last_depth, optical_depth })
 }
 
-/// Where a pass writes: the view, the first-hair depths and the accumulators.
+/// Where a pass writes: the view, the first-hair depths, the layers and the
+/// accumulators.
 struct Target<'a> {
     texels: usize,
     view: &'a View,
     z0: &'a [f32],
     layers: u32,
-    layer_depth: f32,
+    inv_layer_depth: f32,
     acc: &'a [AtomicU32],
+    /// Per texel, the bits of the farthest depth a crossing of the last layer began at.
+    last_end: &'a [AtomicU32],
+}
+
+/// The texel a strand is crossing and the opacity it has gathered there.
+#[derive(Clone, Copy)]
+struct Run {
+    index: usize,
+    layer: u32,
+    alpha: f32,
+    /// Depth where the strand entered the texel.
+    depth: f32,
+}
+
+impl Run {
+    const EMPTY: Run = Run { index: usize::MAX, layer: 0, alpha: 0.0, depth: 0.0 };
 }
 
 impl Target<'_> {
-    /// Adds the segment `a`–`b` (render space, mean radius `r`) to every texel it
-    /// passes through, except `skip` (the previous segment's last texel). Returns the
-    /// last texel written.
-    fn segment(&self, a: Vec3, b: Vec3, r: f32, skip: usize) -> usize {
+    /// Adds the segment `a`–`b` (render space, mean radius `r`) to the texels it
+    /// passes through: steps of at most half a texel, each adding its covered area
+    /// `2r·step` to the texel it falls in; `run` carries the texel being crossed
+    /// across joints, so one crossing adds one `τ`.
+    fn segment(&self, a: Vec3, b: Vec3, r: f32, run: &mut Run) {
         let view = self.view;
         let mut a = view.view_from_render.transform_point3(a);
         let mut b = view.view_from_render.transform_point3(b);
         if (a.z < view.near && b.z < view.near) || !(a.is_finite() && b.is_finite()) {
-            return usize::MAX;
+            return;
         }
         if a.z < view.near {
             a = a.lerp(b, (view.near - a.z) / (b.z - a.z));
@@ -125,22 +188,20 @@ impl Target<'_> {
         }
         let (sa, sb) = (view.to_screen(a), view.to_screen(b));
         if !(sa.is_finite() && sb.is_finite()) {
-            return usize::MAX;
+            return;
         }
-        // The same stepping as the depth pass: two samples per texel, capped.
-        let span = (sb - sa).truncate().abs().max_element();
-        let steps = ((span * 2.0).ceil() as u32).clamp(1, 1 << 16);
-        // One opacity per segment, at its middle: a texel's size changes little along
-        // one segment, and this keeps the logarithm out of the per-texel loop.
-        let alpha = (2.0 * r / view.texel_size(0.5 * (a.z + b.z))).clamp(0.0, MAX_ALPHA);
-        if !(alpha > 0.0) {
-            return skip;
+        let d = (sb - sa).truncate();
+        let steps = ((d.abs().max_element() * 2.0).ceil() as u32).clamp(1, 1 << 16);
+        // The hair's width in texels at the segment's middle: a texel's size changes
+        // little along one segment.
+        let width = 2.0 * r / view.texel_size(0.5 * (a.z + b.z));
+        let area = width * d.length() / steps as f32;
+        if !(area > 0.0) {
+            return;
         }
-        let units = (-(1.0 - alpha as f64).ln() * UNIT).round() as u32;
         let (w, h) = (view.width as i64, view.height as i64);
-        let mut last = skip;
-        for i in 0..=steps {
-            let t = i as f32 / steps as f32;
+        for i in 0..steps {
+            let t = (i as f32 + 0.5) / steps as f32;
             let s = sa.lerp(sb, t);
             // Truncation is floor for the non-negative coordinates kept (and cheaper).
             if !(s.x >= 0.0 && s.y >= 0.0) {
@@ -151,24 +212,60 @@ impl Target<'_> {
                 continue;
             }
             let index = (y * w + x) as usize;
-            if index == last {
-                continue;
+            if index != run.index {
+                self.flush(run);
+                let z = a.z + (b.z - a.z) * t;
+                let z0 = self.z0[index];
+                let layer = if z0.is_finite() && z > z0 {
+                    (((z - z0) * self.inv_layer_depth) as u32).min(self.layers - 1)
+                } else {
+                    0
+                };
+                *run = Run { index, layer, alpha: 0.0, depth: z };
             }
-            last = index;
-            let z = a.z + (b.z - a.z) * t;
-            let z0 = self.z0[index];
-            let layer =
-                if z0.is_finite() && z > z0 { (((z - z0) / self.layer_depth) as u32).min(self.layers - 1) } else { 0 };
-            // Saturating, so a pathological pile of hair cannot wrap around to clear.
-            let cell = &self.acc[layer as usize * self.texels + index];
-            let _ = cell.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| Some(v.saturating_add(units)));
+            run.alpha += area;
         }
-        last
+    }
+
+    /// Adds a finished crossing's optical depth to its texel and layer.
+    fn flush(&self, run: &Run) {
+        if run.index == usize::MAX || !(run.alpha > 0.0) {
+            return;
+        }
+        let units = optical_depth_units(run.alpha);
+        // Saturating, so a pathological pile of hair cannot wrap around to clear.
+        let cell = &self.acc[run.layer as usize * self.texels + run.index];
+        let _ = cell.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| Some(v.saturating_add(units)));
+        if run.layer == self.layers - 1 && run.depth > 0.0 {
+            // Non-negative floats order as their bits: the maximum is order-independent.
+            self.last_end[run.index].fetch_max(run.depth.to_bits(), Ordering::Relaxed);
+        }
     }
 }
 
+/// `−ln(1 − α)` in fixed-point units, rounded, for an opacity `α > 0` (capped at
+/// [`MAX_ALPHA`]). Thin hair crosses texels with small `α`, where six terms of the
+/// series are within 0.1 % of the logarithm (at `α = 0.4`, far less below) and
+/// cost a fraction of it; denser crossings take the logarithm.
+#[inline]
+fn optical_depth_units(alpha: f32) -> u32 {
+    let a = alpha.min(MAX_ALPHA);
+    let tau = if a < 0.4 {
+        a * (1.0 + a * (1.0 / 2.0 + a * (1.0 / 3.0 + a * (1.0 / 4.0 + a * (1.0 / 5.0 + a * (1.0 / 6.0))))))
+    } else {
+        -(1.0 - a).ln()
+    };
+    // Non-negative: truncation after adding a half rounds.
+    (tau * UNIT as f32 + 0.5) as u32
+}
+
+/// The side of the square of texels [`OpacityMap::visibility`] gathers a filter's
+/// weights into; footprints wider than it take one lookup per sample.
+const GATHER: usize = 8;
+
 impl OpacityMap {
-    /// The hair's optical depth at texel `index` for a point at view depth `z`.
+    /// The hair's optical depth at texel `index` (first hair at `z0`) for a point at
+    /// view depth `z`.
     #[inline]
     pub fn optical_depth_at(&self, z0: f32, index: usize, z: f32) -> f32 {
         if !(z > z0) {
@@ -176,41 +273,94 @@ impl OpacityMap {
         }
         let n = self.layers as usize;
         let layers = &self.optical_depth[index * n..(index + 1) * n];
-        let u = (z - z0) / self.layer_depth;
-        if !(u < n as f32) {
-            return layers[n - 1];
-        }
-        let k = u as usize;
+        let u = (z - z0) * self.inv_layer_depth;
+        let last = (n - 1) as f32;
+        let (k, f) = if u < last {
+            (u as usize, u - u.floor())
+        } else {
+            (n - 1, ((u - last) * self.layer_depth * self.inv_last_depth[index]).min(1.0))
+        };
         let before = if k == 0 { 0.0 } else { layers[k - 1] };
-        before + (layers[k] - before) * (u - k as f32)
+        before + (layers[k] - before) * f
+    }
+
+    /// The light passing texel `index` to a point at view depth `depth`: 0 behind the
+    /// scene, else the hair's transmittance.
+    #[inline]
+    fn transmittance(&self, map: &ShadowMap, index: usize, depth: f32) -> f32 {
+        if depth > map.scene_depth[index] {
+            return 0.0;
+        }
+        let tau = self.optical_depth_at(map.hair_depth[index], index, depth);
+        if tau > 0.0 { (-tau).exp() } else { 1.0 }
     }
 
     /// The light reaching a point at screen position `s` and (biased) depth `depth` of
-    /// `map`'s view: the hair's transmittance times the scene's depth test, averaged
-    /// over the filter `pattern` (offsets in texels).
+    /// `map`'s view: the transmittance, bilinearly filtered between texel centres,
+    /// averaged over the filter `pattern` (offsets in texels). Outside the view
+    /// nothing casts. The samples' bilinear weights are gathered per texel first, so
+    /// that each texel of the footprint is evaluated once (a 16-sample footprint of
+    /// radius 1.5 touches 25 texels, against 64 lookups one sample at a time).
     pub fn visibility(&self, map: &ShadowMap, s: Vec3, depth: f32, pattern: &[Vec2]) -> f32 {
-        let (w, h) = (map.view.width as i64, map.view.height as i64);
-        let mut lit = 0.0f32;
+        if !(s.x.is_finite() && s.y.is_finite()) {
+            return 1.0;
+        }
+        // Texel centres sit at +0.5; the gathered square starts at the texel left of
+        // and above the footprint's lowest sample.
+        let (min, max) = pattern.iter().fold((Vec2::MAX, Vec2::MIN), |(lo, hi), o| (lo.min(*o), hi.max(*o)));
+        let origin = (Vec2::new(s.x, s.y) + min - 0.5).floor();
+        let span = (Vec2::new(s.x, s.y) + max - 0.5).floor() - origin + 2.0;
+        if span.max_element() > GATHER as f32 {
+            let lit: f32 = pattern.iter().map(|o| self.bilinear(map, s.x + o.x, s.y + o.y, depth)).sum();
+            return lit / pattern.len() as f32;
+        }
+        let mut weights = [[0.0f32; GATHER]; GATHER];
         for o in pattern {
-            let (fx, fy) = (s.x + o.x, s.y + o.y);
-            // Outside the view nothing casts; truncation is floor inside it.
-            if !(fx >= 0.0 && fy >= 0.0 && fx < w as f32 && fy < h as f32) {
-                lit += 1.0;
-                continue;
+            let f = Vec2::new(s.x + o.x, s.y + o.y) - 0.5 - origin;
+            let (i, t) = (f.floor(), f - f.floor());
+            // In range by construction; the clamp only guards against rounding.
+            let (x, y) = ((i.x as usize).min(GATHER - 2), (i.y as usize).min(GATHER - 2));
+            weights[y][x] += (1.0 - t.x) * (1.0 - t.y);
+            weights[y][x + 1] += t.x * (1.0 - t.y);
+            weights[y + 1][x] += (1.0 - t.x) * t.y;
+            weights[y + 1][x + 1] += t.x * t.y;
+        }
+        let (w, h) = (map.view.width as i64, map.view.height as i64);
+        let (x0, y0) = (origin.x as i64, origin.y as i64);
+        let mut lit = 0.0f32;
+        for (dy, row) in weights.iter().enumerate().take(span.y as usize) {
+            for (dx, &weight) in row.iter().enumerate().take(span.x as usize) {
+                if weight == 0.0 {
+                    continue;
+                }
+                let (x, y) = (x0 + dx as i64, y0 + dy as i64);
+                let inside = x >= 0 && y >= 0 && x < w && y < h;
+                lit += weight * if inside { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 };
             }
-            let (x, y) = ((fx as i64).min(w - 1), (fy as i64).min(h - 1));
-            let index = (y * w + x) as usize;
-            if depth > map.scene_depth[index] {
-                continue;
-            }
-            let tau = self.optical_depth_at(map.hair_depth[index], index, depth);
-            lit += (-tau).exp();
         }
         lit / pattern.len() as f32
     }
 
+    /// The transmittance at `(fx, fy)` (texel units), bilinear between texel centres.
+    fn bilinear(&self, map: &ShadowMap, fx: f32, fy: f32, depth: f32) -> f32 {
+        let (w, h) = (map.view.width as i64, map.view.height as i64);
+        let (fx, fy) = (fx - 0.5, fy - 0.5);
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - x0, fy - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let mut sample = 0.0;
+        for (dx, dy, weight) in
+            [(0, 0, (1.0 - tx) * (1.0 - ty)), (1, 0, tx * (1.0 - ty)), (0, 1, (1.0 - tx) * ty), (1, 1, tx * ty)]
+        {
+            let (x, y) = (x0 + dx, y0 + dy);
+            let inside = x >= 0 && y >= 0 && x < w && y < h;
+            sample += weight * if inside { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 };
+        }
+        sample
+    }
+
     pub fn bytes(&self) -> u64 {
-        4 * self.optical_depth.len() as u64
+        4 * (self.optical_depth.len() + self.inv_last_depth.len()) as u64
     }
 }
 
@@ -219,14 +369,64 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_series_matches_the_logarithm() {
+        for k in 1..1000 {
+            let a = k as f32 / 1000.0;
+            let exact = -(1.0 - a.min(MAX_ALPHA) as f64).ln() * UNIT;
+            let got = optical_depth_units(a) as f64;
+            assert!((got - exact).abs() <= 0.001 * exact + 0.5, "α {a}: {got} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn gathered_filtering_equals_one_lookup_per_sample() {
+        use crate::raster::{Projection, View};
+        let view = View {
+            view_from_render: glam::Mat4::IDENTITY,
+            projection: Projection::Orthographic { scale: 1.0, center: Vec2::ZERO },
+            width: 12,
+            height: 9,
+            near: 0.0,
+        };
+        let n = 12 * 9;
+        // Hair at depth 1 with texel-varying optical depth; a wall at depth 5 on the right.
+        let hair_depth = vec![1.0; n];
+        let scene_depth: Vec<f32> = (0..n).map(|i| if i % 12 > 8 { 5.0 } else { f32::INFINITY }).collect();
+        let map = ShadowMap { view, composite: hair_depth.clone(), scene_depth, hair_depth };
+        let opacity = OpacityMap {
+            layers: 2,
+            layer_depth: 1.0,
+            inv_layer_depth: 1.0,
+            inv_last_depth: vec![0.5; n],
+            optical_depth: (0..n).flat_map(|i| [0.1 * (i % 7) as f32, 0.3 * (i % 5) as f32]).collect(),
+        };
+        let pattern = crate::shadow::vogel_disc(16, 1.5);
+        for (x, y, z) in [(5.3, 4.7, 2.5), (0.2, 0.1, 1.5), (11.9, 8.8, 6.0), (9.5, 4.5, 4.0)] {
+            let s = Vec3::new(x, y, 0.0);
+            let one_by_one: f32 =
+                pattern.iter().map(|o| opacity.bilinear(&map, x + o.x, y + o.y, z)).sum::<f32>() / 16.0;
+            let gathered = opacity.visibility(&map, s, z, &pattern);
+            assert!((gathered - one_by_one).abs() < 1e-5, "({x}, {y}, {z}): {gathered} vs {one_by_one}");
+        }
+    }
+
+    #[test]
     fn optical_depth_interpolates_between_layer_boundaries() {
-        let m = OpacityMap { layers: 3, layer_depth: 1.0, optical_depth: vec![0.5, 1.5, 2.0] };
+        let m = OpacityMap {
+            layers: 3,
+            layer_depth: 1.0,
+            inv_layer_depth: 1.0,
+            inv_last_depth: vec![0.5],
+            optical_depth: vec![0.5, 1.5, 2.0],
+        };
         let z0 = 10.0;
         assert_eq!(m.optical_depth_at(z0, 0, 9.0), 0.0);
         assert_eq!(m.optical_depth_at(z0, 0, 10.0), 0.0);
         assert!((m.optical_depth_at(z0, 0, 10.5) - 0.25).abs() < 1e-6);
         assert!((m.optical_depth_at(z0, 0, 11.5) - 1.0).abs() < 1e-6);
-        assert!((m.optical_depth_at(z0, 0, 12.5) - 1.75).abs() < 1e-6);
+        // The last layer reaches 2 deep, to the farthest hair in it.
+        assert!((m.optical_depth_at(z0, 0, 12.5) - 1.625).abs() < 1e-6);
+        assert!((m.optical_depth_at(z0, 0, 13.5) - 1.875).abs() < 1e-6);
         assert_eq!(m.optical_depth_at(z0, 0, 100.0), 2.0);
         assert_eq!(m.optical_depth_at(f32::INFINITY, 0, 100.0), 0.0);
     }

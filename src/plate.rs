@@ -12,7 +12,7 @@
 
 use crate::raster::BinnedTriangles;
 use crate::setup::FrameSetup;
-use crate::shadow::LightShadow;
+use crate::shadow::{LightShadow, Receiver};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -94,7 +94,9 @@ fn shade_pixel(setup: &FrameSetup<'_>, shadows: &[Option<LightShadow>], v: &Visi
         n = -n;
     }
     let c = crate::shading::shade_surface(&o.material, setup.ambient, n, e, p, &setup.lights, |i| {
-        shadows[i].as_ref().map_or(1.0, |s| s.visibility(p, Some((n, setup.lights[i].incident(p).to_light))))
+        shadows[i].as_ref().map_or(1.0, |s| {
+            s.visibility(p, Receiver::Surface { normal: n, to_light: setup.lights[i].incident(p).to_light })
+        })
     });
     [c.x, c.y, c.z, 1.0]
 }

@@ -22,7 +22,7 @@ use crate::record::{Record, segment_id, sort_key, tie_break};
 use crate::render::RenderError;
 use crate::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::shading::shade_hair;
-use crate::shadow::LightShadow;
+use crate::shadow::{LightShadow, Receiver};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
@@ -334,7 +334,7 @@ fn shade_strand(
         }
         let e = (-p).normalize_or(Vec3::Z);
         out[i].colour = shade_hair(&material, setup.ambient, t, e, p, &setup.lights, |l| {
-            input.shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, None))
+            input.shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, Receiver::Hair { radius: s.radii[i] }))
         });
         stats.points_shaded += 1;
     }

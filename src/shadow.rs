@@ -16,7 +16,9 @@
 //! workers draw hair into private buffers merged by minimum, which is
 //! order-independent.
 //! Hair is drawn one texel wide (its radius is far below a texel in every scene we
-//! know; a close-up light would want a wider line). Cost: O(triangles × bands) for
+//! know; a close-up light would want a wider line). Every offset of a lookup is
+//! scale-free: a number of texel footprints at the point ([`DepthBias`]), a surface's
+//! normal offset in texels, a hair's own radius and depth slope ([`Receiver`]). Cost: O(triangles × bands) for
 //! the scene, O(segment length in texels) per hair segment.
 
 use crate::cull::chunk_reaches_view;
@@ -45,11 +47,49 @@ pub struct ShadowMap {
 /// The shadow of one light: its maps and its filter.
 pub struct LightShadow {
     pub maps: Vec<ShadowMap>,
-    pub bias: f32,
+    pub bias: DepthBias,
     /// Percentage-closer sample offsets in texels.
     pub pattern: Vec<Vec2>,
     /// Deep opacity maps, one per map, when the light's technique asks for them.
     pub opacity: Vec<crate::opacity::OpacityMap>,
+}
+
+/// What a shadow lookup is for, so that it does not shadow itself.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Receiver {
+    /// A point of a surface with its unit normal and the unit direction to the light.
+    Surface { normal: Vec3, to_light: Vec3 },
+    /// A point on a hair's axis and the hair's radius (render units). Measured
+    /// and rejected: clearing the strand's own depth slope across the filter
+    /// footprint as well (paper scene +3.8 → +6.3 % too bright, harolongo −2.2 →
+    /// −0.5 %, larger shadow error on both).
+    Hair { radius: f32 },
+    /// A point with no extent (the lookup at its depth, biased only by the bias).
+    Point,
+}
+
+/// How far a lookup moves towards the light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DepthBias {
+    /// Texel footprints at the point's depth: scale-free.
+    Texels(f32),
+    /// Scene (render) units: the paper's bias.
+    Units(f32),
+}
+
+impl DepthBias {
+    pub fn of(settings: &ShadowSettings) -> DepthBias {
+        settings.bias.map_or(DepthBias::Texels(settings.bias_texels), DepthBias::Units)
+    }
+
+    /// The bias in render units for a lookup at view depth `z` of `view`.
+    #[inline]
+    fn at(self, view: &View, z: f32) -> f32 {
+        match self {
+            DepthBias::Texels(k) => k * view.texel_size(z),
+            DepthBias::Units(b) => b,
+        }
+    }
 }
 
 /// Counts of the shadow pass, for the stats.
@@ -99,20 +139,22 @@ pub fn build(
         }
         let mut maps = Vec::new();
         let mut opacity = Vec::new();
+        let bias = DepthBias::of(s);
+        let opaque = s.technique == crate::scene::ShadowTechnique::Buffer;
         for view in fit_views(light, s.resolution, &interest) {
-            let far = cull_casters.then(|| receivers_far(&view, &interest.receivers, s.bias));
-            let map = draw_map(setup, view, far, stats)?;
+            let far = cull_casters.then(|| receivers_far(&view, &interest.receivers, bias));
+            let map = draw_map(setup, view, far, !opaque, stats)?;
             stats.maps += 1;
             stats.texels += map.composite.len() as u64;
             stats.bytes += 3 * 4 * map.composite.len() as u64;
-            if s.technique == crate::scene::ShadowTechnique::Opacity {
+            if !opaque {
                 let o = crate::opacity::build(setup, &map, s)?;
                 stats.bytes += o.bytes();
                 opacity.push(o);
             }
             maps.push(map);
         }
-        out.push(Some(LightShadow { maps, bias: s.bias, pattern: vogel_disc(s.samples, s.filter_radius), opacity }));
+        out.push(Some(LightShadow { maps, bias, pattern: vogel_disc(s.samples, s.filter_radius), opacity }));
     }
     Ok(out)
 }
@@ -134,25 +176,32 @@ pub fn vogel_disc(n: u32, radius: f32) -> Vec<Vec2> {
 
 impl LightShadow {
     /// The fraction of the filter footprint around `p` (render space) that sees
-    /// the light: 1 lit, 0 in full shadow. A surface point passes its normal and
-    /// the direction to the light: it is moved along the normal by a texel and a
-    /// half, more at grazing light (where a texel spans more depth), against acne.
-    pub fn visibility(&self, p: Vec3, surface: Option<(Vec3, Vec3)>) -> f32 {
+    /// the light: 1 lit, 0 in full shadow. The lookup moves towards the light by the
+    /// bias, and by what the receiver needs to miss itself ([`Receiver`]).
+    pub fn visibility(&self, p: Vec3, receiver: Receiver) -> f32 {
         let Some((index, map)) = self.pick(p) else {
             return 1.0;
         };
         let view = &map.view;
         let mut q = view.view_from_render.transform_point3(p);
-        if let Some((n, to_light)) = surface {
-            let slope = 1.0 / n.dot(to_light).abs().max(0.1);
-            let offset = n * (1.5 * slope * view.texel_size(q.z));
-            q = view.view_from_render.transform_point3(p + offset);
+        let mut own = 0.0;
+        match receiver {
+            Receiver::Surface { normal, to_light } => {
+                // Moved along the normal by a texel and a half, more at grazing light
+                // (where a texel spans more depth), against acne.
+                let slope = 1.0 / normal.dot(to_light).abs().max(0.1);
+                let offset = normal * (1.5 * slope * view.texel_size(q.z));
+                q = view.view_from_render.transform_point3(p + offset);
+            }
+            Receiver::Point => {}
+            // A hair's own axis lies its radius behind its near side.
+            Receiver::Hair { radius } => own = radius,
         }
         if q.z <= view.near || !q.is_finite() {
             return 1.0;
         }
         let s = view.to_screen(q);
-        let depth = q.z - self.bias;
+        let depth = q.z - self.bias.at(view, q.z) - own;
         if let Some(opacity) = self.opacity.get(index) {
             return opacity.visibility(map, s, depth, &self.pattern);
         }
@@ -225,9 +274,9 @@ fn interest(setup: &FrameSetup<'_>, fit: &Receivers<'_>) -> Interest {
 
 /// The farthest depth of a receiver in `view`, plus a margin for the bias and the
 /// normal offset of surface lookups.
-fn receivers_far(view: &View, receivers: &Bounds, bias: f32) -> f32 {
+fn receivers_far(view: &View, receivers: &Bounds, bias: DepthBias) -> f32 {
     let b = receivers.transformed(&view.view_from_render);
-    b.max.z + bias + 0.02 * (b.max.z - b.min.z).abs() + 4.0 * view.texel_size(b.max.z)
+    b.max.z + bias.at(view, b.max.z) + 0.02 * (b.max.z - b.min.z).abs() + 4.0 * view.texel_size(b.max.z)
 }
 
 /// The box of the part of an object's triangles inside the camera frustum.
@@ -379,6 +428,7 @@ fn draw_map(
     setup: &FrameSetup<'_>,
     view: View,
     cull_beyond: Option<f32>,
+    crossings: bool,
     stats: &mut ShadowStats,
 ) -> Result<ShadowMap, crate::format::FormatError> {
     let (w, h) = (view.width as usize, view.height as usize);
@@ -415,7 +465,7 @@ fn draw_map(
             batch += setup.hair[l].layer.file.chunks()[c].segment_count() as u64;
             end += 1;
         }
-        stats.hair_segments += draw_hair_batch(setup, &view, &work[start..end], &mut hair_depth)?;
+        stats.hair_segments += draw_hair_batch(setup, &view, &work[start..end], &mut hair_depth, crossings)?;
         start = end;
     }
     let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
@@ -445,6 +495,7 @@ fn draw_hair_batch(
     view: &View,
     chunks: &[(usize, usize)],
     depth: &mut [f32],
+    crossings: bool,
 ) -> Result<u64, crate::format::FormatError> {
     let projected: Vec<Vec<ScreenSegment>> = chunks
         .par_iter()
@@ -464,7 +515,7 @@ fn draw_hair_batch(
         let y1 = y0 + (rows.len() / w) as f32;
         for seg in projected.iter().flatten() {
             if seg[1].max(seg[4]) >= y0 && seg[1].min(seg[4]) < y1 {
-                draw_hair_segment(seg, w, y0 as i64, rows);
+                draw_hair_segment(seg, w, y0 as i64, rows, crossings);
             }
         }
     });
@@ -498,22 +549,16 @@ fn project_hair_segment(view: &View, a: Vec3, b: Vec3) -> Option<ScreenSegment> 
 /// texels are finer than the hair — the strand's own lookups, taken on its axis,
 /// then see its near surface and shadow themselves unless the bias grows by the
 /// radius (the stress suite's bias sweep found it).
-fn draw_hair_segment(seg: &ScreenSegment, w: usize, y0: i64, rows: &mut [f32]) {
+fn draw_hair_segment(seg: &ScreenSegment, w: usize, y0: i64, rows: &mut [f32], crossings: bool) {
     let (sa, sb) = (Vec2::new(seg[0], seg[1]), Vec2::new(seg[3], seg[4]));
     let span = (sb - sa).abs().max_element();
+    if crossings {
+        return draw_hair_crossings(seg, sa, sb, span, w, y0, rows);
+    }
     // Capped so a degenerate projection cannot hang.
     let steps = (span.ceil() as u32).clamp(1, 1 << 16);
     let h = (rows.len() / w) as i64;
-    let (w, dy) = (w as i64, sb.y - sa.y);
-    // The samples whose row may lie in the band; each is still checked below.
-    let (mut i0, mut i1) = (0u32, steps);
-    if dy != 0.0 {
-        let ta = (y0 as f32 - sa.y) / dy;
-        let tb = ((y0 + h) as f32 - sa.y) / dy;
-        let (lo, hi) = (ta.min(tb), ta.max(tb));
-        i0 = ((lo * steps as f32).floor().max(0.0) as u32).saturating_sub(1).min(steps);
-        i1 = ((hi * steps as f32).ceil().max(0.0) as u32).saturating_add(1).min(steps);
-    }
+    let (i0, i1) = band_samples(sa.y, sb.y, steps, y0, h);
     // Stepped incrementally from the band's first sample: the positions depend on
     // the band layout (fixed), never on the thread count.
     let inv = 1.0 / steps as f32;
@@ -523,10 +568,46 @@ fn draw_hair_segment(seg: &ScreenSegment, w: usize, y0: i64, rows: &mut [f32]) {
     for _ in i0..=i1 {
         // Truncation is the floor for the non-negative coordinates that pass.
         if p.x >= 0.0 && p.y >= 0.0 && p.x < wf && p.y < hf {
-            let texel = &mut rows[p.y as usize * w as usize + p.x as usize];
+            let texel = &mut rows[p.y as usize * w + p.x as usize];
             *texel = texel.min(p.z.max(0.0));
         }
         p += d;
+    }
+}
+
+/// The sample indices in `0..=steps` of a segment from row `ya` to row `yb` whose
+/// row may lie in the band of `h` rows from `y0` (each is still checked).
+fn band_samples(ya: f32, yb: f32, steps: u32, y0: i64, h: i64) -> (u32, u32) {
+    let dy = yb - ya;
+    if dy == 0.0 {
+        return (0, steps);
+    }
+    let ta = (y0 as f32 - ya) / dy;
+    let tb = ((y0 + h) as f32 - ya) / dy;
+    let (lo, hi) = (ta.min(tb), ta.max(tb));
+    let i0 = ((lo * steps as f32).floor().max(0.0) as u32).saturating_sub(1).min(steps);
+    let i1 = ((hi * steps as f32).ceil().max(0.0) as u32).saturating_add(1).min(steps);
+    (i0, i1)
+}
+
+/// The nearest depth of a hair segment in every texel the opacity pass deposits it
+/// into: the same samples, at `(i + ½)/n` of the segment with `n` two per texel of
+/// its major axis, computed with the same operations ([`crate::opacity`]), so that
+/// no texel holds opacity in front of its first hair.
+fn draw_hair_crossings(seg: &ScreenSegment, sa: Vec2, sb: Vec2, span: f32, w: usize, y0: i64, rows: &mut [f32]) {
+    let steps = ((span * 2.0).ceil() as u32).clamp(1, 1 << 16);
+    let h = (rows.len() / w) as i64;
+    let (i0, i1) = band_samples(sa.y, sb.y, steps, y0, h);
+    let (wf, hf) = (w as f32, h as f32);
+    for i in i0..i1.min(steps - 1) + 1 {
+        let t = (i as f32 + 0.5) / steps as f32;
+        let p = sa.lerp(sb, t);
+        let y = p.y - y0 as f32;
+        if p.x >= 0.0 && y >= 0.0 && p.x < wf && y < hf && p.y >= 0.0 {
+            let z = seg[2] + (seg[5] - seg[2]) * t;
+            let texel = &mut rows[y as usize * w + p.x as usize];
+            *texel = texel.min(z.max(0.0));
+        }
     }
 }
 

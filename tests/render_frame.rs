@@ -248,3 +248,77 @@ fn the_image_does_not_depend_on_threads_or_tile_size() {
     assert_eq!(a.rgba, b.rgba);
     assert_eq!(a.hair_depth, b.hair_depth);
 }
+
+/// The paper-like head scene with every length multiplied by `s`: positions, radii
+/// (through the hair's transform), sizes; point-light intensities ×s² so that the
+/// irradiance holds. Every shadow setting is left at its default.
+fn scaled_head_scene(dir: &std::path::Path, s: f64) -> hairblend::scene::Scene {
+    let v = |x: f64, y: f64, z: f64| format!("[{}, {}, {}]", x * s, y * s, z * s);
+    let text = format!(
+        "ambient = [0.04, 0.04, 0.05]\nbackground = [0.09, 0.1, 0.12]\n\
+         [camera]\norigin = {}\ntarget = {}\nfov_y_deg = 40.0\nwidth = 96\nheight = 96\n\
+         [[light]]\ntype = \"spot\"\nposition = {}\ndirection = [-0.7, -0.9, -0.9]\ncone_deg = 24.0\npenumbra_deg = 6.0\nintensity = [{i}, {i}, {i}]\nshadow = {{ resolution = 256 }}\n\
+         [[light]]\ntype = \"point\"\nposition = {}\nintensity = [{j}, {j}, {j}]\nshadow = {{ resolution = 256 }}\n\
+         [[light]]\ntype = \"directional\"\ndirection = [-0.35, -0.55, 0.75]\nintensity = [1.1, 1.05, 1.0]\nshadow = {{ resolution = 256 }}\n\
+         [[hair]]\ngenerate = {{ preset = \"paper\", strands = 3000, segments_total = 24000 }}\ntransform = {{ scale = {s} }}\n\
+         [[object]]\ntype = \"sphere\"\ncenter = {}\nradius = {}\n\
+         [[object]]\ntype = \"plane\"\npoint = {}\nnormal = [0.0, 1.0, 0.0]\nsize = {}\n",
+        v(0.3, 0.08, 0.7),
+        v(0.0, -0.08, 0.0),
+        v(0.7, 0.85, 0.9),
+        v(-0.5, 0.3, 0.6),
+        v(0.0, 0.0, 0.0),
+        0.098 * s,
+        v(0.0, -0.32, 0.0),
+        4.0 * s,
+        i = 5.0 * s * s,
+        j = 0.3 * s * s,
+    );
+    scene(dir, &text)
+}
+
+#[test]
+fn the_default_image_does_not_depend_on_the_scenes_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let (unit, _) = render(&scaled_head_scene(dir.path(), 1.0));
+    let lit_hair = unit.hair_alpha.iter().filter(|a| **a > 0.5).count();
+    assert!(lit_hair > 500, "{lit_hair} hair pixels");
+    for s in [0.001, 10.0, 1000.0] {
+        let (scaled, _) = render(&scaled_head_scene(dir.path(), s));
+        let max = max_abs_diff(&unit, &scaled);
+        let mean =
+            unit.rgba.iter().flatten().zip(scaled.rgba.iter().flatten()).map(|(a, b)| (a - b).abs()).sum::<f32>()
+                / (unit.rgba.len() * 4) as f32;
+        if max > 2e-3 || mean > 1e-5 {
+            let diff = write_diff(&unit, &scaled, &format!("scale_{s}"), 20.0);
+            panic!("scale {s}: max |Δ| {max}, mean |Δ| {mean} (diff ×20: {})", diff.display());
+        }
+    }
+}
+
+#[test]
+fn one_thin_hair_darkens_the_ground_partly_and_the_paper_buffer_blackens_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // A hair about a third of a shadow texel wide (the view fits the hair's 2-unit
+    // shadow column, texels ≈ 2/256), 0.2 above a ground plane lit straight from
+    // above; no percentage-closer filter, so only the occlusion itself is seen.
+    write_hair(dir.path(), "one.hsf", &[(line(Vec3::new(-1.0, 0.2, -3.0), Vec3::new(1.0, 0.2, -3.0), 9), 0.0015)]);
+    let ground = |technique: &str| {
+        let text = format!(
+            "ambient = [0.0, 0.0, 0.0]\n[camera]\norigin = [0.0, 3.0, -1.5]\ntarget = [0.0, 0.0, -3.0]\nfov_y_deg = 30\nwidth = 128\nheight = 128\n\
+             [[light]]\ntype = \"directional\"\ndirection = [0.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ resolution = 256, technique = \"{technique}\", filter_radius = 0.0, samples = 1 }}\n\
+             [[hair]]\nfile = \"one.hsf\"\n[[object]]\ntype = \"plane\"\npoint = [0.0, 0.0, -3.0]\nnormal = [0.0, 1.0, 0.0]\nsize = 4.0\n"
+        );
+        let (frame, _) = render(&scene(dir.path(), &text));
+        // The darkest ground pixel the hair itself does not cover.
+        (0..frame.rgba.len())
+            .filter(|&i| frame.hair_alpha[i] == 0.0 && frame.scene_depth[i].is_finite())
+            .map(|i| frame.rgba[i][0])
+            .fold(f32::INFINITY, f32::min)
+    };
+    let lit = 0.9 * 0.6; // kd · colour of the default surface, n·l = 1.
+    let fractional = ground("opacity");
+    assert!(fractional > 0.5 * lit && fractional < 0.99 * lit, "deep opacity: darkest ground {fractional} of {lit}");
+    let binary = ground("buffer");
+    assert!(binary < 0.05 * lit, "binary buffer: darkest ground {binary}");
+}

@@ -32,6 +32,7 @@ pub fn describe(c: &Comparison) -> String {
         c.alpha.mean_abs,
         c.alpha.max_abs
     );
+    s += &format!("\nluminance {:+.2} % of the reference's", c.luminance_pct);
     if let Some(f) = c.flip {
         s += &format!("\nFLIP   mean {f:.6}");
     }

@@ -13,11 +13,14 @@
 //! is measured against the reference: RGB RMSE and mean FLIP over all pixels and
 //! over hair pixels, and the *shadow error*, the RMSE of (render − unshadowed
 //! render) against (reference − unshadowed reference), which isolates what the
-//! shadow technique contributes (the unshadowed render uses the setting's own
+//! shadow technique contributes, and the mean luminance over hair pixels against the
+//! reference's (signed, in percent) (the unshadowed render uses the setting's own
 //! level of detail and compositing, so it isolates the shadows there too). Knobs
 //! are plain functions from a name to settings, one more arm in [`knob`] each:
-//! the shadow buffers (`resolution`, `filter`, `samples`), deep opacity maps
-//! (`technique`, `layers`, `layer_depth`, `opacity_resolution`), geometry
+//! the shadow buffers (`resolution`, `filter`, `samples`, `bias` in texels),
+//! the technique (`technique`: the paper's binary buffer, deep opacity maps;
+//! `buffer_bias`: the buffer with 9f3e60c's scene-unit biases), deep opacity maps
+//! (`layers`, `layer_depth`: multiples of the automatic depth, `opacity_resolution`), geometry
 //! (`subdivide`), tiling (`tile`), level of detail (`lod`: about N layers of
 //! coverage per pixel), front-to-back compositing with early termination
 //! (`opaque_at`: *under*, a pixel done at that alpha) and the exact skips (`skips`:
@@ -84,6 +87,9 @@ pub struct Setting {
     pub technique: Option<ShadowTechnique>,
     pub layers: Option<u32>,
     pub layer_depth_scale: Option<f32>,
+    pub bias_texels: Option<f32>,
+    /// An explicit bias in scene units (the paper's).
+    pub bias_units: Option<f32>,
     /// Each segment cut into this many (shading at every new point).
     pub subdivide: u32,
     pub tile_size: u32,
@@ -163,17 +169,25 @@ impl Setting {
                 let base = if sh.layer_depth > 0.0 { sh.layer_depth } else { auto_layer_depth };
                 sh.layer_depth = base * k;
             }
+            if let Some(v) = self.bias_texels {
+                sh.bias_texels = v;
+            }
+            if let Some(v) = self.bias_units {
+                sh.bias = Some(v);
+            }
         }
         s
     }
 }
 
 /// The knobs [`sweep`] knows, in order.
-pub const KNOBS: [&str; 12] = [
+pub const KNOBS: [&str; 14] = [
     "resolution",
     "filter",
     "samples",
+    "bias",
     "technique",
+    "buffer_bias",
     "layers",
     "layer_depth",
     "opacity_resolution",
@@ -187,11 +201,27 @@ pub const KNOBS: [&str; 12] = [
 /// The settings of one knob, each one step away from the scene's own.
 pub fn knob(name: &str) -> Option<Vec<Setting>> {
     let opacity = Some(ShadowTechnique::Opacity);
+    let buffer = Some(ShadowTechnique::Buffer);
     Some(match name {
         "resolution" => [256u32, 512, 2048, 4096].map(|r| Setting::with(name, r, |s| s.resolution = Some(r))).to_vec(),
         "filter" => [0.0f32, 0.75, 3.0, 6.0].map(|f| Setting::with(name, f, |s| s.filter_radius = Some(f))).to_vec(),
         "samples" => [1u32, 4, 64].map(|n| Setting::with(name, n, |s| s.samples = Some(n))).to_vec(),
-        "technique" => vec![Setting::with(name, "opacity", |s| s.technique = opacity)],
+        "bias" => {
+            [0.0f32, 0.5, 2.0, 4.0].map(|b| Setting::with("bias_texels", b, |s| s.bias_texels = Some(b))).to_vec()
+        }
+        "technique" => vec![
+            Setting::with(name, "buffer", |s| s.technique = buffer),
+            Setting::with(name, "opacity", |s| s.technique = opacity),
+        ],
+        // The paper's buffer with the scene-unit biases 9f3e60c used (its default 0.002).
+        "buffer_bias" => [0.0005f32, 0.002, 0.008]
+            .map(|b| {
+                Setting::with("buffer+bias_units", b, |s| {
+                    s.technique = buffer;
+                    s.bias_units = Some(b)
+                })
+            })
+            .to_vec(),
         "layers" => [1u32, 2, 8, 16]
             .map(|n| {
                 Setting::with("opacity+layers", n, |s| {
@@ -200,7 +230,9 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
                 })
             })
             .to_vec(),
-        "layer_depth" => [0.25f32, 0.5, 2.0, 4.0]
+        // Layer depths around the automatic one (a 96th of the hair's diagonal);
+        // ×1.5 is 9f3e60c's (a 64th).
+        "layer_depth" => [0.125f32, 0.25, 0.5, 0.75, 1.5, 2.0]
             .map(|k| {
                 Setting::with("opacity+layer_depth", format!("x{k}"), |s| {
                     s.technique = opacity;
@@ -252,6 +284,8 @@ pub struct Row {
     pub flip: f64,
     pub flip_hair: f64,
     pub shadow_rmse: f64,
+    /// Mean luminance over hair pixels against the reference's, in percent (signed).
+    pub lum_hair_pct: f64,
     pub pareto: bool,
 }
 
@@ -263,6 +297,7 @@ impl Row {
             "flip" => self.flip,
             "flip_hair" => self.flip_hair,
             "shadow_rmse" => self.shadow_rmse,
+            "lum_hair_pct" => self.lum_hair_pct.abs(),
             _ => return None,
         })
     }
@@ -474,11 +509,12 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
             flip: mean(&|_| true),
             flip_hair: mean(&|k| mask[k]),
             shadow_rmse: difference_rmse(&img, &unshadowed[&setting.image_key()], &ref_img, &ref0),
+            lum_hair_pct: hair.luminance_pct,
             pareto: false,
         };
         eprintln!(
-            "{:<28} {:>8.3} s  rmse {:.5}  rmse(hair) {:.5}  flip {:.5}  flip(hair) {:.5}  shadow {:.5}",
-            row.label, row.seconds, row.rmse, row.rmse_hair, row.flip, row.flip_hair, row.shadow_rmse
+            "{:<28} {:>8.3} s  rmse {:.5}  rmse(hair) {:.5}  flip {:.5}  flip(hair) {:.5}  shadow {:.5}  lum(hair) {:+.1} %",
+            row.label, row.seconds, row.rmse, row.rmse_hair, row.flip, row.flip_hair, row.shadow_rmse, row.lum_hair_pct
         );
         rows.push(row);
     }
@@ -512,11 +548,12 @@ fn write_outputs(
     rows: &[Row],
     metric: &str,
 ) -> Result<(), String> {
-    let mut csv =
-        String::from("knob,value,seconds,seconds_min,rmse,psnr,rmse_hair,flip,flip_hair,shadow_rmse,pareto\n");
+    let mut csv = String::from(
+        "knob,value,seconds,seconds_min,rmse,psnr,rmse_hair,flip,flip_hair,shadow_rmse,lum_hair_pct,pareto\n",
+    );
     for r in rows {
         csv += &format!(
-            "{},{},{:.4},{:.4},{:.6},{:.3},{:.6},{:.6},{:.6},{:.6},{}\n",
+            "{},{},{:.4},{:.4},{:.6},{:.3},{:.6},{:.6},{:.6},{:.6},{:.2},{}\n",
             r.setting.knob,
             r.setting.value,
             r.seconds,
@@ -527,6 +564,7 @@ fn write_outputs(
             r.flip,
             r.flip_hair,
             r.shadow_rmse,
+            r.lum_hair_pct,
             r.pareto
         );
     }

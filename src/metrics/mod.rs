@@ -65,6 +65,9 @@ pub struct Comparison {
     pub alpha: Errors,
     /// Mean FLIP over the mask, when asked for.
     pub flip: Option<f64>,
+    /// The test's mean luminance over the mask against the reference's, in percent
+    /// (signed: −45 is 45 % too dark).
+    pub luminance_pct: f64,
 }
 
 /// An error comparing images.
@@ -129,19 +132,28 @@ pub fn compare(reference: &Image, test: &Image, mask: Mask, with_flip: bool) -> 
     }
     let m = mask_of(reference, test, mask)?;
     let (mut rgb, mut alpha) = (Acc::default(), Acc::default());
+    let (mut lum_ref, mut lum_test) = (0.0f64, 0.0f64);
     for ((p, q), _) in reference.rgba.iter().zip(&test.rgba).zip(&m).filter(|(_, k)| **k) {
         for c in 0..3 {
             rgb.add(p[c], q[c]);
         }
         alpha.add(p[3], q[3]);
+        lum_ref += luminance(p);
+        lum_test += luminance(q);
     }
+    let luminance_pct = if lum_ref > 0.0 { 100.0 * (lum_test / lum_ref - 1.0) } else { 0.0 };
     let flip = with_flip.then(|| {
         let map = flip_map(reference, test);
         let (sum, n) =
             map.iter().zip(&m).filter(|(_, k)| **k).fold((0.0f64, 0u64), |(s, n), (v, _)| (s + *v as f64, n + 1));
         if n > 0 { sum / n as f64 } else { 0.0 }
     });
-    Ok(Comparison { mask, pixels: alpha.n, rgb: rgb.errors(), alpha: alpha.errors(), flip })
+    Ok(Comparison { mask, pixels: alpha.n, rgb: rgb.errors(), alpha: alpha.errors(), flip, luminance_pct })
+}
+
+/// Rec. 709 luminance of a pixel's (premultiplied) colour.
+fn luminance(p: &[f32; 4]) -> f64 {
+    0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64
 }
 
 /// The sRGB preview of premultiplied colour over black, in [0, 1].

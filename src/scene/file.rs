@@ -104,6 +104,7 @@ struct ShadowToml {
     enabled: Option<bool>,
     resolution: Option<u32>,
     bias: Option<f32>,
+    bias_texels: Option<f32>,
     filter_radius: Option<f32>,
     samples: Option<u32>,
     technique: Option<ShadowTechnique>,
@@ -372,7 +373,8 @@ impl Ctx<'_> {
         let shadow = ShadowSettings {
             enabled: s.enabled.unwrap_or(d.enabled),
             resolution: s.resolution.unwrap_or(d.resolution),
-            bias: s.bias.unwrap_or(d.bias),
+            bias_texels: s.bias_texels.unwrap_or(d.bias_texels),
+            bias: s.bias.or(d.bias),
             filter_radius: s.filter_radius.unwrap_or(d.filter_radius),
             samples: s.samples.unwrap_or(d.samples),
             technique: s.technique.unwrap_or(d.technique),
@@ -382,8 +384,11 @@ impl Ctx<'_> {
         if !(1..=16384).contains(&shadow.resolution) {
             return Err(bad("shadow.resolution", "must lie in 1..=16384"));
         }
-        if !(shadow.bias.is_finite() && shadow.bias >= 0.0) {
-            return Err(bad("shadow.bias", "must be finite and non-negative"));
+        if shadow.bias.is_some_and(|b| !(b.is_finite() && b >= 0.0)) {
+            return Err(bad("shadow.bias", "must be finite and non-negative (scene units)"));
+        }
+        if !(shadow.bias_texels.is_finite() && (0.0..=64.0).contains(&shadow.bias_texels)) {
+            return Err(bad("shadow.bias_texels", "must lie in [0, 64] texels"));
         }
         if !(shadow.filter_radius.is_finite() && (0.0..=64.0).contains(&shadow.filter_radius)) {
             return Err(bad("shadow.filter_radius", "must lie in [0, 64] texels"));

@@ -73,25 +73,33 @@ pub enum LightKind {
     },
 }
 
-/// How a light's shadows are computed.
+/// How a light's shadows are computed. Every default is free of scene units: the
+/// same scene modelled in metres or millimetres gets the same shadows.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShadowSettings {
     pub enabled: bool,
     /// Texels along each side of the shadow buffer.
     pub resolution: u32,
-    /// Depth bias in world units: a point is lit if its depth minus the bias is in
-    /// front of the buffer's depth.
-    pub bias: f32,
+    /// Depth bias in texels: a lookup is moved towards the light by this many
+    /// texel footprints (the size of a texel at the point's depth), so it scales with
+    /// the buffer, never with the scene's units. 0 by default: hair lookups already
+    /// move by the hair's radius and depth slope, surfaces along their normal.
+    pub bias_texels: f32,
+    /// An explicit depth bias in scene units, replacing `bias_texels` (the paper's
+    /// bias; for comparisons: its right value depends on the scene's scale).
+    pub bias: Option<f32>,
     /// Radius of the percentage-closer filter footprint, in texels.
     pub filter_radius: f32,
     /// Samples per lookup.
     pub samples: u32,
-    /// How hair casts shadows: a binary depth buffer (the paper) or deep opacity maps.
+    /// How hair casts shadows: deep opacity maps (the default) or the paper's binary
+    /// depth buffer.
     pub technique: ShadowTechnique,
     /// Deep opacity maps: the number of opacity layers behind the first hair.
     pub layers: u32,
-    /// Deep opacity maps: the depth of each layer in world units (0: a 64th of the
-    /// hair's bounding-box diagonal).
+    /// Deep opacity maps: the depth of each layer in scene units; 0 (the default)
+    /// is a 96th of the hair's bounding-box diagonal, a length of the hair itself
+    /// (scale-free). Layers start at each texel's own nearest hair.
     pub layer_depth: f32,
 }
 
@@ -99,10 +107,12 @@ pub struct ShadowSettings {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShadowTechnique {
-    /// The composite depth buffer, hair and scene alike opaque (LeBlanc et al.).
-    #[default]
+    /// The composite depth buffer, hair and scene alike opaque (LeBlanc et al.); kept
+    /// for comparison.
     Buffer,
-    /// Deep opacity maps for the hair (Yuksel & Keyser 2008), a depth buffer for the scene.
+    /// Deep opacity maps for the hair (Yuksel & Keyser 2008), each hair occluding by
+    /// its width over the texel, a depth buffer for the scene.
+    #[default]
     Opacity,
 }
 
@@ -111,10 +121,11 @@ impl Default for ShadowSettings {
         ShadowSettings {
             enabled: true,
             resolution: 1024,
-            bias: 0.002,
+            bias_texels: 0.0,
+            bias: None,
             filter_radius: 1.5,
             samples: 16,
-            technique: ShadowTechnique::Buffer,
+            technique: ShadowTechnique::Opacity,
             layers: 4,
             layer_depth: 0.0,
         }
