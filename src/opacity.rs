@@ -1,17 +1,18 @@
-//! Deep opacity maps (Yuksel & Keyser 2008): semi-transparent hair shadows, the
-//! default hair-shadow technique.
+//! Deep opacity maps (Yuksel & Keyser 2008) with per-layer deposit moments:
+//! semi-transparent hair shadows, the default hair-shadow technique.
 //!
 //! Input: a light's shadow view with its depth buffers (the nearest hair depth per
-//! texel, `z0`, is the method's first pass) and the hair of the frame. Output: an
-//! [`OpacityMap`]: per texel, the optical depth of the hair accumulated through each
-//! of `layers` layers `[z0 + k·d, z0 + (k+1)·d)` behind the texel's own first hair
-//! (the last layer reaches to infinity). The layer depth `d` is a 96th of the hair's
+//! texel, `z0`, is the method's first pass, drawn with this pass's own samples) and
+//! the hair of the frame. Output: an [`OpacityMap`]: per texel, the optical depth of
+//! the hair accumulated through each of `layers` layers `[z0 + k·d, z0 + (k+1)·d)`
+//! behind the texel's own first hair (the last layer reaches to infinity), and
+//! where within each layer it rises. The layer depth `d` is a 96th of the hair's
 //! bounding-box diagonal unless set: a length of the hair, never of the scene's
-//! units. [`OpacityMap::visibility`] interpolates the optical depth linearly in
-//! depth between layer boundaries, turns it into transmittance `exp(−τ)`, multiplies
-//! it by the scene's depth test (objects stay opaque casters), and filters it
-//! bilinearly between texel centres at every sample of the light's percentage-closer
-//! footprint, so no texel block shows.
+//! units. [`OpacityMap::visibility`] looks the optical depth up at the point's depth
+//! (rising linearly over the span its layer's deposits occupy), turns it into
+//! transmittance `exp(−τ)`, multiplies it by the scene's depth test (objects stay
+//! opaque casters), and filters it bilinearly between texel centres at every sample
+//! of the light's percentage-closer footprint, so no texel block shows.
 //!
 //! Opacity of a hair in a texel: the fraction of the texel's area its projection
 //! covers, `α = 2r·ℓ / texel²` for a strand of radius `r` whose axis runs a length
@@ -21,27 +22,37 @@
 //! `τ = −ln(1 − α)`, so that the transmittance of hairs in one texel is `∏(1 − α)`.
 //! The binary buffer is the limit `α = 1`.
 //!
-//! Rejected, measured with `hairbench tradeoff` against the 64-spp reference
-//! (shadow RMSE and mean hair luminance; the chosen design: paper 0.0399 and
-//! +2.5 %, harolongo ≈ 0.031 and −2 %):
-//! - layers spread over each texel's own hair, from its nearest to its farthest
-//!   hair in front of the scene: paper 0.0772 and −7.4 %; growing layers (×2, ×4,
-//!   ×8 per layer) darker still (−14 %, −18 %, −21 %); the finer of the spread and
-//!   the fixed depth per texel: 0.0775 and −13 %. Fine layers where a texel holds a
-//!   few hairs side by side make the one behind a shade of the one in front, though
-//!   side by side in a texel they rarely overlap;
+//! Where a layer's optical depth rises: each deposit also adds `τ·q` and `τ·q²`
+//! (`q` its depth in 64ths of a layer), and the rise spans the uniform spread of
+//! the same mean and variance ([`rise`]). Hair gathers in part of a layer — a thin
+//! shell on a head, the front of the last layer — where the 2008 method's linear
+//! rise across the layer shadows a hair by what lies beside it and too little by
+//! what lies in front.
+//!
+//! Measured with `hairbench tradeoff` against the 64-spp reference (shadow RMSE,
+//! mean hair luminance; `docs/accuracy.md` has the tables): this design gives paper
+//! 0.0248 / +2.6 %, harolongo 0.0285 / −2.6 %, ratboy 0.0087 / −2.1 %, and the
+//! layer count and depth hardly matter (4–16 layers, ×0.75–×2 the depth: within
+//! 0.5 points). Rejected on the way:
+//! - the linear rise across each layer (2008): paper +6.3 %, shadow 0.0294; with the
+//!   last layer ending at its farthest hair, paper +6.9 % and layer settings
+//!   mattered by ±3 points;
+//! - layers spread over each texel's own hair, nearest to farthest in front of the
+//!   scene: paper 0.0772 and −7.4 %; growing layers (×2, ×4, ×8 per layer) darker
+//!   still (−14 %, −18 %, −21 %); the finer of that and the fixed depth per texel:
+//!   0.0775 and −13 %;
 //! - one opacity per texel touched, whatever the length inside it (9f3e60c):
 //!   diagonal strands occluded up to √2 too much;
-//! - the 9f3e60c depth (a 64th of the diagonal): paper +6.3 %; a 128th: −0.8 % but
-//!   shadow RMSE 0.0466;
+//! - a first-hair depth drawn one sample per texel (the binary buffer's): texels a
+//!   strand only clips held opacity but no first hair, and let all light through;
 //! - a bias of 0.5–4 texels on hair lookups: brighter by 1.3–8.8 points on paper,
-//!   larger shadow error (the lookup's own offset, [`crate::shadow::Receiver`],
-//!   already clears the strand itself).
+//!   larger shadow error.
 //!
-//! Invariants: accumulation is an atomic, saturating integer add of τ in units of
-//! 2⁻¹², which is order-independent, so the map never depends on the thread count.
-//! Cost: one more pass over the hair per view (the depth pass is the buffer
-//! technique's own), `layers` f32 per texel, four texels per filter sample.
+//! Invariants: accumulation is atomic, saturating or wide integer adds (τ in units
+//! of 2⁻¹², its moments in u64), which are order-independent, so the map never
+//! depends on the thread count. Cost: one more pass over the hair per view (the
+//! depth pass is the buffer technique's own), `layers` × 8 bytes per texel (12
+//! more while building), four texels per filter sample.
 
 use crate::raster::View;
 use crate::scene::ShadowSettings;
@@ -49,7 +60,7 @@ use crate::setup::{FrameSetup, StrandScratch};
 use crate::shadow::ShadowMap;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 /// Fixed-point units of accumulated optical depth: 2⁻¹² (a crossing of opacity 0.01
 /// rounds by 1 %, one of 0.16 — a 40 µm hair across a 0.5 mm texel — by 0.1 %).
@@ -63,13 +74,17 @@ pub struct OpacityMap {
     /// Depth of one layer, in the view's depth units (render space), and its reciprocal.
     pub layer_depth: f32,
     pub inv_layer_depth: f32,
-    /// Per texel, the reciprocal depth of the last layer, which reaches from its
-    /// start to the farthest hair in it (at least `layer_depth`).
-    pub inv_last_depth: Vec<f32>,
     /// Per texel, `layers` values: the optical depth accumulated from `z0` to the far
     /// end of each layer (non-decreasing).
     pub optical_depth: Vec<f32>,
+    /// Per texel and layer, where the layer's optical depth rises: from `lo` to `hi`,
+    /// in units of `layer_depth / STEPS_PER_LAYER` from the layer's start (see
+    /// [`rise`]).
+    pub rises: Vec<[u16; 2]>,
 }
+
+/// Depth resolution of the deposit moments: this many steps per layer.
+const STEPS_PER_LAYER: f32 = 64.0;
 
 /// The automatic layer depth is the hair's bounding-box diagonal over this: a
 /// length of the hair itself, so the layers scale with the scene (measured in
@@ -99,10 +114,11 @@ pub fn build(
     let texels = view.width as usize * view.height as usize;
     // Layer-major planes: most of a segment's texels fall in one layer, so its
     // writes stay within one plane the size of a depth buffer (cache-friendly).
-    let acc: Vec<AtomicU32> = (0..texels * layers as usize).map(|_| AtomicU32::new(0)).collect();
-    let last_end: Vec<AtomicU32> = (0..texels).map(|_| AtomicU32::new(0)).collect();
+    let cells = texels * layers as usize;
+    let acc: Vec<AtomicU32> = (0..cells).map(|_| AtomicU32::new(0)).collect();
+    let moments: Vec<[AtomicU64; 2]> = (0..cells).map(|_| [AtomicU64::new(0), AtomicU64::new(0)]).collect();
     let target =
-        Target { texels, view, z0: &map.hair_depth, layers, inv_layer_depth: 1.0 / d, acc: &acc, last_end: &last_end };
+        Target { texels, view, z0: &map.hair_depth, layers, inv_layer_depth: 1.0 / d, acc: &acc, moments: &moments };
     for hair in &setup.hair {
         let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
         chunks
@@ -120,26 +136,41 @@ pub fn build(
             .collect::<Result<Vec<()>, _>>()?;
     }
     // Prefix sums over the layers, texel-major: the optical depth through the end
-    // of each layer.
-    let mut optical_depth = Vec::with_capacity(acc.len());
+    // of each layer; and where within each layer its optical depth rises.
+    let mut optical_depth = Vec::with_capacity(cells);
+    let mut rises = Vec::with_capacity(cells);
     for t in 0..texels {
         let mut sum = 0u64;
         for k in 0..layers as usize {
-            sum += acc[k * texels + t].load(Ordering::Relaxed) as u64;
+            let cell = k * texels + t;
+            let units = acc[cell].load(Ordering::Relaxed);
+            sum += units as u64;
             optical_depth.push((sum as f64 / UNIT) as f32);
+            let [m1, m2] = &moments[cell];
+            rises.push(rise(units, m1.load(Ordering::Relaxed), m2.load(Ordering::Relaxed), k + 1 == layers as usize));
         }
     }
-    // The last layer ends at its farthest hair (at least a layer deep), so a point
-    // inside it is not shadowed by the hair behind it.
-    let last_depth = last_end
-        .iter()
-        .zip(&map.hair_depth)
-        .map(|(bits, &z0)| {
-            let start = z0 + (layers - 1) as f32 * d;
-            1.0 / (f32::from_bits(bits.load(Ordering::Relaxed)) - start).max(d)
-        })
-        .collect();
-    Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, inv_last_depth: last_depth, optical_depth })
+    Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, optical_depth, rises })
+}
+
+/// Where a layer's optical depth rises, from the first two moments of its deposits'
+/// depths (weighted by their optical depth, in steps from the layer's start): over
+/// the uniform spread with the same mean and variance, `mean ± √3·σ`, at least a
+/// step wide, inside the layer (the last layer reaches as far as its hair). Linear
+/// across the whole layer — the 2008 method's assumption — shadows a hair by the
+/// hair beside it in the texel and not yet by the hair in front of it wherever the
+/// hair gathers in part of a layer.
+fn rise(units: u32, m1: u64, m2: u64, last: bool) -> [u16; 2] {
+    if units == 0 {
+        return [0, STEPS_PER_LAYER as u16];
+    }
+    let w = units as f64;
+    let mean = m1 as f64 / w;
+    let sigma = (m2 as f64 / w - mean * mean).max(0.0).sqrt();
+    let end = if last { u16::MAX as f64 } else { STEPS_PER_LAYER as f64 };
+    let lo = (mean - 3f64.sqrt() * sigma).clamp(0.0, end - 1.0);
+    let hi = (mean + 3f64.sqrt() * sigma).clamp(lo + 1.0, end);
+    [lo as u16, hi.ceil() as u16]
 }
 
 /// Where a pass writes: the view, the first-hair depths, the layers and the
@@ -151,8 +182,9 @@ struct Target<'a> {
     layers: u32,
     inv_layer_depth: f32,
     acc: &'a [AtomicU32],
-    /// Per texel, the bits of the farthest depth a crossing of the last layer began at.
-    last_end: &'a [AtomicU32],
+    /// Per cell, the sums of `τ·q` and `τ·q²` over its deposits, `q` the deposit's
+    /// depth in steps from the layer's start.
+    moments: &'a [[AtomicU64; 2]],
 }
 
 /// The texel a strand is crossing and the opacity it has gathered there.
@@ -234,12 +266,16 @@ impl Target<'_> {
         }
         let units = optical_depth_units(run.alpha);
         // Saturating, so a pathological pile of hair cannot wrap around to clear.
-        let cell = &self.acc[run.layer as usize * self.texels + run.index];
-        let _ = cell.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| Some(v.saturating_add(units)));
-        if run.layer == self.layers - 1 && run.depth > 0.0 {
-            // Non-negative floats order as their bits: the maximum is order-independent.
-            self.last_end[run.index].fetch_max(run.depth.to_bits(), Ordering::Relaxed);
-        }
+        let cell = run.layer as usize * self.texels + run.index;
+        let _ = self.acc[cell].fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| Some(v.saturating_add(units)));
+        // Integer sums, so their order does not matter; a step is 1/64 of a layer,
+        // and the last layer's steps stop at u16::MAX.
+        let z0 = self.z0[run.index];
+        let offset = if z0.is_finite() { (run.depth - z0) * self.inv_layer_depth - run.layer as f32 } else { 0.0 };
+        let q = (offset * STEPS_PER_LAYER).clamp(0.0, u16::MAX as f32) as u64;
+        let [m1, m2] = &self.moments[cell];
+        m1.fetch_add(units as u64 * q, Ordering::Relaxed);
+        m2.fetch_add(units as u64 * q * q, Ordering::Relaxed);
     }
 }
 
@@ -274,12 +310,10 @@ impl OpacityMap {
         let n = self.layers as usize;
         let layers = &self.optical_depth[index * n..(index + 1) * n];
         let u = (z - z0) * self.inv_layer_depth;
-        let last = (n - 1) as f32;
-        let (k, f) = if u < last {
-            (u as usize, u - u.floor())
-        } else {
-            (n - 1, ((u - last) * self.layer_depth * self.inv_last_depth[index]).min(1.0))
-        };
+        let k = (u as usize).min(n - 1);
+        let [lo, hi] = self.rises[index * n + k];
+        let q = (u - k as f32) * STEPS_PER_LAYER;
+        let f = ((q - lo as f32) / (hi - lo) as f32).clamp(0.0, 1.0);
         let before = if k == 0 { 0.0 } else { layers[k - 1] };
         before + (layers[k] - before) * f
     }
@@ -360,13 +394,26 @@ impl OpacityMap {
     }
 
     pub fn bytes(&self) -> u64 {
-        4 * (self.optical_depth.len() + self.inv_last_depth.len()) as u64
+        4 * (self.optical_depth.len() + self.rises.len()) as u64
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_layer_rises_where_its_deposits_are() {
+        // One deposit 10 steps into a layer: a one-step rise there.
+        assert_eq!(rise(100, 1000, 10_000, false), [10, 11]);
+        // Deposits spread evenly over steps 0..64: the whole layer.
+        let (w, m1, m2) = (0..64u64).fold((0, 0, 0), |(w, a, b), q| (w + 1, a + q, b + q * q));
+        let [lo, hi] = rise(w as u32, m1, m2, false);
+        assert!(lo == 0 && (63..=64).contains(&hi), "{lo}..{hi}");
+        // The last layer may reach beyond one layer; no deposit: even.
+        assert_eq!(rise(1, 300, 90_000, true), [300, 301]);
+        assert_eq!(rise(0, 0, 0, false), [0, 64]);
+    }
 
     #[test]
     fn the_series_matches_the_logarithm() {
@@ -397,8 +444,8 @@ mod tests {
             layers: 2,
             layer_depth: 1.0,
             inv_layer_depth: 1.0,
-            inv_last_depth: vec![0.5; n],
             optical_depth: (0..n).flat_map(|i| [0.1 * (i % 7) as f32, 0.3 * (i % 5) as f32]).collect(),
+            rises: vec![[0, 64]; 2 * n],
         };
         let pattern = crate::shadow::vogel_disc(16, 1.5);
         for (x, y, z) in [(5.3, 4.7, 2.5), (0.2, 0.1, 1.5), (11.9, 8.8, 6.0), (9.5, 4.5, 4.0)] {
@@ -412,19 +459,21 @@ mod tests {
 
     #[test]
     fn optical_depth_interpolates_between_layer_boundaries() {
+        // Layer 0 rises evenly, layer 1 over its middle half, the last over two layers.
         let m = OpacityMap {
             layers: 3,
             layer_depth: 1.0,
             inv_layer_depth: 1.0,
-            inv_last_depth: vec![0.5],
             optical_depth: vec![0.5, 1.5, 2.0],
+            rises: vec![[0, 64], [16, 48], [0, 128]],
         };
         let z0 = 10.0;
         assert_eq!(m.optical_depth_at(z0, 0, 9.0), 0.0);
         assert_eq!(m.optical_depth_at(z0, 0, 10.0), 0.0);
         assert!((m.optical_depth_at(z0, 0, 10.5) - 0.25).abs() < 1e-6);
+        assert!((m.optical_depth_at(z0, 0, 11.1) - 0.5).abs() < 1e-6);
         assert!((m.optical_depth_at(z0, 0, 11.5) - 1.0).abs() < 1e-6);
-        // The last layer reaches 2 deep, to the farthest hair in it.
+        assert!((m.optical_depth_at(z0, 0, 11.9) - 1.5).abs() < 1e-6);
         assert!((m.optical_depth_at(z0, 0, 12.5) - 1.625).abs() < 1e-6);
         assert!((m.optical_depth_at(z0, 0, 13.5) - 1.875).abs() < 1e-6);
         assert_eq!(m.optical_depth_at(z0, 0, 100.0), 2.0);
