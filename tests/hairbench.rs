@@ -51,14 +51,15 @@ fn tradeoff_writes_its_table_plot_and_cache_and_compare_reads_exrs() {
     assert!(first.status.success(), "{err}");
     assert!(err.contains("reference: rendering"), "{err}");
     let csv = std::fs::read_to_string(out.join("tradeoff.csv")).unwrap();
-    // Header, the scene's own settings, opacity, four tile sizes.
-    assert_eq!(csv.lines().count(), 1 + 1 + 1 + 4, "{csv}");
-    assert!(csv.lines().nth(2).unwrap().starts_with("technique,opacity,"));
+    // Header, the scene's own settings, buffer and opacity, four tile sizes.
+    assert_eq!(csv.lines().count(), 1 + 1 + 2 + 4, "{csv}");
+    assert!(csv.lines().nth(2).unwrap().starts_with("technique,buffer,"));
+    assert!(csv.lines().nth(3).unwrap().starts_with("technique,opacity,"));
     let svg = std::fs::read_to_string(out.join("tradeoff.svg")).unwrap();
-    assert_eq!(svg.matches("<circle").count(), 6);
+    assert_eq!(svg.matches("<circle").count(), 7);
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("tradeoff.json")).unwrap()).unwrap();
-    assert_eq!(json["rows"].as_array().unwrap().len(), 6);
+    assert_eq!(json["rows"].as_array().unwrap().len(), 7);
     assert!(json["rows"].as_array().unwrap().iter().any(|r| r["pareto"] == true));
     // The second run finds both references in the cache.
     let second = run();

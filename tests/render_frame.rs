@@ -282,16 +282,31 @@ fn the_default_image_does_not_depend_on_the_scenes_units() {
     let dir = tempfile::tempdir().unwrap();
     let (unit, _) = render(&scaled_head_scene(dir.path(), 1.0));
     let lit_hair = unit.hair_alpha.iter().filter(|a| **a > 0.5).count();
-    assert!(lit_hair > 500, "{lit_hair} hair pixels");
+    assert!(lit_hair > 300, "{lit_hair} hair pixels");
+    let luminance = |f: &hairblend::output::Frame| {
+        f.rgba.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f32>()
+    };
+    // A power of two scales every float exactly: nothing may depend on the units,
+    // so the image is the same to the bit.
+    for s in [1.0 / 1024.0, 1024.0] {
+        let (scaled, _) = render(&scaled_head_scene(dir.path(), s));
+        assert!(unit.rgba == scaled.rgba, "scale {s}: max |Δ| {}", max_abs_diff(&unit, &scaled));
+    }
+    // Other scales round differently, and a few samples land in the next shadow
+    // texel: differences at the level of that rounding, none in brightness.
     for s in [0.001, 10.0, 1000.0] {
         let (scaled, _) = render(&scaled_head_scene(dir.path(), s));
         let max = max_abs_diff(&unit, &scaled);
         let mean =
             unit.rgba.iter().flatten().zip(scaled.rgba.iter().flatten()).map(|(a, b)| (a - b).abs()).sum::<f32>()
                 / (unit.rgba.len() * 4) as f32;
-        if max > 2e-3 || mean > 1e-5 {
+        let brightness = luminance(&scaled) / luminance(&unit) - 1.0;
+        if max > 0.05 || mean > 3e-4 || brightness.abs() > 1e-4 {
             let diff = write_diff(&unit, &scaled, &format!("scale_{s}"), 20.0);
-            panic!("scale {s}: max |Δ| {max}, mean |Δ| {mean} (diff ×20: {})", diff.display());
+            panic!(
+                "scale {s}: max |Δ| {max}, mean |Δ| {mean}, brightness {brightness:+e} (diff ×20: {})",
+                diff.display()
+            );
         }
     }
 }

@@ -344,19 +344,21 @@ fn a_32768_pixel_wide_image_keeps_coverage_exact_at_its_far_edge() {
 }
 
 /// A single layer of strands lit at 45° along their length: no strand shadows
-/// another, so every hair point is fully lit — unless the buffer shadows a
-/// strand with its own depth (acne).
-fn lit_layer(dir: &std::path::Path, bias: f32, shadows: bool) -> Frame {
+/// another, so every hair point is fully lit — unless the shadow shadows a
+/// strand with its own depth (acne). `bias`: the paper's binary buffer with that
+/// bias in scene units; `None`: the default shadows.
+fn lit_layer(dir: &std::path::Path, bias: Option<f32>, shadows: bool) -> Frame {
     let strands: Vec<_> = (0..40)
         .map(|i| {
             let z = -2.4 + 0.02 * i as f32;
-            (line(Vec3::new(-0.6, -0.1, z), Vec3::new(0.6, 0.1, z), 25), 0.002)
+            (line(Vec3::new(-0.6, -0.1, z), Vec3::new(0.6, 0.1, z), 25), 0.0006)
         })
         .collect();
     write_hair(dir, "layer.hsf", &strands);
     let text = format!(
-        "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [1.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ enabled = {shadows}, resolution = 1024, bias = {bias:?}, filter_radius = 1.5, samples = 16 }}\n[[hair]]\nfile = \"layer.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], kd = 1.0, ks = 0.0, ka = 0.0 }}\n",
-        camera(128, 128, 40.0)
+        "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [1.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ enabled = {shadows}, resolution = 1024, filter_radius = 1.5, samples = 16{buffer} }}\n[[hair]]\nfile = \"layer.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], kd = 1.0, ks = 0.0, ka = 0.0 }}\n",
+        camera(128, 128, 40.0),
+        buffer = bias.map_or(String::new(), |b| format!(", technique = \"buffer\", bias = {b:?}"))
     );
     render(&scene(dir, &text)).0
 }
@@ -366,7 +368,7 @@ fn acne(f: &Frame, unshadowed: &Frame) -> usize {
     let mut n = 0;
     let mut dark = 0;
     for (p, q) in f.rgba.iter().zip(&unshadowed.rgba) {
-        if q[3] > 0.05 {
+        if q[3] > 0.03 {
             n += 1;
             dark += (p[0] < 0.98 * q[0]) as usize;
         }
@@ -376,22 +378,30 @@ fn acne(f: &Frame, unshadowed: &Frame) -> usize {
 }
 
 #[test]
-fn a_shadow_bias_sweep_shows_no_acne_on_a_lit_hair_layer() {
+fn a_shadow_bias_sweep_shows_no_acne_on_a_lit_hair_layer_and_the_default_needs_none() {
     let dir = tempfile::tempdir().unwrap();
-    let unshadowed = lit_layer(dir.path(), 0.0, false);
+    let unshadowed = lit_layer(dir.path(), None, false);
+    // The default shadows need no bias: a strand's own opacity in the texels in
+    // front of it along its length (here a whole texel wide) darkens it by a sixth
+    // at most, never to black.
+    let f = lit_layer(dir.path(), None, true);
+    let worst =
+        f.rgba.iter().zip(&unshadowed.rgba).filter(|(_, q)| q[3] > 0.03).map(|(p, q)| p[0] / q[0]).fold(1.0, f32::min);
+    assert!(worst > 0.8, "default shadows: a hair pixel at {worst} of its unshadowed value");
     // The light's view spans the layer's 0.99 across the light (+2 % margins) in
     // 1024 texels: 1.0e-3 per texel. Along a strand the light depth changes by
     // 0.714 per unit across, so a lookup's footprint (radius 1.5 texels, plus half
     // a texel of rounding) sees its own strand up to 2 × 0.714 × 1.0e-3 = 1.4e-3
-    // nearer: the bias must cover that, and from there up nothing is in shadow.
-    let floor = 1.4e-3f32;
+    // nearer: the bias and the lookup's own offset (the radius, 0.6e-3) must cover
+    // that, and from there up nothing is in shadow.
+    let floor = 1.4e-3f32 - 0.6e-3;
     for k in [1.25f32, 1.5, 2.0, 4.0, 8.0, 16.0] {
-        let f = lit_layer(dir.path(), floor * k, true);
+        let f = lit_layer(dir.path(), Some(floor * k), true);
         assert_finite(&f, "bias sweep");
         let dark = acne(&f, &unshadowed);
         assert_eq!(dark, 0, "bias {}: {dark} hair pixels in their own shadow", floor * k);
     }
     // Below the floor the strand shadows itself: the sweep does test something.
-    let f = lit_layer(dir.path(), floor / 4.0, true);
+    let f = lit_layer(dir.path(), Some(0.0), true);
     assert!(acne(&f, &unshadowed) > 100);
 }
