@@ -108,6 +108,10 @@ pub struct RenderArgs {
     /// geometry hold still (same images; for measurements).
     #[arg(long)]
     pub no_reuse: bool,
+    /// Do not verify the hair chunks' CRC-32 checksums as they are first read (for
+    /// files checked elsewhere, e.g. by `hairconv verify`; --reference always verifies).
+    #[arg(long)]
+    pub no_verify: bool,
 }
 
 /// A validated still render and what to do with the result.
@@ -150,6 +154,7 @@ impl RenderArgs {
                 opaque_tiles: no(self.no_opaque_skip),
             },
             lod: self.lod,
+            verify_checksums: !self.no_verify,
         }
     }
 
@@ -158,6 +163,14 @@ impl RenderArgs {
             && !(1..=1024).contains(&t)
         {
             return Err(format!("--threads {t}: must be 1..=1024"));
+        }
+        if let Some(b) = self.mem_budget
+            && b < hairblend::memory::MIN_BUDGET
+        {
+            return Err(format!(
+                "--mem-budget: {b} bytes is below the minimum of 1 MiB ({} bytes)",
+                hairblend::memory::MIN_BUDGET
+            ));
         }
         if !(1..=4096).contains(&self.tile_size) {
             return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));

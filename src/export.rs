@@ -13,7 +13,9 @@
 //! written at its computed offset (the counts are known from the header).
 //!
 //! Invariant: the output is written to `<out>.tmp-<pid>` and renamed when complete;
-//! any error removes the temporary file, so no partial output appears.
+//! any error removes the temporary file, so no partial output appears. That
+//! includes a stop requested by Ctrl-C or SIGTERM ([`crate::stop`], checked before
+//! each chunk) and a chunk whose checksum does not match (checked on its read).
 
 use crate::error::Place;
 use crate::format::{ChunkData, FormatError, SegmentFile, temporary_name};
@@ -120,7 +122,10 @@ fn for_each_chunk(
 ) -> Result<(), FormatError> {
     let mut scratch = Vec::new();
     for index in 0..file.chunks().len() {
-        let chunk = file.chunk(index, &mut scratch)?;
+        if crate::stop::requested() {
+            return Err(FormatError::Interrupted { path: file.path().to_path_buf() });
+        }
+        let chunk = file.chunk_checked(index, &mut scratch)?;
         f(index as u32, &chunk)?;
     }
     Ok(())

@@ -24,6 +24,7 @@ pub mod animation;
 pub mod bench;
 pub mod blend;
 pub mod camera;
+pub mod console;
 pub mod convert;
 pub mod coverage;
 pub mod cull;
@@ -55,6 +56,7 @@ pub mod shading;
 pub mod shadow;
 pub mod sort;
 pub mod spill;
+pub mod stop;
 pub mod write;
 
 pub use error::Place;

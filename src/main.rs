@@ -4,6 +4,7 @@ mod cli;
 
 use clap::{Parser, Subcommand};
 use cli::{RenderArgs, RenderJob};
+use hairblend::outln;
 use hairblend::render::RenderStats;
 use hairblend::scene::{self, AnimatedScene};
 use hairblend::write::{ExrStream, FrameSink, PngStream, Tee};
@@ -105,12 +106,12 @@ fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(
 fn info(path: Option<&PathBuf>) -> Result<(), String> {
     let animated = load_sequence(path)?;
     if let Some(a) = animated.animation() {
-        println!("animation: frames {}-{} at {} fps (values below: frame {})", a.start, a.end, a.fps, a.start);
+        outln!("animation: frames {}-{} at {} fps (values below: frame {})", a.start, a.end, a.fps, a.start);
     }
     let scene = animated.scene_at(animated.first_frame()).map_err(|e| e.to_string())?;
     let c = &scene.camera;
-    println!("scene: {}", scene.source.display());
-    println!(
+    outln!("scene: {}", scene.source.display());
+    outln!(
         "camera: origin {:?} target {:?} up {:?} fov_y {}° {}×{}",
         c.origin.to_array(),
         c.target.to_array(),
@@ -119,7 +120,7 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
         c.width,
         c.height
     );
-    println!("ambient: {:?}  background: {:?}", scene.ambient.to_array(), scene.background);
+    outln!("ambient: {:?}  background: {:?}", scene.ambient.to_array(), scene.background);
     for l in &scene.lights {
         let s = &l.shadow;
         let shadow = if s.enabled {
@@ -127,11 +128,11 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
         } else {
             "no shadow".into()
         };
-        println!("light {}: {:?} intensity {:?}, {shadow}", l.name, l.kind, l.intensity.to_array());
+        outln!("light {}: {:?} intensity {:?}, {shadow}", l.name, l.kind, l.intensity.to_array());
     }
     for h in &scene.hair {
         let hd = h.file.header();
-        println!(
+        outln!(
             "hair {}: {} — {} strands, {} points, {} segments, {} chunks",
             h.name,
             h.file.path().display(),
@@ -142,10 +143,10 @@ fn info(path: Option<&PathBuf>) -> Result<(), String> {
         );
     }
     for o in &scene.objects {
-        println!("object {}: {} triangles", o.name, o.mesh.triangles.len());
+        outln!("object {}: {} triangles", o.name, o.mesh.triangles.len());
     }
     if let Some(p) = &scene.plate {
-        println!("plate: {}", p.display());
+        outln!("plate: {}", p.display());
     }
     Ok(())
 }
@@ -154,7 +155,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the render at its next check; it then removes its
     // temporary files and spills before exiting with an error.
-    let _ = ctrlc::set_handler(hairblend::render::request_stop);
+    hairblend::stop::install_handler();
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Info { scene } => info(scene.as_ref()).map(|_| true),

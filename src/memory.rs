@@ -55,11 +55,24 @@ fn physical_memory() -> Option<u64> {
     status_field(&text, "MemTotal:")
 }
 
+/// The smallest budget a render accepts (1 MiB): the sort needs room for a batch.
+pub const MIN_BUDGET: u64 = 1 << 20;
+
 impl MemoryBudget {
+    /// [`MemoryBudget::new`], refusing a total below [`MIN_BUDGET`] with a message
+    /// that says the minimum.
+    pub fn checked(total: u64) -> Result<MemoryBudget, String> {
+        if total < MIN_BUDGET {
+            return Err(format!("memory budget of {total} bytes is below the minimum of 1 MiB ({MIN_BUDGET} bytes)"));
+        }
+        Ok(MemoryBudget::new(total))
+    }
+
     /// Splits `total` bytes: three quarters sort buffer, an eighth each for records
-    /// in flight and merge buffers.
+    /// in flight and merge buffers. A total below [`MIN_BUDGET`] is raised to it
+    /// ([`MemoryBudget::checked`] refuses it instead).
     pub fn new(total: u64) -> MemoryBudget {
-        let total = total.max(1 << 20);
+        let total = total.max(MIN_BUDGET);
         MemoryBudget { total, sort_buffer: total / 4 * 3, in_flight: total / 8, merge_buffers: total / 8 }
     }
 }

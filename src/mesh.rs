@@ -75,7 +75,7 @@ impl Mesh {
     /// other statements are ignored). Vertex normals are averaged face normals,
     /// weighted by area, when the file gives none.
     pub fn load_obj(path: &Path) -> Result<Mesh, MeshError> {
-        let file = std::fs::File::open(path).map_err(|source| MeshError::Io { path: path.into(), source })?;
+        let file = crate::mmap::open_regular(path).map_err(|source| MeshError::Io { path: path.into(), source })?;
         let mut reader = std::io::BufReader::new(file);
         let mut mesh = Mesh::default();
         let mut line = Vec::new();

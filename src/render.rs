@@ -55,6 +55,10 @@ pub struct RenderSettings {
     pub skips: Skips,
     /// Level of detail: keep about this many layers of hair coverage per pixel.
     pub lod: Option<f32>,
+    /// Verify each hair chunk's CRC-32 the first time the process reads it (see
+    /// [`crate::format::SegmentFile::chunk_checked`]); a mismatch fails the render
+    /// before anything is written. Off for files checked elsewhere.
+    pub verify_checksums: bool,
 }
 
 impl Default for RenderSettings {
@@ -70,6 +74,7 @@ impl Default for RenderSettings {
             spill_limit: None,
             skips: Skips::ALL,
             lod: None,
+            verify_checksums: true,
         }
     }
 }
@@ -89,18 +94,16 @@ pub enum RenderError {
     Interrupted,
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
 /// Asks every render in this process to stop at the next check (for Ctrl-C
-/// handlers): it returns [`RenderError::Interrupted`] after removing its
-/// temporary files.
+/// handlers; see [`crate::stop`]): it returns [`RenderError::Interrupted`] after
+/// removing its temporary files.
 pub fn request_stop() {
-    STOP.store(true, Ordering::Relaxed);
+    crate::stop::request();
 }
 
 /// `Err(Interrupted)` once [`request_stop`] was called.
 pub fn check_stop() -> Result<(), RenderError> {
-    if STOP.load(Ordering::Relaxed) { Err(RenderError::Interrupted) } else { Ok(()) }
+    if crate::stop::requested() { Err(RenderError::Interrupted) } else { Ok(()) }
 }
 
 /// Seconds spent in each stage.
@@ -239,6 +242,8 @@ fn render_on_pool(
     sink: &mut dyn FrameSink,
 ) -> Result<RenderStats, RenderError> {
     let start = Instant::now();
+    // Settings are checked before any work.
+    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
     let mut stats = RenderStats { threads, ..Default::default() };
     let mut clock = Instant::now();
     let mut lap = |slot: &mut f64| {
@@ -249,7 +254,7 @@ fn render_on_pool(
     sink.start(&camera)?;
     let mut scene = scene.clone();
     scene.camera = camera;
-    let setup = FrameSetup::new(&scene);
+    let setup = FrameSetup::new(&scene).verifying(settings.verify_checksums);
     let (w, h) = (setup.camera.width, setup.camera.height);
     (stats.width, stats.height) = (w, h);
     lap(&mut stats.seconds.setup);
@@ -284,7 +289,8 @@ fn render_on_pool(
             &built[..]
         }
         Some(cache) => {
-            stats.shadow_maps_reused = cache.prepare(&scene, &shadow_settings, &mut stats.shadow)?;
+            stats.shadow_maps_reused =
+                cache.prepare(&scene, &shadow_settings, settings.verify_checksums, &mut stats.shadow)?;
             cache.shadows()
         }
     };
@@ -303,7 +309,6 @@ fn render_on_pool(
     lap(&mut stats.seconds.scene);
     check_stop()?;
 
-    let budget = MemoryBudget::new(settings.mem_budget);
     stats.budget = Some(budget);
     let back_to_front = settings.compositing == Compositing::Over;
     let spill =

@@ -63,10 +63,12 @@ impl FrameCache {
 
     /// Makes [`FrameCache::shadows`] hold `scene`'s shadows in `scene`'s render
     /// space; returns how many shadow buffers were reused rather than built.
+    /// `verify`: check hair chunk checksums on their first read (as the render does).
     pub fn prepare(
         &mut self,
         scene: &Scene,
         settings: &[ShadowSettings],
+        verify: bool,
         stats: &mut ShadowStats,
     ) -> Result<u32, FormatError> {
         let key = self.fingerprints.shadow_key(scene);
@@ -79,7 +81,7 @@ impl FrameCache {
             let forward = c.target - c.origin;
             c.origin = self.anchor;
             c.target = self.anchor + forward;
-            let setup = FrameSetup::new(&anchored);
+            let setup = FrameSetup::new(&anchored).verifying(verify);
             self.shadows = crate::shadow::build(&setup, settings, Receivers::Scene, true, stats)?;
             self.views = self
                 .shadows

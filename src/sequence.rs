@@ -415,7 +415,7 @@ impl Display {
             bar.inc(1);
         }
         if self.lines {
-            println!("frame {frame} ({}/{}): {what}", index + 1, self.total);
+            crate::outln!("frame {frame} ({}/{}): {what}", index + 1, self.total);
         }
     }
 
@@ -435,7 +435,7 @@ impl Display {
             bar.finish_and_clear();
         }
         if self.bar.is_some() || self.lines {
-            println!(
+            crate::outln!(
                 "{} rendered, {} skipped (current), {} failed{} in {:.1} s",
                 report.rendered.len(),
                 report.skipped.len(),

@@ -44,6 +44,9 @@ pub struct RenderHair<'a> {
     pub chunk_bounds: Vec<Bounds>,
     /// How radii scale from hair space to render space (the transform's mean scale).
     pub radius_scale: f32,
+    /// Verify each chunk's checksum on its first read in this process (default on;
+    /// [`FrameSetup::verifying`]).
+    pub verify: bool,
 }
 
 impl RenderHair<'_> {
@@ -133,7 +136,7 @@ impl<'a> FrameSetup<'a> {
                         Bounds::new(b.min + origin, b.max + origin).grown(c.max_radius * radius_scale)
                     })
                     .collect();
-                RenderHair { layer, render_from_hair, chunk_bounds, radius_scale }
+                RenderHair { layer, render_from_hair, chunk_bounds, radius_scale, verify: true }
             })
             .collect();
         FrameSetup {
@@ -145,6 +148,14 @@ impl<'a> FrameSetup<'a> {
             objects,
             hair,
         }
+    }
+}
+
+impl FrameSetup<'_> {
+    /// Whether hair chunks are checksum-verified on their first read (on by default).
+    pub fn verifying(mut self, verify: bool) -> Self {
+        self.hair.iter_mut().for_each(|h| h.verify = verify);
+        self
     }
 }
 
@@ -172,7 +183,8 @@ pub struct StrandRef<'s> {
 }
 
 impl RenderHair<'_> {
-    /// Decodes chunk `chunk` and calls `f` for each strand, in file order.
+    /// Decodes chunk `chunk` and calls `f` for each strand, in file order; with
+    /// [`verify`](Self::verify), the chunk's checksum is checked on its first read.
     pub fn for_each_strand(
         &self,
         chunk: usize,
@@ -180,7 +192,12 @@ impl RenderHair<'_> {
         mut f: impl FnMut(StrandRef<'_>),
     ) -> Result<(), crate::format::FormatError> {
         let t = self.chunk_transform(chunk);
-        let data = self.layer.file.chunk(chunk, &mut scratch.bytes)?;
+        let file = &self.layer.file;
+        let data = if self.verify {
+            file.chunk_checked(chunk, &mut scratch.bytes)?
+        } else {
+            file.chunk(chunk, &mut scratch.bytes)?
+        };
         let first_point = data.entry.first_point;
         for s in data.strands() {
             scratch.points.clear();

@@ -85,3 +85,125 @@ fn info_describes_the_scene_without_rendering() {
     assert!(text.contains("hair scalp") && text.contains("30000 strands"), "{text}");
     assert!(text.contains("light key") && text.contains("object head"), "{text}");
 }
+
+/// A small scene beside a tiny generated hair file of several chunks; returns the
+/// scene's path and the hair file's.
+fn small_hair_scene(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
+    use hairblend::format::WriterOptions;
+    use hairblend::hairgen::{self, HairParams};
+    let hair = dir.join("tiny.hsf");
+    let params = HairParams::preset("tiny").unwrap();
+    hairgen::write_file(&params, &hair, WriterOptions { chunk_points: 200, ..Default::default() }).unwrap();
+    let scene = dir.join("scene.toml");
+    let text = "[camera]\norigin = [0.28, 0.1, 0.72]\ntarget = [0.0, -0.06, 0.0]\nfov_y_deg = 38\nwidth = 48\nheight = 48\n\
+        [[light]]\nname = \"key\"\ntype = \"directional\"\ndirection = [-0.5, -0.6, -0.6]\nintensity = [1, 1, 1]\n\
+        shadow = { resolution = 64 }\n[[hair]]\nfile = \"tiny.hsf\"\n";
+    std::fs::write(&scene, text).unwrap();
+    (scene, hair)
+}
+
+#[test]
+fn a_corrupt_chunk_fails_the_render_naming_it_and_writes_nothing_unless_no_verify() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, hair) = small_hair_scene(dir.path());
+    let file = hairblend::format::SegmentFile::open(&hair).unwrap();
+    assert!(file.chunks().len() >= 4);
+    let chunk = &file.chunks()[3];
+    // A byte of the quantized points: the structure still holds, the checksum does not.
+    let at = chunk.offset as usize + 4 * chunk.strand_count as usize + 7;
+    drop(file);
+    let mut bytes = std::fs::read(&hair).unwrap();
+    bytes[at] ^= 0x20;
+    std::fs::write(&hair, &bytes).unwrap();
+    let inputs = files_in(dir.path());
+
+    let out = dir.path().join("frame.exr");
+    let render = |extra: &[&str]| {
+        hairblend()
+            .arg("render")
+            .arg(&scene)
+            .arg("-o")
+            .arg(&out)
+            .arg("--png")
+            .arg(dir.path().join("frame.png"))
+            .args(["--no-skip"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = render(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("tiny.hsf") && err.contains("chunk 3") && err.contains("checksum"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(files_in(dir.path()), inputs, "no output and no temporary file");
+
+    let o = render(&["--no-verify"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.is_file());
+}
+
+#[test]
+fn a_memory_budget_below_the_minimum_is_an_error_saying_the_minimum() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, _) = small_hair_scene(dir.path());
+    let out = dir.path().join("x.exr");
+    let o =
+        hairblend().arg("render").arg(&scene).arg("-o").arg(&out).args(["--mem-budget", "512KiB"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--mem-budget") && err.contains("minimum of 1 MiB"), "{err}");
+    assert!(!out.exists());
+    let settings = hairblend::render::RenderSettings { mem_budget: 1000, ..Default::default() };
+    let scene = hairblend::scene::load(&scene).unwrap();
+    let e = hairblend::render::render(&scene, &settings).expect_err("refused").to_string();
+    assert!(e.contains("minimum of 1 MiB"), "{e}");
+}
+
+/// Runs a tool with stdout into a pipe whose reader is already closed.
+fn into_closed_pipe(cmd: &mut Command) -> std::process::Output {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    cmd.stdout(writer).stderr(std::process::Stdio::piped()).stdin(std::process::Stdio::null());
+    let o = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked") && !err.contains("Broken pipe"), "{cmd:?}: {err}");
+    use std::os::unix::process::ExitStatusExt;
+    assert!(
+        o.status.code() == Some(0) || o.status.code() == Some(141) || o.status.signal() == Some(13),
+        "{cmd:?}: {:?} {err}",
+        o.status
+    );
+    o
+}
+
+#[test]
+fn every_tool_exits_quietly_into_a_closed_pipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, hair) = small_hair_scene(dir.path());
+    let bin = |name: &str| {
+        Command::new(match name {
+            "hairconv" => env!("CARGO_BIN_EXE_hairconv"),
+            "hairgen" => env!("CARGO_BIN_EXE_hairgen"),
+            "hairbench" => env!("CARGO_BIN_EXE_hairbench"),
+            _ => env!("CARGO_BIN_EXE_hairblend"),
+        })
+    };
+    into_closed_pipe(bin("hairblend").arg("info").arg(&scene));
+    into_closed_pipe(bin("hairconv").arg("info").arg(&hair));
+    into_closed_pipe(bin("hairconv").args(["info", "--json"]).arg(&hair));
+    into_closed_pipe(bin("hairconv").arg("verify").arg(&hair));
+    let txt = dir.path().join("tiny.txt");
+    into_closed_pipe(bin("hairconv").arg("export").arg(&hair).arg("-o").arg(&txt));
+    let converted = dir.path().join("back.hsf");
+    into_closed_pipe(bin("hairconv").arg("convert").arg(&txt).arg("-o").arg(&converted));
+    assert!(converted.is_file(), "the work is done even though nobody reads the report");
+    let generated = dir.path().join("gen.hsf");
+    into_closed_pipe(bin("hairgen").args(["--preset", "tiny", "-o"]).arg(&generated));
+    assert!(generated.is_file());
+    let exr = dir.path().join("a.exr");
+    assert!(bin("hairblend").arg("render").arg(&scene).arg("-o").arg(&exr).status().unwrap().success());
+    into_closed_pipe(bin("hairbench").args(["compare", "--no-flip"]).arg(&exr).arg(&exr));
+    let frames = dir.path().join("f{frame}.exr");
+    into_closed_pipe(bin("hairblend").arg("render").arg(&scene).arg("-o").arg(&frames).args(["--frames", "1-2"]));
+    assert!(dir.path().join("f2.exr").is_file());
+}

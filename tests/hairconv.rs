@@ -279,3 +279,38 @@ fn a_missing_frame_is_an_error_before_any_output() {
     assert_fails(&hairconv(&["convert", &input, "-o", &output, "--frames", "4-1"]), &["--frames", "reversed"]);
     assert_eq!(names(dir.path()).len(), 3);
 }
+
+#[test]
+fn a_fifo_as_input_is_refused_instead_of_blocking() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("pipe.obj");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let hsf_fifo = dir.path().join("pipe.hsf");
+    assert!(Command::new("mkfifo").arg(&hsf_fifo).status().unwrap().success());
+    let scene = dir.path().join("scene.toml");
+    let camera = "[camera]\norigin = [0, 0, 1]\ntarget = [0, 0, 0]\nfov_y_deg = 30\nwidth = 8\nheight = 8\n";
+    std::fs::write(&scene, format!("{camera}[[hair]]\nfile = \"pipe.hsf\"\n")).unwrap();
+    let out = dir.path().join("out.hsf");
+    // Each run must end by itself (a blocked open would hang): poll, then kill.
+    let finish = |cmd: &mut Command| -> Output {
+        let mut child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+        let start = std::time::Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if start.elapsed().as_secs() > 120 {
+                let _ = child.kill();
+                panic!("{cmd:?} blocked on the FIFO");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        child.wait_with_output().unwrap()
+    };
+    let detect = ["convert", p(&fifo), "-o", p(&out)];
+    assert_fails(&finish(Command::new(env!("CARGO_BIN_EXE_hairconv")).args(detect)), &["pipe.obj", "FIFO"]);
+    let with_format = ["convert", p(&fifo), "--format", "obj", "-o", p(&out)];
+    assert_fails(&finish(Command::new(env!("CARGO_BIN_EXE_hairconv")).args(with_format)), &["pipe.obj", "FIFO"]);
+    assert_fails(&finish(Command::new(env!("CARGO_BIN_EXE_hairconv")).args(["info", p(&hsf_fifo)])), &["FIFO"]);
+    let exr = dir.path().join("x.exr");
+    let render = ["render", p(&scene), "-o", p(&exr)];
+    assert_fails(&finish(Command::new(env!("CARGO_BIN_EXE_hairblend")).args(render)), &["pipe.hsf", "FIFO"]);
+    assert_eq!(names(dir.path()), ["pipe.hsf", "pipe.obj", "scene.toml"], "nothing written");
+}

@@ -163,8 +163,9 @@ fn cli_rejects_bad_flags_with_a_nonzero_exit() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bad.hsf");
     let o = out.to_str().unwrap();
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 10] = [
         (&["--points-per-strand", "1"], "points-per-strand"),
+        (&["--strands", "100000000000"], "limit of 68719476736"),
         (&["--strands", "0"], "strands"),
         (&["--radius", "-1"], "radius"),
         (&["--gravity", "nan"], "gravity"),
@@ -183,4 +184,74 @@ fn cli_rejects_bad_flags_with_a_nonzero_exit() {
     assert!(!hairgen_cmd(&["--preset", "tiny"]).status.success(), "no output path");
     assert!(!hairgen_cmd(&["-o", o, "--points-per-strand", "4", "--segments-total", "9"]).status.success());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "a refused run wrote nothing");
+}
+
+#[test]
+fn sigterm_stops_hairgen_and_removes_its_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("big.hsf");
+    // 20 million strands (160 million points): minutes of work, far more than the
+    // test waits for. The temporary file grows once the first window is written.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hairgen"))
+        .args(["--preset", "paper", "--strands", "20000000", "-o"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let temporaries = || -> Vec<std::fs::DirEntry> {
+        std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+            .collect()
+    };
+    let start = std::time::Instant::now();
+    loop {
+        let writing = temporaries().iter().any(|e| e.metadata().is_ok_and(|m| m.len() > 0));
+        if writing {
+            break;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "hairgen ended before it was signalled");
+        assert!(start.elapsed().as_secs() < 300, "hairgen wrote nothing in 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    // The shell's own `kill`, so the test needs no procps on the machine.
+    let pid = child.id().to_string();
+    assert!(Command::new("sh").args(["-c", &format!("kill -TERM {pid}")]).status().unwrap().success());
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed().as_secs() > 300 {
+            let _ = child.kill();
+            panic!("hairgen did not stop within 300 s of SIGTERM");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("interrupted") && !err.contains("panicked"), "{err}");
+    assert!(temporaries().is_empty(), "no temporary file is left");
+    assert!(!out.exists(), "no output under the final name");
+}
+
+#[test]
+fn hairgen_refuses_strands_whose_file_cannot_fit_the_free_disk() {
+    let dir = tempfile::tempdir().unwrap();
+    let fs = rustix::fs::statvfs(dir.path()).unwrap();
+    let free = fs.f_bavail * fs.f_frsize;
+    // 6 points a strand take at least 40 bytes; ask for 10 % more than fits.
+    let strands = free / 40 + free / 400 + 1;
+    if strands * 6 > hairgen::MAX_POINTS {
+        eprintln!("skipped: {free} bytes free is more than the point limit can fill");
+        return;
+    }
+    let out = dir.path().join("huge.hsf");
+    let n = strands.to_string();
+    let start = std::time::Instant::now();
+    let run = hairgen_cmd(&["-o", out.to_str().unwrap(), "--strands", &n, "--points-per-strand", "6"]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("GB are free"), "{err}");
+    assert!(start.elapsed().as_secs() < 60, "refused before any work");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
 }

@@ -68,6 +68,8 @@ fn compare(args: CompareArgs) -> Result<(), String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Ctrl-C and SIGTERM stop the render in progress, which removes its temporaries.
+    hairblend::stop::install_handler();
     let result = match cli.command {
         Command::Compare(args) => compare(args),
         Command::Tradeoff(args) => hairblend::bench::tradeoff::run(&args),

@@ -12,6 +12,7 @@ use hairblend::convert::{self, ConvertPlan, ConvertRequest};
 use hairblend::export::{self, ExportFormat};
 use hairblend::format::SegmentFile;
 use hairblend::info;
+use hairblend::{out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -48,7 +49,11 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse().command) {
+    let cli = Cli::parse();
+    // Ctrl-C and SIGTERM stop a conversion or export at its next strand or chunk;
+    // the unfinished output's temporary file is removed and the exit is non-zero.
+    hairblend::stop::install_handler();
+    match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("hairconv: error: {e}");
@@ -60,23 +65,23 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
     match command {
         Command::Convert(request) => match ConvertPlan::from_request(&request)? {
-            ConvertPlan::Single(settings) => print!("{}", convert::convert(&settings)?),
+            ConvertPlan::Single(settings) => out!("{}", convert::convert(&settings)?),
             ConvertPlan::Sequence(plan) => {
-                let mut line = |job: &_, report: &_| println!("{}", convert::sequence::frame_line(job, report));
-                print!("{}", convert::convert_sequence(&plan, &mut line)?);
+                let mut line = |job: &_, report: &_| outln!("{}", convert::sequence::frame_line(job, report));
+                out!("{}", convert::convert_sequence(&plan, &mut line)?);
             }
         },
         Command::Info { file, json } => {
             let info = info::inspect(&SegmentFile::open(&file)?);
             if json {
-                println!("{}", serde_json::to_string_pretty(&info)?);
+                outln!("{}", serde_json::to_string_pretty(&info)?);
             } else {
-                print!("{info}");
+                out!("{info}");
             }
         }
         Command::Verify { file } => {
             let report = SegmentFile::open(&file)?.verify()?;
-            println!(
+            outln!(
                 "{}: ok: {} chunks, {} strands, {} points, {} payload bytes checked",
                 file.display(),
                 report.chunks,
@@ -94,7 +99,7 @@ fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
                 })?,
             };
             let report = export::export(&SegmentFile::open(&file)?, &output, format)?;
-            println!(
+            outln!(
                 "{}: {} strands, {} points, {} bytes",
                 output.display(),
                 report.strands,

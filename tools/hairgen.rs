@@ -27,6 +27,8 @@ struct Cli {
     /// The parameter set to start from.
     #[arg(long, default_value = "default", value_parser = PRESET_NAMES)]
     preset: String,
+    /// Strands to grow; with their points at most 2^36 points, and a file that fits
+    /// the free space of the output's file system.
     #[arg(long)]
     strands: Option<u64>,
     /// Points per strand (>= 2); clears the preset's --segments-total.
@@ -67,6 +69,9 @@ struct Cli {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Ctrl-C and SIGTERM stop the generation at its next strand; the unfinished
+    // output's temporary file is removed and the exit is non-zero.
+    hairblend::stop::install_handler();
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -81,7 +86,7 @@ fn run(cli: &Cli) -> Result<(), String> {
     let options = options_from(cli)?;
     let started = Instant::now();
     let summary = hairgen::write_file(&params, &cli.output, options).map_err(|e| e.to_string())?;
-    println!(
+    hairblend::outln!(
         "{}: {} strands, {} points, {} segments, {} bytes, {:.2} s",
         cli.output.display(),
         summary.strands,

@@ -39,11 +39,8 @@ pub fn describe(c: &Comparison) -> String {
 }
 
 /// Prints a line to stdout, quietly giving up when the reader has gone (a pipe
-/// into `head`), instead of `println!`'s panic.
-pub fn print_line(text: &str) {
-    use std::io::Write;
-    let _ = writeln!(std::io::stdout(), "{text}");
-}
+/// into `head`), instead of `println!`'s panic: [`crate::console::print_line`].
+pub use crate::console::print_line;
 
 /// Image size and thread overrides shared by the subcommands that render a scene.
 #[derive(clap::Args, Clone, Debug, Default)]

@@ -6,10 +6,13 @@
 //! fragments), items per second, and the stage's share of the frame; and, measured
 //! in the same run, the time to read the hair files' bytes through the memory map
 //! and to copy them in memory, so each stage can be quoted as a multiple of what
-//! merely touching its input costs on this machine.
+//! merely touching its input costs on this machine; and the bytes and seconds of
+//! the chunk checksums each run verified.
 //!
 //! Renders stream into a temporary EXR, as `hairblend render` does, so the blend
-//! figure includes the writer it overlaps with. Cost: `runs` renders.
+//! figure includes the writer it overlaps with; each run verifies the checksum of
+//! every hair chunk it reads, as a fresh `hairblend render` process does
+//! (`--no-verify` measures without). Cost: `runs` renders.
 
 use crate::render::{RenderSettings, RenderStats};
 use crate::scene::Scene;
@@ -30,6 +33,10 @@ pub struct ThroughputArgs {
     /// Turn every exact skip off (to measure what the skips save).
     #[arg(long)]
     pub no_skip: bool,
+    /// Do not verify hair chunk checksums (to measure what verifying costs; with it,
+    /// every run verifies each chunk it reads once, as a fresh `hairblend render` does).
+    #[arg(long)]
+    pub no_verify: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -60,6 +67,10 @@ pub struct Throughput {
     pub memcpy_gb_per_s: f64,
     /// The frame's time as a multiple of reading its hair bytes once.
     pub frame_over_read: f64,
+    /// Stored hair bytes whose checksums a run verified (0 with `--no-verify`).
+    pub checksum_bytes: u64,
+    /// Median seconds a run spent verifying them (summed over threads).
+    pub checksum_seconds: f64,
     pub last_stats: RenderStats,
 }
 
@@ -73,9 +84,24 @@ pub fn measure(scene: &Scene, settings: &RenderSettings, runs: usize) -> Result<
     let dir = tempfile_dir()?;
     let out = dir.join("throughput.exr");
     let mut all = Vec::new();
+    let mut checksums = Vec::new();
     for _ in 0..runs.max(1) {
+        // Each run pays the checksums a fresh process pays, not only the first.
+        scene.hair.iter().for_each(|h| h.file.forget_checked());
         let mut sink = ExrStream::create(&out, false, &[]);
-        all.push(crate::render::render_to(scene, settings, &mut sink).map_err(|e| e.to_string())?);
+        match crate::render::render_to(scene, settings, &mut sink) {
+            Ok(stats) => {
+                all.push(stats);
+                checksums.push(
+                    scene.hair.iter().map(|h| h.file.checked_work()).fold((0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1)),
+                );
+            }
+            Err(e) => {
+                drop(sink);
+                let _ = std::fs::remove_dir_all(&dir);
+                return Err(e.to_string());
+            }
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
     let last = all.last().expect("at least one run").clone();
@@ -113,6 +139,8 @@ pub fn measure(scene: &Scene, settings: &RenderSettings, runs: usize) -> Result<
         mmap_read_gb_per_s: gbps(read_s),
         memcpy_gb_per_s: gbps(copy_s),
         frame_over_read: if read_s > 0.0 { total / read_s } else { 0.0 },
+        checksum_bytes: checksums.iter().map(|c| c.0).max().unwrap_or(0),
+        checksum_seconds: median(checksums.iter().map(|c| c.1).collect()),
         last_stats: last,
     })
 }
@@ -179,6 +207,13 @@ pub fn describe(t: &Throughput) -> String {
         "hair files: {} bytes; read through the map {:.2} GB/s, memcpy {:.2} GB/s; the frame costs {:.0}× reading its hair once",
         t.hair_bytes, t.mmap_read_gb_per_s, t.memcpy_gb_per_s, t.frame_over_read
     );
+    if t.checksum_bytes > 0 {
+        let share = if t.total_seconds > 0.0 { 100.0 * t.checksum_seconds / t.total_seconds } else { 0.0 };
+        s += &format!(
+            "\nchecksums: {} stored bytes verified per run in {:.4} s ({share:.3}% of the frame)",
+            t.checksum_bytes, t.checksum_seconds
+        );
+    }
     s
 }
 
@@ -190,7 +225,8 @@ pub fn run(args: &ThroughputArgs) -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     args.frame.apply(&mut scene)?;
-    let mut settings = RenderSettings { threads: args.frame.threads, ..Default::default() };
+    let mut settings =
+        RenderSettings { threads: args.frame.threads, verify_checksums: !args.no_verify, ..Default::default() };
     if args.no_skip {
         settings.skips = crate::project::Skips::NONE;
     }

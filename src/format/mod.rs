@@ -13,11 +13,21 @@
 //! - Nothing read from a file is trusted before it is checked: the header and chunk
 //!   table are validated on open (offsets inside the file, counts consistent, sizes
 //!   matching the layout), so no allocation is sized by an unchecked field.
+//! - Validated values are read once and kept: the header and chunk table live in
+//!   owned memory from the open on, and a chunk's strand lengths are copied out of
+//!   the payload when they are checked, so a file rewritten in place under a
+//!   reader gives an error or data consistent with what was checked, never an out
+//!   of bounds index (truncation while mapped is still a SIGBUS: issue 14).
+//! - A chunk's payload checksum is verified the first time a reader asks for it
+//!   through [`SegmentFile::chunk_checked`] (once per chunk per open file, shared
+//!   by all threads), or for all chunks by [`SegmentFile::verify`].
 //! - The same strands in the same order give the same bytes.
 //!
 //! Cost: writing is one pass, memory bounded by the writer's window (see
 //! [`WriterOptions::window_points`]); reading a raw chunk costs nothing but the page
-//! faults of its bytes, a zstd chunk one decode into a caller-owned buffer.
+//! faults of its bytes and a copy of its strand lengths, a zstd chunk one decode
+//! into a caller-owned buffer; the first checked read of a chunk adds one CRC-32
+//! of its stored bytes (crc32fast's SIMD path, many GB/s).
 
 pub mod layout;
 pub mod quantize;
@@ -42,6 +52,9 @@ pub enum FormatError {
     Unsupported { path: PathBuf, place: Place, what: String },
     #[error("{}: strand {strand}: {what}", path.display())]
     BadStrand { path: PathBuf, strand: u64, what: String },
+    /// Stopped by [`crate::stop`] (Ctrl-C, SIGTERM); the unfinished output was removed.
+    #[error("{}: interrupted", path.display())]
+    Interrupted { path: PathBuf },
 }
 
 impl FormatError {

@@ -1,11 +1,16 @@
 //! Reading segment files through a memory map.
 //!
 //! [`SegmentFile::open`] maps the file and validates the header and the whole chunk
-//! table before anything else looks at them. [`SegmentFile::chunk`] gives a
+//! table before anything else looks at them; both are decoded into owned memory
+//! then, and nothing reads them from the map again. [`SegmentFile::chunk`] gives a
 //! [`ChunkData`] view: for a raw chunk the view points into the map (no copy); a
 //! zstd chunk is decoded into a buffer the caller owns and reuses across chunks.
-//! Structure (strand counts) is checked on every access; checksums are checked by
-//! [`SegmentFile::verify`] and [`SegmentFile::chunk_verified`].
+//! Structure (strand counts) is checked on every access, and the checked strand
+//! lengths are the ones the view uses (copied out, never read twice from the file).
+//! Checksums: [`SegmentFile::chunk_checked`] verifies a chunk the first time this
+//! open file is asked for it (one bit per chunk, set atomically, so threads and
+//! passes share one check per chunk); [`SegmentFile::verify`] and
+//! [`SegmentFile::chunk_verified`] check every time.
 
 use super::FormatError;
 use super::layout::{CHUNK_ENTRY_LEN, ChunkEntry, Codec, Header, PayloadLayout};
@@ -14,6 +19,7 @@ use crate::error::Place;
 use crate::mmap::MappedFile;
 use glam::Vec3;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 enum Source {
     Mapped(MappedFile),
@@ -26,6 +32,11 @@ pub struct SegmentFile {
     path: PathBuf,
     header: Header,
     chunks: Vec<ChunkEntry>,
+    /// One bit per chunk: its payload checksum matched (see [`SegmentFile::chunk_checked`]).
+    verified: Box<[AtomicU64]>,
+    /// Stored bytes [`SegmentFile::chunk_checked`] hashed, and the nanoseconds it took.
+    checked_bytes: AtomicU64,
+    checked_nanos: AtomicU64,
 }
 
 /// What [`SegmentFile::verify`] checked.
@@ -83,7 +94,16 @@ impl SegmentFile {
                 ),
             ));
         }
-        Ok(SegmentFile { source, path: path.to_path_buf(), header, chunks })
+        let verified = (0..chunks.len().div_ceil(64)).map(|_| AtomicU64::new(0)).collect();
+        Ok(SegmentFile {
+            source,
+            path: path.to_path_buf(),
+            header,
+            chunks,
+            verified,
+            checked_bytes: AtomicU64::new(0),
+            checked_nanos: AtomicU64::new(0),
+        })
     }
 
     pub fn header(&self) -> &Header {
@@ -148,6 +168,44 @@ impl SegmentFile {
         self.chunk(index, scratch)
     }
 
+    /// Like [`chunk`](Self::chunk), after checking the payload checksum the first
+    /// time this open file reads chunk `index` (the renderer's read: later passes
+    /// and other threads find the chunk's bit set and skip the check). A mismatch
+    /// is an error naming the file and the chunk, every time it is read.
+    pub fn chunk_checked<'a>(&'a self, index: usize, scratch: &'a mut Vec<u8>) -> Result<ChunkData<'a>, FormatError> {
+        let (word, bit) = (&self.verified[index / 64], 1u64 << (index % 64));
+        // Relaxed: the bit publishes no data, it only skips a repeated check (two
+        // threads racing on a new chunk both check it, which is harmless).
+        if word.load(Ordering::Relaxed) & bit == 0 {
+            let start = std::time::Instant::now();
+            self.check_crc(index)?;
+            word.fetch_or(bit, Ordering::Relaxed);
+            self.checked_bytes.fetch_add(self.chunks[index].stored_size as u64, Ordering::Relaxed);
+            self.checked_nanos.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        }
+        self.chunk(index, scratch)
+    }
+
+    /// Whether chunk `index`'s checksum was verified by [`chunk_checked`](Self::chunk_checked).
+    pub fn is_checked(&self, index: usize) -> bool {
+        self.verified[index / 64].load(Ordering::Relaxed) & (1u64 << (index % 64)) != 0
+    }
+
+    /// Forgets which chunks [`chunk_checked`](Self::chunk_checked) verified (and its
+    /// [`checked_work`](Self::checked_work)), so the next reads check again: for
+    /// benchmarks that time what a fresh process pays.
+    pub fn forget_checked(&self) {
+        self.verified.iter().for_each(|w| w.store(0, Ordering::Relaxed));
+        self.checked_bytes.store(0, Ordering::Relaxed);
+        self.checked_nanos.store(0, Ordering::Relaxed);
+    }
+
+    /// The stored bytes [`chunk_checked`](Self::chunk_checked) has hashed so far,
+    /// and the seconds it spent on them (summed over threads).
+    pub fn checked_work(&self) -> (u64, f64) {
+        (self.checked_bytes.load(Ordering::Relaxed), self.checked_nanos.load(Ordering::Relaxed) as f64 * 1e-9)
+    }
+
     fn check_crc(&self, index: usize) -> Result<(), FormatError> {
         let entry = &self.chunks[index];
         let actual = crc32fast::hash(self.stored_payload(index));
@@ -155,7 +213,11 @@ impl SegmentFile {
             return Err(FormatError::invalid(
                 &self.path,
                 Place::Chunk(index as u32),
-                format!("payload checksum {actual:08x} != stored {:08x}", entry.crc),
+                format!(
+                    "payload checksum {actual:08x} != stored {:08x} (the file is damaged; `hairconv verify` checks \
+                     every chunk)",
+                    entry.crc
+                ),
             ));
         }
         Ok(())
@@ -188,9 +250,15 @@ pub struct StrandView {
 }
 
 /// The decoded payload of one chunk, read in place.
+///
+/// Every index into `bytes` is derived from the owned, validated chunk entry or
+/// from `lengths`, the strand lengths as they were checked (copied out of the
+/// payload once), so bytes that change under a mapped view can change the values
+/// read, never their positions: no access goes past `bytes`.
 pub struct ChunkData<'a> {
     pub entry: &'a ChunkEntry,
     bytes: &'a [u8],
+    lengths: Vec<u32>,
     sections: PayloadLayout,
     step: Vec3,
     radius_step: f32,
@@ -200,17 +268,19 @@ impl<'a> ChunkData<'a> {
     fn new(path: &Path, index: u32, entry: &'a ChunkEntry, bytes: &'a [u8]) -> Result<ChunkData<'a>, FormatError> {
         let sections = PayloadLayout::new(entry.strand_count, entry.point_count, entry.layout)
             .expect("checked when the table was read");
-        debug_assert_eq!(bytes.len(), sections.total);
-        let data = ChunkData {
-            entry,
-            bytes,
-            sections,
-            step: quantize::step(&entry.bounds),
-            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS) as f32,
-        };
+        if bytes.len() != sections.total {
+            return Err(FormatError::invalid(
+                path,
+                Place::Chunk(index),
+                format!("payload holds {} bytes, its counts need {}", bytes.len(), sections.total),
+            ));
+        }
+        let lengths: Vec<u32> = bytes[..sections.points]
+            .chunks_exact(4)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
+            .collect();
         let mut total = 0u64;
-        for s in 0..entry.strand_count {
-            let n = data.strand_len(s);
+        for (s, &n) in lengths.iter().enumerate() {
             if n < 2 {
                 return Err(FormatError::invalid(
                     path,
@@ -227,7 +297,14 @@ impl<'a> ChunkData<'a> {
                 format!("strand lengths add up to {total}, the chunk holds {} points", entry.point_count),
             ));
         }
-        Ok(data)
+        Ok(ChunkData {
+            entry,
+            bytes,
+            lengths,
+            sections,
+            step: quantize::step(&entry.bounds),
+            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS) as f32,
+        })
     }
 
     fn u16_at(&self, at: usize) -> u16 {
@@ -236,11 +313,6 @@ impl<'a> ChunkData<'a> {
 
     fn f32_at(&self, at: usize) -> f32 {
         f32::from_le_bytes(self.bytes[at..at + 4].try_into().expect("in bounds"))
-    }
-
-    fn strand_len(&self, s: u32) -> u32 {
-        let at = 4 * s as usize;
-        u32::from_le_bytes(self.bytes[at..at + 4].try_into().expect("in bounds"))
     }
 
     pub fn strand_count(&self) -> u32 {
@@ -254,9 +326,8 @@ impl<'a> ChunkData<'a> {
     /// The strands of this chunk, in file order.
     pub fn strands(&self) -> impl Iterator<Item = StrandView> + '_ {
         let mut first = 0u32;
-        (0..self.entry.strand_count).map(move |index| {
-            let count = self.strand_len(index);
-            let view = StrandView { index, first, count };
+        self.lengths.iter().enumerate().map(move |(index, &count)| {
+            let view = StrandView { index: index as u32, first, count };
             first += count;
             view
         })

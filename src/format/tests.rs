@@ -180,3 +180,119 @@ fn header_errors_name_the_place() {
     let e = SegmentFile::from_bytes(bytes, "x.hsf").err().unwrap().to_string();
     assert!(e.contains("byte 0") && e.contains("magic"), "{e}");
 }
+
+#[test]
+fn checked_reads_verify_each_chunk_once_and_name_the_bad_one() {
+    let (mut bytes, _) = write(WriterOptions { chunk_points: 256, ..Default::default() }, &sample(200));
+    let good = SegmentFile::from_bytes(bytes.clone(), "f.hsf").unwrap();
+    let chunks = good.chunks().len();
+    assert!(chunks > 3);
+    // Several threads, several passes: every checked read succeeds and sets its bit.
+    std::thread::scope(|s| {
+        for _ in 0..4 {
+            s.spawn(|| {
+                let mut scratch = Vec::new();
+                for pass in 0..2 {
+                    for c in 0..chunks {
+                        assert_eq!(
+                            good.chunk_checked(c, &mut scratch).unwrap().strand_count(),
+                            good.chunks()[c].strand_count
+                        );
+                        assert!(good.is_checked(c), "pass {pass}");
+                    }
+                }
+            });
+        }
+    });
+    good.forget_checked();
+    assert!((0..chunks).all(|c| !good.is_checked(c)));
+
+    // A point byte of chunk 2 flipped: the structure still holds, the checksum does not.
+    let c2 = &good.chunks()[2];
+    let target = c2.offset as usize + 4 * c2.strand_count as usize + 1;
+    bytes[target] ^= 0x40;
+    let bad = SegmentFile::from_bytes(bytes, "f.hsf").unwrap();
+    let mut scratch = Vec::new();
+    for _ in 0..2 {
+        let e = bad.chunk_checked(2, &mut scratch).err().expect("a checksum mismatch").to_string();
+        assert!(e.contains("f.hsf") && e.contains("chunk 2") && e.contains("checksum"), "{e}");
+        assert!(!bad.is_checked(2), "a failed chunk is checked again on every read");
+    }
+    assert!(bad.chunk(2, &mut scratch).is_ok(), "unverified reads do not look at the checksum");
+    assert!(bad.chunk_checked(1, &mut scratch).is_ok() && bad.is_checked(1));
+}
+
+/// Reads every strand of every chunk the way the renderer does; any error is fine.
+fn read_everything(f: &SegmentFile) -> usize {
+    let mut scratch = Vec::new();
+    let mut points = 0;
+    for c in 0..f.chunks().len() {
+        for checked in [true, false] {
+            let d = if checked { f.chunk_checked(c, &mut scratch) } else { f.chunk(c, &mut scratch) };
+            if let Ok(d) = d {
+                let mut v = Vec::new();
+                for s in d.strands() {
+                    d.strand_points(s, &mut v);
+                    for i in s.first..s.first + s.count {
+                        let _ = d.radius(i);
+                        points += 1;
+                    }
+                    let _ = d.colour(s.index);
+                }
+            }
+        }
+    }
+    points
+}
+
+#[test]
+fn a_mapped_file_rewritten_in_place_gives_errors_or_checked_data_never_a_panic() {
+    use std::os::unix::fs::FileExt;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("live.hsf");
+    let mut w = SegmentFileWriter::create(&path, WriterOptions { chunk_points: 256, ..Default::default() }).unwrap();
+    for (p, r, c) in sample(120) {
+        w.push_strand(&p, RadiusSpec::PerPoint(&r), c).unwrap();
+    }
+    w.finish().unwrap();
+    let len = std::fs::metadata(&path).unwrap().len() as usize;
+    let rewrite = |fill: &mut dyn FnMut(usize) -> u8| {
+        let bytes: Vec<u8> = (0..len).map(&mut *fill).collect();
+        let out = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        out.write_all_at(&bytes, 0).unwrap();
+    };
+
+    let f = SegmentFile::open(&path).unwrap();
+    let header = f.header().clone();
+    let table = f.chunks().to_vec();
+    let mut scratch = Vec::new();
+    let view = f.chunk(0, &mut scratch).unwrap();
+    // Same length, every byte replaced while the view above is live: strand
+    // lengths of 0xffffffff, a header and a chunk table of garbage.
+    rewrite(&mut |_| 0xff);
+    let mut seen = 0u64;
+    for s in view.strands() {
+        assert!(s.count >= 2);
+        for i in s.first..s.first + s.count {
+            let _ = view.point(i);
+            let _ = view.radius(i);
+        }
+        seen += s.count as u64;
+    }
+    assert_eq!(seen, view.point_count() as u64, "the view keeps the lengths it checked");
+    drop(view);
+    assert_eq!((f.header(), f.chunks()), (&header, &table[..]), "header and table were read once and kept");
+    assert_eq!(read_everything(&f), 0, "every chunk is refused");
+
+    // Other rewrites of the same length: whatever they do, reading never panics.
+    for seed in 0..8u64 {
+        let mut x = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        rewrite(&mut |i| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            if seed % 2 == 0 && i % 5 != 0 { 0 } else { x as u8 }
+        });
+        read_everything(&f);
+    }
+}

@@ -15,6 +15,9 @@
 //!
 //! The output goes to `<name>.tmp-<pid>` and is renamed when complete, so a file
 //! under its final name is always whole. Dropping an unfinished writer removes the
+//! temporary file. Every push and every chunk written checks [`crate::stop`]: once
+//! a stop is requested (Ctrl-C, SIGTERM) the writer returns
+//! [`FormatError::Interrupted`], and the caller's `?` drops it, which removes the
 //! temporary file.
 
 use super::FormatError;
@@ -159,6 +162,7 @@ impl SegmentFileWriter {
         radius: RadiusSpec<'_>,
         colour: Option<[f32; 3]>,
     ) -> Result<(), FormatError> {
+        self.check_stop()?;
         let index = self.pushed;
         self.pushed += 1;
         let bad = |what: String| FormatError::BadStrand { path: self.name.clone(), strand: index, what };
@@ -274,6 +278,10 @@ impl SegmentFileWriter {
         })
     }
 
+    fn check_stop(&self) -> Result<(), FormatError> {
+        if crate::stop::requested() { Err(FormatError::Interrupted { path: self.name.clone() }) } else { Ok(()) }
+    }
+
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), FormatError> {
         let name = self.name.clone();
         let w = self.sink.as_mut().expect("sink present until finish").writer();
@@ -295,6 +303,7 @@ impl SegmentFileWriter {
         let encoded: Vec<EncodedChunk> =
             groups.par_iter().map(|g| encode_chunk(&window, g, codec, default_colour)).collect();
         for chunk in encoded {
+            self.check_stop()?;
             let mut entry = chunk.entry;
             entry.first_strand = self.next_strand;
             entry.first_point = self.next_point;

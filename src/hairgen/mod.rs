@@ -19,6 +19,10 @@
 //!   the scalp cap (`hairgen/scalp.rs`: a jittered Fibonacci lattice, the face left
 //!   bare); every other point outside the ellipsoid; root radius exactly `radius`,
 //!   tapering linearly to `radius * tip_radius_scale`.
+//! - Bounds: at most [`MAX_POINTS`] points ([`HairParams::validate`]), and
+//!   [`write_file`] refuses, before writing, strands whose file cannot fit the free
+//!   space of the output's file system; the writer stops on Ctrl-C or SIGTERM
+//!   ([`crate::stop`]) and removes its temporary file.
 //!
 //! Cost: O(points) time, a few square roots and one sine per point; O(longest
 //! strand) memory. [`generate_parallel`] gives the same strands in the same order,
@@ -44,6 +48,11 @@ use crate::format::{FormatError, RadiusSpec, SegmentFileWriter, WriteSummary, Wr
 use crate::geom::Bounds;
 use glam::Vec3;
 use std::path::Path;
+
+/// The most points one set of parameters may generate (2^36, a segment file of
+/// at least 412 GB): a stated bound, so that a mistyped count is refused at once
+/// instead of running until the disk or the memory is full.
+pub const MAX_POINTS: u64 = 1 << 36;
 
 /// What to grow. Missing fields of a deserialized table take the `default` preset's values.
 #[derive(Clone, Debug, serde::Deserialize, serde::Serialize, PartialEq)]
@@ -202,8 +211,21 @@ impl HairParams {
                 bad("segments_total", format!("{s} segments need more than {max_segments} per strand"))
             }
             Some(s) if s.checked_add(n).is_none() => bad("segments_total", format!("{s} segments overflow")),
+            _ if self.totals().1 > MAX_POINTS => bad(
+                "strands",
+                format!("{n} strands make {} points, more than the limit of {MAX_POINTS}", self.totals().1),
+            ),
             _ => Ok(()),
         }
+    }
+
+    /// The fewest bytes a segment file of these strands takes (header, point
+    /// counts, quantized points, colours; radii and the chunk table come on top).
+    pub fn min_file_bytes(&self) -> u64 {
+        let (strands, points, _) = self.totals();
+        let colours = if self.colour.is_some() { 12 } else { 0 };
+        let per_strand = strands.saturating_mul(4 + colours);
+        (crate::format::layout::HEADER_LEN as u64).saturating_add(points.saturating_mul(6)).saturating_add(per_strand)
     }
 
     fn check_head(&self) -> Result<(), ParamError> {
@@ -278,8 +300,12 @@ impl GenReport {
 
 /// Generates `params` into the segment file `path` (written under a temporary name
 /// and renamed when whole).
+///
+/// Refused before any work: parameters out of range, and an output that cannot
+/// fit the free space of the folder's file system ([`HairParams::min_file_bytes`]).
 pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> Result<WriteSummary, FormatError> {
     params.validate().map_err(|e| param_error(path, e))?;
+    check_free_space(params.min_file_bytes(), path)?;
     let mut writer = SegmentFileWriter::create(path, options)?;
     push_all(params, &mut writer, path)?;
     writer.finish()
@@ -300,6 +326,28 @@ fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) ->
         GenError::Params(e) => param_error(name, e),
         GenError::Sink(e) => e,
     })
+}
+
+/// An error if the file system of `path`'s folder has fewer than `need` bytes free
+/// (nothing is checked where the free space cannot be read).
+fn check_free_space(need: u64, path: &Path) -> Result<(), FormatError> {
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let Ok(fs) = rustix::fs::statvfs(folder) else { return Ok(()) };
+    let free = fs.f_bavail.saturating_mul(fs.f_frsize);
+    if need <= free {
+        return Ok(());
+    }
+    let gb = |b: u64| b as f64 / 1e9;
+    let what = format!(
+        "the strands need at least {:.1} GB, only {:.1} GB are free in {}",
+        gb(need),
+        gb(free),
+        folder.display()
+    );
+    Err(FormatError::io(path, std::io::Error::new(std::io::ErrorKind::StorageFull, what)))
 }
 
 /// Bad parameters reported by the segment-file functions, which speak [`FormatError`].

@@ -195,7 +195,7 @@ impl<'s, 'a> Emitter<'s, 'a> {
 /// USC, `.obj`, `.pbrt`, `.txt` → Mitsuba.
 pub fn detect(path: &Path) -> Result<HairFormat, ImportError> {
     let mut head = [0u8; 64];
-    let mut file = std::fs::File::open(path).map_err(|e| ImportError::io(path, e))?;
+    let mut file = crate::mmap::open_regular(path).map_err(|e| ImportError::io(path, e))?;
     let mut n = 0;
     while n < head.len() {
         match file.read(&mut head[n..]) {
@@ -248,7 +248,7 @@ pub fn import(path: &Path, format: HairFormat, sink: &mut Sink<'_>) -> Result<Im
         let map = MappedFile::open(path).map_err(|e| ImportError::io(path, e))?;
         read_binary(path, map.bytes(), format, sink)?
     } else {
-        let file = std::fs::File::open(path).map_err(|e| ImportError::io(path, e))?;
+        let file = crate::mmap::open_regular(path).map_err(|e| ImportError::io(path, e))?;
         let mut input = BufReader::with_capacity(1 << 16, file);
         read_text(path, &mut input, format, sink)?
     };
