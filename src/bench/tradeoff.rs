@@ -37,7 +37,7 @@ use crate::output::Frame;
 use crate::project::Skips;
 use crate::reference::ReferenceSettings;
 use crate::render::RenderSettings;
-use crate::scene::{Scene, ShadowTechnique};
+use crate::scene::{Scene, ShadowSettings, ShadowTechnique};
 use std::collections::HashMap;
 use std::collections::hash_map::Entry;
 use std::path::{Path, PathBuf};
@@ -205,12 +205,15 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
     Some(match name {
         "resolution" => [256u32, 512, 2048, 4096].map(|r| Setting::with(name, r, |s| s.resolution = Some(r))).to_vec(),
         "filter" => [0.0f32, 0.75, 3.0, 6.0].map(|f| Setting::with(name, f, |s| s.filter_radius = Some(f))).to_vec(),
-        "samples" => [1u32, 4, 64].map(|n| Setting::with(name, n, |s| s.samples = Some(n))).to_vec(),
+        "samples" => [1u32, 2, 8, 16, 64].map(|n| Setting::with(name, n, |s| s.samples = Some(n))).to_vec(),
         "bias" => {
             [0.0f32, 0.5, 2.0, 4.0].map(|b| Setting::with("bias_texels", b, |s| s.bias_texels = Some(b))).to_vec()
         }
         "technique" => vec![
-            Setting::with(name, "buffer", |s| s.technique = buffer),
+            Setting::with(name, "buffer", |s| {
+                s.technique = buffer;
+                s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer))
+            }),
             Setting::with(name, "opacity", |s| s.technique = opacity),
         ],
         // The paper's buffer with the scene-unit biases 9f3e60c used (its default 0.002).
@@ -218,6 +221,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .map(|b| {
                 Setting::with("buffer+bias_units", b, |s| {
                     s.technique = buffer;
+                    s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
                     s.bias_units = Some(b)
                 })
             })

@@ -376,7 +376,7 @@ impl Ctx<'_> {
             bias_texels: s.bias_texels.unwrap_or(d.bias_texels),
             bias: s.bias.or(d.bias),
             filter_radius: s.filter_radius.unwrap_or(d.filter_radius),
-            samples: s.samples.unwrap_or(d.samples),
+            samples: s.samples.unwrap_or(ShadowSettings::default_samples(s.technique.unwrap_or(d.technique))),
             technique: s.technique.unwrap_or(d.technique),
             layers: s.layers.unwrap_or(d.layers),
             layer_depth: s.layer_depth.unwrap_or(d.layer_depth),
