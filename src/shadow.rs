@@ -50,9 +50,6 @@ pub struct LightShadow {
     pub bias: DepthBias,
     /// Percentage-closer sample offsets in texels.
     pub pattern: Vec<Vec2>,
-    /// How far a lookup reaches, in texels: the pattern's radius plus the texel of
-    /// bilinear filtering (deep opacity maps) or of rounding (the binary buffer).
-    pub reach: f32,
     /// Deep opacity maps, one per map, when the light's technique asks for them.
     pub opacity: Vec<crate::opacity::OpacityMap>,
 }
@@ -157,9 +154,7 @@ pub fn build(
             }
             maps.push(map);
         }
-        let pattern = vogel_disc(s.samples, s.filter_radius);
-        let reach = pattern.iter().map(|o| o.length()).fold(0.0, f32::max) + if opaque { 0.5 } else { 1.0 };
-        out.push(Some(LightShadow { maps, bias, pattern, reach: reach.max(1.5), opacity }));
+        out.push(Some(LightShadow { maps, bias, pattern: vogel_disc(s.samples, s.filter_radius), opacity }));
     }
     Ok(out)
 }
@@ -192,11 +187,12 @@ impl LightShadow {
         let mut own = 0.0;
         match receiver {
             Receiver::Surface { normal, to_light } => {
-                // Moved along the normal by the footprint's reach (the filter radius
-                // and the bilinear texel), more at grazing light (where a texel spans
-                // more depth), against acne.
+                // Moved along the normal by a texel and a half, more at grazing light
+                // (where a texel spans more depth), against acne. Measured and
+                // rejected: the filter's reach (2.5 texels at the defaults) — no
+                // acne less, the ratboy scene's shadow error 4 % larger.
                 let slope = 1.0 / normal.dot(to_light).abs().max(0.1);
-                let offset = normal * (self.reach * slope * view.texel_size(q.z));
+                let offset = normal * (1.5 * slope * view.texel_size(q.z));
                 q = view.view_from_render.transform_point3(p + offset);
             }
             Receiver::Point => {}

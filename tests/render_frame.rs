@@ -337,3 +337,25 @@ fn one_thin_hair_darkens_the_ground_partly_and_the_paper_buffer_blackens_it() {
     let binary = ground("buffer");
     assert!(binary < 0.05 * lit, "binary buffer: darkest ground {binary}");
 }
+
+#[test]
+fn a_mesh_seen_from_its_back_is_shaded_like_its_front() {
+    // One quad facing away from the camera (its winding's normal is −z, the camera
+    // looks down −z from the origin) and the same quad facing it, lit from the
+    // camera's side: both sides shade the same, lit, not black.
+    let dir = tempfile::tempdir().unwrap();
+    let centre = |faces: &str| {
+        std::fs::write(dir.path().join("quad.obj"), format!("v -1 -1 -3\nv 1 -1 -3\nv 1 1 -3\nv -1 1 -3\n{faces}"))
+            .unwrap();
+        let text = format!(
+            "ambient = [0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.0, 0.0, -1.0]\nintensity = [1.0, 1.0, 1.0]\n[[object]]\ntype = \"mesh\"\nfile = \"quad.obj\"\nmaterial = {{ colour = [0.6, 0.6, 0.6], kd = 0.9, ks = 0.0 }}\n",
+            camera(32, 32, 30.0)
+        );
+        let (frame, _) = render(&scene(dir.path(), &text));
+        pixel(&frame, 16, 16)[0]
+    };
+    let front = centre("f 1 2 3\nf 1 3 4\n");
+    let back = centre("f 1 3 2\nf 1 4 3\n");
+    assert!((front - 0.54).abs() < 1e-3, "front {front}");
+    assert!((back - front).abs() < 1e-6, "back {back} vs front {front}");
+}
