@@ -31,12 +31,15 @@
 //!
 //! Measured with `hairbench tradeoff` against the 64-spp reference (shadow RMSE,
 //! mean hair luminance; `docs/accuracy.md` has the tables): this design gives paper
-//! 0.0248 / +2.6 %, harolongo 0.0285 / −2.6 %, ratboy 0.0087 / −2.1 %, and the
-//! layer count and depth hardly matter (4–16 layers, ×0.75–×2 the depth: within
-//! 0.5 points). Rejected on the way:
+//! 0.0243 / +2.4 %, harolongo 0.0292 / −2.4 %, ratboy 0.0089 / −2.5 %, ruby
+//! 0.0182 / −0.1 %, and the layer count and depth hardly matter (4–16 layers,
+//! ×0.75–×2 the depth: within 0.4 points on paper). Rejected on the way (figures of
+//! the design as it stood then):
 //! - the linear rise across each layer (2008): paper +6.3 %, shadow 0.0294; with the
 //!   last layer ending at its farthest hair, paper +6.9 % and layer settings
 //!   mattered by ±3 points;
+//! - a hair offset by its depth slope across the footprint as well as its radius:
+//!   paper +5.9 % (shadow 0.0281);
 //! - layers spread over each texel's own hair, nearest to farthest in front of the
 //!   scene: paper 0.0772 and −7.4 %; growing layers (×2, ×4, ×8 per layer) darker
 //!   still (−14 %, −18 %, −21 %); the finer of that and the fixed depth per texel:
@@ -45,14 +48,15 @@
 //!   diagonal strands occluded up to √2 too much;
 //! - a first-hair depth drawn one sample per texel (the binary buffer's): texels a
 //!   strand only clips held opacity but no first hair, and let all light through;
-//! - a bias of 0.5–4 texels on hair lookups: brighter by 1.3–8.8 points on paper,
-//!   larger shadow error.
+//! - a bias of 0.5–4 texels: paper brighter by 1.5–10.9 points, shadow error
+//!   0.0255–0.0418.
 //!
-//! Invariants: accumulation is atomic, saturating or wide integer adds (τ in units
-//! of 2⁻¹², its moments in u64), which are order-independent, so the map never
-//! depends on the thread count. Cost: one more pass over the hair per view (the
-//! depth pass is the buffer technique's own), `layers` × 8 bytes per texel (12
-//! more while building), four texels per filter sample.
+//! Invariants: accumulation is atomic integer adds (τ in units of 2⁻¹² and its
+//! moments, in u64: no wrap within reach), which are order-independent, so the map
+//! never depends on the thread count. Cost: one more pass over the hair per view
+//! (the depth pass is the buffer technique's own), `layers` × 8 bytes per texel (24
+//! more while building; a deposit's three sums share a cache line), four texels per
+//! filter sample.
 
 use crate::raster::View;
 use crate::scene::ShadowSettings;
@@ -60,7 +64,7 @@ use crate::setup::{FrameSetup, StrandScratch};
 use crate::shadow::ShadowMap;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Fixed-point units of accumulated optical depth: 2⁻¹² (a crossing of opacity 0.01
 /// rounds by 1 %, one of 0.16 — a 40 µm hair across a 0.5 mm texel — by 0.1 %).
@@ -74,22 +78,29 @@ pub struct OpacityMap {
     /// Depth of one layer, in the view's depth units (render space), and its reciprocal.
     pub layer_depth: f32,
     pub inv_layer_depth: f32,
-    /// Per texel, `layers` values: the optical depth accumulated from `z0` to the far
-    /// end of each layer (non-decreasing).
-    pub optical_depth: Vec<f32>,
-    /// Per texel and layer, where the layer's optical depth rises: from `lo` to `hi`,
-    /// in units of `layer_depth / STEPS_PER_LAYER` from the layer's start (see
-    /// [`rise`]).
-    pub rises: Vec<[u16; 2]>,
+    /// Per texel, `layers` values, together so that a lookup reads one cache line.
+    pub cells: Vec<Layer>,
+}
+
+/// One layer of one texel.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Layer {
+    /// The optical depth accumulated from `z0` to the far end of the layer
+    /// (non-decreasing over a texel's layers).
+    pub optical_depth: f32,
+    /// Where the layer's own optical depth rises: from `rise[0]` to `rise[1]`, in
+    /// units of `layer_depth / STEPS_PER_LAYER` from the layer's start ([`rise`]).
+    pub rise: [u16; 2],
 }
 
 /// Depth resolution of the deposit moments: this many steps per layer.
 const STEPS_PER_LAYER: f32 = 64.0;
 
 /// The automatic layer depth is the hair's bounding-box diagonal over this: a
-/// length of the hair itself, so the layers scale with the scene (measured in
-/// `hairbench tradeoff`: 64 — 9f3e60c's — left the paper scene's hair 6 % too
-/// bright, 128 made it 1 % too dark with a 17 % larger shadow error).
+/// length of the hair itself, so the layers scale with the scene. Measured in
+/// `hairbench tradeoff` (`layer_depth` rows): from ×0.75 to ×2 of it the paper
+/// scene's shadow RMSE stays within 0.0243–0.0245 and its luminance within 0.4
+/// points; ×0.5 and below the layers end before the hair does (+3.9 % at ×0.5).
 const LAYER_DEPTH_DIVISOR: f32 = 96.0;
 
 /// The layer depth a setting asks for, in render units: its own, or a 96th of the
@@ -115,10 +126,8 @@ pub fn build(
     // Layer-major planes: most of a segment's texels fall in one layer, so its
     // writes stay within one plane the size of a depth buffer (cache-friendly).
     let cells = texels * layers as usize;
-    let acc: Vec<AtomicU32> = (0..cells).map(|_| AtomicU32::new(0)).collect();
-    let moments: Vec<[AtomicU64; 2]> = (0..cells).map(|_| [AtomicU64::new(0), AtomicU64::new(0)]).collect();
-    let target =
-        Target { texels, view, z0: &map.hair_depth, layers, inv_layer_depth: 1.0 / d, acc: &acc, moments: &moments };
+    let acc: Vec<[AtomicU64; 3]> = (0..cells).map(|_| Default::default()).collect();
+    let target = Target { texels, view, z0: &map.hair_depth, layers, inv_layer_depth: 1.0 / d, acc: &acc };
     for hair in &setup.hair {
         let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
         chunks
@@ -137,20 +146,17 @@ pub fn build(
     }
     // Prefix sums over the layers, texel-major: the optical depth through the end
     // of each layer; and where within each layer its optical depth rises.
-    let mut optical_depth = Vec::with_capacity(cells);
-    let mut rises = Vec::with_capacity(cells);
+    let mut out = Vec::with_capacity(cells);
     for t in 0..texels {
         let mut sum = 0u64;
         for k in 0..layers as usize {
             let cell = k * texels + t;
-            let units = acc[cell].load(Ordering::Relaxed);
-            sum += units as u64;
-            optical_depth.push((sum as f64 / UNIT) as f32);
-            let [m1, m2] = &moments[cell];
-            rises.push(rise(units, m1.load(Ordering::Relaxed), m2.load(Ordering::Relaxed), k + 1 == layers as usize));
+            let [units, m1, m2] = acc[cell].each_ref().map(|a| a.load(Ordering::Relaxed));
+            sum += units;
+            out.push(Layer { optical_depth: (sum as f64 / UNIT) as f32, rise: rise(units, m1, m2, k + 1 == layers as usize) });
         }
     }
-    Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, optical_depth, rises })
+    Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, cells: out })
 }
 
 /// Where a layer's optical depth rises, from the first two moments of its deposits'
@@ -160,7 +166,7 @@ pub fn build(
 /// across the whole layer — the 2008 method's assumption — shadows a hair by the
 /// hair beside it in the texel and not yet by the hair in front of it wherever the
 /// hair gathers in part of a layer.
-fn rise(units: u32, m1: u64, m2: u64, last: bool) -> [u16; 2] {
+fn rise(units: u64, m1: u64, m2: u64, last: bool) -> [u16; 2] {
     if units == 0 {
         return [0, STEPS_PER_LAYER as u16];
     }
@@ -181,10 +187,10 @@ struct Target<'a> {
     z0: &'a [f32],
     layers: u32,
     inv_layer_depth: f32,
-    acc: &'a [AtomicU32],
-    /// Per cell, the sums of `τ·q` and `τ·q²` over its deposits, `q` the deposit's
-    /// depth in steps from the layer's start.
-    moments: &'a [[AtomicU64; 2]],
+    /// Per cell, the sums of `τ`, `τ·q` and `τ·q²` over its deposits, `q` the
+    /// deposit's depth in steps from the layer's start: side by side, so a deposit
+    /// touches one cache line.
+    acc: &'a [[AtomicU64; 3]],
 }
 
 /// The texel a strand is crossing and the opacity it has gathered there.
@@ -267,13 +273,14 @@ impl Target<'_> {
         let units = optical_depth_units(run.alpha);
         // Saturating, so a pathological pile of hair cannot wrap around to clear.
         let cell = run.layer as usize * self.texels + run.index;
-        let _ = self.acc[cell].fetch_update(Ordering::Relaxed, Ordering::Relaxed, |v| Some(v.saturating_add(units)));
+        // No wrap: a crossing adds under 2^15 units, and 2^64 is out of reach.
+        let [tau, m1, m2] = &self.acc[cell];
+        tau.fetch_add(units as u64, Ordering::Relaxed);
         // Integer sums, so their order does not matter; a step is 1/64 of a layer,
         // and the last layer's steps stop at u16::MAX.
         let z0 = self.z0[run.index];
         let offset = if z0.is_finite() { (run.depth - z0) * self.inv_layer_depth - run.layer as f32 } else { 0.0 };
         let q = (offset * STEPS_PER_LAYER).clamp(0.0, u16::MAX as f32) as u64;
-        let [m1, m2] = &self.moments[cell];
         m1.fetch_add(units as u64 * q, Ordering::Relaxed);
         m2.fetch_add(units as u64 * q * q, Ordering::Relaxed);
     }
@@ -308,14 +315,14 @@ impl OpacityMap {
             return 0.0;
         }
         let n = self.layers as usize;
-        let layers = &self.optical_depth[index * n..(index + 1) * n];
+        let layers = &self.cells[index * n..(index + 1) * n];
         let u = (z - z0) * self.inv_layer_depth;
         let k = (u as usize).min(n - 1);
-        let [lo, hi] = self.rises[index * n + k];
+        let [lo, hi] = layers[k].rise;
         let q = (u - k as f32) * STEPS_PER_LAYER;
         let f = ((q - lo as f32) / (hi - lo) as f32).clamp(0.0, 1.0);
-        let before = if k == 0 { 0.0 } else { layers[k - 1] };
-        before + (layers[k] - before) * f
+        let before = if k == 0 { 0.0 } else { layers[k - 1].optical_depth };
+        before + (layers[k].optical_depth - before) * f
     }
 
     /// The light passing texel `index` to a point at view depth `depth`: 0 behind the
@@ -394,7 +401,7 @@ impl OpacityMap {
     }
 
     pub fn bytes(&self) -> u64 {
-        4 * (self.optical_depth.len() + self.rises.len()) as u64
+        std::mem::size_of_val(self.cells.as_slice()) as u64
     }
 }
 
@@ -408,7 +415,7 @@ mod tests {
         assert_eq!(rise(100, 1000, 10_000, false), [10, 11]);
         // Deposits spread evenly over steps 0..64: the whole layer.
         let (w, m1, m2) = (0..64u64).fold((0, 0, 0), |(w, a, b), q| (w + 1, a + q, b + q * q));
-        let [lo, hi] = rise(w as u32, m1, m2, false);
+        let [lo, hi] = rise(w, m1, m2, false);
         assert!(lo == 0 && (63..=64).contains(&hi), "{lo}..{hi}");
         // The last layer may reach beyond one layer; no deposit: even.
         assert_eq!(rise(1, 300, 90_000, true), [300, 301]);
@@ -444,8 +451,10 @@ mod tests {
             layers: 2,
             layer_depth: 1.0,
             inv_layer_depth: 1.0,
-            optical_depth: (0..n).flat_map(|i| [0.1 * (i % 7) as f32, 0.3 * (i % 5) as f32]).collect(),
-            rises: vec![[0, 64]; 2 * n],
+            cells: (0..n)
+                .flat_map(|i| [0.1 * (i % 7) as f32, 0.3 * (i % 5) as f32])
+                .map(|optical_depth| Layer { optical_depth, rise: [0, 64] })
+                .collect(),
         };
         let pattern = crate::shadow::vogel_disc(16, 1.5);
         for (x, y, z) in [(5.3, 4.7, 2.5), (0.2, 0.1, 1.5), (11.9, 8.8, 6.0), (9.5, 4.5, 4.0)] {
@@ -464,8 +473,9 @@ mod tests {
             layers: 3,
             layer_depth: 1.0,
             inv_layer_depth: 1.0,
-            optical_depth: vec![0.5, 1.5, 2.0],
-            rises: vec![[0, 64], [16, 48], [0, 128]],
+            cells: [(0.5, [0, 64]), (1.5, [16, 48]), (2.0, [0, 128])]
+                .map(|(optical_depth, rise)| Layer { optical_depth, rise })
+                .to_vec(),
         };
         let z0 = 10.0;
         assert_eq!(m.optical_depth_at(z0, 0, 9.0), 0.0);

@@ -17,9 +17,10 @@
 //! order-independent.
 //! Hair is drawn one texel wide (its radius is far below a texel in every scene we
 //! know; a close-up light would want a wider line). Every offset of a lookup is
-//! scale-free: a number of texel footprints at the point ([`DepthBias`]), a surface's
-//! normal offset in texels, a hair's own radius and depth slope ([`Receiver`]). Cost: O(triangles × bands) for
-//! the scene, O(segment length in texels) per hair segment.
+//! scale-free: a number of texel footprints at the point ([`DepthBias`]), a
+//! surface's normal offset in texels, a hair's own radius ([`Receiver`]).
+//! Cost: O(triangles × bands) for the scene, O(segment length in texels) per hair
+//! segment.
 
 use crate::cull::chunk_reaches_view;
 use crate::geom::{Bounds, floor_i64};
@@ -61,11 +62,9 @@ pub enum Receiver {
     Surface { normal: Vec3, to_light: Vec3 },
     /// A point on a hair's axis and the hair's radius (render units). Measured
     /// and rejected: clearing the strand's own depth slope across the filter
-    /// footprint as well (paper scene +3.8 → +6.3 % too bright, harolongo −2.2 →
-    /// −0.5 %, larger shadow error on both).
+    /// footprint as well (paper scene +2.9 → +5.9 % too bright, harolongo −2.2 →
+    /// 0.0 %, shadow RMSE 0.0264 → 0.0281 and 0.0308 → 0.0311).
     Hair { radius: f32 },
-    /// A point with no extent (the lookup at its depth, biased only by the bias).
-    Point,
 }
 
 /// How far a lookup moves towards the light.
@@ -195,7 +194,6 @@ impl LightShadow {
                 let offset = normal * (1.5 * slope * view.texel_size(q.z));
                 q = view.view_from_render.transform_point3(p + offset);
             }
-            Receiver::Point => {}
             // A hair's own axis lies its radius behind its near side.
             Receiver::Hair { radius } => own = radius,
         }
