@@ -93,6 +93,10 @@ pub struct Layer {
     pub rise: [u16; 2],
 }
 
+/// Bytes a layer takes per texel while it is built: its three sums and the
+/// finished [`Layer`].
+pub const BYTES_PER_LAYER: u64 = 24 + std::mem::size_of::<Layer>() as u64;
+
 /// Depth resolution of the deposit moments: this many steps per layer.
 const STEPS_PER_LAYER: f32 = 64.0;
 
@@ -153,7 +157,10 @@ pub fn build(
             let cell = k * texels + t;
             let [units, m1, m2] = acc[cell].each_ref().map(|a| a.load(Ordering::Relaxed));
             sum += units;
-            out.push(Layer { optical_depth: (sum as f64 / UNIT) as f32, rise: rise(units, m1, m2, k + 1 == layers as usize) });
+            out.push(Layer {
+                optical_depth: (sum as f64 / UNIT) as f32,
+                rise: rise(units, m1, m2, k + 1 == layers as usize),
+            });
         }
     }
     Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, cells: out })

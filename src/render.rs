@@ -92,6 +92,31 @@ pub enum RenderError {
     Settings(String),
     #[error("interrupted")]
     Interrupted,
+    #[error(
+        "light `{light}` ([[light]] {index}): shadow resolution {resolution} needs {} MiB of shadow buffers, over the {} MiB allowed (the memory budget plus {} MiB for shadow buffers); lower `shadow.resolution` or raise --mem-budget",
+        bytes >> 20, limit >> 20, SHADOW_ALLOWANCE >> 20
+    )]
+    ShadowMemory { light: String, index: usize, resolution: u32, bytes: u64, limit: u64 },
+}
+
+/// What shadow buffers may take beyond the memory budget (which covers what grows
+/// with the hair): enough for a dozen 1024² deep opacity views.
+pub const SHADOW_ALLOWANCE: u64 = 2 << 30;
+
+/// Refuses, before any work, a scene whose shadow buffers cannot fit: each light's
+/// views ([`crate::shadow::bytes_needed`]) summed against the budget plus
+/// [`SHADOW_ALLOWANCE`], naming the light that crosses it.
+fn check_shadow_memory(scene: &Scene, mem_budget: u64) -> Result<(), RenderError> {
+    let limit = mem_budget.saturating_add(SHADOW_ALLOWANCE);
+    let mut total = 0u64;
+    for (i, light) in scene.lights.iter().enumerate() {
+        total = total.saturating_add(crate::shadow::bytes_needed(light));
+        if total > limit {
+            let (light, resolution) = (light.name.clone(), light.shadow.resolution);
+            return Err(RenderError::ShadowMemory { light, index: i + 1, resolution, bytes: total, limit });
+        }
+    }
+    Ok(())
 }
 
 /// Asks every render in this process to stop at the next check (for Ctrl-C
@@ -244,6 +269,7 @@ fn render_on_pool(
     let start = Instant::now();
     // Settings are checked before any work.
     let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
+    check_shadow_memory(scene, settings.mem_budget)?;
     let mut stats = RenderStats { threads, ..Default::default() };
     let mut clock = Instant::now();
     let mut lap = |slot: &mut f64| {

@@ -359,3 +359,18 @@ fn a_mesh_seen_from_its_back_is_shaded_like_its_front() {
     assert!((front - 0.54).abs() < 1e-3, "front {front}");
     assert!((back - front).abs() < 1e-6, "back {back} vs front {front}");
 }
+
+#[test]
+fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-1.0, 0.0, -3.0), Vec3::new(1.0, 0.0, -3.0), 5), 0.01)]);
+    let text = format!(
+        "{}[[light]]\nname = \"huge\"\ntype = \"directional\"\ndirection = [0.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ resolution = 16384 }}\n[[hair]]\nfile = \"h.hsf\"\n",
+        camera(32, 32, 30.0)
+    );
+    let err = hairblend::render::render(&scene(dir.path(), &text), &Default::default()).err().expect("refused");
+    let msg = err.to_string();
+    assert!(msg.contains("light `huge` ([[light]] 1): shadow resolution 16384 needs"), "{msg}");
+    // 16384² texels × (12 + 4 layers × 32) bytes.
+    assert!(msg.contains(&format!("{} MiB", (16384u64 * 16384 * 140) >> 20)), "{msg}");
+}
