@@ -51,7 +51,7 @@ pub struct ConvertRequest {
     /// The output segment file (a `{frame}` pattern for a sequence).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba); detected when absent.
+    /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba, usd, alembic); detected when absent.
     #[arg(long)]
     pub format: Option<String>,
     /// Uniform scale, applied first.
@@ -298,6 +298,9 @@ impl fmt::Display for ConvertReport {
         writeln!(f, "chunks           {}", self.chunks)?;
         writeln!(f, "output bytes     {}", self.output_bytes)?;
         writeln!(f, "bounds           {} .. {}", self.bounds.min, self.bounds.max)?;
+        if let Some(m) = self.read.meters_per_unit {
+            writeln!(f, "file units       {m} m per unit (metersPerUnit; points are not rescaled)")?;
+        }
         writeln!(f, "time             {:.3} s", self.seconds)?;
         writeln!(f, "speed            {:.1} MB/s, {:.0} points/s", self.mb_per_second(), self.points_per_second())
     }

@@ -20,6 +20,8 @@ pub enum Place {
     Chunk(u32),
     /// A byte offset inside a chunk's payload.
     ChunkByte(u32, u64),
+    /// An object of a scene file by its path (a USD prim, an Alembic object).
+    Object(String),
 }
 
 impl fmt::Display for Place {
@@ -30,6 +32,7 @@ impl fmt::Display for Place {
             Place::Line(l) => write!(f, "line {l}"),
             Place::Chunk(c) => write!(f, "chunk {c}"),
             Place::ChunkByte(c, b) => write!(f, "chunk {c}, payload byte {b}"),
+            Place::Object(path) => write!(f, "{path}"),
         }
     }
 }

@@ -24,7 +24,7 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba) into one .hsf file,
+    /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba, USD, Alembic) into one .hsf file,
     /// or a whole sequence: `hairconv convert 'sim/h.{frame:04}.obj' -o 'cache/h.{frame:04}.hsf'`.
     Convert(ConvertRequest),
     /// Print counts, sizes, compression and quantization precision of a .hsf file.
@@ -36,12 +36,13 @@ enum Command {
     },
     /// Check every checksum and structure of a .hsf file.
     Verify { file: PathBuf },
-    /// Export a .hsf file to Mitsuba text (.txt), Cem Yuksel HAIR (.hair) or OBJ (.obj).
+    /// Export a .hsf file to Mitsuba text (.txt), Cem Yuksel HAIR (.hair), OBJ (.obj)
+    /// or USD text (.usda: linear BasisCurves, widths as diameters, Y up).
     Export {
         file: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
-        /// mitsuba, hair or obj; from the output's extension when absent.
+        /// mitsuba, hair, obj or usda; from the output's extension when absent.
         #[arg(long)]
         format: Option<String>,
     },
@@ -88,7 +89,7 @@ fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
         Command::Export { file, output, format } => {
             let format = match format {
                 Some(name) => ExportFormat::from_name(&name)
-                    .ok_or_else(|| format!("--format: unknown export format `{name}` (mitsuba, hair or obj)"))?,
+                    .ok_or_else(|| format!("--format: unknown export format `{name}` (mitsuba, hair, obj or usda)"))?,
                 None => ExportFormat::from_path(&output).ok_or_else(|| {
                     format!("{}: cannot tell the export format from the extension; use --format", output.display())
                 })?,

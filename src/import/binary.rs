@@ -55,6 +55,10 @@ impl<'a> Bytes<'a> {
         self.array(at, what).map(u32::from_le_bytes)
     }
 
+    pub fn u64(&self, at: u64, what: &str) -> Result<u64, ImportError> {
+        self.array(at, what).map(u64::from_le_bytes)
+    }
+
     pub fn i32(&self, at: u64, what: &str) -> Result<i32, ImportError> {
         self.array(at, what).map(i32::from_le_bytes)
     }

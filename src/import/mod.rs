@@ -15,7 +15,10 @@
 //! list, which the format's indexing requires). `docs/formats.md` describes what
 //! each importer reads and ignores.
 
+pub mod alembic;
 mod binary;
+mod cubic;
+mod curves;
 pub mod cyhair;
 pub mod mitsuba;
 pub mod obj;
@@ -25,6 +28,8 @@ mod text;
 pub mod tressfx_ascii;
 pub mod tressfx_binary;
 pub mod usc;
+pub mod usd;
+mod usdc_check;
 
 pub use crate::format::layout::MAX_STRAND_POINTS;
 pub use text::MAX_LINE;
@@ -68,10 +73,12 @@ pub enum HairFormat {
     Obj,
     Pbrt,
     Mitsuba,
+    Usd,
+    Alembic,
 }
 
 impl HairFormat {
-    pub const ALL: [HairFormat; 8] = [
+    pub const ALL: [HairFormat; 10] = [
         HairFormat::TressFxAscii,
         HairFormat::TressFx3,
         HairFormat::TressFx4,
@@ -80,6 +87,8 @@ impl HairFormat {
         HairFormat::Obj,
         HairFormat::Pbrt,
         HairFormat::Mitsuba,
+        HairFormat::Usd,
+        HairFormat::Alembic,
     ];
 
     /// The name used on the command line (`--format`).
@@ -93,20 +102,34 @@ impl HairFormat {
             HairFormat::Obj => "obj",
             HairFormat::Pbrt => "pbrt",
             HairFormat::Mitsuba => "mitsuba",
+            HairFormat::Usd => "usd",
+            HairFormat::Alembic => "alembic",
         }
     }
 
-    /// The format with this command-line name (also `cyhair` for `hair`).
+    /// The format with this command-line name (also `cyhair` for `hair`, `usda`,
+    /// `usdc`, `usdz` for `usd` and `abc` for `alembic`).
     pub fn from_name(name: &str) -> Option<HairFormat> {
         let name = name.to_ascii_lowercase();
-        if name == "cyhair" {
-            return Some(HairFormat::CyHair);
+        match name.as_str() {
+            "cyhair" => return Some(HairFormat::CyHair),
+            "usda" | "usdc" | "usdz" => return Some(HairFormat::Usd),
+            "abc" => return Some(HairFormat::Alembic),
+            _ => {}
         }
         HairFormat::ALL.into_iter().find(|f| f.name() == name)
     }
 
     fn is_binary(self) -> bool {
-        matches!(self, HairFormat::TressFx3 | HairFormat::TressFx4 | HairFormat::CyHair | HairFormat::Usc)
+        matches!(
+            self,
+            HairFormat::TressFx3
+                | HairFormat::TressFx4
+                | HairFormat::CyHair
+                | HairFormat::Usc
+                | HairFormat::Usd
+                | HairFormat::Alembic
+        )
     }
 }
 
@@ -120,6 +143,9 @@ pub struct ImportReport {
     /// Strands with fewer than two points, skipped.
     pub dropped_strands: u64,
     pub bytes_read: u64,
+    /// The file's stated unit in metres (USD `metersPerUnit`), when it states one;
+    /// reported, not applied.
+    pub meters_per_unit: Option<f64>,
 }
 
 impl ImportReport {
@@ -134,6 +160,7 @@ impl ImportReport {
         self.points += other.points;
         self.dropped_strands += other.dropped_strands;
         self.bytes_read += other.bytes_read;
+        self.meters_per_unit = self.meters_per_unit.or(other.meters_per_unit);
     }
 }
 
@@ -190,11 +217,13 @@ impl<'s, 'a> Emitter<'s, 'a> {
 
 /// Guesses the format of `path`: by magic bytes first, then by extension.
 ///
-/// `HAIR` → Cem Yuksel HAIR; a `.tfx` whose first f32 is 3.0 or 4.0 → TressFX
-/// binary; a first line starting with `version` → TressFX ASCII; then `.data` →
-/// USC, `.obj`, `.pbrt`, `.txt` → Mitsuba.
+/// `HAIR` → Cem Yuksel HAIR; `#usda`, `PXR-USDC` or a zip whose first entry is a
+/// `.usd*` layer → USD; `Ogawa` → Alembic; a `.tfx` whose first f32 is 3.0 or 4.0
+/// → TressFX binary; a first line starting with `version` → TressFX ASCII; then
+/// `.data` → USC, `.obj`, `.pbrt`, `.txt` → Mitsuba, `.usd`, `.usda`, `.usdc`,
+/// `.usdz` → USD, `.abc` → Alembic.
 pub fn detect(path: &Path) -> Result<HairFormat, ImportError> {
-    let mut head = [0u8; 64];
+    let mut head = [0u8; 128];
     let mut file = std::fs::File::open(path).map_err(|e| ImportError::io(path, e))?;
     let mut n = 0;
     while n < head.len() {
@@ -219,6 +248,12 @@ fn detect_from(head: &[u8], ext: &str) -> Option<HairFormat> {
     if head.starts_with(b"HAIR") {
         return Some(HairFormat::CyHair);
     }
+    if usd::layer_kind(head).is_some() {
+        return Some(HairFormat::Usd);
+    }
+    if head.starts_with(alembic::MAGIC) {
+        return Some(HairFormat::Alembic);
+    }
     if ext == "tfx" && head.len() >= 4 {
         let version = f32::from_le_bytes([head[0], head[1], head[2], head[3]]);
         if version == 3.0 {
@@ -237,6 +272,8 @@ fn detect_from(head: &[u8], ext: &str) -> Option<HairFormat> {
         "obj" => Some(HairFormat::Obj),
         "pbrt" => Some(HairFormat::Pbrt),
         "txt" => Some(HairFormat::Mitsuba),
+        "usd" | "usda" | "usdc" | "usdz" => Some(HairFormat::Usd),
+        "abc" => Some(HairFormat::Alembic),
         _ => None,
     }
 }
@@ -286,6 +323,8 @@ fn read_binary(
         HairFormat::TressFx4 => tressfx_binary::read(&file, 4, &mut out)?,
         HairFormat::CyHair => cyhair::read(&file, &mut out)?,
         HairFormat::Usc => usc::read(&file, &mut out)?,
+        HairFormat::Usd => usd::read(path, bytes, &mut out)?,
+        HairFormat::Alembic => alembic::read(&file, &mut out)?,
         _ => unreachable!("text formats are read by read_text"),
     }
     Ok(out.report)
@@ -323,6 +362,18 @@ mod tests {
         assert_eq!(detect_from(b"v 1 2 3", "obj"), Some(HairFormat::Obj));
         assert_eq!(detect_from(b"Shape", "pbrt"), Some(HairFormat::Pbrt));
         assert_eq!(detect_from(b"1 2 3", "txt"), Some(HairFormat::Mitsuba));
+        assert_eq!(detect_from(b"#usda 1.0\n", "txt"), Some(HairFormat::Usd));
+        assert_eq!(detect_from(b"PXR-USDC\0\x08", "bin"), Some(HairFormat::Usd));
+        let mut zip = b"PK\x03\x04".to_vec();
+        zip.resize(26, 0);
+        zip.extend_from_slice(&[9, 0, 0, 0]);
+        zip.extend_from_slice(b"hair.usdc");
+        assert_eq!(detect_from(&zip, "zip"), Some(HairFormat::Usd), "a usdz package");
+        zip[30..39].copy_from_slice(b"hair.txt\0");
+        assert_eq!(detect_from(&zip, "zip"), None, "a zip without a usd layer first");
+        assert_eq!(detect_from(b"Ogawa\xff\0\x01", "bin"), Some(HairFormat::Alembic));
+        assert_eq!(detect_from(b"", "usd"), Some(HairFormat::Usd));
+        assert_eq!(detect_from(b"", "abc"), Some(HairFormat::Alembic));
         assert_eq!(detect_from(b"", "xyz"), None);
     }
 
@@ -332,6 +383,8 @@ mod tests {
             assert_eq!(HairFormat::from_name(f.name()), Some(f));
         }
         assert_eq!(HairFormat::from_name("CyHair"), Some(HairFormat::CyHair));
+        assert_eq!(HairFormat::from_name("usdz"), Some(HairFormat::Usd));
+        assert_eq!(HairFormat::from_name("abc"), Some(HairFormat::Alembic));
         assert_eq!(HairFormat::from_name("nope"), None);
     }
 

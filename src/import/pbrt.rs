@@ -22,20 +22,20 @@
 //! Output: one strand per `Shape "curve"`: each Bézier segment is tessellated by
 //! adaptive subdivision (split at t = ½ until the control polygon is flat within
 //! [`FLATNESS`] of its length, at most [`MAX_DEPTH`] levels), and consecutive
-//! segments are joined, sharing their end points. Cost: one pass; memory is one
-//! curve's parameters and its tessellation.
+//! segments are joined, sharing their end points; the conversions and the
+//! tessellation live in [`super::cubic`], shared with the USD and Alembic
+//! importers. Cost: one pass; memory is one curve's parameters and its
+//! tessellation.
 
+#[cfg(test)]
+use super::cubic::is_flat;
+pub use super::cubic::{FLATNESS, MAX_DEPTH};
+use super::cubic::{bezier_segments, tessellate};
 use super::pbrt_tokens::{Kind, Tokens, is_directive};
 use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 use glam::Vec3;
 use std::io::BufRead;
 use std::path::Path;
-
-/// A sub-curve is flat when its inner control points lie within this fraction of
-/// its control polygon's length from its chord: about 4.6° of turn per piece.
-pub const FLATNESS: f32 = 0.01;
-/// The deepest subdivision: at most 2^8 = 256 pieces per Bézier segment.
-pub const MAX_DEPTH: u32 = 8;
 /// The most numbers in one parameter list (three per point of the longest strand):
 /// a runaway list errors out.
 const MAX_VALUES: usize = 3 * MAX_STRAND_POINTS as usize;
@@ -226,112 +226,15 @@ fn tessellate_curve(tokens: &Tokens<'_>, curve: &Curve, strand: &mut Strand) -> 
     if widths.is_none() {
         strand.radii = None;
     }
-    let mut params = Vec::new();
     let n = segments.len() as f32;
-    for (i, b) in segments.iter().enumerate() {
-        params.clear();
-        if i == 0 {
-            params.push(0.0);
+    let radii = &mut strand.radii;
+    tessellate(&segments, &mut strand.points, |i, t| {
+        if let Some((w0, w1)) = widths {
+            let u = (i as f32 + t) / n;
+            radii.get_or_insert_with(Vec::new).push(0.5 * (w0 + (w1 - w0) * u));
         }
-        flatten(b, 0.0, 1.0, 0, &mut params);
-        if strand.points.len() + params.len() > MAX_STRAND_POINTS as usize {
-            return Err(at(format!("the tessellated curve has more than {MAX_STRAND_POINTS} points")));
-        }
-        for &t in &params {
-            strand.points.push(eval(b, t));
-            if let Some((w0, w1)) = widths {
-                let u = (i as f32 + t) / n;
-                strand.radii.get_or_insert_with(Vec::new).push(0.5 * (w0 + (w1 - w0) * u));
-            }
-        }
-    }
-    if !strand.points.iter().all(|p| p.is_finite()) {
-        return Err(at("the curve's points overflow".into()));
-    }
-    Ok(())
-}
-
-/// The cubic Bézier segments of a curve's control points.
-fn bezier_segments(cp: &[Vec3], degree: usize, bspline: bool) -> Result<Vec<[Vec3; 4]>, String> {
-    let n = cp.len();
-    if n < degree + 1 {
-        return Err(format!("a degree-{degree} curve needs at least {} control points, found {n}", degree + 1));
-    }
-    let segments: Vec<[Vec3; 4]> = match (bspline, degree) {
-        (false, d) => {
-            if !(n - 1).is_multiple_of(d) {
-                return Err(format!("a degree-{d} Bézier curve needs {} + {d}k control points, found {n}", d + 1));
-            }
-            cp.windows(d + 1)
-                .step_by(d)
-                .map(|w| if d == 3 { [w[0], w[1], w[2], w[3]] } else { elevate(w[0], w[1], w[2]) })
-                .collect()
-        }
-        (true, 3) => cp
-            .windows(4)
-            .map(|w| {
-                let (p0, p1, p2, p3) = (w[0], w[1], w[2], w[3]);
-                [(p0 + 4.0 * p1 + p2) / 6.0, (2.0 * p1 + p2) / 3.0, (p1 + 2.0 * p2) / 3.0, (p1 + 4.0 * p2 + p3) / 6.0]
-            })
-            .collect(),
-        (true, _) => cp.windows(3).map(|w| elevate((w[0] + w[1]) * 0.5, w[1], (w[1] + w[2]) * 0.5)).collect(),
-    };
-    Ok(segments)
-}
-
-/// The cubic Bézier equal to a quadratic one.
-fn elevate(a: Vec3, b: Vec3, c: Vec3) -> [Vec3; 4] {
-    [a, a + (b - a) * (2.0 / 3.0), c + (b - c) * (2.0 / 3.0), c]
-}
-
-fn eval(b: &[Vec3; 4], t: f32) -> Vec3 {
-    let s = 1.0 - t;
-    b[0] * (s * s * s) + b[1] * (3.0 * s * s * t) + b[2] * (3.0 * s * t * t) + b[3] * (t * t * t)
-}
-
-/// Whether a Bézier's control polygon is flat within [`FLATNESS`] of its length.
-pub(crate) fn is_flat(b: &[Vec3; 4]) -> bool {
-    let length = b[0].distance(b[1]) + b[1].distance(b[2]) + b[2].distance(b[3]);
-    if length <= f32::MIN_POSITIVE {
-        return true;
-    }
-    let tolerance = FLATNESS * length;
-    let chord = b[3] - b[0];
-    let c2 = chord.length_squared();
-    [b[1], b[2]].iter().all(|&p| {
-        let d = p - b[0];
-        if c2 <= f32::MIN_POSITIVE {
-            return d.length() <= tolerance;
-        }
-        let t = d.dot(chord) / c2;
-        // An inner point beyond the chord's ends folds the curve back on itself.
-        let along = (-FLATNESS..=1.0 + FLATNESS).contains(&t);
-        along && (d - chord * t).length() <= tolerance
     })
-}
-
-/// Appends the parameters (in `(t0, t1]`, mapped from the sub-curve's `(0, 1]`) of the
-/// end points of the flat pieces of `b`.
-fn flatten(b: &[Vec3; 4], t0: f32, t1: f32, depth: u32, out: &mut Vec<f32>) {
-    if depth >= MAX_DEPTH || is_flat(b) {
-        out.push(t1);
-        return;
-    }
-    let (left, right) = split(b);
-    let mid = 0.5 * (t0 + t1);
-    flatten(&left, t0, mid, depth + 1, out);
-    flatten(&right, mid, t1, depth + 1, out);
-}
-
-/// de Casteljau split at t = ½.
-fn split(b: &[Vec3; 4]) -> ([Vec3; 4], [Vec3; 4]) {
-    let ab = (b[0] + b[1]) * 0.5;
-    let bc = (b[1] + b[2]) * 0.5;
-    let cd = (b[2] + b[3]) * 0.5;
-    let abc = (ab + bc) * 0.5;
-    let bcd = (bc + cd) * 0.5;
-    let mid = (abc + bcd) * 0.5;
-    ([b[0], ab, abc, mid], [mid, bcd, cd, b[3]])
+    .map_err(at)
 }
 
 #[cfg(test)]
