@@ -5,7 +5,9 @@
 //! - **Mitsuba** curve text: `x y z radius` per point, a blank line after each strand;
 //! - **HAIR** (Cem Yuksel): flags segments | points | thickness (= 2 · radius), plus
 //!   colours (the strand colour on each of its points) when the file has colours;
-//! - **OBJ** polylines: a strand's `v` lines followed by one `l` over them.
+//! - **OBJ** polylines: a strand's `v` lines followed by one `l` over them;
+//! - **USD** text (`.usda`): one linear `BasisCurves` prim with vertex widths
+//!   (diameters), Y up ([`usda`]).
 //!
 //! Points are the dequantized values; text is written with Rust's shortest
 //! round-trip float formatting, so re-importing gives back exactly those values.
@@ -22,12 +24,15 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
+mod usda;
+
 /// The export formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ExportFormat {
     Mitsuba,
     Hair,
     Obj,
+    Usda,
 }
 
 impl ExportFormat {
@@ -36,11 +41,13 @@ impl ExportFormat {
             "mitsuba" | "txt" => Some(ExportFormat::Mitsuba),
             "hair" | "cyhair" => Some(ExportFormat::Hair),
             "obj" => Some(ExportFormat::Obj),
+            "usda" | "usd" => Some(ExportFormat::Usda),
             _ => None,
         }
     }
 
-    /// The format an output path's extension implies (`.txt`, `.hair`, `.obj`).
+    /// The format an output path's extension implies (`.txt`, `.hair`, `.obj`,
+    /// `.usda` or `.usd`).
     pub fn from_path(path: &Path) -> Option<ExportFormat> {
         path.extension().and_then(|e| e.to_str()).and_then(ExportFormat::from_name)
     }
@@ -108,6 +115,7 @@ pub fn export(file: &SegmentFile, out: &Path, format: ExportFormat) -> Result<Ex
             for_each_chunk(file, |_, c| write_obj(&mut tmp, c, &mut next_vertex))?;
         }
         ExportFormat::Hair => write_hair(file, &mut tmp)?,
+        ExportFormat::Usda => usda::write(file, &mut tmp)?,
     }
     let bytes = tmp.commit()?;
     Ok(ExportReport { strands: file.header().strand_count, points: file.header().point_count, bytes })
