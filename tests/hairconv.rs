@@ -279,3 +279,103 @@ fn a_missing_frame_is_an_error_before_any_output() {
     assert_fails(&hairconv(&["convert", &input, "-o", &output, "--frames", "4-1"]), &["--frames", "reversed"]);
     assert_eq!(names(dir.path()).len(), 3);
 }
+
+#[test]
+fn usd_and_alembic_convert_by_detection_or_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    for (file, format, strands) in [
+        ("usd/arnoldusd_test0189_houdini_hair_linear.usda", "usd", "strands          2484"),
+        ("usd/tinyusdz_curves-blender-2.93.usdc", "usd", "strands          72"),
+        ("alembic/cortex_curves.abc", "alembic", "strands          3"),
+    ] {
+        let input = data(file);
+        let out = dir.path().join("x.hsf");
+        for extra in [&[][..], &["--format", format][..]] {
+            let o = hairconv(&[&["convert", p(&input), "-o", p(&out)][..], extra].concat());
+            let (stdout, stderr) = text(&o);
+            assert!(o.status.success() && stdout.contains(strands), "{file} {extra:?}: {stdout} {stderr}");
+            if format == "usd" {
+                assert!(stdout.contains("file units       1 m per unit"), "{stdout}");
+            }
+        }
+        assert_eq!(SegmentFile::open(&out).unwrap().verify().unwrap().strands, strands[17..].parse::<u64>().unwrap());
+    }
+    // A USD file under another name is still USD (contents first), and a truncated one is an
+    // error naming the file, with no output left behind.
+    let renamed = dir.path().join("hair.bin");
+    std::fs::copy(data("usd/tinyusdz_hair-blender-2.83.usdc"), &renamed).unwrap();
+    assert!(hairconv(&["convert", p(&renamed), "-o", p(&dir.path().join("r.hsf"))]).status.success());
+    let bytes = std::fs::read(data("usd/tinyusdz_hair-blender-2.83.usda")).unwrap();
+    let cut = dir.path().join("cut.usda");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = dir.path().join("cut.hsf");
+    assert_fails(&hairconv(&["convert", p(&cut), "-o", p(&out)]), &["cut.usda", "USD"]);
+    let bytes = std::fs::read(data("alembic/cortex_curves.abc")).unwrap();
+    let cut = dir.path().join("cut.abc");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert_fails(&hairconv(&["convert", p(&cut), "-o", p(&out)]), &["cut.abc", "byte"]);
+    assert!(!out.exists());
+}
+
+#[test]
+fn export_usda_and_convert_it_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let hsf = dir.path().join("s.hsf");
+    assert!(hairconv(&["convert", p(&data("tressfx/sintel_hair_v4.tfx")), "-o", p(&hsf)]).status.success());
+    let usda = dir.path().join("s.usda");
+    let o = hairconv(&["export", p(&hsf), "-o", p(&usda)]);
+    assert!(o.status.success() && text(&o).0.contains("228 strands, 7296 points"), "{}", text(&o).1);
+    let head = std::fs::read_to_string(&usda).unwrap();
+    for want in [
+        "#usda 1.0",
+        "upAxis = \"Y\"",
+        "def BasisCurves \"hair\"",
+        "uniform token type = \"linear\"",
+        "interpolation = \"vertex\"",
+    ] {
+        assert!(head.contains(want), "the usda lacks `{want}`");
+    }
+    let back = dir.path().join("back.hsf");
+    let o = hairconv(&["convert", p(&usda), "-o", p(&back)]);
+    assert!(
+        text(&o).0.contains("strands          228") && text(&o).0.contains("points           7296"),
+        "{}",
+        text(&o).1
+    );
+    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("s.layer")), "--format", "usda"]);
+    assert!(o.status.success());
+}
+
+/// Pixar's USD (`pip install usd-core`) reads the exported usda back: the same curve
+/// and point counts, vertex widths, Y up. Skipped, with the reason printed, where
+/// python3 or its `pxr` module is absent.
+#[test]
+fn pixar_usd_reads_the_exported_usda() {
+    match Command::new("python3").args(["-c", "import pxr"]).output() {
+        Err(e) => {
+            eprintln!("SKIPPED pixar_usd_reads_the_exported_usda: python3 cannot run ({e})");
+            return;
+        }
+        Ok(o) if !o.status.success() => {
+            eprintln!("SKIPPED pixar_usd_reads_the_exported_usda: python3 has no `pxr` (pip install usd-core)");
+            return;
+        }
+        Ok(_) => {}
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let hsf = dir.path().join("h.hsf");
+    assert!(hairconv(&["convert", p(&data("usc/harolongo.data")), "-o", p(&hsf)]).status.success());
+    let usda = dir.path().join("h.usda");
+    assert!(hairconv(&["export", p(&hsf), "-o", p(&usda)]).status.success());
+    let script = "import sys\nfrom pxr import Usd, UsdGeom\n\
+        s = Usd.Stage.Open(sys.argv[1])\n\
+        c = UsdGeom.BasisCurves(s.GetPrimAtPath('/hair'))\n\
+        n = c.GetCurveVertexCountsAttr().Get()\n\
+        print(len(n), sum(n), len(c.GetPointsAttr().Get()), len(c.GetWidthsAttr().Get()),\n\
+              c.GetWidthsInterpolation(), UsdGeom.GetStageUpAxis(s), c.GetTypeAttr().Get(),\n\
+              round(c.GetWidthsAttr().Get()[0], 6), c.GetPointsAttr().Get()[0][1] != 0)\n";
+    let o = Command::new("python3").args(["-c", script, p(&usda)]).output().unwrap();
+    let (stdout, stderr) = text(&o);
+    assert!(o.status.success(), "{stderr}");
+    assert_eq!(stdout.trim(), "7905 166005 166005 166005 vertex Y linear 0.007 True", "{stderr}");
+}

@@ -201,3 +201,213 @@ fn several_inputs_merge_into_one_file() {
     assert_eq!(report.points, report.strands * 16);
     assert_eq!(SegmentFile::open(&out).unwrap().header().strand_count, report.strands);
 }
+
+/// (file, strands, points) of the USD and Alembic files. Linear curves keep their
+/// points (the data README's counts); cubic ones are tessellated as pbrt curves are,
+/// so their point counts are what the tessellation gives (stated here; the strand
+/// counts are the README's).
+const CURVES: &[(&str, HairFormat, u64, u64)] = &[
+    ("usd/arnoldusd_test0189_houdini_hair_linear.usda", HairFormat::Usd, 2484, 22_356),
+    ("usd/derived_arnoldusd_test0189_houdini_hair_linear.usdc", HairFormat::Usd, 2484, 22_356),
+    // Cubic Bézier, 28,357 control points (7 per curve, 2 segments each).
+    ("usd/openusd_BasisCurves3_bezier.usda", HairFormat::Usd, 4051, 115_623),
+    // Cubic B-spline, 9 control points per curve (6 segments each).
+    ("usd/tinyusdz_hair-blender-2.83.usda", HairFormat::Usd, 10, 70),
+    ("usd/tinyusdz_hair-blender-2.83.usdc", HairFormat::Usd, 10, 70),
+    ("usd/tinyusdz_curves-blender-2.93.usdc", HairFormat::Usd, 72, 4_758),
+    // Linear 2 + B-spline 4 (one segment) + periodic B-spline 11 (closed: 11 segments).
+    ("alembic/cortex_curves.abc", HairFormat::Alembic, 3, 320),
+    // Cubic Bézier of 8 and 4 vertices (2 + 1 whole segments); the points are junk.
+    ("alembic/alembic_pybind_curves1.abc", HairFormat::Alembic, 2, 64),
+];
+
+#[test]
+fn usd_and_alembic_files_have_the_readme_strand_counts_and_are_detected() {
+    for &(file, format, strands, points) in CURVES {
+        let path = data(file);
+        assert_eq!(import::detect(&path).unwrap(), format, "{file}");
+        let (got, report) = read_all(&path, format);
+        assert_eq!((report.strands, report.points, report.dropped_strands), (strands, points, 0), "{file}");
+        assert_eq!(got.iter().map(|s| s.points.len() as u64).sum::<u64>(), points);
+        if file.contains("linear") {
+            assert!(got.iter().all(|s| s.points.len() == 9), "{file}: 9 points per curve");
+        }
+    }
+}
+
+#[test]
+fn usd_bounds_and_the_text_and_crate_files_agree() {
+    // The linear hair's box is its `extent` (Houdini wrote it); the Bézier twigs'
+    // box is their `extent` too (the extremes are curve end points).
+    let (usda, _) = read_all(&data(CURVES[0].0), HairFormat::Usd);
+    let (usdc, _) = read_all(&data(CURVES[1].0), HairFormat::Usd);
+    assert_eq!(usda, usdc, "usda and its usdc export read alike, radii included");
+    assert_bounds(&bounds_of(&usda), [-5.0, 0.0, -5.0000005], [5.000001, 0.62500006, 5.000001], 1e-6);
+    let (twigs, _) = read_all(&data(CURVES[2].0), HairFormat::Usd);
+    assert_bounds(&bounds_of(&twigs), [-757.876, -620.348, 179.269], [670.704, 681.716, 1811.84], 1e-3);
+    let (a, _) = read_all(&data(CURVES[3].0), HairFormat::Usd);
+    let (b, _) = read_all(&data(CURVES[4].0), HairFormat::Usd);
+    assert_eq!(a, b, "Blender 2.83: usda and usdc");
+    for (file, min, max) in [
+        (CURVES[3].0, [-0.841, 0.442, -0.782], [0.969, 3.418, 0.871]),
+        (CURVES[5].0, [-0.923, -1.461, -1.196], [1.345, 1.700, 0.995]),
+        ("alembic/cortex_curves.abc", [-3.79, 0.0, -1.0], [2.0, 0.0, 1.0]),
+    ] {
+        assert_bounds(&bounds_of(&read_all(&data(file), import::detect(&data(file)).unwrap()).0), min, max, 2e-3);
+    }
+}
+
+#[test]
+fn usd_widths_are_diameters_and_a_file_without_widths_has_no_radii() {
+    let (s, _) = read_all(&data(CURVES[0].0), HairFormat::Usd);
+    // The first curve's widths in the file: 0.07, 0.07, 0.07, 0.06986867, …, 0.014.
+    let r = s[0].radii.as_ref().unwrap();
+    assert_eq!((r[0], r[3], r[8]), (0.035, 0.06986867 / 2.0, 0.007));
+    let (twigs, _) = read_all(&data(CURVES[2].0), HairFormat::Usd);
+    assert!(twigs.iter().all(|s| s.radii.as_ref().is_some_and(|r| r.iter().all(|&r| r > 0.0))));
+    let (blender, _) = read_all(&data(CURVES[3].0), HairFormat::Usd);
+    assert!(blender.iter().all(|s| s.radii.is_none()), "no widths: the converter's --radius applies");
+    // Alembic: `width` per vertex, 0.2 … 1.6 on the first curve, 0.25 … 1.0 on the second.
+    let (abc, _) = read_all(&data("alembic/alembic_pybind_curves1.abc"), HairFormat::Alembic);
+    let (r0, r1) = (abc[0].radii.as_ref().unwrap(), abc[1].radii.as_ref().unwrap());
+    assert_eq!((r0[0], r1[0], r1[r1.len() - 1]), (0.1, 0.125, 0.5));
+    assert!((r0[r0.len() - 1] - 0.7).abs() < 1e-6, "the 8th vertex completes no Bézier segment");
+}
+
+/// Imports `text` as the USD file `name` (in memory).
+fn usd_text(name: &str, text: &str) -> Result<Vec<Strand>, String> {
+    let mut got = Vec::new();
+    import::import_bytes(std::path::Path::new(name), text.as_bytes(), HairFormat::Usd, &mut |s: &Strand| {
+        got.push(s.clone());
+        Ok(())
+    })
+    .map_err(|e| e.to_string())?;
+    Ok(got)
+}
+
+#[test]
+fn z_up_files_come_out_y_up() {
+    let text = std::fs::read_to_string(data(CURVES[3].0)).unwrap();
+    assert!(text.contains("upAxis = \"Z\""));
+    let z_up = usd_text("z.usda", &text).unwrap();
+    let y_up = usd_text("y.usda", &text.replace("upAxis = \"Z\"", "upAxis = \"Y\"")).unwrap();
+    for (a, b) in z_up.iter().zip(&y_up) {
+        for (p, q) in a.points.iter().zip(&b.points) {
+            assert_eq!(*p, Vec3::new(q.x, q.z, -q.y));
+        }
+    }
+    // Blender's hair grows along +Z from the plane z = 0: after the turn, along +Y.
+    assert!(z_up.iter().all(|s| s.points[0].y.abs() < 0.5 && s.points.last().unwrap().y > s.points[0].y + 1.0));
+    let e = usd_text("x.usda", &text.replace("upAxis = \"Z\"", "upAxis = \"X\"")).unwrap_err();
+    assert!(e.contains("x.usda") && e.contains("upAxis"), "{e}");
+}
+
+const SAMPLED: &str = r#"#usda 1.0
+(
+    metersPerUnit = 0.01
+)
+def Xform "groom"
+{
+    double3 xformOp:translate = (10, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+    def BasisCurves "hair"
+    {
+        uniform token type = "cubic"
+        uniform token basis = "catmullRom"
+        uniform token wrap = "WRAP"
+        int[] curveVertexCounts = [4]
+        point3f[] points.timeSamples = {
+            3: [(0, 0, 3), (1, 0, 3), (1, 1, 3), (0, 1, 3)],
+            1: [(0, 0, 1), (1, 0, 1), (1, 1, 1), (0, 1, 1)],
+        }
+        float[] widths = [0.5] (interpolation = "constant")
+    }
+}
+"#;
+
+#[test]
+fn usd_time_samples_transforms_catmull_rom_and_wrap() {
+    let open = usd_text("s.usda", &SAMPLED.replace("WRAP", "nonperiodic")).unwrap();
+    assert_eq!(open.len(), 1);
+    let p = &open[0].points;
+    // Catmull-Rom runs through its inner points: (1,0) to (1,1), at the earliest sample (z = 1),
+    // moved by the parent's translate.
+    assert_eq!((p[0], p[p.len() - 1]), (Vec3::new(11.0, 0.0, 1.0), Vec3::new(11.0, 1.0, 1.0)));
+    assert!(open[0].radii.as_ref().unwrap().iter().all(|&r| r == 0.25));
+    let closed = usd_text("s.usda", &SAMPLED.replace("WRAP", "periodic")).unwrap();
+    let c = &closed[0].points;
+    assert!(c.len() > p.len() && c[0] == c[c.len() - 1], "periodic: four segments, closed");
+    let pinned = usd_text("s.usda", &SAMPLED.replace("WRAP", "pinned")).unwrap();
+    let q = &pinned[0].points;
+    assert_eq!((q[0], q[q.len() - 1]), (Vec3::new(10.0, 0.0, 1.0), Vec3::new(10.0, 1.0, 1.0)), "pinned: end to end");
+    let e = usd_text("s.usda", SAMPLED).unwrap_err();
+    assert!(e.contains("s.usda") && e.contains("WRAP"), "an unknown wrap is an error: {e}");
+    let good = SAMPLED.replace("WRAP", "nonperiodic");
+    let r = import::import_bytes(
+        std::path::Path::new("s.usda"),
+        good.as_bytes(),
+        HairFormat::Usd,
+        &mut |_: &Strand| Ok(()),
+    );
+    assert_eq!(r.unwrap().meters_per_unit, Some(0.01));
+}
+
+#[test]
+fn a_usdz_package_reads_like_its_layer() {
+    let dir = tempfile::tempdir().unwrap();
+    for layer in [CURVES[1].0, CURVES[3].0] {
+        let bytes = std::fs::read(data(layer)).unwrap();
+        let name = std::path::Path::new(layer).file_name().unwrap().to_str().unwrap();
+        let mut zip = openusd::usdz::ArchiveWriter::new(std::io::Cursor::new(Vec::new()));
+        zip.add_layer(name, &bytes).unwrap();
+        let usdz = dir.path().join("hair.usdz");
+        std::fs::write(&usdz, zip.finish().unwrap().into_inner()).unwrap();
+        assert_eq!(import::detect(&usdz).unwrap(), HairFormat::Usd);
+        assert_eq!(read_all(&usdz, HairFormat::Usd).0, read_all(&data(layer), HairFormat::Usd).0, "{layer}");
+    }
+}
+
+#[test]
+fn bad_usd_curves_are_errors_naming_the_file_and_the_prim() {
+    let good = SAMPLED.replace("WRAP", "nonperiodic");
+    for (from, to, want) in [
+        ("[4]", "[5]", "add up to at least 5"),
+        ("[4]", "[-4]", "negative"),
+        ("[0.5] (interpolation = \"constant\")", "[0.5, 1]", "needs 4"),
+        ("[0.5]", "[-0.5]", "not a finite width"),
+        ("\"catmullRom\"", "\"hermite\"", "unsupported"),
+        ("\"cubic\"", "\"quadratic\"", "quadratic"),
+        ("int[] curveVertexCounts", "float[] curveVertexCounts", "not int[]"),
+    ] {
+        let e = usd_text("b.usda", &good.replace(from, to)).unwrap_err();
+        assert!(e.contains("b.usda") && e.contains("/groom/hair") && e.contains(want), "{to}: {e}");
+    }
+    let e = usd_text("b.usda", &good.replace("def Xform", "def Xform Xform")).unwrap_err();
+    assert!(e.contains("b.usda: line 5: USD") && e.contains("Xform"), "{e}");
+    let e = usd_text("b.usda", "not usd at all").unwrap_err();
+    assert!(e.contains("b.usda") && e.contains("not a USD file"), "{e}");
+}
+
+#[test]
+fn exported_usda_imports_back_with_the_same_counts_points_and_radii() {
+    let dir = tempfile::tempdir().unwrap();
+    for (file, format) in [("tressfx/sintel_hair_v4.tfx", HairFormat::TressFx4), (CURVES[0].0, HairFormat::Usd)] {
+        let path = data(file);
+        let (original, _) = read_all(&path, format);
+        let hsf_path = dir.path().join("t.hsf");
+        convert_to(&[&path], &hsf_path, Some("zstd"));
+        let hsf = SegmentFile::open(&hsf_path).unwrap();
+        let (decoded, bound) = decode_all(&hsf);
+        let out = dir.path().join("out.usda");
+        let report = export::export(&hsf, &out, ExportFormat::Usda).unwrap();
+        assert_eq!((report.strands, report.points), (hsf.header().strand_count, hsf.header().point_count));
+        assert_eq!(import::detect(&out).unwrap(), HairFormat::Usd);
+        let (back, r) = read_all(&out, HairFormat::Usd);
+        assert_eq!(
+            (r.strands, r.points),
+            (original.len() as u64, original.iter().map(|s| s.points.len() as u64).sum())
+        );
+        assert_eq!(back, decoded, "{file}: exactly the decoded points and radii (widths = 2 · radius)");
+        match_strands(&original, &back, bound);
+    }
+}

@@ -183,6 +183,20 @@ fn mitsuba_mutations() {
 }
 
 #[test]
+fn usd_mutations() {
+    // Blender's hair as text and as a crate file: 10 cubic B-spline curves each.
+    for file in ["usd/tinyusdz_hair-blender-2.83.usda", "usd/tinyusdz_hair-blender-2.83.usdc"] {
+        mutate(HairFormat::Usd, &std::fs::read(data(file)).unwrap(), 10);
+    }
+}
+
+#[test]
+fn alembic_mutations() {
+    mutate(HairFormat::Alembic, &std::fs::read(data("alembic/cortex_curves.abc")).unwrap(), 3);
+    mutate(HairFormat::Alembic, &std::fs::read(data("alembic/alembic_pybind_curves1.abc")).unwrap(), 2);
+}
+
+#[test]
 fn a_file_without_newlines_is_an_error_not_an_allocation() {
     let long = vec![b'1'; hairblend::import::MAX_LINE * 2];
     for format in [HairFormat::Mitsuba, HairFormat::Obj, HairFormat::TressFxAscii, HairFormat::Pbrt] {

@@ -117,6 +117,10 @@ mod tests {
             sources("# hairbench-source: a cyhair b\n", Path::new(".")).unwrap()[0].format,
             Some(HairFormat::CyHair)
         );
+        let src =
+            sources("# hairbench-source: h.usdc usd h.hsf\n# hairbench-source: c.abc alembic c.hsf\n", Path::new("."));
+        let formats: Vec<_> = src.unwrap().iter().map(|s| s.format).collect();
+        assert_eq!(formats, [Some(HairFormat::Usd), Some(HairFormat::Alembic)]);
         for (line, want) in [
             ("# hairbench-source: a.data fbx a.hsf", "fbx"),
             ("# hairbench-source: a.data usc", "expected `FROM"),
@@ -126,6 +130,23 @@ mod tests {
             let e = sources(&format!("\n{line}\n"), Path::new(".")).unwrap_err();
             assert!(e.contains("line 2") && e.contains(want), "{e}");
         }
+    }
+
+    #[test]
+    fn usd_and_alembic_sources_convert() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+        let scene = dir.path().join("s.toml");
+        let text = format!(
+            "# hairbench-source: {} auto u.hsf radius=0.01\n# hairbench-source: {} alembic a.hsf\n",
+            data.join("usd/tinyusdz_hair-blender-2.83.usdc").display(),
+            data.join("alembic/cortex_curves.abc").display()
+        );
+        std::fs::write(&scene, text).unwrap();
+        assert_eq!(prepare(&scene).unwrap().len(), 2);
+        let strands =
+            |name: &str| crate::format::SegmentFile::open(&dir.path().join(name)).unwrap().header().strand_count;
+        assert_eq!((strands("u.hsf"), strands("a.hsf")), (10, 3));
     }
 
     #[test]
