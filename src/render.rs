@@ -93,10 +93,10 @@ pub enum RenderError {
     #[error("interrupted")]
     Interrupted,
     #[error(
-        "light `{light}` ([[light]] {index}): shadow resolution {resolution} needs {} MiB of shadow buffers, over the {} MiB allowed (the memory budget plus {} MiB for shadow buffers); lower `shadow.resolution` or raise --mem-budget",
+        "scene line {line}: light `{light}` ([[light]] {index}): shadow resolution {resolution} needs {} MiB of shadow buffers, over the {} MiB allowed (the memory budget plus {} MiB for shadow buffers); lower `shadow.resolution` or raise --mem-budget",
         bytes >> 20, limit >> 20, SHADOW_ALLOWANCE >> 20
     )]
-    ShadowMemory { light: String, index: usize, resolution: u32, bytes: u64, limit: u64 },
+    ShadowMemory { light: String, line: usize, index: usize, resolution: u32, bytes: u64, limit: u64 },
 }
 
 /// What shadow buffers may take beyond the memory budget (which covers what grows
@@ -112,8 +112,8 @@ fn check_shadow_memory(scene: &Scene, mem_budget: u64) -> Result<(), RenderError
     for (i, light) in scene.lights.iter().enumerate() {
         total = total.saturating_add(crate::shadow::bytes_needed(light));
         if total > limit {
-            let (light, resolution) = (light.name.clone(), light.shadow.resolution);
-            return Err(RenderError::ShadowMemory { light, index: i + 1, resolution, bytes: total, limit });
+            let (name, line, resolution) = (light.name.clone(), light.line, light.shadow.resolution);
+            return Err(RenderError::ShadowMemory { light: name, line, index: i + 1, resolution, bytes: total, limit });
         }
     }
     Ok(())

@@ -370,7 +370,8 @@ fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
     );
     let err = hairblend::render::render(&scene(dir.path(), &text), &Default::default()).err().expect("refused");
     let msg = err.to_string();
-    assert!(msg.contains("light `huge` ([[light]] 1): shadow resolution 16384 needs"), "{msg}");
+    // The [[light]] table is on line 8 (the camera takes seven).
+    assert!(msg.contains("scene line 8: light `huge` ([[light]] 1): shadow resolution 16384 needs"), "{msg}");
     // 16384² texels × (12 + 4 layers × 32) bytes.
     assert!(msg.contains(&format!("{} MiB", (16384u64 * 16384 * 140) >> 20)), "{msg}");
 }

@@ -402,7 +402,8 @@ impl Ctx<'_> {
         if !(shadow.layer_depth.is_finite() && shadow.layer_depth >= 0.0) {
             return Err(bad("shadow.layer_depth", "must be finite and non-negative (0: automatic)"));
         }
-        Ok(Light { name: t.name.clone().unwrap_or_else(|| format!("light{i}")), kind, intensity, shadow })
+        let name = t.name.clone().unwrap_or_else(|| format!("light{i}"));
+        Ok(Light { name, kind, intensity, shadow, line: self.line(l.span()) })
     }
 
     fn material(

@@ -52,6 +52,9 @@ pub struct Light {
     /// angle for point and spot lights.
     pub intensity: Vec3,
     pub shadow: ShadowSettings,
+    /// The line of its `[[light]]` table in the scene file (0: not from a file), for
+    /// errors found after loading.
+    pub line: usize,
 }
 
 #[derive(Clone, Debug, PartialEq)]
