@@ -75,8 +75,7 @@ const MAX_ALPHA: f32 = 0.999;
 /// The opacity layers of one shadow view.
 pub struct OpacityMap {
     pub layers: u32,
-    /// Depth of one layer, in the view's depth units (render space), and its reciprocal.
-    pub layer_depth: f32,
+    /// The reciprocal of the depth of one layer (view depth units, render space).
     pub inv_layer_depth: f32,
     /// Per texel, `layers` values, together so that a lookup reads one cache line.
     pub cells: Vec<Layer>,
@@ -89,7 +88,7 @@ pub struct Layer {
     /// (non-decreasing over a texel's layers).
     pub optical_depth: f32,
     /// Where the layer's own optical depth rises: from `rise[0]` to `rise[1]`, in
-    /// units of `layer_depth / STEPS_PER_LAYER` from the layer's start ([`rise`]).
+    /// units of a layer's depth `/ STEPS_PER_LAYER` from the layer's start ([`rise`]).
     pub rise: [u16; 2],
 }
 
@@ -163,7 +162,7 @@ pub fn build(
             });
         }
     }
-    Ok(OpacityMap { layers, layer_depth: d, inv_layer_depth: 1.0 / d, cells: out })
+    Ok(OpacityMap { layers, inv_layer_depth: 1.0 / d, cells: out })
 }
 
 /// Where a layer's optical depth rises, from the first two moments of its deposits'
@@ -309,6 +308,21 @@ fn optical_depth_units(alpha: f32) -> u32 {
     (tau * UNIT as f32 + 0.5) as u32
 }
 
+/// The four texels around a point at fraction `t` past a texel centre, as offsets
+/// and bilinear weights.
+#[inline]
+fn corners(t: Vec2) -> [(usize, usize, f32); 4] {
+    let (u, v) = (1.0 - t.x, 1.0 - t.y);
+    [(0, 0, u * v), (1, 0, t.x * v), (0, 1, u * t.y), (1, 1, t.x * t.y)]
+}
+
+/// The lowest and highest offsets of a filter pattern: the footprint
+/// [`OpacityMap::visibility`] gathers, computed once per light.
+pub fn pattern_bounds(pattern: &[Vec2]) -> [Vec2; 2] {
+    let (lo, hi) = pattern.iter().fold((Vec2::MAX, Vec2::MIN), |(lo, hi), o| (lo.min(*o), hi.max(*o)));
+    [lo, hi]
+}
+
 /// The side of the square of texels [`OpacityMap::visibility`] gathers a filter's
 /// weights into; footprints wider than it take one lookup per sample.
 const GATHER: usize = 8;
@@ -345,66 +359,60 @@ impl OpacityMap {
 
     /// The light reaching a point at screen position `s` and (biased) depth `depth` of
     /// `map`'s view: the transmittance, bilinearly filtered between texel centres,
-    /// averaged over the filter `pattern` (offsets in texels). Outside the view
-    /// nothing casts. The samples' bilinear weights are gathered per texel first, so
-    /// that each texel of the footprint is evaluated once (a 16-sample footprint of
-    /// radius 1.5 touches 25 texels, against 64 lookups one sample at a time).
-    pub fn visibility(&self, map: &ShadowMap, s: Vec3, depth: f32, pattern: &[Vec2]) -> f32 {
+    /// averaged over the filter `pattern` (offsets in texels, within `bounds`, see
+    /// [`pattern_bounds`]). Outside the view nothing casts. The samples' bilinear
+    /// weights are gathered per texel first, so that each texel of the footprint is
+    /// evaluated once (a 16-sample footprint of radius 1.5 touches 25 texels, against
+    /// 64 lookups one sample at a time).
+    pub fn visibility(&self, map: &ShadowMap, s: Vec3, depth: f32, pattern: &[Vec2], bounds: [Vec2; 2]) -> f32 {
         if !(s.x.is_finite() && s.y.is_finite()) {
             return 1.0;
         }
         // Texel centres sit at +0.5; the gathered square starts at the texel left of
         // and above the footprint's lowest sample.
-        let (min, max) = pattern.iter().fold((Vec2::MAX, Vec2::MIN), |(lo, hi), o| (lo.min(*o), hi.max(*o)));
-        let origin = (Vec2::new(s.x, s.y) + min - 0.5).floor();
-        let span = (Vec2::new(s.x, s.y) + max - 0.5).floor() - origin + 2.0;
+        let centre = Vec2::new(s.x, s.y);
+        let origin = (centre + bounds[0] - 0.5).floor();
+        let span = (centre + bounds[1] - 0.5).floor() - origin + 2.0;
         if span.max_element() > GATHER as f32 {
-            let lit: f32 = pattern.iter().map(|o| self.bilinear(map, s.x + o.x, s.y + o.y, depth)).sum();
+            let lit: f32 = pattern.iter().map(|o| self.bilinear(map, centre + *o, depth)).sum();
             return lit / pattern.len() as f32;
         }
         let mut weights = [[0.0f32; GATHER]; GATHER];
         for o in pattern {
-            let f = Vec2::new(s.x + o.x, s.y + o.y) - 0.5 - origin;
-            let (i, t) = (f.floor(), f - f.floor());
+            let f = centre + *o - 0.5 - origin;
             // In range by construction; the clamp only guards against rounding.
-            let (x, y) = ((i.x as usize).min(GATHER - 2), (i.y as usize).min(GATHER - 2));
-            weights[y][x] += (1.0 - t.x) * (1.0 - t.y);
-            weights[y][x + 1] += t.x * (1.0 - t.y);
-            weights[y + 1][x] += (1.0 - t.x) * t.y;
-            weights[y + 1][x + 1] += t.x * t.y;
+            let (x, y) = ((f.x.floor() as usize).min(GATHER - 2), (f.y.floor() as usize).min(GATHER - 2));
+            for (dx, dy, weight) in corners(f - f.floor()) {
+                weights[y + dy][x + dx] += weight;
+            }
         }
-        let (w, h) = (map.view.width as i64, map.view.height as i64);
         let (x0, y0) = (origin.x as i64, origin.y as i64);
         let mut lit = 0.0f32;
         for (dy, row) in weights.iter().enumerate().take(span.y as usize) {
             for (dx, &weight) in row.iter().enumerate().take(span.x as usize) {
-                if weight == 0.0 {
-                    continue;
+                if weight != 0.0 {
+                    lit += weight * self.texel(map, x0 + dx as i64, y0 + dy as i64, depth);
                 }
-                let (x, y) = (x0 + dx as i64, y0 + dy as i64);
-                let inside = x >= 0 && y >= 0 && x < w && y < h;
-                lit += weight * if inside { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 };
             }
         }
         lit / pattern.len() as f32
     }
 
-    /// The transmittance at `(fx, fy)` (texel units), bilinear between texel centres.
-    fn bilinear(&self, map: &ShadowMap, fx: f32, fy: f32, depth: f32) -> f32 {
+    /// The transmittance at `f` (texel units), bilinear between texel centres.
+    fn bilinear(&self, map: &ShadowMap, f: Vec2, depth: f32) -> f32 {
+        let f = f - 0.5;
+        let (x0, y0) = (f.x.floor() as i64, f.y.floor() as i64);
+        corners(f - f.floor())
+            .iter()
+            .map(|&(dx, dy, weight)| weight * self.texel(map, x0 + dx as i64, y0 + dy as i64, depth))
+            .sum()
+    }
+
+    /// The transmittance of texel `(x, y)`; 1 outside the view.
+    #[inline]
+    fn texel(&self, map: &ShadowMap, x: i64, y: i64, depth: f32) -> f32 {
         let (w, h) = (map.view.width as i64, map.view.height as i64);
-        let (fx, fy) = (fx - 0.5, fy - 0.5);
-        let (x0, y0) = (fx.floor(), fy.floor());
-        let (tx, ty) = (fx - x0, fy - y0);
-        let (x0, y0) = (x0 as i64, y0 as i64);
-        let mut sample = 0.0;
-        for (dx, dy, weight) in
-            [(0, 0, (1.0 - tx) * (1.0 - ty)), (1, 0, tx * (1.0 - ty)), (0, 1, (1.0 - tx) * ty), (1, 1, tx * ty)]
-        {
-            let (x, y) = (x0 + dx, y0 + dy);
-            let inside = x >= 0 && y >= 0 && x < w && y < h;
-            sample += weight * if inside { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 };
-        }
-        sample
+        if x >= 0 && y >= 0 && x < w && y < h { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 }
     }
 
     pub fn bytes(&self) -> u64 {
@@ -456,7 +464,6 @@ mod tests {
         let map = ShadowMap { view, composite: hair_depth.clone(), scene_depth, hair_depth };
         let opacity = OpacityMap {
             layers: 2,
-            layer_depth: 1.0,
             inv_layer_depth: 1.0,
             cells: (0..n)
                 .flat_map(|i| [0.1 * (i % 7) as f32, 0.3 * (i % 5) as f32])
@@ -467,8 +474,8 @@ mod tests {
         for (x, y, z) in [(5.3, 4.7, 2.5), (0.2, 0.1, 1.5), (11.9, 8.8, 6.0), (9.5, 4.5, 4.0)] {
             let s = Vec3::new(x, y, 0.0);
             let one_by_one: f32 =
-                pattern.iter().map(|o| opacity.bilinear(&map, x + o.x, y + o.y, z)).sum::<f32>() / 16.0;
-            let gathered = opacity.visibility(&map, s, z, &pattern);
+                pattern.iter().map(|o| opacity.bilinear(&map, Vec2::new(x, y) + *o, z)).sum::<f32>() / 16.0;
+            let gathered = opacity.visibility(&map, s, z, &pattern, pattern_bounds(&pattern));
             assert!((gathered - one_by_one).abs() < 1e-5, "({x}, {y}, {z}): {gathered} vs {one_by_one}");
         }
     }
@@ -478,7 +485,6 @@ mod tests {
         // Layer 0 rises evenly, layer 1 over its middle half, the last over two layers.
         let m = OpacityMap {
             layers: 3,
-            layer_depth: 1.0,
             inv_layer_depth: 1.0,
             cells: [(0.5, [0, 64]), (1.5, [16, 48]), (2.0, [0, 128])]
                 .map(|(optical_depth, rise)| Layer { optical_depth, rise })

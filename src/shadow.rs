@@ -49,8 +49,9 @@ pub struct ShadowMap {
 pub struct LightShadow {
     pub maps: Vec<ShadowMap>,
     pub bias: DepthBias,
-    /// Percentage-closer sample offsets in texels.
+    /// Percentage-closer sample offsets in texels, and their bounds.
     pub pattern: Vec<Vec2>,
+    pub pattern_bounds: [Vec2; 2],
     /// Deep opacity maps, one per map, when the light's technique asks for them.
     pub opacity: Vec<crate::opacity::OpacityMap>,
 }
@@ -153,7 +154,9 @@ pub fn build(
             }
             maps.push(map);
         }
-        out.push(Some(LightShadow { maps, bias, pattern: vogel_disc(s.samples, s.filter_radius), opacity }));
+        let pattern = vogel_disc(s.samples, s.filter_radius);
+        let pattern_bounds = crate::opacity::pattern_bounds(&pattern);
+        out.push(Some(LightShadow { maps, bias, pattern, pattern_bounds, opacity }));
     }
     Ok(out)
 }
@@ -220,7 +223,7 @@ impl LightShadow {
         let s = view.to_screen(q);
         let depth = q.z - self.bias.at(view, q.z) - own;
         if let Some(opacity) = self.opacity.get(index) {
-            return opacity.visibility(map, s, depth, &self.pattern);
+            return opacity.visibility(map, s, depth, &self.pattern, self.pattern_bounds);
         }
         let (w, h) = (view.width as i64, view.height as i64);
         let mut lit = 0u32;
@@ -620,7 +623,7 @@ fn draw_hair_crossings(seg: &ScreenSegment, sa: Vec2, sb: Vec2, span: f32, w: us
         let t = (i as f32 + 0.5) / steps as f32;
         let p = sa.lerp(sb, t);
         let y = p.y - y0 as f32;
-        if p.x >= 0.0 && y >= 0.0 && p.x < wf && y < hf && p.y >= 0.0 {
+        if p.x >= 0.0 && y >= 0.0 && p.x < wf && y < hf {
             let z = seg[2] + (seg[5] - seg[2]) * t;
             let texel = &mut rows[y as usize * w + p.x as usize];
             *texel = texel.min(z.max(0.0));

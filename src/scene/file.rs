@@ -370,14 +370,15 @@ impl Ctx<'_> {
         }
         let d = ShadowSettings::default();
         let s = &t.shadow;
+        let technique = s.technique.unwrap_or(d.technique);
         let shadow = ShadowSettings {
             enabled: s.enabled.unwrap_or(d.enabled),
             resolution: s.resolution.unwrap_or(d.resolution),
             bias_texels: s.bias_texels.unwrap_or(d.bias_texels),
             bias: s.bias.or(d.bias),
             filter_radius: s.filter_radius.unwrap_or(d.filter_radius),
-            samples: s.samples.unwrap_or(ShadowSettings::default_samples(s.technique.unwrap_or(d.technique))),
-            technique: s.technique.unwrap_or(d.technique),
+            samples: s.samples.unwrap_or(ShadowSettings::default_samples(technique)),
+            technique,
             layers: s.layers.unwrap_or(d.layers),
             layer_depth: s.layer_depth.unwrap_or(d.layer_depth),
         };
