@@ -8,6 +8,7 @@ use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
 use hairblend::scene::{AnimatedScene, Scene};
 use hairblend::sequence::{Progress, SequenceJob};
+use hairblend::write::{ExrCompression, ExrEncoding};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -34,6 +35,9 @@ pub struct RenderArgs {
     /// Write colour and alpha as half floats (depth stays float).
     #[arg(long)]
     pub half: bool,
+    /// EXR compression: none, rle, zips, zip or piz (all lossless).
+    #[arg(long, default_value = "zip")]
+    pub exr_compression: ExrCompression,
     /// Tile side in pixels.
     #[arg(long, default_value_t = 32)]
     pub tile_size: u32,
@@ -122,10 +126,15 @@ pub struct RenderJob {
     pub output: PathBuf,
     pub png: Option<PathBuf>,
     pub stats: Option<PathBuf>,
-    pub half: bool,
+    /// How the EXR is stored.
+    pub exr: ExrEncoding,
 }
 
 impl RenderArgs {
+    fn exr_encoding(&self) -> ExrEncoding {
+        ExrEncoding { half: self.half, compression: self.exr_compression }
+    }
+
     /// A sequence when asked for frames, resume, a log, or when the scene is animated.
     pub fn is_sequence(&self, scene: &AnimatedScene) -> bool {
         self.frames.is_some() || self.resume || self.keep_going || self.log.is_some() || scene.is_animated()
@@ -215,6 +224,7 @@ impl RenderArgs {
         });
         let settings =
             RenderSettings { plate: self.plate.clone(), shadow_maps: self.shadow_maps.clone(), ..self.settings() };
+        let exr = self.exr_encoding();
         Ok(RenderJob {
             scene,
             settings,
@@ -222,7 +232,7 @@ impl RenderArgs {
             output: self.output,
             png: self.png,
             stats: self.stats,
-            half: self.half,
+            exr,
         })
     }
 
@@ -250,7 +260,7 @@ impl RenderArgs {
             settings: self.settings(),
             width: self.width,
             height: self.height,
-            half: self.half,
+            exr: self.exr_encoding(),
             resume: self.resume,
             keep_going: self.keep_going,
             reuse: !self.no_reuse,

@@ -11,7 +11,7 @@
 //! ```no_run
 //! let scene = hairblend::scene::file::default_scene()?;
 //! let (frame, stats) = hairblend::render::render(&scene, &Default::default())?;
-//! hairblend::output::write_exr(&frame, "out.exr".as_ref(), false, &[])?;
+//! hairblend::output::write_exr(&frame, "out.exr".as_ref(), Default::default(), &[])?;
 //! println!("{} fragments in {:.2} s", stats.fragments, stats.seconds.total);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -40,7 +40,6 @@ pub mod memory;
 pub mod mesh;
 pub mod metrics;
 pub mod mmap;
-pub mod opacity;
 pub mod output;
 pub mod plate;
 pub mod project;

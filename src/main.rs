@@ -69,7 +69,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
         let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
-        hairblend::output::write_exr(&frame, &job.output, job.half, &[]).map_err(|e| e.to_string())?;
+        hairblend::output::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
         if let Some(png) = &job.png {
             hairblend::output::write_png(&frame, png).map_err(|e| e.to_string())?;
         }
@@ -82,7 +82,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
         return Ok(Summary { width: stats.width, height: stats.height, drawn, seconds: stats.seconds.total });
     }
     // The fast path streams rows into the files as they are blended.
-    let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.half, &[]))];
+    let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.exr, &[]))];
     if let Some(png) = &job.png {
         sinks.push(Box::new(PngStream::create(png)));
     }

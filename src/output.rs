@@ -55,9 +55,14 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
 pub type ExtraAttributes<'a> = &'a [(&'a str, String)];
 
 /// Writes `frame` to `path` as OpenEXR, through a temporary name.
-pub fn write_exr(frame: &Frame, path: &Path, half: bool, extra: ExtraAttributes<'_>) -> Result<(), ImageError> {
+pub fn write_exr(
+    frame: &Frame,
+    path: &Path,
+    encoding: crate::write::ExrEncoding,
+    extra: ExtraAttributes<'_>,
+) -> Result<(), ImageError> {
     let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let mut sink = crate::write::ExrStream::create(path, half, &extra);
+    let mut sink = crate::write::ExrStream::create(path, encoding, &extra);
     write_frame(frame, &mut sink)
 }
 

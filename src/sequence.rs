@@ -64,7 +64,8 @@ pub struct SequenceJob {
     pub settings: RenderSettings,
     pub width: Option<u32>,
     pub height: Option<u32>,
-    pub half: bool,
+    /// How the frames' EXRs are stored.
+    pub exr: crate::write::ExrEncoding,
     pub resume: bool,
     pub keep_going: bool,
     /// Reuse shadow buffers across frames (off: rebuild the same buffers every frame).
@@ -292,7 +293,7 @@ fn render_frame(
     settings.plate = job.plate.as_ref().map(|p| p.path(frame));
     settings.shadow_maps = job.shadow_maps.as_ref().map(|p| p.path(frame));
     let plate = settings.plate.clone().or_else(|| scene.plate.clone());
-    let options = FrameOptions { compositing: settings.compositing, half: job.half };
+    let options = FrameOptions { compositing: settings.compositing, half: job.exr.half };
     let fingerprint = fingerprints
         .frame(&scene, plate.as_deref(), &options)
         .map_err(|e| format!("{}: {e}", plate.as_deref().unwrap_or(Path::new("?")).display()))?;
@@ -313,7 +314,7 @@ fn render_frame(
     if let Some(png) = &png {
         crate::output::write_png(&image, png).map_err(|e| e.to_string())?;
     }
-    crate::output::write_exr(&image, &exr, job.half, &[(fingerprint::ATTRIBUTE, fingerprint.clone())])
+    crate::output::write_exr(&image, &exr, job.exr, &[(fingerprint::ATTRIBUTE, fingerprint.clone())])
         .map_err(|e| e.to_string())?;
     stats.seconds.write = w.elapsed().as_secs_f64();
     Ok(Outcome::Rendered { stats: Box::new(stats), seconds: t.elapsed().as_secs_f64(), fingerprint })

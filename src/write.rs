@@ -2,7 +2,7 @@
 //!
 //! Input: [`TileRow`]s — full-width bands of blended pixels — strictly top to
 //! bottom. Output: an OpenEXR written block by block as the bands arrive (scanline
-//! blocks of 16 lines, ZIP), an sRGB PNG preview written row by row, or a [`Frame`]
+//! blocks, ZIP unless [`ExrCompression`] says otherwise), an sRGB PNG preview written row by row, or a [`Frame`]
 //! in memory. A file streamer holds at most one block of lines beyond the band in
 //! hand, so a 16K × 16K frame never has to be in memory whole. Files go to a
 //! temporary name and are renamed by [`FrameSink::finish`]; a sink dropped without
@@ -173,24 +173,80 @@ pub struct ExrStream {
     rows: Option<crossbeam::channel::Sender<TileRow>>,
     thread: Option<std::thread::JoinHandle<Result<(), ImageError>>>,
     file: PendingFile,
-    half: bool,
+    encoding: ExrEncoding,
     extra: Vec<(String, String)>,
+}
+
+/// How an OpenEXR stores its pixels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ExrEncoding {
+    /// Colour and alpha as half floats (depth stays float).
+    pub half: bool,
+    pub compression: ExrCompression,
+}
+
+/// The lossless OpenEXR compressions (`--exr-compression`). Measured on
+/// `bench/scenes/paper_full_default.toml` (1000², float, `hairbench throughput
+/// --exr-compression C`, `docs/accuracy.md`): ZIP is the default. The lossy
+/// methods (PXR24, B44, DWA) are left out: depth and hair alpha are data a
+/// compositor needs exact, and the exr crate does not write PXR24.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ExrCompression {
+    None,
+    /// Run lengths: fast, small gains on float data.
+    Rle,
+    /// Deflate per scanline.
+    Zips,
+    /// Deflate per 16 scanlines.
+    #[default]
+    Zip,
+    /// Wavelet and Huffman per 32 scanlines: good on noisy (grainy) images.
+    Piz,
+}
+
+impl ExrCompression {
+    pub const NAMES: [&'static str; 5] = ["none", "rle", "zips", "zip", "piz"];
+    const ALL: [ExrCompression; 5] =
+        [ExrCompression::None, ExrCompression::Rle, ExrCompression::Zips, ExrCompression::Zip, ExrCompression::Piz];
+
+    fn exr(self) -> Compression {
+        match self {
+            ExrCompression::None => Compression::Uncompressed,
+            ExrCompression::Rle => Compression::RLE,
+            ExrCompression::Zips => Compression::ZIP1,
+            ExrCompression::Zip => Compression::ZIP16,
+            ExrCompression::Piz => Compression::PIZ,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        Self::NAMES[Self::ALL.iter().position(|c| *c == self).unwrap_or(3)]
+    }
+}
+
+impl std::str::FromStr for ExrCompression {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let at = Self::NAMES.iter().position(|n| n.eq_ignore_ascii_case(s));
+        at.map(|i| Self::ALL[i]).ok_or_else(|| format!("unknown EXR compression '{s}' (one of {})", Self::NAMES.join(", ")))
+    }
 }
 
 const CHANNELS: [&str; 7] = ["A", "B", "G", "R", "Z", "hair.A", "hair.Z"];
 
 impl ExrStream {
     /// A stream into `path` (written through a temporary name once started).
-    pub fn create(path: &Path, half: bool, extra: &[(String, String)]) -> ExrStream {
-        ExrStream { rows: None, thread: None, file: PendingFile::new(path), half, extra: extra.to_vec() }
+    pub fn create(path: &Path, encoding: ExrEncoding, extra: &[(String, String)]) -> ExrStream {
+        ExrStream { rows: None, thread: None, file: PendingFile::new(path), encoding, extra: extra.to_vec() }
     }
 
     /// Creates the temporary file and starts the writer thread for `camera`'s image.
     fn open(&mut self, camera: &Camera) -> Result<(), ImageError> {
-        let (file, half) = (&self.file, self.half);
+        let (file, half) = (&self.file, self.encoding.half);
+        let stored = self.encoding.compression == ExrCompression::None;
         let out =
             std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
-        let header = exr_header(camera, half, &self.extra);
+        let header = exr_header(camera, self.encoding, &self.extra);
         let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
         let (w, name) = (camera.width as usize, file.dest.clone());
         let thread = std::thread::spawn(move || {
@@ -200,9 +256,16 @@ impl ExrStream {
                 let blocks: Vec<(usize, BlockIndex)> =
                     exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
                 // Blocks compress on a pool of their own and are written back in order,
-                // so the file's bytes do not depend on its size.
-                let mut compressor = exr::block::writer::ParallelBlocksCompressor::new(&meta, chunks)
-                    .ok_or_else(|| exr::error::Error::Invalid("no thread pool for compression".into()))?;
+                // so the file's bytes do not depend on its size; uncompressed blocks
+                // go straight out.
+                let mut compressor = if stored {
+                    Compressor::Sequential(exr::block::writer::SequentialBlocksCompressor::new(&meta, chunks))
+                } else {
+                    Compressor::Parallel(
+                        exr::block::writer::ParallelBlocksCompressor::new(&meta, chunks)
+                            .ok_or_else(|| exr::error::Error::Invalid("no thread pool for compression".into()))?,
+                    )
+                };
                 for (index, block) in blocks {
                     let end = (block.pixel_position.y() + block.pixel_size.height()) as u32;
                     while band.end(w) < end || band.rgba.is_empty() {
@@ -233,7 +296,7 @@ impl ExrStream {
                             _ => line.write_samples(|x| far(band.hair_depth[r.start + x])),
                         };
                     });
-                    compressor.add_block_to_compression_queue(index, data)?;
+                    compressor.add(index, data)?;
                     band.drop_lines(skip + lines, w);
                 }
                 Ok(())
@@ -256,12 +319,27 @@ impl ExrStream {
     }
 }
 
+/// Where finished blocks go: compressed on a pool, or written as they are.
+enum Compressor<'w, W> {
+    Parallel(exr::block::writer::ParallelBlocksCompressor<'w, W>),
+    Sequential(exr::block::writer::SequentialBlocksCompressor<'w, W>),
+}
+
+impl<'w, W: exr::block::writer::ChunksWriter> Compressor<'w, W> {
+    fn add(&mut self, index: usize, block: UncompressedBlock) -> exr::error::UnitResult {
+        match self {
+            Compressor::Parallel(c) => c.add_block_to_compression_queue(index, block),
+            Compressor::Sequential(c) => c.compress_block(index, block),
+        }
+    }
+}
+
 fn far(z: f32) -> f32 {
     if z.is_finite() { z } else { FAR_DEPTH }
 }
 
-fn exr_header(camera: &Camera, half: bool, extra: &[(String, String)]) -> Header {
-    let colour = if half { SampleType::F16 } else { SampleType::F32 };
+fn exr_header(camera: &Camera, encoding: ExrEncoding, extra: &[(String, String)]) -> Header {
+    let colour = if encoding.half { SampleType::F16 } else { SampleType::F32 };
     let channels = CHANNELS
         .iter()
         .map(|&n| {
@@ -270,7 +348,7 @@ fn exr_header(camera: &Camera, half: bool, extra: &[(String, String)]) -> Header
         })
         .collect();
     let mut header = Header::new(Text::from("hairblend"), (camera.width as usize, camera.height as usize), channels)
-        .with_encoding(Compression::ZIP16, BlockDescription::ScanLines, LineOrder::Increasing);
+        .with_encoding(encoding.compression.exr(), BlockDescription::ScanLines, LineOrder::Increasing);
     let a = &mut header.own_attributes;
     a.layer_name = None;
     a.world_to_camera = Some(camera.camera_from_world().as_mat4().to_cols_array());

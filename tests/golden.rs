@@ -18,7 +18,7 @@ fn golden_path(name: &str) -> PathBuf {
 fn check_golden(frame: &Frame, name: &str) {
     let path = golden_path(name);
     if std::env::var_os("HAIRBLEND_BLESS").is_some() {
-        write_exr(frame, &path, true, &[]).unwrap();
+        write_exr(frame, &path, hairblend::write::ExrEncoding { half: true, ..Default::default() }, &[]).unwrap();
         return;
     }
     let golden = read_plate(&path).unwrap_or_else(|e| panic!("{e} (run with HAIRBLEND_BLESS=1 to create it)")).plate;
@@ -37,7 +37,7 @@ fn check_golden(frame: &Frame, name: &str) {
         let golden_frame = Frame { rgba: golden.rgba.clone(), ..frame.clone() };
         let diff = common::write_diff(frame, &golden_frame, name, 10.0);
         let actual = diff.with_file_name(format!("{name}.actual.exr"));
-        write_exr(frame, &actual, false, &[]).unwrap();
+        write_exr(frame, &actual, Default::default(), &[]).unwrap();
         panic!(
             "{name}: RMSE {rmse:.5}, max {worst:.4} against {}; diff {}, render {}",
             path.display(),

@@ -191,6 +191,16 @@ fn usd_mutations() {
 }
 
 #[test]
+fn a_usd_array_marked_inlined_is_refused_before_openusd_reads_it() {
+    // One bit of the crate file's compressed field values: a token becomes an
+    // "inlined array", whose payload openusd's release build takes for an offset.
+    let mut bytes = std::fs::read(data("usd/tinyusdz_hair-blender-2.83.usdc")).unwrap();
+    bytes[2618] ^= 0x80;
+    let e = run(HairFormat::Usd, &bytes).unwrap_err().to_string();
+    assert!(e.contains("marked both an array and inlined"), "{e}");
+}
+
+#[test]
 fn alembic_mutations() {
     mutate(HairFormat::Alembic, &std::fs::read(data("alembic/cortex_curves.abc")).unwrap(), 3);
     mutate(HairFormat::Alembic, &std::fs::read(data("alembic/alembic_pybind_curves1.abc")).unwrap(), 2);

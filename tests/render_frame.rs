@@ -230,7 +230,7 @@ fn hair_composited_on_a_saved_plate_matches_the_direct_render() {
     bare.hair.clear();
     let (plate, _) = render(&bare);
     let plate_path = dir.path().join("plate.exr");
-    hairblend::output::write_exr(&plate, &plate_path, false, &[]).unwrap();
+    hairblend::output::write_exr(&plate, &plate_path, Default::default(), &[]).unwrap();
     let mut hair_only = s.clone();
     hair_only.objects.clear();
     let settings = RenderSettings { plate: Some(plate_path), ..Default::default() };

@@ -40,6 +40,9 @@ pub struct ThroughputArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// EXR compression of the streamed frame: none, rle, zips, zip or piz.
+    #[arg(long, default_value = "zip")]
+    pub exr_compression: crate::write::ExrCompression,
 }
 
 /// One stage's figures.
@@ -80,7 +83,12 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Renders `scene` `runs` times and measures its stages and the machine's memory speed.
-pub fn measure(scene: &Scene, settings: &RenderSettings, runs: usize) -> Result<Throughput, String> {
+pub fn measure(
+    scene: &Scene,
+    settings: &RenderSettings,
+    runs: usize,
+    compression: crate::write::ExrCompression,
+) -> Result<Throughput, String> {
     let dir = tempfile_dir()?;
     let out = dir.join("throughput.exr");
     let mut all = Vec::new();
@@ -88,7 +96,8 @@ pub fn measure(scene: &Scene, settings: &RenderSettings, runs: usize) -> Result<
     for _ in 0..runs.max(1) {
         // Each run pays the checksums a fresh process pays, not only the first.
         scene.hair.iter().for_each(|h| h.file.forget_checked());
-        let mut sink = ExrStream::create(&out, false, &[]);
+        let encoding = crate::write::ExrEncoding { half: false, compression };
+        let mut sink = ExrStream::create(&out, encoding, &[]);
         match crate::render::render_to(scene, settings, &mut sink) {
             Ok(stats) => {
                 all.push(stats);
@@ -230,7 +239,7 @@ pub fn run(args: &ThroughputArgs) -> Result<(), String> {
     if args.no_skip {
         settings.skips = crate::project::Skips::NONE;
     }
-    let t = measure(&scene, &settings, args.runs)?;
+    let t = measure(&scene, &settings, args.runs, args.exr_compression)?;
     if args.json {
         crate::bench::print_line(&serde_json::to_string_pretty(&t).expect("serialize"));
     } else {

@@ -357,7 +357,7 @@ fn cached_reference(
     let (frame, stats) = crate::reference::render(scene, settings).map_err(|e| e.to_string())?;
     eprintln!("reference: {:.1} s", stats.seconds.total);
     std::fs::create_dir_all(cache).map_err(|e| format!("{}: {e}", cache.display()))?;
-    crate::output::write_exr(&frame, &exr, false, &[]).map_err(|e| e.to_string())?;
+    crate::output::write_exr(&frame, &exr, Default::default(), &[]).map_err(|e| e.to_string())?;
     let value = serde_json::to_value(&stats).expect("serialize");
     write_text(&json, &serde_json::to_string_pretty(&value).expect("serialize"))?;
     Ok((Image::from(&frame), value))
@@ -457,7 +457,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
     let key0 = reference_key(&text, &bare, &reference, false);
     let (ref0, _) = cached_reference(&cache, &key0, &bare, &reference)?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    let auto_depth = crate::opacity::layer_depth(
+    let auto_depth = crate::shadow::opacity::layer_depth(
         &crate::setup::FrameSetup::new(&scene),
         &scene.lights.first().map(|l| l.shadow.clone()).unwrap_or_default(),
     );

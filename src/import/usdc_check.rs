@@ -16,7 +16,8 @@
 //! 255-fold); then every value the `FIELDS` section points to (decompressed with
 //! `lz4_flex`, as openusd does): an array's element count against the bytes after
 //! it, a vector's or dictionary's count likewise, and the times and values of
-//! time samples, one level down.
+//! time samples, one level down; no value may be an array and inlined at once
+//! (openusd's release build reads such a payload as an offset).
 //!
 //! Output: `Ok`, or the byte offset and what does not fit. Not checked: values
 //! inside dictionaries and list-ops of references and payloads (their items are
@@ -174,6 +175,11 @@ pub(crate) fn check(bytes: &[u8]) -> Result<(), Problem> {
             _ => return Err((next, "the field values are not one LZ4 block".into())),
         }
         reps = out.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
+        // openusd reads an inlined array's payload as a file offset (only its debug
+        // builds assert against it), so its count would come from anywhere.
+        if let Some(i) = reps.iter().position(|r| r & INLINED != 0 && r & ARRAY != 0) {
+            return Err((next, format!("field value {i} is marked both an array and inlined")));
+        }
     }
     if let Some((at, end)) = find("FIELDSETS") {
         let count = file.u64(at, "the fieldset count")?;

@@ -22,11 +22,15 @@
 //! Cost: O(triangles × bands) for the scene, O(segment length in texels) per hair
 //! segment.
 
+mod hair;
+pub mod opacity;
+
 use crate::cull::chunk_reaches_view;
 use crate::geom::{Bounds, floor_i64};
 use crate::raster::{BinnedTriangles, Projection, View};
 use crate::scene::ShadowSettings;
-use crate::setup::{FrameSetup, StrandScratch};
+use crate::setup::FrameSetup;
+use opacity::{Layering, OpacityMap};
 use crate::shading::LightSource;
 use glam::{Mat4, Vec2, Vec3, Vec4};
 use rayon::prelude::*;
@@ -53,7 +57,7 @@ pub struct LightShadow {
     pub pattern: Vec<Vec2>,
     pub pattern_bounds: [Vec2; 2],
     /// Deep opacity maps, one per map, when the light's technique asks for them.
-    pub opacity: Vec<crate::opacity::OpacityMap>,
+    pub opacity: Vec<OpacityMap>,
 }
 
 /// What a shadow lookup is for, so that it does not shadow itself.
@@ -140,22 +144,21 @@ pub fn build(
         let mut maps = Vec::new();
         let mut opacity = Vec::new();
         let bias = DepthBias::of(s);
-        let opaque = s.technique == crate::scene::ShadowTechnique::Buffer;
+        let layering = (s.technique == crate::scene::ShadowTechnique::Opacity).then(|| Layering::of(setup, s));
         for view in fit_views(light, s.resolution, &interest) {
             let far = cull_casters.then(|| receivers_far(&view, &interest.receivers, bias));
-            let map = draw_map(setup, view, far, !opaque, stats)?;
+            let (map, o) = draw_map(setup, view, far, layering, stats)?;
             stats.maps += 1;
             stats.texels += map.composite.len() as u64;
             stats.bytes += 3 * 4 * map.composite.len() as u64;
-            if !opaque {
-                let o = crate::opacity::build(setup, &map, s)?;
+            if let Some(o) = o {
                 stats.bytes += o.bytes();
                 opacity.push(o);
             }
             maps.push(map);
         }
         let pattern = vogel_disc(s.samples, s.filter_radius);
-        let pattern_bounds = crate::opacity::pattern_bounds(&pattern);
+        let pattern_bounds = opacity::pattern_bounds(&pattern);
         out.push(Some(LightShadow { maps, bias, pattern, pattern_bounds, opacity }));
     }
     Ok(out)
@@ -172,7 +175,7 @@ pub fn bytes_needed(light: &crate::scene::Light) -> u64 {
     let views = if matches!(light.kind, crate::scene::LightKind::Point { .. }) { 6 } else { 1 };
     let per_texel = 12
         + match s.technique {
-            crate::scene::ShadowTechnique::Opacity => s.layers as u64 * crate::opacity::BYTES_PER_LAYER,
+            crate::scene::ShadowTechnique::Opacity => s.layers as u64 * opacity::BYTES_PER_LAYER,
             crate::scene::ShadowTechnique::Buffer => 0,
         };
     views * (s.resolution as u64).pow(2) * per_texel
@@ -444,13 +447,15 @@ impl Contains for Bounds {
 /// Rows per band of parallel scene rasterization.
 const BAND_ROWS: u32 = 32;
 
+/// Draws one view: the scene's depth, and the hair's depth and opacity
+/// ([`hair::draw`]).
 fn draw_map(
     setup: &FrameSetup<'_>,
     view: View,
     cull_beyond: Option<f32>,
-    crossings: bool,
+    layering: Option<Layering>,
     stats: &mut ShadowStats,
-) -> Result<ShadowMap, crate::format::FormatError> {
+) -> Result<(ShadowMap, Option<OpacityMap>), crate::format::FormatError> {
     let (w, h) = (view.width as usize, view.height as usize);
     let mut scene_depth = vec![EMPTY; w * h];
     let meshes: Vec<_> =
@@ -475,160 +480,11 @@ fn draw_map(
         );
         stats.chunks_culled += (hair.chunk_bounds.len() - (work.len() - before)) as u64;
     }
-    let mut hair_depth = vec![EMPTY; w * h];
-    let mut start = 0;
-    while start < work.len() {
-        let mut end = start;
-        let mut batch = 0u64;
-        while end < work.len() && (end == start || batch < HAIR_BATCH_SEGMENTS) {
-            let (l, c) = work[end];
-            batch += setup.hair[l].layer.file.chunks()[c].segment_count() as u64;
-            end += 1;
-        }
-        stats.hair_segments += draw_hair_batch(setup, &view, &work[start..end], &mut hair_depth, crossings)?;
-        start = end;
-    }
+    let hair = hair::draw(setup, &view, &work, layering)?;
+    stats.hair_segments += hair.segments;
+    let hair_depth = hair.depth;
     let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
-    Ok(ShadowMap { view, scene_depth, hair_depth, composite })
-}
-
-/// Segments projected at once into a light view: bounds the batch buffer (24 bytes
-/// a segment), whatever the size of the hair.
-const HAIR_BATCH_SEGMENTS: u64 = 1 << 20;
-
-/// Rows of the shadow buffer one worker draws at a time: 64 rows of a 1024-wide
-/// buffer are 256 KiB, which stays in a core's L2 cache.
-const HAIR_BAND_ROWS: usize = 64;
-
-/// A segment in a light view's raster space: x, y and depth of both ends.
-type ScreenSegment = [f32; 6];
-
-/// Draws the hair of `chunks` into `depth`, in two passes: the chunks are
-/// projected in parallel into a batch of screen-space segments, then bands of rows
-/// draw, in parallel, every segment that crosses them. Each band is one worker's:
-/// plain stores, no cache line shared, a working set that fits the cache.
-/// Rejected alternatives, measured on the paper scene: one buffer of atomics
-/// (contended read-modify-writes, 2× slower); a private full buffer per worker
-/// merged by minimum (8 MiB for two workers thrashed the 8 MiB L3, ~1.5× slower).
-fn draw_hair_batch(
-    setup: &FrameSetup<'_>,
-    view: &View,
-    chunks: &[(usize, usize)],
-    depth: &mut [f32],
-    crossings: bool,
-) -> Result<u64, crate::format::FormatError> {
-    let projected: Vec<Vec<ScreenSegment>> = chunks
-        .par_iter()
-        .map_init(StrandScratch::default, |scratch, &(l, c)| {
-            let mut out = Vec::new();
-            setup.hair[l].for_each_strand(c, scratch, |s| {
-                for k in 1..s.points.len() {
-                    out.extend(project_hair_segment(view, s.points[k - 1], s.points[k]));
-                }
-            })?;
-            Ok(out)
-        })
-        .collect::<Result<_, crate::format::FormatError>>()?;
-    let w = view.width as usize;
-    depth.par_chunks_mut(w * HAIR_BAND_ROWS).enumerate().for_each(|(band, rows)| {
-        let y0 = (band * HAIR_BAND_ROWS) as f32;
-        let y1 = y0 + (rows.len() / w) as f32;
-        for seg in projected.iter().flatten() {
-            if seg[1].max(seg[4]) >= y0 && seg[1].min(seg[4]) < y1 {
-                draw_hair_segment(seg, w, y0 as i64, rows, crossings);
-            }
-        }
-    });
-    Ok(chunks.iter().map(|&(l, c)| setup.hair[l].layer.file.chunks()[c].segment_count() as u64).sum())
-}
-
-/// A hair segment's axis in `view`'s raster space, cut at the near plane.
-fn project_hair_segment(view: &View, a: Vec3, b: Vec3) -> Option<ScreenSegment> {
-    let mut a = view.view_from_render.transform_point3(a);
-    let mut b = view.view_from_render.transform_point3(b);
-    if a.z < view.near && b.z < view.near {
-        return None;
-    }
-    if a.z < view.near {
-        a = a.lerp(b, (view.near - a.z) / (b.z - a.z));
-    } else if b.z < view.near {
-        b = b.lerp(a, (view.near - b.z) / (a.z - b.z));
-    }
-    let (sa, sb) = (view.to_screen(a), view.to_screen(b));
-    let right = view.width as f32 + 1.0;
-    if !(sa.is_finite() && sb.is_finite()) || sa.x.max(sb.x) < -1.0 || sa.x.min(sb.x) > right {
-        return None;
-    }
-    Some([sa.x, sa.y, a.z, sb.x, sb.y, b.z])
-}
-
-/// Writes the depth of a hair segment's axis into every texel of the band `rows`
-/// (starting at row `y0`) it passes through: one sample per texel along the major
-/// axis (an 8-connected line, one texel wide as in the paper), each the same
-/// sample whichever band draws it. Rejected: a line of the hair's width where
-/// texels are finer than the hair — the strand's own lookups, taken on its axis,
-/// then see its near surface and shadow themselves unless the bias grows by the
-/// radius (the stress suite's bias sweep found it).
-fn draw_hair_segment(seg: &ScreenSegment, w: usize, y0: i64, rows: &mut [f32], crossings: bool) {
-    let (sa, sb) = (Vec2::new(seg[0], seg[1]), Vec2::new(seg[3], seg[4]));
-    let span = (sb - sa).abs().max_element();
-    if crossings {
-        return draw_hair_crossings(seg, sa, sb, span, w, y0, rows);
-    }
-    // Capped so a degenerate projection cannot hang.
-    let steps = (span.ceil() as u32).clamp(1, 1 << 16);
-    let h = (rows.len() / w) as i64;
-    let (i0, i1) = band_samples(sa.y, sb.y, steps, y0, h);
-    // Stepped incrementally from the band's first sample: the positions depend on
-    // the band layout (fixed), never on the thread count.
-    let inv = 1.0 / steps as f32;
-    let d = Vec3::new((sb.x - sa.x) * inv, (sb.y - sa.y) * inv, (seg[5] - seg[2]) * inv);
-    let mut p = Vec3::new(sa.x, sa.y - y0 as f32, seg[2]) + d * i0 as f32;
-    let (wf, hf) = (w as f32, h as f32);
-    for _ in i0..=i1 {
-        // Truncation is the floor for the non-negative coordinates that pass.
-        if p.x >= 0.0 && p.y >= 0.0 && p.x < wf && p.y < hf {
-            let texel = &mut rows[p.y as usize * w + p.x as usize];
-            *texel = texel.min(p.z.max(0.0));
-        }
-        p += d;
-    }
-}
-
-/// The sample indices in `0..=steps` of a segment from row `ya` to row `yb` whose
-/// row may lie in the band of `h` rows from `y0` (each is still checked).
-fn band_samples(ya: f32, yb: f32, steps: u32, y0: i64, h: i64) -> (u32, u32) {
-    let dy = yb - ya;
-    if dy == 0.0 {
-        return (0, steps);
-    }
-    let ta = (y0 as f32 - ya) / dy;
-    let tb = ((y0 + h) as f32 - ya) / dy;
-    let (lo, hi) = (ta.min(tb), ta.max(tb));
-    let i0 = ((lo * steps as f32).floor().max(0.0) as u32).saturating_sub(1).min(steps);
-    let i1 = ((hi * steps as f32).ceil().max(0.0) as u32).saturating_add(1).min(steps);
-    (i0, i1)
-}
-
-/// The nearest depth of a hair segment in every texel the opacity pass deposits it
-/// into: the same samples, at `(i + ½)/n` of the segment with `n` two per texel of
-/// its major axis, computed with the same operations ([`crate::opacity`]), so that
-/// no texel holds opacity in front of its first hair.
-fn draw_hair_crossings(seg: &ScreenSegment, sa: Vec2, sb: Vec2, span: f32, w: usize, y0: i64, rows: &mut [f32]) {
-    let steps = ((span * 2.0).ceil() as u32).clamp(1, 1 << 16);
-    let h = (rows.len() / w) as i64;
-    let (i0, i1) = band_samples(sa.y, sb.y, steps, y0, h);
-    let (wf, hf) = (w as f32, h as f32);
-    for i in i0..i1.min(steps - 1) + 1 {
-        let t = (i as f32 + 0.5) / steps as f32;
-        let p = sa.lerp(sb, t);
-        let y = p.y - y0 as f32;
-        if p.x >= 0.0 && y >= 0.0 && p.x < wf && y < hf {
-            let z = seg[2] + (seg[5] - seg[2]) * t;
-            let texel = &mut rows[y as usize * w + p.x as usize];
-            *texel = texel.min(z.max(0.0));
-        }
-    }
+    Ok((ShadowMap { view, scene_depth, hair_depth, composite }, hair.opacity))
 }
 
 #[cfg(test)]

@@ -1,9 +1,9 @@
 //! Deep opacity maps (Yuksel & Keyser 2008) with per-layer deposit moments:
 //! semi-transparent hair shadows, the default hair-shadow technique.
 //!
-//! Input: a light's shadow view with its depth buffers (the nearest hair depth per
-//! texel, `z0`, is the method's first pass, drawn with this pass's own samples) and
-//! the hair of the frame. Output: an [`OpacityMap`]: per texel, the optical depth of
+//! Input: the crossings of the hair through a light's texels, drawn band by band
+//! by [`super::hair`] after each band's nearest hair depth per texel, `z0` (the
+//! method's first pass, from the same crossings). Output: an [`OpacityMap`]: per texel, the optical depth of
 //! the hair accumulated through each of `layers` layers `[z0 + k·d, z0 + (k+1)·d)`
 //! behind the texel's own first hair (the last layer reaches to infinity), and
 //! where within each layer it rises. The layer depth `d` is a 96th of the hair's
@@ -16,10 +16,10 @@
 //!
 //! Opacity of a hair in a texel: the fraction of the texel's area its projection
 //! covers, `α = 2r·ℓ / texel²` for a strand of radius `r` whose axis runs a length
-//! `ℓ` through the texel — fractional, never a whole texel for a thin hair. The
-//! strand is walked in steps of at most half a texel; the lengths of consecutive
-//! steps inside one texel (across joints too) add up before the texel receives
-//! `τ = −ln(1 − α)`, so that the transmittance of hairs in one texel is `∏(1 − α)`.
+//! `ℓ` through the texel — fractional, never a whole texel for a thin hair. `ℓ` is
+//! the exact length of the axis inside the texel (a strand's crossing continues
+//! across its joints), and the texel receives `τ = −ln(1 − α)`, so that the
+//! transmittance of hairs in one texel is `∏(1 − α)`.
 //! The binary buffer is the limit `α = 1`.
 //!
 //! Where a layer's optical depth rises: each deposit also adds `τ·q` and `τ·q²`
@@ -44,6 +44,8 @@
 //!   scene: paper 0.0772 and −7.4 %; growing layers (×2, ×4, ×8 per layer) darker
 //!   still (−14 %, −18 %, −21 %); the finer of that and the fixed depth per texel:
 //!   0.0775 and −13 %;
+//! - lengths summed from samples every half texel (e5c9486): paper +2.4 %, shadow
+//!   0.0243, against the exact lengths' +2.1 % and 0.0242, at twice the steps;
 //! - one opacity per texel touched, whatever the length inside it (9f3e60c):
 //!   diagonal strands occluded up to √2 too much;
 //! - a first-hair depth drawn one sample per texel (the binary buffer's): texels a
@@ -51,24 +53,19 @@
 //! - a bias of 0.5–4 texels: paper brighter by 1.5–10.9 points, shadow error
 //!   0.0255–0.0418.
 //!
-//! Invariants: accumulation is atomic integer adds (τ in units of 2⁻¹² and its
-//! moments, in u64: no wrap within reach), which are order-independent, so the map
-//! never depends on the thread count. Cost: one more pass over the hair per view
-//! (the depth pass is the buffer technique's own), `layers` × 8 bytes per texel (24
-//! more while building; a deposit's three sums share a cache line), four texels per
-//! filter sample.
+//! Invariants: each band of texels is one worker's and adds its crossings in the
+//! hair's list order ([`super::hair`]), so the sums (f64) never depend on the
+//! thread count. Cost: a second walk over the hair's crossings per view (the
+//! first draws the first-hair depth), `layers` × 8 bytes per texel (24 more while
+//! building; a deposit's three sums share a cache line), four texels per filter
+//! sample.
 
-use crate::raster::View;
+use super::ShadowMap;
 use crate::scene::ShadowSettings;
-use crate::setup::{FrameSetup, StrandScratch};
-use crate::shadow::ShadowMap;
+use crate::geom::floor_i64;
+use crate::setup::FrameSetup;
 use glam::{Vec2, Vec3};
-use rayon::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Fixed-point units of accumulated optical depth: 2⁻¹² (a crossing of opacity 0.01
-/// rounds by 1 %, one of 0.16 — a 40 µm hair across a 0.5 mm texel — by 0.1 %).
-const UNIT: f64 = (1u64 << 12) as f64;
 /// The largest opacity one hair has in one texel (keeps τ finite).
 const MAX_ALPHA: f32 = 0.999;
 
@@ -90,6 +87,11 @@ pub struct Layer {
     /// Where the layer's own optical depth rises: from `rise[0]` to `rise[1]`, in
     /// units of a layer's depth `/ STEPS_PER_LAYER` from the layer's start ([`rise`]).
     pub rise: [u16; 2],
+}
+
+impl Layer {
+    /// A layer with no hair.
+    pub const CLEAR: Layer = Layer { optical_depth: 0.0, rise: [0, STEPS_PER_LAYER as u16] };
 }
 
 /// Bytes a layer takes per texel while it is built: its three sums and the
@@ -116,55 +118,6 @@ pub fn layer_depth(setup: &FrameSetup<'_>, settings: &ShadowSettings) -> f32 {
     (b.extent().length() / LAYER_DEPTH_DIVISOR).max(f32::MIN_POSITIVE)
 }
 
-/// Builds the opacity layers of `map` from every hair segment.
-pub fn build(
-    setup: &FrameSetup<'_>,
-    map: &ShadowMap,
-    settings: &ShadowSettings,
-) -> Result<OpacityMap, crate::format::FormatError> {
-    let layers = settings.layers.max(1);
-    let d = layer_depth(setup, settings);
-    let view = &map.view;
-    let texels = view.width as usize * view.height as usize;
-    // Layer-major planes: most of a segment's texels fall in one layer, so its
-    // writes stay within one plane the size of a depth buffer (cache-friendly).
-    let cells = texels * layers as usize;
-    let acc: Vec<[AtomicU64; 3]> = (0..cells).map(|_| Default::default()).collect();
-    let target = Target { texels, view, z0: &map.hair_depth, layers, inv_layer_depth: 1.0 / d, acc: &acc };
-    for hair in &setup.hair {
-        let chunks: Vec<usize> = (0..hair.chunk_bounds.len()).collect();
-        chunks
-            .par_iter()
-            .map_init(StrandScratch::default, |scratch, &c| {
-                hair.for_each_strand(c, scratch, |s| {
-                    let mut run = Run::EMPTY;
-                    for k in 1..s.points.len() {
-                        let r = 0.5 * (s.radii[k - 1] + s.radii[k]);
-                        target.segment(s.points[k - 1], s.points[k], r, &mut run);
-                    }
-                    target.flush(&run);
-                })
-            })
-            .collect::<Result<Vec<()>, _>>()?;
-    }
-    // Prefix sums over the layers, texel-major: the optical depth through the end
-    // of each layer; and where within each layer its optical depth rises.
-    let mut out = Vec::with_capacity(cells);
-    for t in 0..texels {
-        let mut sum = 0u64;
-        for k in 0..layers as usize {
-            let cell = k * texels + t;
-            let [units, m1, m2] = acc[cell].each_ref().map(|a| a.load(Ordering::Relaxed));
-            sum += units;
-            out.push(Layer {
-                optical_depth: (sum as f64 / UNIT) as f32,
-                rise: rise(units, m1, m2, k + 1 == layers as usize),
-            });
-        }
-    }
-    Ok(OpacityMap { layers, inv_layer_depth: 1.0 / d, cells: out })
-}
-
 /// Where a layer's optical depth rises, from the first two moments of its deposits'
 /// depths (weighted by their optical depth, in steps from the layer's start): over
 /// the uniform spread with the same mean and variance, `mean ± √3·σ`, at least a
@@ -172,140 +125,83 @@ pub fn build(
 /// across the whole layer — the 2008 method's assumption — shadows a hair by the
 /// hair beside it in the texel and not yet by the hair in front of it wherever the
 /// hair gathers in part of a layer.
-fn rise(units: u64, m1: u64, m2: u64, last: bool) -> [u16; 2] {
-    if units == 0 {
+fn rise(tau: f64, m1: f64, m2: f64, last: bool) -> [u16; 2] {
+    if !(tau > 0.0) {
         return [0, STEPS_PER_LAYER as u16];
     }
-    let w = units as f64;
-    let mean = m1 as f64 / w;
-    let sigma = (m2 as f64 / w - mean * mean).max(0.0).sqrt();
+    let mean = m1 / tau;
+    let sigma = (m2 / tau - mean * mean).max(0.0).sqrt();
     let end = if last { u16::MAX as f64 } else { STEPS_PER_LAYER as f64 };
     let lo = (mean - 3f64.sqrt() * sigma).clamp(0.0, end - 1.0);
     let hi = (mean + 3f64.sqrt() * sigma).clamp(lo + 1.0, end);
     [lo as u16, hi.ceil() as u16]
 }
 
-/// Where a pass writes: the view, the first-hair depths, the layers and the
-/// accumulators.
-struct Target<'a> {
-    texels: usize,
-    view: &'a View,
-    z0: &'a [f32],
-    layers: u32,
-    inv_layer_depth: f32,
-    /// Per cell, the sums of `τ`, `τ·q` and `τ·q²` over its deposits, `q` the
-    /// deposit's depth in steps from the layer's start: side by side, so a deposit
-    /// touches one cache line.
-    acc: &'a [[AtomicU64; 3]],
+/// How a view's optical depth is layered, and the arithmetic of its deposits.
+#[derive(Clone, Copy, Debug)]
+pub struct Layering {
+    pub layers: u32,
+    /// The reciprocal of the depth of one layer (view depth units, render space).
+    pub inv_layer_depth: f32,
 }
 
-/// The texel a strand is crossing and the opacity it has gathered there.
-#[derive(Clone, Copy)]
-struct Run {
-    index: usize,
-    layer: u32,
-    alpha: f32,
-    /// Depth where the strand entered the texel.
-    depth: f32,
-}
+impl Layering {
+    /// The layering a setting asks for: at least one layer, of [`layer_depth`].
+    pub fn of(setup: &FrameSetup<'_>, settings: &ShadowSettings) -> Layering {
+        Layering { layers: settings.layers.max(1), inv_layer_depth: 1.0 / layer_depth(setup, settings) }
+    }
 
-impl Run {
-    const EMPTY: Run = Run { index: usize::MAX, layer: 0, alpha: 0.0, depth: 0.0 };
-}
+    /// Adds a strand's crossing of `texel` (opacity `alpha`, entered at depth `z`,
+    /// behind the texel's first hair at `z0`) to the band's texel-major `sums`: its
+    /// optical depth and its moments, in the layer it falls in.
+    #[inline]
+    pub fn add(self, texel: usize, alpha: f32, z: f32, z0: f32, sums: &mut [[f64; 3]]) {
+        let tau = optical_depth(alpha);
+        // `z0` is finite wherever hair deposits (the depth pass took the same
+        // crossings); the maximum also clears a NaN.
+        let u = ((z - z0) * self.inv_layer_depth).max(0.0);
+        // Through i32: one instruction, and the value is in range.
+        let layer = u.min(self.layers as f32 - 1.0) as i32 as usize;
+        // A step is 1/64 of a layer ([`rise`] stops the last layer's at u16::MAX).
+        let q = ((u - layer as f32) * STEPS_PER_LAYER) as f64;
+        let tau = tau as f64;
+        let [sum, m1, m2] = &mut sums[texel * self.layers as usize + layer];
+        *sum += tau;
+        *m1 += tau * q;
+        *m2 += tau * q * q;
+    }
 
-impl Target<'_> {
-    /// Adds the segment `a`–`b` (render space, mean radius `r`) to the texels it
-    /// passes through: steps of at most half a texel, each adding its covered area
-    /// `2r·step` to the texel it falls in; `run` carries the texel being crossed
-    /// across joints, so one crossing adds one `τ`.
-    fn segment(&self, a: Vec3, b: Vec3, r: f32, run: &mut Run) {
-        let view = self.view;
-        let mut a = view.view_from_render.transform_point3(a);
-        let mut b = view.view_from_render.transform_point3(b);
-        if (a.z < view.near && b.z < view.near) || !(a.is_finite() && b.is_finite()) {
-            return;
-        }
-        if a.z < view.near {
-            a = a.lerp(b, (view.near - a.z) / (b.z - a.z));
-        } else if b.z < view.near {
-            b = b.lerp(a, (view.near - b.z) / (a.z - b.z));
-        }
-        let (sa, sb) = (view.to_screen(a), view.to_screen(b));
-        if !(sa.is_finite() && sb.is_finite()) {
-            return;
-        }
-        let d = (sb - sa).truncate();
-        let steps = ((d.abs().max_element() * 2.0).ceil() as u32).clamp(1, 1 << 16);
-        // The hair's width in texels at the segment's middle: a texel's size changes
-        // little along one segment.
-        let width = 2.0 * r / view.texel_size(0.5 * (a.z + b.z));
-        let area = width * d.length() / steps as f32;
-        if !(area > 0.0) {
-            return;
-        }
-        let (w, h) = (view.width as i64, view.height as i64);
-        for i in 0..steps {
-            let t = (i as f32 + 0.5) / steps as f32;
-            let s = sa.lerp(sb, t);
-            // Truncation is floor for the non-negative coordinates kept (and cheaper).
-            if !(s.x >= 0.0 && s.y >= 0.0) {
-                continue;
+    /// Turns a band's sums (texel-major, `layers` per texel) into its layers: prefix
+    /// sums over the layers — the optical depth through the end of each — and where
+    /// within each layer its optical depth rises.
+    pub fn finish(self, sums: &[[f64; 3]], cells: &mut [Layer]) {
+        let n = self.layers as usize;
+        for (sums, cells) in sums.chunks_exact(n).zip(cells.chunks_exact_mut(n)) {
+            let mut total = 0.0f64;
+            for (k, (&[tau, m1, m2], cell)) in sums.iter().zip(cells.iter_mut()).enumerate() {
+                total += tau;
+                *cell = Layer { optical_depth: total as f32, rise: rise(tau, m1, m2, k + 1 == n) };
             }
-            let (x, y) = (s.x as i64, s.y as i64);
-            if x >= w || y >= h {
-                continue;
-            }
-            let index = (y * w + x) as usize;
-            if index != run.index {
-                self.flush(run);
-                let z = a.z + (b.z - a.z) * t;
-                let z0 = self.z0[index];
-                let layer = if z0.is_finite() && z > z0 {
-                    (((z - z0) * self.inv_layer_depth) as u32).min(self.layers - 1)
-                } else {
-                    0
-                };
-                *run = Run { index, layer, alpha: 0.0, depth: z };
-            }
-            run.alpha += area;
         }
     }
 
-    /// Adds a finished crossing's optical depth to its texel and layer.
-    fn flush(&self, run: &Run) {
-        if run.index == usize::MAX || !(run.alpha > 0.0) {
-            return;
-        }
-        let units = optical_depth_units(run.alpha);
-        // Saturating, so a pathological pile of hair cannot wrap around to clear.
-        let cell = run.layer as usize * self.texels + run.index;
-        // No wrap: a crossing adds under 2^15 units, and 2^64 is out of reach.
-        let [tau, m1, m2] = &self.acc[cell];
-        tau.fetch_add(units as u64, Ordering::Relaxed);
-        // Integer sums, so their order does not matter; a step is 1/64 of a layer,
-        // and the last layer's steps stop at u16::MAX.
-        let z0 = self.z0[run.index];
-        let offset = if z0.is_finite() { (run.depth - z0) * self.inv_layer_depth - run.layer as f32 } else { 0.0 };
-        let q = (offset * STEPS_PER_LAYER).clamp(0.0, u16::MAX as f32) as u64;
-        m1.fetch_add(units as u64 * q, Ordering::Relaxed);
-        m2.fetch_add(units as u64 * q * q, Ordering::Relaxed);
+    /// The map of finished `cells`.
+    pub fn map(self, cells: Vec<Layer>) -> OpacityMap {
+        OpacityMap { layers: self.layers, inv_layer_depth: self.inv_layer_depth, cells }
     }
 }
 
-/// `−ln(1 − α)` in fixed-point units, rounded, for an opacity `α > 0` (capped at
-/// [`MAX_ALPHA`]). Thin hair crosses texels with small `α`, where six terms of the
+/// `−ln(1 − α)` for an opacity `α ≥ 0` (capped at [`MAX_ALPHA`]). Thin hair crosses texels with small `α`, where six terms of the
 /// series are within 0.1 % of the logarithm (at `α = 0.4`, far less below) and
 /// cost a fraction of it; denser crossings take the logarithm.
 #[inline]
-fn optical_depth_units(alpha: f32) -> u32 {
+fn optical_depth(alpha: f32) -> f32 {
     let a = alpha.min(MAX_ALPHA);
-    let tau = if a < 0.4 {
+    if a < 0.4 {
         a * (1.0 + a * (1.0 / 2.0 + a * (1.0 / 3.0 + a * (1.0 / 4.0 + a * (1.0 / 5.0 + a * (1.0 / 6.0))))))
     } else {
         -(1.0 - a).ln()
-    };
-    // Non-negative: truncation after adding a half rounds.
-    (tau * UNIT as f32 + 0.5) as u32
+    }
 }
 
 /// The four texels around a point at fraction `t` past a texel centre, as offsets
@@ -314,6 +210,13 @@ fn optical_depth_units(alpha: f32) -> u32 {
 fn corners(t: Vec2) -> [(usize, usize, f32); 4] {
     let (u, v) = (1.0 - t.x, 1.0 - t.y);
     [(0, 0, u * v), (1, 0, t.x * v), (0, 1, u * t.y), (1, 1, t.x * t.y)]
+}
+
+/// `v` rounded down, without the library call `f32::floor` is on CPUs without
+/// SSE4.1 (the lookups' hot path; exact below 2^24, where every texel lies).
+#[inline]
+fn floor(v: Vec2) -> Vec2 {
+    Vec2::new(floor_i64(v.x) as f32, floor_i64(v.y) as f32)
 }
 
 /// The lowest and highest offsets of a filter pattern: the footprint
@@ -371,8 +274,8 @@ impl OpacityMap {
         // Texel centres sit at +0.5; the gathered square starts at the texel left of
         // and above the footprint's lowest sample.
         let centre = Vec2::new(s.x, s.y);
-        let origin = (centre + bounds[0] - 0.5).floor();
-        let span = (centre + bounds[1] - 0.5).floor() - origin + 2.0;
+        let origin = floor(centre + bounds[0] - 0.5);
+        let span = floor(centre + bounds[1] - 0.5) - origin + 2.0;
         if span.max_element() > GATHER as f32 {
             let lit: f32 = pattern.iter().map(|o| self.bilinear(map, centre + *o, depth)).sum();
             return lit / pattern.len() as f32;
@@ -381,8 +284,9 @@ impl OpacityMap {
         for o in pattern {
             let f = centre + *o - 0.5 - origin;
             // In range by construction; the clamp only guards against rounding.
-            let (x, y) = ((f.x.floor() as usize).min(GATHER - 2), (f.y.floor() as usize).min(GATHER - 2));
-            for (dx, dy, weight) in corners(f - f.floor()) {
+            let cell = floor(f);
+            let (x, y) = ((cell.x as usize).min(GATHER - 2), (cell.y as usize).min(GATHER - 2));
+            for (dx, dy, weight) in corners(f - cell) {
                 weights[y + dy][x + dx] += weight;
             }
         }
@@ -401,8 +305,9 @@ impl OpacityMap {
     /// The transmittance at `f` (texel units), bilinear between texel centres.
     fn bilinear(&self, map: &ShadowMap, f: Vec2, depth: f32) -> f32 {
         let f = f - 0.5;
-        let (x0, y0) = (f.x.floor() as i64, f.y.floor() as i64);
-        corners(f - f.floor())
+        let cell = floor(f);
+        let (x0, y0) = (cell.x as i64, cell.y as i64);
+        corners(f - cell)
             .iter()
             .map(|&(dx, dy, weight)| weight * self.texel(map, x0 + dx as i64, y0 + dy as i64, depth))
             .sum()
@@ -427,23 +332,23 @@ mod tests {
     #[test]
     fn a_layer_rises_where_its_deposits_are() {
         // One deposit 10 steps into a layer: a one-step rise there.
-        assert_eq!(rise(100, 1000, 10_000, false), [10, 11]);
+        assert_eq!(rise(100.0, 1000.0, 10_000.0, false), [10, 11]);
         // Deposits spread evenly over steps 0..64: the whole layer.
-        let (w, m1, m2) = (0..64u64).fold((0, 0, 0), |(w, a, b), q| (w + 1, a + q, b + q * q));
+        let (w, m1, m2) = (0..64).map(f64::from).fold((0.0, 0.0, 0.0), |(w, a, b), q| (w + 1.0, a + q, b + q * q));
         let [lo, hi] = rise(w, m1, m2, false);
         assert!(lo == 0 && (63..=64).contains(&hi), "{lo}..{hi}");
         // The last layer may reach beyond one layer; no deposit: even.
-        assert_eq!(rise(1, 300, 90_000, true), [300, 301]);
-        assert_eq!(rise(0, 0, 0, false), [0, 64]);
+        assert_eq!(rise(1.0, 300.0, 90_000.0, true), [300, 301]);
+        assert_eq!(rise(0.0, 0.0, 0.0, false), [0, 64]);
     }
 
     #[test]
     fn the_series_matches_the_logarithm() {
         for k in 1..1000 {
             let a = k as f32 / 1000.0;
-            let exact = -(1.0 - a.min(MAX_ALPHA) as f64).ln() * UNIT;
-            let got = optical_depth_units(a) as f64;
-            assert!((got - exact).abs() <= 0.001 * exact + 0.5, "α {a}: {got} vs {exact}");
+            let exact = -(1.0 - a.min(MAX_ALPHA) as f64).ln();
+            let got = optical_depth(a) as f64;
+            assert!((got - exact).abs() <= 0.001 * exact, "α {a}: {got} vs {exact}");
         }
     }
 
