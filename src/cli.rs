@@ -167,6 +167,30 @@ impl RenderArgs {
         }
     }
 
+    /// Refuses, before any work, outputs that cannot be written: `-o`, `--png`,
+    /// `--stats` and `--log` must not be folders, and a still's must go into a
+    /// folder that takes a new file (a pattern's folders are made per frame, so a
+    /// pattern is checked when its frames are); `--shadow-maps` must not be a file.
+    pub fn check_outputs(&self) -> Result<(), String> {
+        let files = [("-o", Some(&self.output)), ("--png", self.png.as_ref()), ("--stats", self.stats.as_ref())];
+        for (flag, path) in files.into_iter().chain([("--log", self.log.as_ref())]) {
+            let Some(path) = path else { continue };
+            if path.is_dir() {
+                return Err(format!("{flag} {}: is a folder; give a file name", path.display()));
+            }
+            if flag != "--log" && !path.to_string_lossy().contains('{') {
+                check_folder_takes_a_file(flag, path)?;
+            }
+        }
+        if let Some(dir) = &self.shadow_maps
+            && dir.exists()
+            && !dir.is_dir()
+        {
+            return Err(format!("--shadow-maps {}: is a file; give a folder", dir.display()));
+        }
+        Ok(())
+    }
+
     fn check_flags(&self) -> Result<(), String> {
         if let Some(t) = self.threads
             && !(1..=1024).contains(&t)
@@ -225,15 +249,7 @@ impl RenderArgs {
         let settings =
             RenderSettings { plate: self.plate.clone(), shadow_maps: self.shadow_maps.clone(), ..self.settings() };
         let exr = self.exr_encoding();
-        Ok(RenderJob {
-            scene,
-            settings,
-            reference,
-            output: self.output,
-            png: self.png,
-            stats: self.stats,
-            exr,
-        })
+        Ok(RenderJob { scene, settings, reference, output: self.output, png: self.png, stats: self.stats, exr })
     }
 
     /// A sequence of frames of `scene`.
@@ -269,4 +285,25 @@ impl RenderArgs {
             scene,
         })
     }
+}
+
+/// Whether the folder of `path` exists and a new file can be made in it: a probe
+/// file is created there and removed at once.
+fn check_folder_takes_a_file(flag: &str, path: &std::path::Path) -> Result<(), String> {
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
+    if !folder.is_dir() {
+        return Err(format!("{flag} {}: the folder {} does not exist", path.display(), folder.display()));
+    }
+    let name = path.file_name().map_or("out".into(), |n| n.to_string_lossy().into_owned());
+    let probe = folder.join(format!(".{name}.probe-{}", std::process::id()));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(|e| format!("{flag} {}: cannot write in {}: {e}", path.display(), folder.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }

@@ -41,6 +41,7 @@ fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
 
 /// `hairblend render`: a still, or a sequence of frames. `Ok(false)`: some frames failed.
 fn render(args: RenderArgs) -> Result<bool, String> {
+    args.check_outputs()?;
     let animated = load_sequence(args.scene.as_ref())?;
     if args.is_sequence(&animated) {
         let job = args.sequence(animated)?;

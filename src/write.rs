@@ -186,10 +186,15 @@ pub struct ExrEncoding {
 }
 
 /// The lossless OpenEXR compressions (`--exr-compression`). Measured on
-/// `bench/scenes/paper_full_default.toml` (1000², float, `hairbench throughput
-/// --exr-compression C`, `docs/accuracy.md`): ZIP is the default. The lossy
-/// methods (PXR24, B44, DWA) are left out: depth and hair alpha are data a
-/// compositor needs exact, and the exr crate does not write PXR24.
+/// `bench/scenes/paper_full_default.toml` (1000², float; the blend+write stage of
+/// `hairbench throughput --exr-compression C`, two or three runs each, alternating,
+/// on a shared 2-core machine): zip 9.2 MB in 0.74–0.79 s, zips 9.7 MB in
+/// 0.60–0.74 s, piz 9.4 MB in 0.71–0.77 s, rle 18.7 MB in 0.47–0.62 s, none
+/// 28.0 MB in 0.48–0.61 s. ZIP is the default: the smallest file, for a farm's
+/// network storage, and what compositing tools expect; the stage overlaps the
+/// compression with blending, so the faster ones save at most 0.3 s of a frame.
+/// The lossy methods (PXR24, B44, DWA) are left out: depth and hair alpha are
+/// data a compositor needs exact, and the exr crate does not write PXR24.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ExrCompression {
     None,
@@ -228,7 +233,8 @@ impl std::str::FromStr for ExrCompression {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let at = Self::NAMES.iter().position(|n| n.eq_ignore_ascii_case(s));
-        at.map(|i| Self::ALL[i]).ok_or_else(|| format!("unknown EXR compression '{s}' (one of {})", Self::NAMES.join(", ")))
+        at.map(|i| Self::ALL[i])
+            .ok_or_else(|| format!("unknown EXR compression '{s}' (one of {})", Self::NAMES.join(", ")))
     }
 }
 

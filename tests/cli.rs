@@ -159,6 +159,28 @@ fn a_memory_budget_below_the_minimum_is_an_error_saying_the_minimum() {
     assert!(e.contains("minimum of 1 MiB"), "{e}");
 }
 
+#[test]
+fn outputs_that_cannot_be_written_are_refused_before_the_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, _) = small_hair_scene(dir.path());
+    let out = dir.path().join("x.exr");
+    let missing = dir.path().join("missing");
+    let (stats, png) = (missing.join("s.json"), missing.join("p.png"));
+    let cases: [(&[&std::ffi::OsStr], &str); 4] = [
+        (&[dir.path().as_os_str()], "is a folder"),
+        (&[out.as_os_str(), "--stats".as_ref(), stats.as_os_str()], "does not exist"),
+        (&[out.as_os_str(), "--png".as_ref(), png.as_os_str()], "does not exist"),
+        (&[out.as_os_str(), "--shadow-maps".as_ref(), scene.as_os_str()], "is a file"),
+    ];
+    for (args, what) in cases {
+        let o = hairblend().arg("render").arg(&scene).arg("-o").args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(what), "{args:?}: {err}");
+        assert!(!out.exists() && !missing.exists(), "{args:?} wrote before refusing");
+    }
+    assert_eq!(files_in(dir.path()).len(), 2, "no probe or temporary file is left: {:?}", files_in(dir.path()));
+}
+
 /// Runs a tool with stdout into a pipe whose reader is already closed.
 fn into_closed_pipe(cmd: &mut Command) -> std::process::Output {
     let (reader, writer) = std::io::pipe().unwrap();

@@ -187,6 +187,29 @@ fn hair_shadows_the_head_beneath_it() {
 }
 
 #[test]
+fn every_exr_compression_reads_back_the_same_pixels() {
+    use hairblend::write::{ExrCompression, ExrEncoding};
+    let dir = tempfile::tempdir().unwrap();
+    let (frame, _) = render(&head_scene(dir.path(), true));
+    let mut files = Vec::new();
+    for name in ExrCompression::NAMES {
+        let compression: ExrCompression = name.parse().unwrap();
+        assert_eq!(compression.name(), name);
+        let path = dir.path().join(format!("{name}.exr"));
+        hairblend::output::write_exr(&frame, &path, ExrEncoding { half: false, compression }, &[]).unwrap();
+        let layer = hairblend::output::read_layer(&path).unwrap();
+        let samples: Vec<_> = layer.channel_data.list.iter().map(|c| c.sample_data.clone()).collect();
+        files.push((name, std::fs::metadata(&path).unwrap().len(), samples));
+    }
+    let (_, stored, pixels) = &files[0];
+    for (name, size, samples) in &files[1..] {
+        assert!(samples == pixels, "{name} reads back other pixels than none");
+        assert!(size < stored, "{name}: {size} bytes, uncompressed {stored}");
+    }
+    assert!("lzw".parse::<ExrCompression>().unwrap_err().contains("one of none, rle, zips, zip, piz"));
+}
+
+#[test]
 fn hair_behind_an_opaque_sphere_is_hidden_and_in_front_is_seen() {
     let dir = tempfile::tempdir().unwrap();
     for (depth, seen) in [(-2.0f32, true), (-4.0, false)] {

@@ -8,28 +8,33 @@
 //! [`HairSegment`]s (at most [`HAIR_BATCH_SEGMENTS`]); the batch's segments are
 //! binned by band of [`BAND_ROWS`] rows (a counting sort of their indices, which
 //! keeps list order); then each band — one worker's, plain stores into its own rows
-//! — draws the depth of its segments, and, once its first-hair depths are final,
-//! walks the same crossings again to deposit their opacity into its own sums, and
-//! finishes its texels' layers while they are in cache. Hair of more than one batch
-//! draws every batch's depth first, then projects each batch again for the deposits.
+//! — walks its segments' crossings once, drawing the nearest depth of each into its
+//! rows and recording the crossings; once the band's first-hair depths are final it
+//! adds the recorded crossings' opacity into its own layer sums and finishes its
+//! texels' layers while they are in cache. Hair of more than one batch draws every
+//! batch's depth first, then projects and walks each batch again for the deposits.
 //!
 //! Invariants: a band reads its segments in list order and owns every texel it
-//! writes, so nothing depends on the thread count; the depth and the deposits see
-//! the same crossings ([`crossings`]: exact intervals of the axis per texel,
-//! computed from the texel alone), so no texel holds opacity in front of its first
-//! hair. A strand's crossing of a texel continues across its joints.
+//! writes, so nothing depends on the thread count; the depth and the deposits come
+//! from the same crossings ([`crossings`]: exact intervals of the axis per texel,
+//! computed from the texel alone, so every band computes the same ones), so no
+//! texel holds opacity in front of its first hair. A strand's crossing of a texel
+//! continues across its joints.
 //!
 //! Cost: per segment, its projection (32 bytes) and a bin entry (4 bytes) per band
-//! it crosses; per band, two walks of one step per texel of each segment's major
-//! axis. Measured on `bench/scenes/paper_full_default.toml` with one light (200²,
-//! one thread, instructions counted by `valgrind --tool=cachegrind`, which the
-//! steal time of a shared machine does not disturb): 7.2 G instructions for the
-//! depth and opacity of the view, against 10.3 G for the design it replaced — the
-//! deposits as a second decode and projection of the hair, walked in half-texel
-//! samples, with three atomic adds per crossing into layer-major planes (e5c9486).
-//! Rejected for the binary buffer's depth alone: one buffer of atomics (contended
-//! read-modify-writes, 2× slower) and a private full buffer per worker merged by
-//! minimum (8 MiB for two workers thrashed the 8 MiB L3, ~1.5× slower).
+//! it crosses; per band, one walk of one step per texel of each segment's major
+//! axis, and 12 bytes per crossing recorded (one worker's buffer, reused). Measured
+//! on `bench/scenes/paper_full_default.toml` with one light (200², one thread,
+//! instructions counted by `valgrind --tool=cachegrind`, which the steal time of a
+//! shared machine does not disturb): the whole render 13.9 G instructions, against
+//! 20.2 G with the design it replaced, the difference all here (about 4 G against
+//! 10.3 G) — the deposits as a second decode and projection of the hair walked in
+//! half-texel samples, three atomic adds per crossing into layer-major planes, and
+//! the depth pass's own walk with the same samples (e5c9486). On the way: the
+//! exact crossings walked twice (depth, then deposits) instead of recorded once,
+//! 17.4 G. Rejected for the binary buffer's depth alone: one buffer of atomics
+//! (contended read-modify-writes, 2× slower) and a private full buffer per worker
+//! merged by minimum (8 MiB for two workers thrashed the 8 MiB L3, ~1.5× slower).
 
 use super::EMPTY;
 use super::opacity::{Layer, Layering, OpacityMap};
@@ -109,7 +114,7 @@ fn draw_in_batches(
     let Some(layering) = layering else {
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
-            depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| batch.depth_band(b, rows, false));
+            depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| batch.depth_band(b, rows));
         }
         return Ok(HairDrawing { depth, opacity: None, segments });
     };
@@ -121,22 +126,27 @@ fn draw_in_batches(
         (depth.par_chunks_mut(band), sums.par_chunks_mut(band * n), cells.par_chunks_mut(band * n))
             .into_par_iter()
             .enumerate()
-            .for_each(|(b, (rows, sums, cells))| {
-                batch.depth_band(b, rows, true);
-                batch.deposit_band(b, rows, sums, layering);
+            .for_each_init(Vec::new, |crossings, (b, (rows, sums, cells))| {
+                batch.walk_band(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z));
+                deposit(crossings, rows, sums, layering);
                 layering.finish(sums, cells);
             });
     } else {
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
-            depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| batch.depth_band(b, rows, true));
+            depth.par_chunks_mut(band).enumerate().for_each_init(Vec::new, |crossings, (b, rows)| {
+                batch.walk_band(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z))
+            });
         }
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
-            (depth.par_chunks(band), sums.par_chunks_mut(band * n))
-                .into_par_iter()
-                .enumerate()
-                .for_each(|(b, (rows, sums))| batch.deposit_band(b, rows, sums, layering));
+            (depth.par_chunks(band), sums.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
+                Vec::new,
+                |crossings, (b, (rows, sums))| {
+                    batch.walk_band(b, rows.len() / w, crossings, |_, _| ());
+                    deposit(crossings, rows, sums, layering);
+                },
+            );
         }
         (sums.par_chunks(band * n), cells.par_chunks_mut(band * n))
             .into_par_iter()
@@ -213,64 +223,74 @@ impl Batch {
         items.iter().map(|&i| (i, &self.segments[i as usize]))
     }
 
-    /// Draws the depth of band `b`'s segments into its `rows`.
-    fn depth_band(&self, b: usize, rows: &mut [f32], crossings: bool) {
+    /// Draws the depth of band `b`'s segments' axes into its `rows` (binary buffers).
+    fn depth_band(&self, b: usize, rows: &mut [f32]) {
         let y0 = (b * BAND_ROWS) as i64;
         for (_, s) in self.band(b) {
-            if crossings {
-                draw_crossings(s, self.width, y0, rows);
-            } else {
-                draw_axis(s, self.width, y0, rows);
-            }
+            draw_axis(s, self.width, y0, rows);
         }
     }
 
-    /// Deposits the opacity of band `b`'s segments into its `sums`, layered from
-    /// the band's final first-hair depths `rows`.
-    fn deposit_band(&self, b: usize, rows: &[f32], sums: &mut [[f64; 3]], layering: Layering) {
-        let (w, y0, h) = (self.width, (b * BAND_ROWS) as i64, rows.len() / self.width);
-        // A segment's crossing of the texel it ends in, kept so that its successor's
-        // crossing of the same texel adds to it (a strand crosses a texel once
-        // across a joint): (segment, texel, opacity, entry depth).
-        let mut held: Option<(u32, usize, f32, f32)> = None;
+    /// Walks band `b`'s segments (the band `h` rows high): `depth(texel, z)` with
+    /// the nearest depth of every crossing, and `out` the crossings, in order. A
+    /// strand's crossing of a texel continues across its joints: a segment's first
+    /// crossing adds to the last one when that ended its predecessor on the strand,
+    /// in the same texel.
+    fn walk_band(&self, b: usize, h: usize, out: &mut Vec<Crossing>, mut depth: impl FnMut(usize, f32)) {
+        let (w, y0) = (self.width, (b * BAND_ROWS) as i64);
+        out.clear();
+        // The segment whose end the last crossing reached, if it did.
+        let mut ended = u32::MAX;
         for (i, s) in self.band(b) {
             let length = s.width * (s.b - s.a).truncate().length();
             let dz = s.b.z - s.a.z;
-            let mut add = |texel: usize, t0: f32, t1: f32| {
-                let (mut alpha, mut z) = (length * (t1 - t0), s.a.z + dz * t0);
-                if held.is_none() && t0 != 0.0 && t1 != 1.0 {
-                    return layering.add(texel, alpha, z, rows[texel], sums);
+            let mut portion = |texel: usize, t0: f32, t1: f32| {
+                let (z0, z1) = (s.a.z + dz * t0, s.a.z + dz * t1);
+                depth(texel, nearer(z0, z1).max(0.0));
+                let alpha = length * (t1 - t0);
+                let joint = t0 == 0.0 && s.follows && ended.wrapping_add(1) == i;
+                match out.last_mut() {
+                    Some(last) if joint && last.texel == texel as u32 => last.alpha += alpha,
+                    _ => out.push(Crossing { texel: texel as u32, alpha, depth: z0 }),
                 }
-                if t1 == t0 {
-                    return;
-                }
-                if let Some((j, texel_j, alpha_j, z_j)) = held.take() {
-                    if t0 == 0.0 && s.follows && j.wrapping_add(1) == i && texel_j == texel {
-                        (alpha, z) = (alpha + alpha_j, z_j);
-                    } else {
-                        layering.add(texel_j, alpha_j, z_j, rows[texel_j], sums);
-                    }
-                }
-                if t1 == 1.0 {
-                    held = Some((i, texel, alpha, z));
-                } else {
-                    layering.add(texel, alpha, z, rows[texel], sums);
-                }
+                ended = if t1 == 1.0 { i } else { u32::MAX };
             };
             crossings(s, w, y0, h, |a, t0, tm, b, t1| {
                 if let Some(a) = a {
-                    add(a, t0, tm);
+                    portion(a, t0, tm);
                 }
-                // A texel of no length adds nothing; its opacity would be 0.
+                // The second texel has a length only where the axis moves into it.
                 if let (Some(b), true) = (b, t1 > tm) {
-                    add(b, tm, t1);
+                    portion(b, tm, t1);
                 }
             });
         }
-        if let Some((_, texel, alpha, z)) = held {
-            layering.add(texel, alpha, z, rows[texel], sums);
-        }
     }
+}
+
+/// A strand's crossing of a texel of its band: the opacity it gathers there and the
+/// depth where it enters.
+#[derive(Clone, Copy, Debug)]
+struct Crossing {
+    texel: u32,
+    alpha: f32,
+    depth: f32,
+}
+
+/// Adds a band's `crossings` to its `sums`, layered from its final first-hair
+/// depths `z0`.
+fn deposit(crossings: &[Crossing], z0: &[f32], sums: &mut [[f64; 3]], layering: Layering) {
+    for c in crossings {
+        let texel = c.texel as usize;
+        layering.add(texel, c.alpha, c.depth, z0[texel], sums);
+    }
+}
+
+/// The nearer of two depths: one comparison, where `f32::min` also orders NaN
+/// (none reaches here: projected depths are finite).
+#[inline(always)]
+fn nearer(a: f32, b: f32) -> f32 {
+    if b < a { b } else { a }
 }
 
 /// The texels a segment's axis crosses within the band of `h` rows from `y0` (and
@@ -281,7 +301,13 @@ impl Batch {
 /// segment and its texel's column or row alone, so that every band, and the depth
 /// and the deposits, see the same intervals.
 #[inline(always)]
-fn crossings(s: &HairSegment, w: usize, y0: i64, h: usize, visit: impl FnMut(Option<usize>, f32, f32, Option<usize>, f32)) {
+fn crossings(
+    s: &HairSegment,
+    w: usize,
+    y0: i64,
+    h: usize,
+    visit: impl FnMut(Option<usize>, f32, f32, Option<usize>, f32),
+) {
     let d = s.b - s.a;
     if d.x.abs() >= d.y.abs() {
         cells::<true>(s, w, y0, h, visit);
@@ -347,7 +373,7 @@ fn cells<const X_MAJOR: bool>(
         let t1 = ((exit - ma) * inv_dm).min(1.0);
         let k1 = floor_i64(na + dn * t1);
         // Where the axis crosses into the next minor cell, if it does in this one.
-        let tm = if k0 == k1 { t1 } else { ((k0.max(k1) as f32 - na) * inv_dn).clamp(t0, t1) };
+        let tm = if k0 == k1 { t1 } else { ((k0.max(k1) as f32 - na) * inv_dn).max(t0).min(t1) };
         visit(texel(c, k0), t0, tm, texel(c, k1), t1);
         c += if forward { 1 } else { -1 };
         (t0, k0) = (t1, k1);
@@ -401,21 +427,6 @@ fn draw_axis(s: &HairSegment, w: usize, y0: i64, rows: &mut [f32]) {
         }
         p += d;
     }
-}
-
-/// The nearest depth of a segment in every texel of the band `rows` it crosses:
-/// the intervals of [`crossings`] the deposits see, with the same operations.
-fn draw_crossings(s: &HairSegment, w: usize, y0: i64, rows: &mut [f32]) {
-    let dz = s.b.z - s.a.z;
-    crossings(s, w, y0, rows.len() / w, |a, t0, tm, b, t1| {
-        let (z0, zm, z1) = (s.a.z + dz * t0, s.a.z + dz * tm, s.a.z + dz * t1);
-        if let Some(a) = a {
-            rows[a] = rows[a].min(z0.min(zm).max(0.0));
-        }
-        if let Some(b) = b {
-            rows[b] = rows[b].min(zm.min(z1).max(0.0));
-        }
-    });
 }
 
 /// The sample indices in `0..=steps` of a segment from row `ya` to row `yb` whose

@@ -12,11 +12,13 @@
 //! objects, and the part of each plane inside the camera frustum — and reaches back
 //! to every caster towards the light, so texels are not spent on ground nobody sees.
 //!
+//! Stages: [`fit_views`], the scene's depth per band of rows, then the hair
+//! ([`hair`]: its depth and, for deep opacity maps, its [`opacity`] layers).
+//!
 //! Invariants: the buffers depend only on the geometry, never on thread count —
-//! workers draw hair into private buffers merged by minimum, which is
-//! order-independent.
-//! Hair is drawn one texel wide (its radius is far below a texel in every scene we
-//! know; a close-up light would want a wider line). Every offset of a lookup is
+//! every band of rows is one worker's. For binary buffers hair is drawn one texel
+//! wide (its radius is far below a texel in every scene we know); deep opacity
+//! maps take each hair's exact crossings and width. Every offset of a lookup is
 //! scale-free: a number of texel footprints at the point ([`DepthBias`]), a
 //! surface's normal offset in texels, a hair's own radius ([`Receiver`]).
 //! Cost: O(triangles × bands) for the scene, O(segment length in texels) per hair
@@ -30,9 +32,9 @@ use crate::geom::{Bounds, floor_i64};
 use crate::raster::{BinnedTriangles, Projection, View};
 use crate::scene::ShadowSettings;
 use crate::setup::FrameSetup;
-use opacity::{Layering, OpacityMap};
 use crate::shading::LightSource;
 use glam::{Mat4, Vec2, Vec3, Vec4};
+use opacity::{Layering, OpacityMap};
 use rayon::prelude::*;
 
 /// Depth of an empty texel.
@@ -125,7 +127,9 @@ pub enum Receivers<'a> {
 
 /// Builds the shadow of every light; `None` where shadows are off. The views are
 /// fitted to `receivers`. With `cull_casters`, a chunk that cannot write a texel
-/// any receiver looks at is not drawn (the result is the same).
+/// any receiver looks at is not drawn (binary buffers come out the same; opacity
+/// layers lose only what such hair, beyond the farthest receiver, adds to the
+/// moments of the layer it shares with one).
 pub fn build(
     setup: &FrameSetup<'_>,
     settings: &[ShadowSettings],

@@ -61,8 +61,8 @@
 //! sample.
 
 use super::ShadowMap;
-use crate::scene::ShadowSettings;
 use crate::geom::floor_i64;
+use crate::scene::ShadowSettings;
 use crate::setup::FrameSetup;
 use glam::{Vec2, Vec3};
 
