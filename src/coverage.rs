@@ -10,9 +10,27 @@
 //! - Hair at most [`THIN`] pixel wide (the usual case) takes the paper's formula,
 //!   `projected width × length of the centre line inside the pixel`, walking the
 //!   line cell by cell: a few flops per pixel.
-//! - Wider hair (close-ups) is the quadrilateral `p0 ± n·h0, p1 ± n·h1`, clipped to
-//!   each pixel row, then to each pixel, and the clipped polygon's area taken: a
-//!   band fully covered inside with soft edges.
+//! - Wider hair (close-ups) is the quadrilateral `p0 ± n·h0, p1 ± n·h1` with round
+//!   ends, clipped to each pixel row, then to each pixel, and the clipped polygons'
+//!   areas taken: a band fully covered inside with soft edges. Every segment ends
+//!   in a half-disc beyond `p1`; the first of a strand also starts in one behind
+//!   `p0`, and every later one gives up the half-disc inside its start that its
+//!   predecessor's end cap already covers. So a strand's segments tile the union of
+//!   their capsules — the round tube the reference ray-traces: round tips, round
+//!   joints with neither the wedge gap outside a bend nor a double cover inside it
+//!   (but a sliver inside a sharp bend), and a strand seen end-on covers its disc.
+//!   Half-discs are inscribed 24-gons (1.1 % less area than the disc). A pixel the
+//!   arc of a joint crosses takes its coverage as two fragments, `c` and `a − c`,
+//!   which *over* composes to `a − c·(a − c)`: up to 0.08 too little in a 3-px
+//!   strand's edge row, where a cut straight across at the joint falls on a pixel
+//!   boundary and loses nothing. Rejected: that straight cut (9f3e60c's flat ends)
+//!   with a round join filling the wedge outside a bend and the inner overlap cut
+//!   away — it needs the neighbouring segments' directions, which a 72-byte record
+//!   has no room for. Measured against the reference's round tubes
+//!   (`wide_strands_have_round_tips_and_joints_like_the_reference_tubes`, strands
+//!   3–5 px wide, 1024 spp): hair alpha RMSE 0.0719 → 0.0099, worst pixel 1.0 →
+//!   0.28 (what is left is perspective: the width r·f/z does not stretch a tube
+//!   seen off the axis), summed coverage −18.7 % → −2.8 %.
 //!
 //! All arithmetic is relative to an integer origin near the segment, so a
 //! 32,768-pixel-wide image loses no precision. Rejected alternatives: the exact
@@ -24,34 +42,51 @@
 
 use glam::Vec2;
 
-/// A convex polygon of at most 12 vertices, on the stack.
+/// The most vertices of a [`Poly`]: a half-disc's 14 and four clipped corners.
+const MAX_VERTICES: usize = 18;
+
+/// Arc segments of a half-disc.
+const ARC: usize = 12;
+
+/// A convex polygon of at most [`MAX_VERTICES`] vertices, on the stack.
 #[derive(Clone, Copy)]
 struct Poly {
-    v: [Vec2; 12],
+    v: [Vec2; MAX_VERTICES],
     n: usize,
 }
 
 impl Poly {
     fn new(points: &[Vec2]) -> Poly {
-        let mut v = [Vec2::ZERO; 12];
+        let mut v = [Vec2::ZERO; MAX_VERTICES];
         v[..points.len()].copy_from_slice(points);
         Poly { v, n: points.len() }
     }
 
+    /// The half-disc of radius `r` around `c` on the side `u` (unit) points to.
+    fn half_disc(c: Vec2, r: f32, u: Vec2) -> Poly {
+        let n = u.perp();
+        let mut v = [Vec2::ZERO; MAX_VERTICES];
+        for (i, p) in v.iter_mut().take(ARC + 1).enumerate() {
+            let a = std::f32::consts::PI * (i as f32 / ARC as f32 - 0.5);
+            *p = c + (u * a.cos() + n * a.sin()) * r;
+        }
+        Poly { v, n: if r > 0.0 { ARC + 1 } else { 0 } }
+    }
+
     /// Keeps the part with `coord(axis) ≥ bound` (`keep_above`) or `≤ bound`.
     fn clip(&self, axis: usize, bound: f32, keep_above: bool) -> Poly {
-        let mut out = Poly { v: [Vec2::ZERO; 12], n: 0 };
+        let mut out = Poly { v: [Vec2::ZERO; MAX_VERTICES], n: 0 };
         let side = |p: Vec2| {
             if keep_above { p[axis] - bound } else { bound - p[axis] }
         };
         for i in 0..self.n {
             let (a, b) = (self.v[i], self.v[(i + 1) % self.n]);
             let (da, db) = (side(a), side(b));
-            if da >= 0.0 && out.n < 12 {
+            if da >= 0.0 && out.n < MAX_VERTICES {
                 out.v[out.n] = a;
                 out.n += 1;
             }
-            if (da >= 0.0) != (db >= 0.0) && out.n < 12 {
+            if (da >= 0.0) != (db >= 0.0) && out.n < MAX_VERTICES {
                 let t = da / (da - db);
                 let mut p = a + (b - a) * t;
                 // Land exactly on the clip line despite rounding.
@@ -108,16 +143,27 @@ pub const THIN: f32 = 1.0;
 
 /// Calls `pixel(x, y, area, t)` for each pixel of `rect` the segment's footprint
 /// covers with positive area: the paper's `width × length inside the pixel` for
-/// hair at most [`THIN`] pixels wide, the exact clipped area for wider hair.
-pub fn segment_coverage(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect, pixel: impl FnMut(u32, u32, f32, f32)) {
+/// hair at most [`THIN`] pixels wide, the exact clipped area of the round-ended
+/// footprint for wider hair (`first`: the segment starts its strand, see the
+/// module doc).
+pub fn segment_coverage(
+    p0: Vec2,
+    p1: Vec2,
+    h0: f32,
+    h1: f32,
+    first: bool,
+    rect: PixelRect,
+    pixel: impl FnMut(u32, u32, f32, f32),
+) {
     let len2 = (p1 - p0).length_squared();
-    if !(len2 > 0.0 && len2.is_finite()) || !(h0 >= 0.0 && h1 >= 0.0) || (h0 == 0.0 && h1 == 0.0) {
+    if !(len2.is_finite() && p0.is_finite()) || !(h0 >= 0.0 && h1 >= 0.0) || (h0 == 0.0 && h1 == 0.0) {
         return;
     }
-    if 2.0 * h0.max(h1) <= THIN {
+    let wide = 2.0 * h0.max(h1) > THIN;
+    if wide && (len2 > 0.0 || first) {
+        exact_coverage(p0, p1, h0, h1, first, rect, pixel)
+    } else if len2 > 0.0 {
         centerline_coverage(p0, p1, h0, h1, rect, pixel)
-    } else {
-        exact_coverage(p0, p1, h0, h1, rect, pixel)
     }
 }
 
@@ -198,12 +244,16 @@ fn cell_of(v: f32, d: f32) -> f32 {
     if d < 0.0 && f == v { f - 1.0 } else { f }
 }
 
-/// The exact area of the footprint quadrilateral inside each pixel.
+/// The exact area of the round-ended footprint inside each pixel: the quadrilateral,
+/// the half-disc beyond `p1`, and at `p0` a half-disc added behind it (`first`)
+/// or taken out of its inside (the predecessor's cap covers it). A segment of no
+/// length is the disc a strand seen end-on covers (first) or nothing.
 pub fn exact_coverage(
     p0: Vec2,
     p1: Vec2,
     h0: f32,
     h1: f32,
+    first: bool,
     rect: PixelRect,
     mut pixel: impl FnMut(u32, u32, f32, f32),
 ) {
@@ -211,27 +261,42 @@ pub fn exact_coverage(
     let len2 = d.length_squared();
     let origin = p0.floor();
     let (a, b) = (p0 - origin, p1 - origin);
-    let n = Vec2::new(-d.y, d.x) / len2.sqrt();
-    let quad = Poly::new(&[a + n * h0, b + n * h1, b - n * h1, a - n * h0]);
-    let (ylo, yhi) = quad.range(1);
+    let u = if len2 > 0.0 { d / len2.sqrt() } else { Vec2::X };
+    let n = u.perp();
+    let start = if first { (Poly::half_disc(a, h0, -u), 1.0) } else { (Poly::half_disc(a, h0, u), -1.0) };
+    let pieces =
+        [(Poly::new(&[a + n * h0, b + n * h1, b - n * h1, a - n * h0]), 1.0), (Poly::half_disc(b, h1, u), 1.0), start];
+    let (ylo, yhi) = pieces.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (p, _)| {
+        let (l, h) = p.range(1);
+        (lo.min(l), hi.max(h))
+    });
     let row0 = ((ylo + origin.y).floor().max(rect.y0 as f32)) as i64;
     let row1 = ((yhi + origin.y).ceil().min(rect.y1 as f32)) as i64;
     for y in row0..row1 {
         let ly = (y as f32) - origin.y;
-        let row = quad.clip(1, ly, true).clip(1, ly + 1.0, false);
-        if row.n < 3 {
+        let rows = pieces.map(|(p, sign)| (p.clip(1, ly, true).clip(1, ly + 1.0, false), sign));
+        let (xlo, xhi) =
+            rows.iter().filter(|(r, _)| r.n >= 3).fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (r, _)| {
+                let (l, h) = r.range(0);
+                (lo.min(l), hi.max(h))
+            });
+        if !(xlo <= xhi) {
             continue;
         }
-        let (xlo, xhi) = row.range(0);
         let col0 = ((xlo + origin.x).floor().max(rect.x0 as f32)) as i64;
         let col1 = ((xhi + origin.x).ceil().min(rect.x1 as f32)) as i64;
         for x in col0..col1 {
             let lx = (x as f32) - origin.x;
-            let cell = row.clip(0, lx, true).clip(0, lx + 1.0, false);
-            let (area, centroid) = cell.area_centroid();
-            if area > 0.0 {
-                let t = ((centroid - a).dot(d) / len2).clamp(0.0, 1.0);
-                pixel(x as u32, y as u32, area, t);
+            let (mut area, mut moment) = (0.0f32, Vec2::ZERO);
+            for (row, sign) in rows.iter().filter(|(r, _)| r.n >= 3) {
+                let (part, centroid) = row.clip(0, lx, true).clip(0, lx + 1.0, false).area_centroid();
+                area += sign * part;
+                moment += centroid * (sign * part);
+            }
+            // Rounding can leave a sliver where the start's half-disc is taken out.
+            if area > 1e-6 {
+                let t = if len2 > 0.0 { ((moment / area - a).dot(d) / len2).clamp(0.0, 1.0) } else { 1.0 };
+                pixel(x as u32, y as u32, area.min(1.0), t);
             }
         }
     }
@@ -245,7 +310,7 @@ mod tests {
 
     fn total(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect) -> f64 {
         let mut sum = 0.0f64;
-        segment_coverage(p0, p1, h0, h1, rect, |_, _, a, _| sum += a as f64);
+        segment_coverage(p0, p1, h0, h1, false, rect, |_, _, a, _| sum += a as f64);
         sum
     }
 
@@ -260,9 +325,37 @@ mod tests {
             let got = total(p0, p1, h, h, ALL);
             assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
         }
-        // Tapering: a trapezoid of mean half-width 0.5.
+        // Tapering: a trapezoid of mean half-width 0.5, with the end's half-disc
+        // (an inscribed half 24-gon, 6·r²·sin 15°) and without the start's.
         let got = total(Vec2::new(2.2, 2.2), Vec2::new(12.2, 2.2), 0.2, 0.8, ALL);
-        assert!((got - 10.0).abs() < 1e-4, "{got}");
+        let want = 10.0 + 6.0 * 15f64.to_radians().sin() * (0.64 - 0.04);
+        assert!((got - want).abs() < 1e-4, "{got} vs {want}");
+    }
+
+    #[test]
+    fn wide_strands_have_round_tips_joints_and_an_end_on_disc() {
+        let half_disc = |r: f64| 6.0 * 15f64.to_radians().sin() * r * r;
+        let strand = |points: &[Vec2], h: f32| {
+            let mut sum = 0.0f64;
+            for (k, w) in points.windows(2).enumerate() {
+                segment_coverage(w[0], w[1], h, h, k == 0, ALL, |_, _, a, _| sum += a as f64);
+            }
+            sum
+        };
+        // A straight strand of two segments: its body and two round tips, the joint
+        // counted once.
+        let (a, b, c) = (Vec2::new(10.3, 20.2), Vec2::new(20.3, 20.2), Vec2::new(30.3, 20.2));
+        let want = 20.0 * 4.0 + 2.0 * half_disc(2.0);
+        assert!((strand(&[a, b, c], 2.0) - want).abs() < 1e-3, "{} vs {want}", strand(&[a, b, c], 2.0));
+        // Bent by 30°: the same to a sliver inside the bend (the wedge outside is filled).
+        let bent = b + Vec2::new(30f32.to_radians().cos(), 30f32.to_radians().sin()) * 10.0;
+        let got = strand(&[a, b, bent], 2.0);
+        assert!((got - want).abs() < 0.01 * want, "{got} vs {want}");
+        // Seen end-on (no length on screen): the disc.
+        let got = strand(&[b, b], 2.0);
+        assert!((got - 2.0 * half_disc(2.0)).abs() < 1e-3, "{got}");
+        // Thin hair keeps the paper's formula: no caps.
+        assert!((strand(&[a, b, c], 0.3) - 20.0 * 0.6).abs() < 1e-3);
     }
 
     #[test]
@@ -270,7 +363,7 @@ mod tests {
         // Horizontal hair 3 px wide centred on y = 10.25 spans [8.75, 11.75]: rows 9
         // and 10 are inside, rows 8 and 11 covered a quarter and three quarters.
         let mut rows = std::collections::BTreeMap::new();
-        segment_coverage(Vec2::new(0.0, 10.25), Vec2::new(20.0, 10.25), 1.5, 1.5, ALL, |x, y, a, _| {
+        segment_coverage(Vec2::new(0.0, 10.25), Vec2::new(20.0, 10.25), 1.5, 1.5, false, ALL, |x, y, a, _| {
             if x == 10 {
                 rows.insert(y, a);
             }
@@ -286,7 +379,7 @@ mod tests {
     fn the_rectangle_restricts_pixels_and_the_parameter_runs_along() {
         let rect = PixelRect { x0: 4, y0: 0, x1: 8, y1: 8 };
         let mut ts = Vec::new();
-        segment_coverage(Vec2::new(0.0, 2.5), Vec2::new(16.0, 2.5), 0.1, 0.1, rect, |x, _, _, t| {
+        segment_coverage(Vec2::new(0.0, 2.5), Vec2::new(16.0, 2.5), 0.1, 0.1, false, rect, |x, _, _, t| {
             assert!((4..8).contains(&x));
             ts.push((x, t));
         });
@@ -308,7 +401,7 @@ mod tests {
                 for ty in 0..64 / size {
                     for tx in 0..64 / size {
                         let rect = PixelRect { x0: tx * size, y0: ty * size, x1: (tx + 1) * size, y1: (ty + 1) * size };
-                        segment_coverage(p0, p1, h, h, rect, |x, y, a, t| {
+                        segment_coverage(p0, p1, h, h, true, rect, |x, y, a, t| {
                             assert!(all.insert((x, y), (a.to_bits(), t.to_bits())).is_none());
                         });
                     }

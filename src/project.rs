@@ -430,7 +430,7 @@ fn emit_segments(
                 p1: seg.p1,
                 inv_z0: seg.inv_z0,
                 inv_z1: seg.inv_z1,
-                h0: seg.h0,
+                h0: Record::signed_h0(seg.h0, k == 1),
                 h1: seg.h1,
                 c0: seg.c0.to_array(),
                 c1: seg.c1.to_array(),

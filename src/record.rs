@@ -22,7 +22,9 @@ pub struct Record {
     /// Reciprocal camera depths of the endpoints (interpolated linearly on screen).
     pub inv_z0: f32,
     pub inv_z1: f32,
-    /// Half-widths in pixels.
+    /// Half-widths in pixels; `h0`'s sign bit marks the first segment of a strand
+    /// ([`Record::starts_strand`]: wide hair rounds its start, see
+    /// [`crate::coverage`]), so the record stays 72 bytes.
     pub h0: f32,
     pub h1: f32,
     /// Shaded colours of the endpoints.
@@ -62,6 +64,19 @@ pub fn segment_id(layer: usize, first_point: u64) -> u64 {
 }
 
 impl Record {
+    /// The half-width at `p0` with the sign bit set when the segment starts its
+    /// strand.
+    #[inline]
+    pub fn signed_h0(h0: f32, starts_strand: bool) -> f32 {
+        if starts_strand { -h0.abs() } else { h0.abs() }
+    }
+
+    /// Whether the segment starts its strand.
+    #[inline]
+    pub fn starts_strand(&self) -> bool {
+        self.h0.is_sign_negative()
+    }
+
     /// The total drawing order: key, then id.
     #[inline]
     pub fn order(&self) -> (u64, u64) {

@@ -114,6 +114,50 @@ fn the_fast_path_and_the_reference_agree_on_coverage_and_shading() {
     assert!(refr.rgba.iter().flatten().all(|v| v.is_finite()));
 }
 
+/// Strands 3–5 px wide — straight, bent by 30°, and nearly end-on — whose hair
+/// alpha the fast path must give as the reference's round tubes do: round tips
+/// and joints (flat ends missed up to a whole pixel there), a disc end-on.
+fn wide_strands(dir: &std::path::Path) -> hairblend::scene::Scene {
+    // One pixel at depth 2 of a 64-row, 40° camera.
+    let px = 2.0 * 2.0 * 20f32.to_radians().tan() / 64.0;
+    let z = -2.0;
+    let strands = [
+        (vec![Vec3::new(-0.9, 0.45, z), Vec3::new(-0.3, 0.45, z)], 2.0 * px),
+        (vec![Vec3::new(-0.9, 0.0, z), Vec3::new(-0.55, 0.0, z), Vec3::new(-0.25, -0.17, z)], 1.5 * px),
+        (vec![Vec3::new(0.5, 0.2, -1.9), Vec3::new(0.52, 0.21, -2.0), Vec3::new(0.54, 0.22, -2.1)], 2.5 * px),
+    ];
+    write_hair(dir, "wide.hsf", &strands);
+    let text = format!(
+        "ambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"wide.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\n",
+        camera(96, 64, 40.0)
+    );
+    scene(dir, &text)
+}
+
+#[test]
+fn wide_strands_have_round_tips_and_joints_like_the_reference_tubes() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = wide_strands(dir.path());
+    let (fast, _) = render(&s);
+    let refr = ref_render(&s, 256);
+    let (mut worst, mut sum) = (0.0f64, 0.0f64);
+    for (a, b) in fast.hair_alpha.iter().zip(&refr.hair_alpha) {
+        let e = (*a as f64 - *b as f64).abs();
+        worst = worst.max(e);
+        sum += e;
+    }
+    let total = |f: &hairblend::output::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let (a, b) = (total(&fast), total(&refr));
+    // Flat ends (e5c9486) missed whole pixels at the tips (worst 1.0) and 19 % of
+    // the coverage. What is left is perspective: the fast path's width r·f/z does
+    // not stretch a tube seen off the axis (its silhouette widens by about 1/cos
+    // of the angle), 0.28 at the tip 24° off it; the reference's noise at 256 spp
+    // is about 0.03 a pixel.
+    assert!(worst < 0.3, "worst pixel {worst}, summed error {sum} of {b}");
+    assert!(sum < 0.04 * b, "summed error {sum} of {b}");
+    assert!((a - b).abs() < 0.04 * b, "coverage: fast {a}, reference {b}");
+}
+
 /// A strand under a sphere lit from above: shadow rays darken the umbra, leave
 /// the rest lit, and a disc light softens the edge.
 #[test]

@@ -59,7 +59,9 @@ fn a_strand_three_pixels_wide_covers_its_band_fully_and_its_edges_softly() {
         &format!("ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
     );
     let (frame, _) = render(&s);
-    let column: Vec<f32> = (124..132).map(|row| frame.hair_alpha[(row * 256 + 128) as usize]).collect();
+    // A column away from the joint at x = 128 (there the joint's round cut splits
+    // pixels between the two segments, composed with *over*; see `coverage`).
+    let column: Vec<f32> = (124..132).map(|row| frame.hair_alpha[(row * 256 + 96) as usize]).collect();
     // Centre line at y = 128.25: band [126.75, 129.75].
     let want = [0.0, 0.0, 0.25, 1.0, 1.0, 0.75, 0.0, 0.0];
     for (k, (g, w)) in column.iter().zip(want).enumerate() {
