@@ -26,6 +26,11 @@ pub struct Camera {
 /// Depth of the near clipping plane relative to the camera's scale (see [`Camera::near`]).
 const NEAR_FRACTION: f64 = 1e-4;
 
+/// The least angle between `up` and the view direction (either way) a camera
+/// accepts: closer, a change of `up` by a hundredth of a degree can roll the image
+/// by a degree or more.
+pub const MIN_UP_ANGLE_DEG: f64 = 1.0;
+
 impl Camera {
     /// The right, up and forward unit vectors.
     pub fn basis(&self) -> (DVec3, DVec3, DVec3) {
@@ -40,6 +45,14 @@ impl Camera {
         let (r, u, f) = self.basis();
         if !(r.is_finite() && u.is_finite() && f.is_finite()) {
             return Err("origin, target and up must be finite, with target ≠ origin and up not along the view".into());
+        }
+        // Nearly along the view, `up` leaves the roll to rounding: refused, with its angle.
+        let angle = f.angle_between(self.up.normalize()).to_degrees();
+        let off = angle.min(180.0 - angle);
+        if !(off >= MIN_UP_ANGLE_DEG) {
+            return Err(format!(
+                "up is {off:.3}° from the view direction; it must be at least {MIN_UP_ANGLE_DEG}° away (the roll is undefined along the view)"
+            ));
         }
         if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 179.0) {
             return Err(format!("fov_y_deg {} must lie in (0, 179)", self.fov_y_deg));
@@ -204,6 +217,26 @@ mod tests {
                 assert!((r.x as f64 - p.x).abs() < 1e-3 && (r.y as f64 - p.y).abs() < 1e-3);
             }
         }
+    }
+
+    #[test]
+    fn an_up_nearly_along_the_view_is_refused_with_its_angle() {
+        let camera = |up: DVec3| Camera {
+            origin: DVec3::ZERO,
+            target: DVec3::new(0.0, -1.0, 0.0),
+            up,
+            fov_y_deg: 40.0,
+            width: 64,
+            height: 64,
+        };
+        // 0.3° from straight down (looking down, up = +y tilted by 0.3°).
+        let near = DVec3::new(0.3f64.to_radians().sin(), 0.3f64.to_radians().cos(), 0.0);
+        let e = camera(near).validate().unwrap_err();
+        assert!(e.contains("0.300°") && e.contains("at least 1°"), "{e}");
+        assert!(camera(DVec3::Y).validate().is_err());
+        assert!(camera(DVec3::Z).validate().is_ok());
+        let tilted = DVec3::new(2f64.to_radians().sin(), 2f64.to_radians().cos(), 0.0);
+        assert!(camera(tilted).validate().is_ok());
     }
 
     #[test]
