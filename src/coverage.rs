@@ -42,7 +42,7 @@
 
 use glam::Vec2;
 
-/// The most vertices of a [`Poly`]: a half-disc's 14 and four clipped corners.
+/// The most vertices of a [`Poly`]: a half-disc's 13 and one more per clip line.
 const MAX_VERTICES: usize = 18;
 
 /// Arc segments of a half-disc.
