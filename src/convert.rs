@@ -64,11 +64,11 @@ pub struct ConvertRequest {
     #[arg(long, allow_hyphen_values = true)]
     pub rotate: Option<String>,
     /// Radius of strands whose format has none, in output units [default: 0.0035].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub radius: Option<f32>,
     /// Give every strand this radius (output units), ignoring the file's radii: for
     /// files whose thickness is a placeholder.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub force_radius: Option<f32>,
     /// Payload compression: raw, zstd or zstd:LEVEL.
     #[arg(long)]

@@ -181,6 +181,33 @@ fn outputs_that_cannot_be_written_are_refused_before_the_render() {
     assert_eq!(files_in(dir.path()).len(), 2, "no probe or temporary file is left: {:?}", files_in(dir.path()));
 }
 
+#[test]
+fn a_hair_file_that_cannot_be_read_names_the_scene_line_and_a_raw_format_says_how_to_convert() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("hair.tfx");
+    std::fs::copy(hairblend_data("tressfx/TestHair1_v3.tfx"), &raw).unwrap();
+    for (file, words) in [
+        ("missing.hsf", vec!["scene.toml: line 8: `hair[0].file`", "missing.hsf"]),
+        ("hair.tfx", vec!["scene.toml: line 8: `hair[0].file`", "wrong magic", "hairconv convert", "hair.hsf"]),
+    ] {
+        let scene = dir.path().join("scene.toml");
+        let text = format!(
+            "[camera]\norigin = [0, 0, 1]\ntarget = [0, 0, 0]\nfov_y_deg = 40\nwidth = 8\nheight = 8\n\n[[hair]]\nfile = \"{file}\"\n"
+        );
+        std::fs::write(&scene, text).unwrap();
+        let o = hairblend().arg("render").arg(&scene).arg("-o").arg(dir.path().join("x.exr")).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{err}");
+        for w in words {
+            assert!(err.contains(w), "{file}: stderr lacks `{w}`: {err}");
+        }
+    }
+}
+
+fn hairblend_data(rel: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(rel)
+}
+
 /// Runs a tool with stdout into a pipe whose reader is already closed.
 fn into_closed_pipe(cmd: &mut Command) -> std::process::Output {
     let (reader, writer) = std::io::pipe().unwrap();

@@ -414,3 +414,15 @@ fn a_fifo_as_input_is_refused_instead_of_blocking() {
     assert_fails(&finish(Command::new(env!("CARGO_BIN_EXE_hairblend")).args(render)), &["pipe.hsf", "FIFO"]);
     assert_eq!(names(dir.path()), ["pipe.hsf", "pipe.obj", "scene.toml"], "nothing written");
 }
+
+#[test]
+fn a_negative_radius_is_our_error_not_an_unknown_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o.hsf");
+    let input = data("tressfx/TestHair1_v3.tfx");
+    for flag in ["--radius", "--force-radius"] {
+        let o = hairconv(&["convert", p(&input), "-o", p(&out), flag, "-1"]);
+        assert_fails(&o, &[flag, "-1 must be finite and not negative"]);
+    }
+    assert!(names(dir.path()).is_empty(), "{:?}", names(dir.path()));
+}

@@ -37,6 +37,12 @@ pub enum SceneError {
     MissingFrame { path: PathBuf, line: usize, key: String, frame: u32, file: PathBuf, pattern: String },
     #[error("{}: line {line}: frame {frame} lies outside the scene's animation, frames {start}-{end}", path.display())]
     OutOfRange { path: PathBuf, line: usize, frame: u32, start: u32, end: u32 },
+    /// A hair file a line names cannot be read; `hint` says what to do.
+    #[error("{}: line {line}: `{key}`: {source}{hint}", path.display())]
+    HairFile { path: PathBuf, line: usize, key: String, source: FormatError, hint: String },
+    /// A mesh file a line names cannot be read.
+    #[error("{}: line {line}: `{key}`: {source}", path.display())]
+    MeshFile { path: PathBuf, line: usize, key: String, source: MeshError },
     #[error(transparent)]
     Hair(#[from] FormatError),
     #[error(transparent)]
@@ -497,7 +503,24 @@ impl Ctx<'_> {
                         pattern: p,
                     });
                 }
-                SegmentFile::open(&path)?
+                SegmentFile::open(&path).map_err(|source| {
+                    // A hair format other than ours is the likely mistake: say how to convert it.
+                    let hint = match path.extension().and_then(|x| x.to_str()) {
+                        Some(x) if x != "hsf" && path.is_file() => format!(
+                            " (a .{x} file: convert it first, `hairconv convert {} -o {}`)",
+                            path.display(),
+                            path.with_extension("hsf").display()
+                        ),
+                        _ => String::new(),
+                    };
+                    SceneError::HairFile {
+                        path: self.path.into(),
+                        line: self.line(h.span()),
+                        key: format!("{key}.file"),
+                        source,
+                        hint,
+                    }
+                })?
             }
             (None, Some(g)) => self.generate(h.span(), &key, g)?,
             _ => {
@@ -581,7 +604,12 @@ impl Ctx<'_> {
             }
             ObjectType::Mesh => {
                 let f = t.file.as_ref().ok_or_else(|| bad("file", "a mesh needs a file"))?;
-                Mesh::load_obj(&self.dir.join(f))?
+                Mesh::load_obj(&self.dir.join(f)).map_err(|source| SceneError::MeshFile {
+                    path: self.path.into(),
+                    line: self.line(o.span()),
+                    key: format!("{key}.file"),
+                    source,
+                })?
             }
         };
         let object = Object {
