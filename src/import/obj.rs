@@ -3,7 +3,8 @@
 //! Input: `v x y z [w]` vertex statements and `l i j k …` line statements, indices
 //! 1-based or negative (relative to the vertices defined so far); `i/t` index pairs
 //! keep the vertex part. Every other statement (`vt`, `vn`, `f`, `o`, `g`, `usemtl`,
-//! comments, …) is ignored. Indices must refer to vertices defined before the
+//! comments, …) is ignored, except that faces without any `l` make the file a mesh:
+//! an error naming the first face, rather than zero strands. Indices must refer to vertices defined before the
 //! `l` that uses them, so a strand can be emitted as soon as it is read. `#`
 //! starts a comment anywhere on a line.
 //!
@@ -33,6 +34,8 @@ struct State {
 
 pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(), ImportError> {
     let mut st = State { vertices: Vec::new(), strand: Strand::default(), last: None };
+    // A mesh instead of hair: the error for its first face, returned if no `l` follows.
+    let (mut mesh, mut polylines) = (None, false);
     while lines.next_line()? {
         // `#` starts a comment, also after a statement.
         let line = lines.text().split('#').next().unwrap_or("");
@@ -52,11 +55,20 @@ pub(crate) fn read(lines: &mut Lines<'_>, out: &mut Emitter<'_, '_>) -> Result<(
             Some("l") => {
                 let indices: Vec<&str> = f.collect();
                 read_line(lines, &indices, &mut st, out)?;
+                polylines = true;
+            }
+            Some("f") if mesh.is_none() => {
+                mesh = Some(lines.unsupported(
+                    "a face (`f`), and no polyline (`l`) in the file: this OBJ is a mesh; hair is polylines",
+                ));
             }
             _ => {}
         }
     }
-    emit_nonempty(&st.strand, out)
+    match mesh {
+        Some(e) if !polylines => Err(e),
+        _ => emit_nonempty(&st.strand, out),
+    }
 }
 
 /// Emits the strand being built, unless there is none yet: an empty strand is
@@ -129,6 +141,14 @@ mod tests {
         assert_eq!(count("v 0 0 0\nv 0 1 0\nl 1 2\n"), (1, 0));
         assert_eq!(count("v 0 0 0\nv 0 1 0\nl 2\nl 1 2\n"), (1, 1));
         assert_eq!(count("v 0 0 0\n"), (0, 0));
+    }
+
+    #[test]
+    fn a_mesh_without_polylines_is_an_error_naming_its_first_face() {
+        let e = parse("v 0 0 0\nv 1 0 0\nv 0 1 0\n# a triangle\nf 1 2 3\nf 3 2 1\n").unwrap_err().to_string();
+        assert!(e.contains("line 5") && e.contains("mesh") && e.contains("polyline"), "{e}");
+        // Faces beside polylines are ignored (a hair export with its scalp).
+        assert_eq!(parse("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nl 1 2\n").unwrap().len(), 1);
     }
 
     #[test]
