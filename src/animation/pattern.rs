@@ -222,21 +222,19 @@ pub fn expand_sequence(
     output: &FramePattern,
     frames: impl IntoIterator<Item = u32>,
 ) -> Result<Vec<SequenceItem>, SequenceError> {
-    let items: Vec<SequenceItem> = frames
-        .into_iter()
-        .map(|frame| SequenceItem { frame, input: input.path(frame), output: output.path(frame) })
-        .collect();
-    if items.len() > 1 && !output.has_frame() {
-        return Err(SequenceError::OneOutput { pattern: output.to_string(), frames: items.len() });
+    let frames: Vec<u32> = frames.into_iter().collect();
+    if frames.len() > 1 && !output.has_frame() {
+        return Err(SequenceError::OneOutput { pattern: output.to_string(), frames: frames.len() });
     }
-    for item in &items {
-        if !item.input.is_file() {
-            return Err(SequenceError::Missing(MissingFrame {
-                frame: item.frame,
-                path: item.input.clone(),
-                pattern: input.to_string(),
-            }));
+    // Each frame's input is checked as it is expanded, so a range of millions of
+    // frames whose first is missing fails at once.
+    let mut items = Vec::new();
+    for frame in frames {
+        let path = input.path(frame);
+        if !path.is_file() {
+            return Err(SequenceError::Missing(MissingFrame { frame, path, pattern: input.to_string() }));
         }
+        items.push(SequenceItem { frame, input: path, output: output.path(frame) });
     }
     Ok(items)
 }
