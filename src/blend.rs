@@ -77,7 +77,7 @@ struct Fragment {
 fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragment)) {
     let w = rect.x1 - rect.x0;
     let (c0, c1) = (Vec3::from(r.c0), Vec3::from(r.c1));
-    segment_coverage(r.p0, r.p1, r.h0.abs(), r.h1, r.starts_strand(), rect, |x, y, area, t| {
+    segment_coverage(&r.footprint(), rect, |x, y, area, t| {
         let depth = 1.0 / (r.inv_z0 + (r.inv_z1 - r.inv_z0) * t);
         if !(depth <= plate.depth[(y * plate.width + x) as usize]) {
             return;

@@ -173,14 +173,14 @@ impl RenderArgs {
     /// pattern is checked when its frames are); `--shadow-maps` must not be a file.
     pub fn check_outputs(&self) -> Result<(), String> {
         let files = [("-o", Some(&self.output)), ("--png", self.png.as_ref()), ("--stats", self.stats.as_ref())];
-        for (flag, path) in files.into_iter().chain([("--log", self.log.as_ref())]) {
-            let Some(path) = path else { continue };
-            if path.is_dir() {
-                return Err(format!("{flag} {}: is a folder; give a file name", path.display()));
-            }
-            if flag != "--log" && !path.to_string_lossy().contains('{') {
+        for (flag, path) in files.into_iter().filter_map(|(f, p)| Some((f, p?))) {
+            check_not_a_folder(flag, path)?;
+            if !path.to_string_lossy().contains('{') {
                 check_folder_takes_a_file(flag, path)?;
             }
+        }
+        if let Some(log) = &self.log {
+            check_not_a_folder("--log", log)?;
         }
         if let Some(dir) = &self.shadow_maps
             && dir.exists()
@@ -285,6 +285,13 @@ impl RenderArgs {
             scene,
         })
     }
+}
+
+fn check_not_a_folder(flag: &str, path: &std::path::Path) -> Result<(), String> {
+    if path.is_dir() {
+        return Err(format!("{flag} {}: is a folder; give a file name", path.display()));
+    }
+    Ok(())
 }
 
 /// Whether the folder of `path` exists and a new file can be made in it: a probe

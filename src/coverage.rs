@@ -141,29 +141,31 @@ pub struct PixelRect {
 /// Hair at most this many pixels wide takes the paper's formula.
 pub const THIN: f32 = 1.0;
 
-/// Calls `pixel(x, y, area, t)` for each pixel of `rect` the segment's footprint
-/// covers with positive area: the paper's `width × length inside the pixel` for
-/// hair at most [`THIN`] pixels wide, the exact clipped area of the round-ended
-/// footprint for wider hair (`first`: the segment starts its strand, see the
-/// module doc).
-pub fn segment_coverage(
-    p0: Vec2,
-    p1: Vec2,
-    h0: f32,
-    h1: f32,
-    first: bool,
-    rect: PixelRect,
-    pixel: impl FnMut(u32, u32, f32, f32),
-) {
-    let len2 = (p1 - p0).length_squared();
-    if !(len2.is_finite() && p0.is_finite()) || !(h0 >= 0.0 && h1 >= 0.0) || (h0 == 0.0 && h1 == 0.0) {
+/// A segment's footprint in raster space: its ends, its half-widths there (pixels),
+/// and whether it starts its strand (wide hair rounds that end, see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Footprint {
+    pub p0: Vec2,
+    pub p1: Vec2,
+    pub h0: f32,
+    pub h1: f32,
+    pub first: bool,
+}
+
+/// Calls `pixel(x, y, area, t)` for each pixel of `rect` the footprint covers with
+/// positive area: the paper's `width × length inside the pixel` for hair at most
+/// [`THIN`] pixels wide, the exact clipped area of the round-ended footprint for
+/// wider hair.
+pub fn segment_coverage(f: &Footprint, rect: PixelRect, pixel: impl FnMut(u32, u32, f32, f32)) {
+    let len2 = (f.p1 - f.p0).length_squared();
+    if !(len2.is_finite() && f.p0.is_finite()) || !(f.h0 >= 0.0 && f.h1 >= 0.0) || (f.h0 == 0.0 && f.h1 == 0.0) {
         return;
     }
-    let wide = 2.0 * h0.max(h1) > THIN;
-    if wide && (len2 > 0.0 || first) {
-        exact_coverage(p0, p1, h0, h1, first, rect, pixel)
+    let wide = 2.0 * f.h0.max(f.h1) > THIN;
+    if wide && (len2 > 0.0 || f.first) {
+        exact_coverage(f, rect, pixel)
     } else if len2 > 0.0 {
-        centerline_coverage(p0, p1, h0, h1, rect, pixel)
+        centerline_coverage(f, rect, pixel)
     }
 }
 
@@ -171,14 +173,8 @@ pub fn segment_coverage(
 /// the line's width (at the middle of the crossing) times the length inside it.
 /// The line is walked cell by cell (Amanatides–Woo), in coordinates relative to
 /// an integer origin near `p0`.
-pub fn centerline_coverage(
-    p0: Vec2,
-    p1: Vec2,
-    h0: f32,
-    h1: f32,
-    rect: PixelRect,
-    mut pixel: impl FnMut(u32, u32, f32, f32),
-) {
+fn centerline_coverage(f: &Footprint, rect: PixelRect, mut pixel: impl FnMut(u32, u32, f32, f32)) {
+    let Footprint { p0, p1, h0, h1, .. } = *f;
     let origin = p0.floor();
     let (a, d) = (p0 - origin, p1 - p0);
     let len = d.length();
@@ -248,15 +244,8 @@ fn cell_of(v: f32, d: f32) -> f32 {
 /// the half-disc beyond `p1`, and at `p0` a half-disc added behind it (`first`)
 /// or taken out of its inside (the predecessor's cap covers it). A segment of no
 /// length is the disc a strand seen end-on covers (first) or nothing.
-pub fn exact_coverage(
-    p0: Vec2,
-    p1: Vec2,
-    h0: f32,
-    h1: f32,
-    first: bool,
-    rect: PixelRect,
-    mut pixel: impl FnMut(u32, u32, f32, f32),
-) {
+fn exact_coverage(f: &Footprint, rect: PixelRect, mut pixel: impl FnMut(u32, u32, f32, f32)) {
+    let Footprint { p0, p1, h0, h1, first } = *f;
     let d = p1 - p0;
     let len2 = d.length_squared();
     let origin = p0.floor();
@@ -308,9 +297,13 @@ mod tests {
 
     const ALL: PixelRect = PixelRect { x0: 0, y0: 0, x1: 1 << 16, y1: 1 << 16 };
 
+    fn fp(p0: Vec2, p1: Vec2, h0: f32, h1: f32, first: bool) -> Footprint {
+        Footprint { p0, p1, h0, h1, first }
+    }
+
     fn total(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect) -> f64 {
         let mut sum = 0.0f64;
-        segment_coverage(p0, p1, h0, h1, false, rect, |_, _, a, _| sum += a as f64);
+        segment_coverage(&fp(p0, p1, h0, h1, false), rect, |_, _, a, _| sum += a as f64);
         sum
     }
 
@@ -338,7 +331,7 @@ mod tests {
         let strand = |points: &[Vec2], h: f32| {
             let mut sum = 0.0f64;
             for (k, w) in points.windows(2).enumerate() {
-                segment_coverage(w[0], w[1], h, h, k == 0, ALL, |_, _, a, _| sum += a as f64);
+                segment_coverage(&fp(w[0], w[1], h, h, k == 0), ALL, |_, _, a, _| sum += a as f64);
             }
             sum
         };
@@ -363,7 +356,7 @@ mod tests {
         // Horizontal hair 3 px wide centred on y = 10.25 spans [8.75, 11.75]: rows 9
         // and 10 are inside, rows 8 and 11 covered a quarter and three quarters.
         let mut rows = std::collections::BTreeMap::new();
-        segment_coverage(Vec2::new(0.0, 10.25), Vec2::new(20.0, 10.25), 1.5, 1.5, false, ALL, |x, y, a, _| {
+        segment_coverage(&fp(Vec2::new(0.0, 10.25), Vec2::new(20.0, 10.25), 1.5, 1.5, false), ALL, |x, y, a, _| {
             if x == 10 {
                 rows.insert(y, a);
             }
@@ -379,7 +372,7 @@ mod tests {
     fn the_rectangle_restricts_pixels_and_the_parameter_runs_along() {
         let rect = PixelRect { x0: 4, y0: 0, x1: 8, y1: 8 };
         let mut ts = Vec::new();
-        segment_coverage(Vec2::new(0.0, 2.5), Vec2::new(16.0, 2.5), 0.1, 0.1, false, rect, |x, _, _, t| {
+        segment_coverage(&fp(Vec2::new(0.0, 2.5), Vec2::new(16.0, 2.5), 0.1, 0.1, false), rect, |x, _, _, t| {
             assert!((4..8).contains(&x));
             ts.push((x, t));
         });
@@ -401,7 +394,7 @@ mod tests {
                 for ty in 0..64 / size {
                     for tx in 0..64 / size {
                         let rect = PixelRect { x0: tx * size, y0: ty * size, x1: (tx + 1) * size, y1: (ty + 1) * size };
-                        segment_coverage(p0, p1, h, h, true, rect, |x, y, a, t| {
+                        segment_coverage(&fp(p0, p1, h, h, true), rect, |x, y, a, t| {
                             assert!(all.insert((x, y), (a.to_bits(), t.to_bits())).is_none());
                         });
                     }

@@ -77,6 +77,13 @@ impl Record {
         self.h0.is_sign_negative()
     }
 
+    /// The segment's footprint for coverage.
+    #[inline]
+    pub fn footprint(&self) -> crate::coverage::Footprint {
+        let (p0, p1, h0, h1) = (self.p0, self.p1, self.h0.abs(), self.h1);
+        crate::coverage::Footprint { p0, p1, h0, h1, first: self.starts_strand() }
+    }
+
     /// The total drawing order: key, then id.
     #[inline]
     pub fn order(&self) -> (u64, u64) {

@@ -225,7 +225,8 @@ impl ExrCompression {
     }
 
     pub fn name(self) -> &'static str {
-        Self::NAMES[Self::ALL.iter().position(|c| *c == self).unwrap_or(3)]
+        // `ALL` lists the variants in declaration order, as `NAMES` names them.
+        Self::NAMES[self as usize]
     }
 }
 
@@ -249,7 +250,7 @@ impl ExrStream {
     /// Creates the temporary file and starts the writer thread for `camera`'s image.
     fn open(&mut self, camera: &Camera) -> Result<(), ImageError> {
         let (file, half) = (&self.file, self.encoding.half);
-        let stored = self.encoding.compression == ExrCompression::None;
+        let uncompressed = self.encoding.compression == ExrCompression::None;
         let out =
             std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
         let header = exr_header(camera, self.encoding, &self.extra);
@@ -264,7 +265,7 @@ impl ExrStream {
                 // Blocks compress on a pool of their own and are written back in order,
                 // so the file's bytes do not depend on its size; uncompressed blocks
                 // go straight out.
-                let mut compressor = if stored {
+                let mut compressor = if uncompressed {
                     Compressor::Sequential(exr::block::writer::SequentialBlocksCompressor::new(&meta, chunks))
                 } else {
                     Compressor::Parallel(

@@ -4,8 +4,9 @@
 //! 1-based or negative (relative to the vertices defined so far); `i/t` index pairs
 //! keep the vertex part. Every other statement (`vt`, `vn`, `f`, `o`, `g`, `usemtl`,
 //! comments, …) is ignored, except that faces without any `l` make the file a mesh:
-//! an error naming the first face, rather than zero strands. Indices must refer to vertices defined before the
-//! `l` that uses them, so a strand can be emitted as soon as it is read. `#`
+//! an error naming the first face, rather than zero strands. Indices must refer to
+//! vertices defined before the `l` that uses them, so a strand can be emitted as
+//! soon as it is read. `#`
 //! starts a comment anywhere on a line.
 //!
 //! Output: one strand per `l` statement, no radius, no colour. An `l` that starts

@@ -45,8 +45,6 @@ pub enum SceneError {
     MeshFile { path: PathBuf, line: usize, key: String, source: MeshError },
     #[error(transparent)]
     Hair(#[from] FormatError),
-    #[error(transparent)]
-    Mesh(#[from] MeshError),
 }
 
 #[derive(Deserialize)]

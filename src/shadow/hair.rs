@@ -47,7 +47,7 @@ use rayon::prelude::*;
 
 /// Segments projected at once into a light view: bounds the batch (32 bytes a
 /// segment and 4 per band it crosses), whatever the size of the hair.
-pub const HAIR_BATCH_SEGMENTS: u64 = 1 << 20;
+const HAIR_BATCH_SEGMENTS: u64 = 1 << 20;
 
 /// Rows of a band: one worker's share of the view at a time. 16 rows of a
 /// 1024-wide view are 64 KiB of depth, and with four layers 1.5 MiB of sums and
@@ -127,15 +127,15 @@ fn draw_in_batches(
             .into_par_iter()
             .enumerate()
             .for_each_init(Vec::new, |crossings, (b, (rows, sums, cells))| {
-                batch.walk_band(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z));
+                batch.walk_band::<true>(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z));
                 deposit(crossings, rows, sums, layering);
                 layering.finish(sums, cells);
             });
     } else {
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
-            depth.par_chunks_mut(band).enumerate().for_each_init(Vec::new, |crossings, (b, rows)| {
-                batch.walk_band(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z))
+            depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| {
+                batch.walk_band::<false>(b, rows.len() / w, &mut Vec::new(), |t, z| rows[t] = nearer(rows[t], z))
             });
         }
         for chunks in &batches {
@@ -143,7 +143,7 @@ fn draw_in_batches(
             (depth.par_chunks(band), sums.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
                 Vec::new,
                 |crossings, (b, (rows, sums))| {
-                    batch.walk_band(b, rows.len() / w, crossings, |_, _| ());
+                    batch.walk_band::<true>(b, rows.len() / w, crossings, |_, _| ());
                     deposit(crossings, rows, sums, layering);
                 },
             );
@@ -232,11 +232,17 @@ impl Batch {
     }
 
     /// Walks band `b`'s segments (the band `h` rows high): `depth(texel, z)` with
-    /// the nearest depth of every crossing, and `out` the crossings, in order. A
-    /// strand's crossing of a texel continues across its joints: a segment's first
-    /// crossing adds to the last one when that ended its predecessor on the strand,
-    /// in the same texel.
-    fn walk_band(&self, b: usize, h: usize, out: &mut Vec<Crossing>, mut depth: impl FnMut(usize, f32)) {
+    /// the nearest depth of every crossing and, with `RECORD`, `out` the crossings,
+    /// in order. A strand's crossing of a texel continues across its joints: a
+    /// segment's first crossing adds to the last one when that ended its
+    /// predecessor on the strand, in the same texel.
+    fn walk_band<const RECORD: bool>(
+        &self,
+        b: usize,
+        h: usize,
+        out: &mut Vec<Crossing>,
+        mut depth: impl FnMut(usize, f32),
+    ) {
         let (w, y0) = (self.width, (b * BAND_ROWS) as i64);
         out.clear();
         // The segment whose end the last crossing reached, if it did.
@@ -247,6 +253,9 @@ impl Batch {
             let mut portion = |texel: usize, t0: f32, t1: f32| {
                 let (z0, z1) = (s.a.z + dz * t0, s.a.z + dz * t1);
                 depth(texel, nearer(z0, z1).max(0.0));
+                if !RECORD {
+                    return;
+                }
                 let alpha = length * (t1 - t0);
                 let joint = t0 == 0.0 && s.follows && ended.wrapping_add(1) == i;
                 match out.last_mut() {

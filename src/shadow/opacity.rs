@@ -1,11 +1,11 @@
 //! Deep opacity maps (Yuksel & Keyser 2008) with per-layer deposit moments:
 //! semi-transparent hair shadows, the default hair-shadow technique.
 //!
-//! Input: the crossings of the hair through a light's texels, drawn band by band
-//! by [`super::hair`] after each band's nearest hair depth per texel, `z0` (the
-//! method's first pass, from the same crossings). Output: an [`OpacityMap`]: per texel, the optical depth of
-//! the hair accumulated through each of `layers` layers `[z0 + k·d, z0 + (k+1)·d)`
-//! behind the texel's own first hair (the last layer reaches to infinity), and
+//! Input: the crossings of the hair through a light's texels, recorded band by band
+//! by [`super::hair`] as it draws each texel's nearest hair depth `z0` (the
+//! method's first pass) from them. Output: an [`OpacityMap`]: per texel, the
+//! optical depth of the hair accumulated through each of `layers` layers
+//! `[z0 + k·d, z0 + (k+1)·d)` behind the texel's own first hair (the last layer reaches to infinity), and
 //! where within each layer it rises. The layer depth `d` is a 96th of the hair's
 //! bounding-box diagonal unless set: a length of the hair, never of the scene's
 //! units. [`OpacityMap::visibility`] looks the optical depth up at the point's depth
@@ -55,8 +55,8 @@
 //!
 //! Invariants: each band of texels is one worker's and adds its crossings in the
 //! hair's list order ([`super::hair`]), so the sums (f64) never depend on the
-//! thread count. Cost: a second walk over the hair's crossings per view (the
-//! first draws the first-hair depth), `layers` × 8 bytes per texel (24 more while
+//! thread count. Cost: one addition per recorded crossing (the walk that records
+//! them draws the first-hair depth), `layers` × 8 bytes per texel (24 more while
 //! building; a deposit's three sums share a cache line), four texels per filter
 //! sample.
 
@@ -191,9 +191,10 @@ impl Layering {
     }
 }
 
-/// `−ln(1 − α)` for an opacity `α ≥ 0` (capped at [`MAX_ALPHA`]). Thin hair crosses texels with small `α`, where six terms of the
-/// series are within 0.1 % of the logarithm (at `α = 0.4`, far less below) and
-/// cost a fraction of it; denser crossings take the logarithm.
+/// `−ln(1 − α)` for an opacity `α ≥ 0` (capped at [`MAX_ALPHA`]). Thin hair
+/// crosses texels with small `α`, where six terms of the series are within 0.1 %
+/// of the logarithm (at `α = 0.4`, far less below) and cost a fraction of it;
+/// denser crossings take the logarithm.
 #[inline]
 fn optical_depth(alpha: f32) -> f32 {
     let a = alpha.min(MAX_ALPHA);
