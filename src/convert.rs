@@ -11,8 +11,13 @@
 //! - The transform is `p' = R · (s · p) + t`: uniform scale `s` first, then the
 //!   rotation about an axis through the origin, then the translation.
 //! - Radii read from a file are in the file's units and are scaled by `|s|`.
-//!   `--radius` (default [`DEFAULT_RADIUS`]) is in **output** units and applies only
-//!   to strands whose format carries no radius; it is not scaled.
+//!   `--radius` is in **output** units and applies only to strands whose format
+//!   carries no radius; it is not scaled. Without it such strands get a radius
+//!   chosen from the data's own scale ([`auto_radius`], reported), never a fixed
+//!   number that is right in one unit system only.
+//! - `--units m|cm|mm` names the unit of the input's coordinates; the output is
+//!   then in metres (the unit factor is applied before `--scale`), and lengths may
+//!   carry a unit (`--radius 40um`).
 //! - `--force-radius` (also output units, not scaled) gives every strand the same
 //!   radius, replacing the file's (for files whose thickness is a placeholder).
 //!
@@ -36,10 +41,122 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The radius given to strands whose format has none: 0.0035 output units, a
-/// 70 µm-thick human hair when the units are centimetres (as most of the sample
-/// assets are). Pass `--radius` for files in other units.
-pub const DEFAULT_RADIUS: f32 = 0.0035;
+/// The radius rule for strands whose format carries none and that were given
+/// none: the radius at which the strands, laid side by side, would cover the
+/// largest face of their bounding box once (`A / 2ΣL`), kept between
+/// [`AUTO_RADIUS_MIN`] and [`AUTO_RADIUS_MAX`] times the box's diagonal. Dense
+/// hair (a full head: 10⁴–10⁵ strands) meets the lower bound, a human hair on a
+/// human head (35 µm on a 35 cm box); sparse guide curves, which stand for many
+/// hairs, get thicker up to the upper one. The rule is free of units: the same
+/// hair in metres or centimetres gets the same radius relative to its size.
+///
+/// Rejected: the old fixed 0.0035 output units (right for centimetres only: 7 mm
+/// strands on a head modelled in metres), and a fraction of the median segment
+/// length (which measures the tessellation, not the hair).
+pub fn auto_radius(scale: &HairScale) -> Option<f32> {
+    let e = scale.bounds.extent().as_dvec3();
+    let diagonal = e.length();
+    if scale.bounds.is_empty() || !(diagonal > 0.0 && diagonal.is_finite()) {
+        return None;
+    }
+    let face = (e.x * e.y).max(e.y * e.z).max(e.x * e.z);
+    let cover = if scale.length > 0.0 { face / (2.0 * scale.length) } else { 0.0 };
+    let r = cover.clamp(AUTO_RADIUS_MIN * diagonal, AUTO_RADIUS_MAX * diagonal);
+    Some(r as f32).filter(|r| r.is_finite() && *r > 0.0)
+}
+
+/// The thinnest automatic radius, as a fraction of the hair's bounding-box diagonal.
+pub const AUTO_RADIUS_MIN: f64 = 1e-4;
+/// The thickest automatic radius, as a fraction of the hair's bounding-box diagonal.
+pub const AUTO_RADIUS_MAX: f64 = 5e-3;
+
+/// The size of some hair: what [`auto_radius`] reads.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HairScale {
+    /// The box of every point (output units).
+    pub bounds: Bounds,
+    /// The summed length of every strand (output units).
+    pub length: f64,
+    /// Whether some strand carries no radius of its own.
+    pub lacks_radii: bool,
+}
+
+impl Default for HairScale {
+    fn default() -> Self {
+        HairScale { bounds: Bounds::EMPTY, length: 0.0, lacks_radii: false }
+    }
+}
+
+impl HairScale {
+    /// Counts one strand (its points already in output units).
+    pub fn add(&mut self, points: &[Vec3], has_radii: bool) {
+        for p in points {
+            self.bounds.extend(*p);
+        }
+        self.length += points.windows(2).map(|w| f64::from(w[0].distance(w[1]))).sum::<f64>();
+        self.lacks_radii |= !has_radii;
+    }
+}
+
+/// A unit of length a file or a scene may state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Unit {
+    M,
+    Cm,
+    Mm,
+}
+
+impl Unit {
+    pub const ALL: [Unit; 3] = [Unit::M, Unit::Cm, Unit::Mm];
+
+    pub fn metres(self) -> f64 {
+        match self {
+            Unit::M => 1.0,
+            Unit::Cm => 0.01,
+            Unit::Mm => 0.001,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Unit::M => "m",
+            Unit::Cm => "cm",
+            Unit::Mm => "mm",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Unit> {
+        Unit::ALL.into_iter().find(|u| u.name() == name)
+    }
+}
+
+/// Parses a length, optionally with a unit (`0.004`, `40um`, `0.04mm`, `4e-5m`):
+/// a bare number is in output units; a unit needs the output's unit (`metres`:
+/// `Some(1.0)` when the output is in metres) to be converted.
+pub fn parse_length(text: &str, flag: &str, output_metres: Option<f64>) -> Result<f32, ConvertError> {
+    let t = text.trim();
+    let split = t.find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E').unwrap_or(t.len());
+    let (number, unit) = t.split_at(split);
+    let value: f64 = number
+        .trim()
+        .parse()
+        .ok()
+        .filter(|v: &f64| v.is_finite())
+        .ok_or_else(|| settings_error(format!("{flag} {text}: not a finite number (with an optional unit m, cm, mm, um)")))?;
+    let factor = match unit.trim() {
+        "" => return Ok(value as f32),
+        "m" => 1.0,
+        "cm" => 0.01,
+        "mm" => 0.001,
+        "um" | "µm" => 1e-6,
+        other => return Err(settings_error(format!("{flag} {text}: unknown unit `{other}` (m, cm, mm, um)"))),
+    };
+    let metres = output_metres.ok_or_else(|| {
+        settings_error(format!("{flag} {text}: a length with a unit needs --units (the input's unit; the output is then in metres)"))
+    })?;
+    Ok((value * factor / metres) as f32)
+}
 
 /// Raw conversion options as the user typed them.
 #[derive(Clone, Debug, Default, clap::Args)]
@@ -63,13 +180,19 @@ pub struct ConvertRequest {
     /// Rotation AXIS_X,AXIS_Y,AXIS_Z,DEGREES about the origin, after the scale.
     #[arg(long, allow_hyphen_values = true)]
     pub rotate: Option<String>,
-    /// Radius of strands whose format has none, in output units [default: 0.0035].
-    #[arg(long, allow_negative_numbers = true)]
-    pub radius: Option<f32>,
-    /// Give every strand this radius (output units), ignoring the file's radii: for
-    /// files whose thickness is a placeholder.
-    #[arg(long, allow_negative_numbers = true)]
-    pub force_radius: Option<f32>,
+    /// Radius of strands whose format has none: a length in output units, or with a
+    /// unit (`40um`, `0.04mm`; needs --units) [default: chosen from the hair's own
+    /// scale and printed: A/2ΣL within 1e-4..5e-3 of its box diagonal].
+    #[arg(long, allow_hyphen_values = true)]
+    pub radius: Option<String>,
+    /// Give every strand this radius (output units, or with a unit as --radius),
+    /// ignoring the file's radii: for files whose thickness is a placeholder.
+    #[arg(long, allow_hyphen_values = true)]
+    pub force_radius: Option<String>,
+    /// The unit of the input's coordinates: m, cm or mm. The output is then in
+    /// metres [default: none; coordinates are kept as they are].
+    #[arg(long)]
+    pub units: Option<String>,
     /// Payload compression: raw, zstd or zstd:LEVEL.
     #[arg(long)]
     pub compress: Option<String>,
@@ -115,8 +238,9 @@ pub struct ConvertSettings {
     pub inputs: Vec<(PathBuf, HairFormat)>,
     pub output: PathBuf,
     pub transform: Transform,
-    /// The radius of strands whose format has none, in output units.
-    pub default_radius: f32,
+    /// The radius of strands whose format has none, in output units; `None`:
+    /// chosen by [`auto_radius`] from a first pass over the inputs.
+    pub default_radius: Option<f32>,
     /// When set, the radius of every strand (output units), replacing the file's.
     pub forced_radius: Option<f32>,
     pub writer: WriterOptions,
@@ -211,10 +335,26 @@ impl ConvertSettings {
             };
             inputs.push((path.clone(), format));
         }
-        let scale = req.scale.unwrap_or(1.0);
-        if !(scale.is_finite() && scale != 0.0) {
-            return Err(settings_error(format!("--scale {scale} must be finite and non-zero")));
+        let user_scale = req.scale.unwrap_or(1.0);
+        if !(user_scale.is_finite() && user_scale != 0.0) {
+            return Err(settings_error(format!("--scale {user_scale} must be finite and non-zero")));
         }
+        let units = match &req.units {
+            None => None,
+            Some(name) => Some(Unit::from_name(name).ok_or_else(|| {
+                settings_error(format!("--units {name}: not a unit (m, cm or mm)"))
+            })?),
+        };
+        let scale = user_scale * units.map_or(1.0, |u| u.metres() as f32);
+        let output_metres = units.map(|_| 1.0);
+        let length = |flag: &str, text: &Option<String>| -> Result<Option<f32>, ConvertError> {
+            let Some(text) = text else { return Ok(None) };
+            let r = parse_length(text, flag, output_metres)?;
+            if !(r.is_finite() && r >= 0.0) {
+                return Err(settings_error(format!("{flag} {text} must be finite and not negative")));
+            }
+            Ok(Some(r))
+        };
         let translation = match &req.translate {
             Some(t) => Vec3::from_array(parse_numbers::<3>(t, "--translate")?),
             None => Vec3::ZERO,
@@ -223,14 +363,8 @@ impl ConvertSettings {
             Some(r) => parse_rotation(r)?,
             None => Quat::IDENTITY,
         };
-        let default_radius = req.radius.unwrap_or(DEFAULT_RADIUS);
-        if !(default_radius.is_finite() && default_radius >= 0.0) {
-            return Err(settings_error(format!("--radius {default_radius} must be finite and not negative")));
-        }
-        let forced_radius = req.force_radius;
-        if let Some(r) = forced_radius.filter(|r| !(r.is_finite() && *r >= 0.0)) {
-            return Err(settings_error(format!("--force-radius {r} must be finite and not negative")));
-        }
+        let default_radius = length("--radius", &req.radius)?;
+        let forced_radius = length("--force-radius", &req.force_radius)?;
         let mut writer = WriterOptions::default();
         if let Some(c) = &req.compress {
             writer.codec = parse_codec(c)?;
@@ -274,6 +408,9 @@ pub struct ConvertReport {
     pub chunks: u32,
     pub output_bytes: u64,
     pub bounds: Bounds,
+    /// The radius chosen for strands without one when none was given (output
+    /// units), with the hair's scale it was chosen from.
+    pub chosen_radius: Option<(f32, HairScale)>,
     pub seconds: f64,
 }
 
@@ -298,6 +435,9 @@ impl fmt::Display for ConvertReport {
         writeln!(f, "chunks           {}", self.chunks)?;
         writeln!(f, "output bytes     {}", self.output_bytes)?;
         writeln!(f, "bounds           {} .. {}", self.bounds.min, self.bounds.max)?;
+        if let Some((r, scale)) = &self.chosen_radius {
+            writeln!(f, "radius chosen    {} (no --radius; {})", r, radius_reason(scale))?;
+        }
         if let Some(m) = self.read.meters_per_unit {
             writeln!(f, "file units       {m} m per unit (metersPerUnit; points are not rescaled)")?;
         }
@@ -306,9 +446,54 @@ impl fmt::Display for ConvertReport {
     }
 }
 
+/// Why [`auto_radius`] chose what it did, in words, for reports and notes.
+pub fn radius_reason(scale: &HairScale) -> String {
+    let diagonal = scale.bounds.extent().length();
+    format!(
+        "{:.3e} of the hair's box diagonal {diagonal}; pass --radius to set it",
+        auto_radius(scale).unwrap_or(0.0) / diagonal
+    )
+}
+
+/// The first pass of a conversion that must choose a radius: the inputs' scale
+/// after the transform. Run only when some input's format may lack radii, none
+/// was given and none is forced; it costs a second import of those inputs.
+fn measure(settings: &ConvertSettings) -> Result<HairScale, ConvertError> {
+    let mut scale = HairScale::default();
+    let mut points = Vec::new();
+    for (path, format) in &settings.inputs {
+        import::import(path, *format, &mut |s: &Strand| {
+            points.clear();
+            points.extend(s.points.iter().map(|&p| settings.transform.point(p)));
+            scale.add(&points, s.radii.is_some());
+            Ok(())
+        })?;
+    }
+    Ok(scale)
+}
+
+/// The radius for strands without one: given, or chosen by a first pass.
+fn radius_for_strands_without(settings: &ConvertSettings) -> Result<(f32, Option<(f32, HairScale)>), ConvertError> {
+    let needs_choice = settings.default_radius.is_none()
+        && settings.forced_radius.is_none()
+        && settings.inputs.iter().any(|(_, f)| !f.always_carries_radii());
+    if !needs_choice {
+        // Unused unless a format said it always carries radii and did not.
+        return Ok((settings.default_radius.unwrap_or(0.0), None));
+    }
+    let scale = measure(settings)?;
+    match auto_radius(&scale) {
+        Some(r) if scale.lacks_radii => Ok((r, Some((r, scale)))),
+        // Every strand had its own radius: nothing was chosen.
+        _ => Ok((0.0, None)),
+    }
+}
+
 /// Converts every input into the settings' output file.
 pub fn convert(settings: &ConvertSettings) -> Result<ConvertReport, ConvertError> {
     let start = Instant::now();
+    let (radius, chosen_radius) = radius_for_strands_without(settings)?;
+    let settings = &ConvertSettings { default_radius: Some(radius), ..settings.clone() };
     let mut writer = SegmentFileWriter::create(&settings.output, settings.writer.clone())?;
     let mut read = ImportReport::default();
     let mut scratch = Scratch::default();
@@ -329,6 +514,7 @@ pub fn convert(settings: &ConvertSettings) -> Result<ConvertReport, ConvertError
         chunks: summary.chunks,
         output_bytes: summary.bytes,
         bounds: summary.bounds,
+        chosen_radius,
         seconds: start.elapsed().as_secs_f64(),
         read,
     })
@@ -357,7 +543,7 @@ fn push(
     };
     let radius = match (&s.radii, settings.forced_radius) {
         (_, Some(r)) => RadiusSpec::Constant(r),
-        (None, None) => RadiusSpec::Constant(settings.default_radius),
+        (None, None) => RadiusSpec::Constant(settings.default_radius.unwrap_or(0.0)),
         (Some(r), None) if t.scale == 1.0 => RadiusSpec::PerPoint(r),
         (Some(r), None) => {
             scratch.radii.clear();
@@ -387,6 +573,38 @@ mod tests {
     }
 
     #[test]
+    fn lengths_take_units_only_when_the_output_unit_is_known() {
+        assert_eq!(parse_length("0.5", "--radius", None).unwrap(), 0.5);
+        assert_eq!(parse_length("2e-3", "--radius", None).unwrap(), 2e-3);
+        assert!((parse_length("40um", "--radius", Some(1.0)).unwrap() - 4e-5).abs() < 1e-12);
+        assert!((parse_length("0.04 mm", "--radius", Some(1.0)).unwrap() - 4e-5).abs() < 1e-12);
+        assert!(parse_length("1mm", "--radius", None).is_err());
+        assert!(parse_length("1ft", "--radius", Some(1.0)).is_err());
+        assert!(parse_length("x", "--radius", Some(1.0)).is_err());
+    }
+
+    #[test]
+    fn the_automatic_radius_is_free_of_units_and_bounded_by_the_box() {
+        // 10,000 strands of 30 cm in a 30 × 30 × 20 cm box: dense, so the floor.
+        let dense = |unit: f32| HairScale {
+            bounds: Bounds::new(Vec3::ZERO, Vec3::new(30.0, 30.0, 20.0) * unit),
+            length: 10_000.0 * 30.0 * f64::from(unit),
+            lacks_radii: true,
+        };
+        let (cm, m) = (auto_radius(&dense(1.0)).unwrap(), auto_radius(&dense(0.01)).unwrap());
+        let diagonal = dense(1.0).bounds.extent().length();
+        assert!((cm - diagonal * AUTO_RADIUS_MIN as f32).abs() < 1e-6);
+        assert!((m * 100.0 - cm).abs() < 1e-6 * cm.max(1.0));
+        // Three curves in the same box: the ceiling.
+        let sparse = HairScale { length: 90.0, ..dense(1.0) };
+        assert!((auto_radius(&sparse).unwrap() - diagonal * AUTO_RADIUS_MAX as f32).abs() < 1e-5);
+        // In between: one layer over the largest face.
+        let mid = HairScale { length: 900.0 / (2.0 * 0.05), ..dense(1.0) };
+        assert!((auto_radius(&mid).unwrap() - 0.05).abs() < 1e-5);
+        assert_eq!(auto_radius(&HairScale::default()), None);
+    }
+
+    #[test]
     fn transform_scales_then_rotates_then_translates() {
         let t = Transform { scale: 2.0, rotation: parse_rotation("0,0,1,90").unwrap(), translation: Vec3::Z };
         assert!((t.point(Vec3::X) - Vec3::new(0.0, 2.0, 1.0)).length() < 1e-6);
@@ -407,8 +625,17 @@ mod tests {
         };
         assert!(req(&|_| {}).is_ok());
         assert!(req(&|r| r.scale = Some(0.0)).is_err());
-        assert!(req(&|r| r.radius = Some(-1.0)).is_err());
-        assert!(req(&|r| r.force_radius = Some(f32::NAN)).is_err());
+        assert!(req(&|r| r.radius = Some("-1".into())).is_err());
+        assert!(req(&|r| r.force_radius = Some("nan".into())).is_err());
+        assert!(req(&|r| r.radius = Some("40um".into())).unwrap_err().to_string().contains("--units"));
+        assert!(req(&|r| r.units = Some("inch".into())).is_err());
+        let cm = req(&|r| {
+            r.units = Some("cm".into());
+            r.radius = Some("40um".into());
+        })
+        .unwrap();
+        assert!((cm.default_radius.unwrap() - 4e-5).abs() < 1e-10);
+        assert_eq!(cm.transform.scale, 0.01);
         assert!(req(&|r| r.chunk_points = Some(1)).is_err());
         assert!(req(&|r| r.format = Some("fbx".into())).unwrap_err().to_string().contains("fbx"));
         assert!(req(&|r| r.inputs.clear()).is_err());

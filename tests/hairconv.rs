@@ -67,7 +67,15 @@ fn convert_prints_a_report_and_info_reads_it_back() {
     assert!(info["compression_ratio"].as_f64().unwrap() > 1.0);
     let rel = info["worst_relative_error"].as_f64().unwrap();
     assert!(rel > 0.9 / 131070.0 && rel < 1.1 / 131070.0, "{rel}");
-    assert_eq!(info["radius_min"].as_f64().unwrap() as f32, 0.0035, "the default radius");
+    // USC files carry no radius: one is chosen from the hair's scale and reported.
+    // 7,905 strands are dense: the floor, a 10,000th of the box diagonal (≈ 40 µm
+    // on this ≈ 43 cm head, in centimetres).
+    assert!(stdout.contains("radius chosen    0.00"), "{stdout}");
+    let h = SegmentFile::open(&out).unwrap().header().clone();
+    let diagonal = (h.bounds.max - h.bounds.min).length();
+    let r = info["radius_min"].as_f64().unwrap() as f32;
+    assert!((r / diagonal - 1e-4).abs() < 1e-6, "{r} for a diagonal of {diagonal}");
+    assert_eq!(info["radius_max"].as_f64().unwrap() as f32, r);
 
     let o = hairconv(&["info", p(&out)]);
     assert!(text(&o).0.contains("quantization error"));
@@ -413,6 +421,28 @@ fn a_fifo_as_input_is_refused_instead_of_blocking() {
     let render = ["render", p(&scene), "-o", p(&exr)];
     assert_fails(&finish(Command::new(env!("CARGO_BIN_EXE_hairblend")).args(render)), &["pipe.hsf", "FIFO"]);
     assert_eq!(names(dir.path()), ["pipe.hsf", "pipe.obj", "scene.toml"], "nothing written");
+}
+
+#[test]
+fn units_convert_to_metres_and_lengths_may_carry_their_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("usc/harolongo.data");
+    let (cm, m) = (dir.path().join("cm.hsf"), dir.path().join("m.hsf"));
+    let o = hairconv(&["convert", p(&input), "-o", p(&cm)]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let o = hairconv(&["convert", p(&input), "-o", p(&m), "--units", "cm"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    let (a, b) = (SegmentFile::open(&cm).unwrap().header().clone(), SegmentFile::open(&m).unwrap().header().clone());
+    assert!((b.bounds.max - a.bounds.max * 0.01).length() < 1e-5, "centimetres became metres");
+    assert!((b.max_radius / a.max_radius - 0.01).abs() < 1e-4, "the chosen radius is free of units");
+    let o = hairconv(&["convert", p(&input), "-o", p(&m), "--units", "cm", "--radius", "40um"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert!((SegmentFile::open(&m).unwrap().header().max_radius - 4e-5).abs() < 1e-9);
+    let o = hairconv(&["convert", p(&input), "-o", p(&dir.path().join("x.hsf")), "--radius", "40um"]);
+    assert_fails(&o, &["--radius 40um", "--units"]);
+    let o = hairconv(&["convert", p(&input), "-o", p(&dir.path().join("x.hsf")), "--units", "ft"]);
+    assert_fails(&o, &["--units ft", "m, cm or mm"]);
+    assert_eq!(names(dir.path()), ["cm.hsf", "m.hsf"]);
 }
 
 #[test]

@@ -7,7 +7,7 @@
 //! (detected from the contents and extension). `radius=R` gives every strand radius
 //! R in the file's units (as `hairconv convert --force-radius R`), replacing the
 //! file's radii (some files' thickness is a placeholder); without it strands keep
-//! their file's radii and radius-less formats get hairconv's default.
+//! their file's radii and radius-less formats get hairconv's automatic radius.
 //!
 //! Output: the `.hsf` beside the scene, written once (skipped when it exists and is
 //! newer than its source) by [`crate::convert`] — the importers `hairconv` uses —
@@ -91,7 +91,7 @@ pub fn settings(s: &Source) -> Result<ConvertSettings, String> {
         inputs: vec![s.from.clone()],
         output: s.to.clone(),
         format: s.format.map(|f| f.name().to_string()),
-        force_radius: s.radius,
+        force_radius: s.radius.map(|r| r.to_string()),
         ..Default::default()
     };
     ConvertSettings::from_request(&request).map_err(|e| e.to_string())

@@ -128,8 +128,18 @@ pub fn convert_sequence(
 ) -> Result<SequenceReport, ConvertError> {
     let start = Instant::now();
     let mut frames = Vec::with_capacity(plan.len());
+    // A radius chosen from the first frame holds for every frame: chosen per
+    // frame, it would change with the simulation and the strands would flicker.
+    let mut chosen = None;
     for job in plan {
-        let report = convert(&job.settings).map_err(|e| in_frame(job.frame, e))?;
+        let mut settings = job.settings.clone();
+        if settings.default_radius.is_none() {
+            settings.default_radius = chosen;
+        }
+        let report = convert(&settings).map_err(|e| in_frame(job.frame, e))?;
+        if let Some((r, _)) = report.chosen_radius {
+            chosen = Some(r);
+        }
         done(job, &report);
         frames.push((job.frame, job.settings.output.clone(), report));
     }
@@ -159,6 +169,10 @@ impl fmt::Display for SequenceReport {
         writeln!(f, "points           {}", sum(|r| r.points))?;
         writeln!(f, "dropped strands  {} (fewer than 2 points)", sum(|r| r.dropped_strands))?;
         writeln!(f, "output bytes     {}", sum(|r| r.output_bytes))?;
+        if let Some((r, scale)) = self.frames.iter().find_map(|(_, _, r)| r.chosen_radius.as_ref()) {
+            let why = super::radius_reason(scale);
+            writeln!(f, "radius chosen    {r} for every frame (from the first frame: {why})")?;
+        }
         writeln!(f, "time             {:.3} s", self.seconds)
     }
 }

@@ -91,6 +91,12 @@ impl HairFormat {
         HairFormat::Alembic,
     ];
 
+    /// Whether every strand of this format has a radius of its own (HAIR has a
+    /// default thickness, Mitsuba a radius per point); the others may have none.
+    pub fn always_carries_radii(self) -> bool {
+        matches!(self, HairFormat::CyHair | HairFormat::Mitsuba)
+    }
+
     /// The name used on the command line (`--format`).
     pub fn name(self) -> &'static str {
         match self {

@@ -180,7 +180,7 @@ pub fn harolongo_scene(dir: &Path, size: u32, shadow_resolution: u32) -> Scene {
         inputs: vec![data("usc/harolongo.data")],
         output: hsf.clone(),
         scale: Some(0.01),
-        radius: Some(4e-5),
+        radius: Some("4e-5".into()),
         ..Default::default()
     };
     let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
