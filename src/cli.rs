@@ -13,7 +13,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct RenderArgs {
-    /// The scene file (TOML); the embedded default scene without one.
+    /// The scene file (`.toml`), or a hair file of any format hairconv reads
+    /// (rendered framed and lit by default); the embedded default scene without one.
     pub scene: Option<PathBuf>,
     /// The EXR to write.
     #[arg(short, long)]
@@ -102,9 +103,13 @@ pub struct RenderArgs {
     /// Go on rendering the other frames when one fails (the exit code still fails).
     #[arg(long)]
     pub keep_going: bool,
-    /// Print nothing but failures.
+    /// Print nothing but failures and warnings.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Make every warning an error (no hair in view, a hair layer without strands),
+    /// with nothing written.
+    #[arg(long)]
+    pub strict: bool,
     /// Append a JSON line per frame (and a summary) to this file.
     #[arg(long)]
     pub log: Option<PathBuf>,

@@ -1,6 +1,7 @@
 //! The `hairblend` command: render a scene (a still or a sequence), or describe it.
 
 mod cli;
+mod scene_info;
 
 use clap::{Parser, Subcommand};
 use cli::{RenderArgs, RenderJob};
@@ -24,25 +25,65 @@ struct Cli {
 enum Command {
     /// Render a scene (or the embedded default scene) to an EXR.
     Render(RenderArgs),
-    /// Print what a scene holds without rendering it.
+    /// Print what a scene holds, resolved (framed camera, default lights, bounds),
+    /// without rendering it.
     Info {
-        /// The scene file (TOML); the default scene without one.
+        /// The scene file (TOML), or a hair file of any format hairconv reads; the
+        /// embedded default scene without one.
         scene: Option<PathBuf>,
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
     },
 }
 
+/// Loads a scene file (`.toml`), a hair file of any other format (framed and lit
+/// by default), or the embedded default scene.
 fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
     match path {
-        Some(p) => scene::load_sequence(p),
+        Some(p) if p.extension().is_some_and(|x| x == "toml") => scene::load_sequence(p),
+        Some(p) => scene::file::hair_file_sequence(p),
         None => scene::file::default_sequence(),
     }
     .map_err(|e| e.to_string())
+}
+
+/// Prints what loading chose and found (unless `quiet`, which keeps warnings);
+/// with `strict`, a warning is the error.
+fn report_notices(animated: &AnimatedScene, quiet: bool, strict: bool) -> Result<(), String> {
+    for n in animated.notices() {
+        if n.is_warning() {
+            if strict {
+                return Err(format!("{n} (a warning; --strict makes it an error)"));
+            }
+            eprintln!("hairblend: warning: {n}");
+        } else if !quiet {
+            eprintln!("hairblend: note: {n}");
+        }
+    }
+    Ok(())
+}
+
+/// Warns (or with `strict` refuses) when the camera of `scene` sees none of its hair.
+fn check_hair_in_view(scene: &scene::Scene, strict: bool) -> Result<(), String> {
+    let seen = scene.hair.iter().any(|h| scene::framing::sees_hair(&scene.camera, &h.file, &h.world_from_hair));
+    if scene.hair.is_empty() || seen {
+        return Ok(());
+    }
+    let what = "no hair lies in the camera's view (check the camera's origin, target and fov_y_deg, or leave them out to frame the hair)";
+    if strict {
+        return Err(format!("{what} (a warning; --strict makes it an error)"));
+    }
+    eprintln!("hairblend: warning: {what}");
+    Ok(())
 }
 
 /// `hairblend render`: a still, or a sequence of frames. `Ok(false)`: some frames failed.
 fn render(args: RenderArgs) -> Result<bool, String> {
     args.check_outputs()?;
     let animated = load_sequence(args.scene.as_ref())?;
+    report_notices(&animated, args.quiet, args.strict)?;
+    check_hair_in_view(animated.base(), args.strict)?;
     if args.is_sequence(&animated) {
         let job = args.sequence(animated)?;
         let report = hairblend::sequence::run(&job).map_err(|e| e.to_string())?;
@@ -51,9 +92,20 @@ fn render(args: RenderArgs) -> Result<bool, String> {
         }
         return Ok(report.success());
     }
+    let strict = args.strict;
     let job = args.still(animated.base().clone())?;
+    let has_hair = !job.scene.hair.is_empty();
+    let outputs: Vec<PathBuf> = [Some(&job.output), job.png.as_ref(), job.stats.as_ref()].into_iter().flatten().cloned().collect();
     let output = job.output.clone();
     let s = run_render(job)?;
+    if has_hair && s.segments == 0 {
+        let what = "no hair was drawn: every strand is outside the view or hidden behind the objects";
+        if strict {
+            outputs.iter().for_each(|p| drop(std::fs::remove_file(p)));
+            return Err(format!("{what} (a warning; --strict makes it an error; nothing written)"));
+        }
+        eprintln!("hairblend: warning: {what}");
+    }
     eprintln!("{}: {}×{}, {}, {:.3} s", output.display(), s.width, s.height, s.drawn, s.seconds);
     Ok(true)
 }
@@ -63,6 +115,8 @@ struct Summary {
     width: u32,
     height: u32,
     drawn: String,
+    /// Hair segments that reached the image.
+    segments: u64,
     seconds: f64,
 }
 
@@ -80,7 +134,8 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
         }
         let drawn =
             format!("reference at {} spp, {} segments, {} shadow rays", stats.spp, stats.segments, stats.shadow_rays);
-        return Ok(Summary { width: stats.width, height: stats.height, drawn, seconds: stats.seconds.total });
+        let segments = stats.segments;
+        return Ok(Summary { width: stats.width, height: stats.height, drawn, segments, seconds: stats.seconds.total });
     }
     // The fast path streams rows into the files as they are blended.
     let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.exr, &[]))];
@@ -93,7 +148,8 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     }
     let s: &RenderStats = &stats;
     let drawn = format!("{} segments drawn", s.project.segments_drawn);
-    Ok(Summary { width: s.width, height: s.height, drawn, seconds: s.seconds.total })
+    let segments = s.project.segments_drawn;
+    Ok(Summary { width: s.width, height: s.height, drawn, segments, seconds: s.seconds.total })
 }
 
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
@@ -104,58 +160,12 @@ fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(
     .map_err(|e| e.to_string())
 }
 
-fn info(path: Option<&PathBuf>) -> Result<(), String> {
-    let animated = load_sequence(path)?;
-    if let Some(a) = animated.animation() {
-        outln!("animation: frames {}-{} at {} fps (values below: frame {})", a.start, a.end, a.fps, a.start);
-    }
-    let scene = animated.scene_at(animated.first_frame()).map_err(|e| e.to_string())?;
-    let c = &scene.camera;
-    outln!("scene: {}", scene.source.display());
-    outln!(
-        "camera: origin {:?} target {:?} up {:?} fov_y {}° {}×{}",
-        c.origin.to_array(),
-        c.target.to_array(),
-        c.up.to_array(),
-        c.fov_y_deg,
-        c.width,
-        c.height
-    );
-    outln!("ambient: {:?}  background: {:?}", scene.ambient.to_array(), scene.background);
-    for l in &scene.lights {
-        let s = &l.shadow;
-        let shadow = if s.enabled {
-            let bias = s.bias.map_or(format!("{} texels", s.bias_texels), |b| format!("{b} scene units"));
-            let technique = match s.technique {
-                hairblend::scene::ShadowTechnique::Opacity => format!("deep opacity, {} layers", s.layers),
-                hairblend::scene::ShadowTechnique::Buffer => "binary buffer".into(),
-            };
-            format!(
-                "shadow {}² {technique}, bias {bias}, filter {} px × {} samples",
-                s.resolution, s.filter_radius, s.samples
-            )
-        } else {
-            "no shadow".into()
-        };
-        outln!("light {}: {:?} intensity {:?}, {shadow}", l.name, l.kind, l.intensity.to_array());
-    }
-    for h in &scene.hair {
-        let hd = h.file.header();
-        outln!(
-            "hair {}: {} — {} strands, {} points, {} segments, {} chunks",
-            h.name,
-            h.file.path().display(),
-            hd.strand_count,
-            hd.point_count,
-            hd.segment_count,
-            hd.chunk_count
-        );
-    }
-    for o in &scene.objects {
-        outln!("object {}: {} triangles", o.name, o.mesh.triangles.len());
-    }
-    if let Some(p) = &scene.plate {
-        outln!("plate: {}", p.display());
+fn info(path: Option<&PathBuf>, json: bool) -> Result<(), String> {
+    let info = scene_info::SceneInfo::of(&load_sequence(path)?)?;
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&info).expect("scene info serializes"));
+    } else {
+        hairblend::out!("{info}");
     }
     Ok(())
 }
@@ -167,7 +177,7 @@ fn main() -> ExitCode {
     hairblend::stop::install_handler();
     let result = match cli.command {
         Command::Render(args) => render(args),
-        Command::Info { scene } => info(scene.as_ref()).map(|_| true),
+        Command::Info { scene, json } => info(scene.as_ref(), json).map(|_| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

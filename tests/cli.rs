@@ -82,8 +82,10 @@ fn info_describes_the_scene_without_rendering() {
     let o = hairblend().arg("info").output().unwrap();
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("hair scalp") && text.contains("30000 strands"), "{text}");
-    assert!(text.contains("light key") && text.contains("object head"), "{text}");
+    for w in ["camera      given: origin (0.2800, 0.1000, 0.7200)", "hair        scalp", "30000 strands", "light       key: spot", "object      head", "bounds"] {
+        assert!(text.contains(w), "info lacks `{w}`: {text}");
+    }
+    assert!(!text.contains("DVec3") && !text.contains("Spot {"), "no Rust debug structures: {text}");
 }
 
 /// A small scene beside a tiny generated hair file of several chunks; returns the
@@ -182,13 +184,12 @@ fn outputs_that_cannot_be_written_are_refused_before_the_render() {
 }
 
 #[test]
-fn a_hair_file_that_cannot_be_read_names_the_scene_line_and_a_raw_format_says_how_to_convert() {
+fn a_hair_file_that_cannot_be_read_names_the_scene_line() {
     let dir = tempfile::tempdir().unwrap();
-    let raw = dir.path().join("hair.tfx");
-    std::fs::copy(hairblend_data("tressfx/TestHair1_v3.tfx"), &raw).unwrap();
+    std::fs::write(dir.path().join("junk.bin"), b"not hair at all").unwrap();
     for (file, words) in [
         ("missing.hsf", vec!["scene.toml: line 8: `hair[0].file`", "missing.hsf"]),
-        ("hair.tfx", vec!["scene.toml: line 8: `hair[0].file`", "wrong magic", "hairconv convert", "hair.hsf"]),
+        ("junk.bin", vec!["scene.toml: line 8: `hair[0].file`", "junk.bin", "cannot tell the hair format"]),
     ] {
         let scene = dir.path().join("scene.toml");
         let text = format!(
@@ -202,6 +203,82 @@ fn a_hair_file_that_cannot_be_read_names_the_scene_line_and_a_raw_format_says_ho
             assert!(err.contains(w), "{file}: stderr lacks `{w}`: {err}");
         }
     }
+}
+
+/// `hairblend render HAIR` with a raw format: converted once into the cache (the
+/// folder `HAIRBLEND_CACHE_DIR` names), framed, lit by the default rig; the next
+/// render reads the cache; a scene's `file =` takes the raw format the same way.
+#[test]
+fn a_raw_hair_file_renders_without_a_scene_through_the_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache");
+    let raw = dir.path().join("hair.tfx");
+    std::fs::copy(hairblend_data("tressfx/ponytail_tail_v3.tfx"), &raw).unwrap();
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = hairblend().args(args).env("HAIRBLEND_CACHE_DIR", &cache).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(o.status.success(), "{args:?}: {err}");
+        (String::from_utf8_lossy(&o.stdout).into_owned(), err)
+    };
+    let out = dir.path().join("x.exr");
+    let (_, err) = run(&["render".as_ref(), raw.as_os_str(), "-o".as_ref(), out.as_os_str(), "--width".as_ref(), "64".as_ref(), "--height".as_ref(), "64".as_ref()]);
+    for w in ["note: converted", "255 strands", "chose", "framed the hair", "three-point rig", "2. segments drawn"] {
+        if w.starts_with("2.") {
+            assert!(err.contains("segments drawn") && !err.contains(" 0 segments drawn"), "{err}");
+        } else {
+            assert!(err.contains(w), "stderr lacks `{w}`: {err}");
+        }
+    }
+    assert_eq!(files_in(&cache).len(), 1, "one converted file");
+    let (_, again) = run(&["render".as_ref(), raw.as_os_str(), "-o".as_ref(), out.as_os_str(), "--width".as_ref(), "64".as_ref(), "--height".as_ref(), "64".as_ref()]);
+    assert!(!again.contains("converted") && again.contains("framed"), "read from the cache: {again}");
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, "[camera]\nwidth = 64\nheight = 48\n[[hair]]\nfile = \"hair.tfx\"\n").unwrap();
+    let (json, _) = run(&["info".as_ref(), scene.as_os_str(), "--json".as_ref()]);
+    let info: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(info["camera"]["framed"], true);
+    assert_eq!((info["camera"]["width"].as_u64(), info["camera"]["height"].as_u64()), (Some(64), Some(48)));
+    assert_eq!(info["hair"][0]["strands"], 255);
+    assert_eq!(info["lights"].as_array().unwrap().len(), 3);
+    let b = &info["bounds"];
+    assert!(b["diagonal"].as_f64().unwrap() > 10.0, "the ponytail's box, in its centimetres: {b}");
+    let (text, _) = run(&["info".as_ref(), scene.as_os_str()]);
+    for w in ["camera      framed", "bounds", "light       key: directional", "255 strands"] {
+        assert!(text.contains(w), "info lacks `{w}`: {text}");
+    }
+    assert_eq!(files_in(&cache).len(), 1, "the scene's file = reads the same cache entry");
+}
+
+/// A camera that sees no hair warns; `--strict` makes that (and a hair layer
+/// without strands) an error before anything is written.
+#[test]
+fn no_hair_in_view_warns_and_strict_refuses_with_nothing_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let hair = dir.path().join("h.obj");
+    std::fs::write(&hair, "v 0 0 0\nv 0 1 0\nv 0 2 0\nl 1 2 3\n").unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        "[camera]\norigin = [0, 1, 5]\ntarget = [0, 1, 10]\nwidth = 16\nheight = 16\n[[hair]]\nfile = \"h.obj\"\n",
+    )
+    .unwrap();
+    let out = dir.path().join("x.exr");
+    let render = |strict: bool| {
+        let mut c = hairblend();
+        c.arg("render").arg(&scene).arg("-o").arg(&out).env("HAIRBLEND_CACHE_DIR", dir.path().join("cache"));
+        if strict {
+            c.arg("--strict");
+        }
+        c.output().unwrap()
+    };
+    let o = render(true);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("no hair lies in the camera's view") && err.contains("--strict"), "{err}");
+    assert!(!out.exists(), "nothing written");
+    let o = render(false);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("warning: no hair lies in the camera's view"), "{err}");
+    assert!(out.exists());
 }
 
 fn hairblend_data(rel: &str) -> std::path::PathBuf {

@@ -411,3 +411,69 @@ fn exported_usda_imports_back_with_the_same_counts_points_and_radii() {
         match_strands(&original, &back, bound);
     }
 }
+
+/// Every hair file of `data/` (but the Alembic file whose points are uninitialised
+/// memory, as its README row says), rendered as `hairblend render FILE` renders
+/// it — converted through the cache, no camera, no lights: the framed camera and
+/// the default rig — at 256²: the hair covers 5–80 % of the image (pixels whose
+/// hair alpha is at least 1/255, visible in an 8-bit preview) — all but
+/// `cortex_curves.abc`, whose three test curves (a 2-point line, a 4-point
+/// B-spline, an 11-point circle, in a flat box) cover 1.3 % at the rule's thickest
+/// radius, a 200th of the box diagonal (3.6 % at a 50th, which turns the 10-strand
+/// Blender files into ropes: rejected); every segment is in view; the image is
+/// finite.
+#[test]
+fn every_real_hair_file_renders_framed_and_lit_without_a_scene() {
+    let files = [
+        "usc/harolongo.data",
+        "cyhair/harolongo.hair",
+        "cyhair/ratboy_mohawk.hair",
+        "tressfx/Ratboy_mohawk_v4.tfx",
+        "tressfx/sintel_hair_v4.tfx",
+        "tressfx/TestHair1_v3.tfx",
+        "tressfx/ponytail_back_v3.tfx",
+        "tressfx/ponytail_front_top_v3.tfx",
+        "tressfx/ponytail_side_v3.tfx",
+        "tressfx/ponytail_tail_v3.tfx",
+        "tressfx_ascii/ruby_short_hair_16_guide.tfx",
+        "tressfx_ascii/ruby_long_hair_16_guide.tfx",
+        "usd/arnoldusd_test0189_houdini_hair_linear.usda",
+        "usd/derived_arnoldusd_test0189_houdini_hair_linear.usdc",
+        "usd/openusd_BasisCurves3_bezier.usda",
+        "usd/tinyusdz_curves-blender-2.93.usdc",
+        "usd/tinyusdz_hair-blender-2.83.usda",
+        "usd/tinyusdz_hair-blender-2.83.usdc",
+        "alembic/cortex_curves.abc",
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    let mut report = Vec::new();
+    for rel in files {
+        let (file, converted) = hairblend::scene::hair_cache::open(&data(rel), dir.path()).unwrap();
+        let chosen = match converted {
+            Some(hairblend::scene::Notice::Converted { radius, .. }) => radius,
+            other => panic!("{rel}: converted into the cache: {other:?}"),
+        };
+        let scene_text = format!("[camera]\nwidth = 256\nheight = 256\n[[hair]]\nfile = {:?}\n", file.path());
+        let animated = hairblend::scene::parse_sequence(&scene_text, &dir.path().join("scene.toml")).unwrap();
+        let framed = animated.notices().iter().any(|n| matches!(n, hairblend::scene::Notice::FramedCamera { .. }));
+        let lit = animated.notices().iter().any(|n| matches!(n, hairblend::scene::Notice::DefaultLights { .. }));
+        assert!(framed && lit, "{rel}: {:?}", animated.notices());
+        let (frame, stats) = render(animated.base());
+        let covered = frame.hair_alpha.iter().filter(|&&a| a >= 1.0 / 255.0).count() as f64 / frame.hair_alpha.len() as f64;
+        let h = file.header();
+        let diagonal = (h.bounds.max - h.bounds.min).length();
+        if let Some(r) = chosen {
+            // A radius the converter chose: the rule's, within its bounds of the box.
+            let ratio = f64::from(r / diagonal);
+            let (lo, hi) = (hairblend::convert::AUTO_RADIUS_MIN, hairblend::convert::AUTO_RADIUS_MAX);
+            assert!(ratio >= lo * 0.999 && ratio <= hi * 1.001, "{rel}: radius {r} is {ratio:.2e} of {diagonal}");
+            assert_eq!(h.max_radius, r);
+        }
+        report.push(format!("{rel}: {:.1} % covered, radius {:.2e} of the diagonal, {} segments drawn", covered * 100.0, h.max_radius / diagonal, stats.project.segments_drawn));
+        assert!(stats.project.segments_drawn == h.segment_count, "{rel}: the framed camera sees every segment");
+        assert!(frame.rgba.iter().all(|p| p.iter().all(|c| c.is_finite())));
+        let least = if rel.ends_with("cortex_curves.abc") { 0.01 } else { 0.05 };
+        assert!((least..=0.8).contains(&covered), "{}", report.join("\n"));
+    }
+    println!("{}", report.join("\n"));
+}

@@ -28,7 +28,7 @@ fn tube_scene(dir: &std::path::Path) -> (hairblend::scene::Scene, Vec<f64>) {
     let r = 0.35 * (y0 * y0 + 4.0f64).sqrt() / focal;
     write_hair(dir, "tube.hsf", &[(vec![Vec3::new(-4.0, y0 as f32, -2.0), Vec3::new(4.0, y0 as f32, -2.0)], r as f32)]);
     let text = format!(
-        "ambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"tube.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\n",
+        "default_lights = false\nambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"tube.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\n",
         camera(w, h, fov as f32)
     );
     let d = (y0 * y0 + 4.0).sqrt();
@@ -128,7 +128,7 @@ fn wide_strands(dir: &std::path::Path) -> hairblend::scene::Scene {
     ];
     write_hair(dir, "wide.hsf", &strands);
     let text = format!(
-        "ambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"wide.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\n",
+        "default_lights = false\nambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"wide.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\n",
         camera(96, 64, 40.0)
     );
     scene(dir, &text)
@@ -192,7 +192,7 @@ fn shadow_rays_cast_the_sphere_on_the_hair_and_a_disc_light_softens_them() {
 fn the_command_renders_the_reference_and_rejects_bad_flags() {
     let dir = tempfile::tempdir().unwrap();
     let (_, _) = tube_scene(dir.path());
-    let text = format!("ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"tube.hsf\"\n", camera(32, 16, 60.0));
+    let text = format!("default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"tube.hsf\"\n", camera(32, 16, 60.0));
     let scene_path = dir.path().join("tube.toml");
     std::fs::write(&scene_path, text).unwrap();
     let out = dir.path().join("ref.exr");

@@ -34,7 +34,7 @@ fn summed_alpha_of_thin_strands_equals_projected_area() {
     write_hair(dir.path(), "h.hsf", &strands);
     let s = scene(
         dir.path(),
-        &format!("ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
+        &format!("default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
     );
     let (frame, _) = render(&s);
     let focal = 128.0 / 30f64.to_radians().tan();
@@ -56,7 +56,7 @@ fn a_strand_three_pixels_wide_covers_its_band_fully_and_its_edges_softly() {
     write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, y, -2.0), Vec3::new(0.5, y, -2.0), 3), radius)]);
     let s = scene(
         dir.path(),
-        &format!("ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
+        &format!("default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
     );
     let (frame, _) = render(&s);
     // A column away from the joint at x = 128 (there the joint's round cut splits
@@ -217,7 +217,7 @@ fn hair_behind_an_opaque_sphere_is_hidden_and_in_front_is_seen() {
     for (depth, seen) in [(-2.0f32, true), (-4.0, false)] {
         write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-3.0, 0.0, depth), Vec3::new(3.0, 0.0, depth), 31), 0.01)]);
         let text = format!(
-            "ambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n[[object]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, -3.0]\nradius = 0.5\n",
+            "default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n[[object]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, -3.0]\nradius = 0.5\n",
             camera(128, 128, 60.0)
         );
         let (frame, _) = render(&scene(dir.path(), &text));
@@ -399,4 +399,46 @@ fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
     assert!(msg.contains("scene line 8: light `huge` ([[light]] 1): shadow resolution 16384 needs"), "{msg}");
     // 16384² texels × (12 + 4 layers × 32) bytes.
     assert!(msg.contains(&format!("{} MiB", (16384u64 * 16384 * 140) >> 20)), "{msg}");
+}
+
+/// `units` on a layer and an object scale them into the scene's unit before their
+/// transform: a layer in centimetres renders bit for bit as the same layer scaled
+/// by 0.01 in a metre scene, and a millimetre scene of metre layers is the same
+/// picture in other numbers. A camera gives only what it needs: `fov_y_deg`, the
+/// size and `up` default to 30°, 1024² and +Y.
+#[test]
+fn units_scale_layers_and_objects_and_camera_keys_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let strands: Vec<(Vec<Vec3>, f32)> =
+        (0..40).map(|i| (line(Vec3::new(-20.0 + i as f32, -10.0, -5.0), Vec3::new(-15.0 + i as f32, 10.0, 5.0), 6), 0.3)).collect();
+    write_hair(dir.path(), "cm.hsf", &strands);
+    let cam = "[camera]\norigin = [0.0, 0.0, 0.8]\ntarget = [0.0, 0.0, 0.0]\nwidth = 48\nheight = 40\n";
+    let light = "[[light]]\ntype = \"directional\"\ndirection = [0.3, -1.0, -0.5]\nintensity = [1.0, 1.0, 1.0]\n";
+    let object = |radius: f64| format!("[[object]]\ntype = \"sphere\"\nradius = {radius}\ncenter = [0, 0, {}]\n", -2.0 * radius);
+    let in_units = scene(
+        dir.path(),
+        &format!("{cam}{light}[[hair]]\nfile = \"cm.hsf\"\nunits = \"cm\"\n{}units = \"cm\"\n", object(5.0)),
+    );
+    let scaled = scene(
+        dir.path(),
+        &format!("{cam}{light}[[hair]]\nfile = \"cm.hsf\"\ntransform = {{ scale = 0.01 }}\n{}", object(0.05)),
+    );
+    assert_eq!(in_units.hair[0].world_from_hair, scaled.hair[0].world_from_hair);
+    let (a, b) = (render(&in_units).0, render(&scaled).0);
+    assert!(a.rgba == b.rgba && a.hair_alpha == b.hair_alpha, "cm layer = layer scaled by 0.01");
+    let mm = scene(
+        dir.path(),
+        &format!(
+            "units = \"mm\"\n[camera]\norigin = [0.0, 0.0, 800.0]\ntarget = [0.0, 0.0, 0.0]\nwidth = 48\nheight = 40\n{light}[[hair]]\nfile = \"cm.hsf\"\nunits = \"cm\"\n"
+        ),
+    );
+    let m = mm.hair[0].world_from_hair.transform_point3(glam::DVec3::ONE);
+    assert!((m - glam::DVec3::splat(10.0)).length() < 1e-9, "1 cm is 10 mm: {m}");
+    assert_eq!((in_units.camera.fov_y_deg, in_units.camera.up), (30.0, glam::DVec3::Y));
+    let sized = scene(dir.path(), &format!("{light}[camera]\norigin = [0.0, 0.0, 0.8]\ntarget = [0.0, 0.0, 0.0]\n"));
+    assert_eq!((sized.camera.width, sized.camera.height), (1024, 1024));
+    let e = hairblend::scene::parse("[camera]\norigin = [0, 0, 1]\n", &dir.path().join("s.toml")).err().unwrap();
+    assert!(e.to_string().contains("camera.target") && e.to_string().contains("neither to frame"), "{e}");
+    let e = hairblend::scene::parse("units = \"ft\"\n", &dir.path().join("s.toml")).err().unwrap();
+    assert!(e.to_string().contains("ft"), "{e}");
 }

@@ -102,7 +102,7 @@ fn unlit_scene(dir: &std::path::Path, strands: &[(Vec<Vec3>, f32)], width: u32, 
     scene(
         dir,
         &format!(
-            "ambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"h.hsf\"\nmaterial = {{ colour = [0.5, 0.5, 0.5], ka = 1.0 }}\n",
+            "default_lights = false\nambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"h.hsf\"\nmaterial = {{ colour = [0.5, 0.5, 0.5], ka = 1.0 }}\n",
             camera(width, height, 60.0)
         ),
     )
@@ -279,7 +279,7 @@ fn a_hundred_thousand_hairs_in_one_pixel_blend_as_in_float64() {
     }
     w.finish().unwrap();
     let text = format!(
-        "ambient = [1.0, 1.0, 1.0]\nbackground = [0.2, 0.2, 0.2, 1.0]\n{}[[hair]]\nfile = \"stack.hsf\"\nfile_colours = true\nmaterial = {{ ka = 1.0 }}\n",
+        "default_lights = false\nambient = [1.0, 1.0, 1.0]\nbackground = [0.2, 0.2, 0.2, 1.0]\n{}[[hair]]\nfile = \"stack.hsf\"\nfile_colours = true\nmaterial = {{ ka = 1.0 }}\n",
         camera(64, 64, 60.0)
     );
     let (f, stats) = render(&scene(dir.path(), &text));

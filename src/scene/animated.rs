@@ -41,12 +41,16 @@ pub struct AnimatedScene {
     pub(super) hair: Vec<HairAnim>,
     pub(super) objects: Vec<ObjectAnim>,
     pub(super) plate: Option<FileSequence>,
+    /// What loading chose or noticed (framing, default lights, conversions, warnings).
+    pub(super) notices: Vec<super::Notice>,
 }
 
 /// How a hair layer changes per frame.
 #[derive(Clone)]
 pub(super) struct HairAnim {
     pub transform: Transform,
+    /// The layer's `units` in scene units, applied before the transform.
+    pub unit: f64,
     pub tracks: TransformTracks,
     pub file: Option<FileSequence>,
 }
@@ -56,6 +60,8 @@ pub(super) struct HairAnim {
 #[derive(Clone)]
 pub(super) struct ObjectAnim {
     pub transform: Transform,
+    /// The object's `units` in scene units, applied before the transform.
+    pub unit: f64,
     pub sphere: Option<(DVec3, f64)>,
     pub tracks: TransformTracks,
 }
@@ -90,6 +96,11 @@ impl AnimatedScene {
     /// The static scene (animated values at their static or first-key values).
     pub fn base(&self) -> &Scene {
         &self.base
+    }
+
+    /// What loading chose for the user or found suspicious, in order.
+    pub fn notices(&self) -> &[super::Notice] {
+        &self.notices
     }
 
     /// Whether the file has an `[animation]` table.
@@ -269,13 +280,13 @@ impl AnimatedScene {
         for (layer, h) in scene.hair.iter_mut().zip(&self.hair) {
             if !h.tracks.is_empty() {
                 let t = self.transform_at(&h.tracks, &h.transform, frame)?;
-                layer.world_from_hair = t.matrix();
+                layer.world_from_hair = t.in_units(h.unit).matrix();
             }
         }
         for (object, o) in scene.objects.iter_mut().zip(&self.objects) {
             if !o.tracks.is_empty() {
                 let t = self.transform_at(&o.tracks, &o.transform, frame)?;
-                object.world_from_object = object_matrix(t, o.sphere);
+                object.world_from_object = object_matrix(t.in_units(o.unit), o.sphere);
             }
         }
         Ok(scene)

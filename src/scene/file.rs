@@ -7,9 +7,11 @@
 //! holds a full example; `default_scene.toml` beside this file is another.
 
 use super::animated::{AnimatedScene, HairAnim, ObjectAnim, object_matrix};
+use super::framing::{self, SceneBox};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
-use super::{HairLayer, Light, LightKind, Object, Scene, ShadowSettings, ShadowTechnique, Transform};
+use super::{HairLayer, Light, LightKind, Notice, Object, Scene, ShadowSettings, ShadowTechnique, Transform};
 use crate::camera::Camera;
+use crate::convert::{ConvertError, Unit};
 use crate::format::{FormatError, SegmentFile, WriterOptions};
 use crate::mesh::{Mesh, MeshError};
 use crate::shading::Material;
@@ -37,9 +39,15 @@ pub enum SceneError {
     MissingFrame { path: PathBuf, line: usize, key: String, frame: u32, file: PathBuf, pattern: String },
     #[error("{}: line {line}: frame {frame} lies outside the scene's animation, frames {start}-{end}", path.display())]
     OutOfRange { path: PathBuf, line: usize, frame: u32, start: u32, end: u32 },
-    /// A hair file a line names cannot be read; `hint` says what to do.
-    #[error("{}: line {line}: `{key}`: {source}{hint}", path.display())]
-    HairFile { path: PathBuf, line: usize, key: String, source: FormatError, hint: String },
+    /// A hair file a line names cannot be read.
+    #[error("{}: line {line}: `{key}`: {source}", path.display())]
+    HairFile { path: PathBuf, line: usize, key: String, source: FormatError },
+    /// A hair file in another format could not be converted into the cache.
+    #[error("{}: line {line}: `{key}`: {source}", path.display())]
+    HairConvert { path: PathBuf, line: usize, key: String, source: Box<ConvertError> },
+    /// No camera position, and nothing whose box could be framed.
+    #[error("{}: {what}", path.display())]
+    Framing { path: PathBuf, what: String },
     /// A mesh file a line names cannot be read.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
     MeshFile { path: PathBuf, line: usize, key: String, source: MeshError },
@@ -51,7 +59,13 @@ pub enum SceneError {
 #[serde(deny_unknown_fields)]
 struct SceneToml {
     animation: Option<Spanned<keys::AnimationToml>>,
-    camera: Spanned<CameraToml>,
+    /// The scene's unit of length (default metres): layers and objects that state
+    /// their own `units` are scaled into it.
+    units: Option<Unit>,
+    camera: Option<Spanned<CameraToml>>,
+    /// `false`: a scene without `[[light]]` is lit by its ambient term only,
+    /// instead of the default three-point rig.
+    default_lights: Option<bool>,
     ambient: Option<[f32; 3]>,
     background: Option<Spanned<Vec<f32>>>,
     plate: Option<String>,
@@ -71,8 +85,8 @@ struct CameraToml {
     target: Option<[f64; 3]>,
     up: Option<[f64; 3]>,
     fov_y_deg: Option<f64>,
-    width: u32,
-    height: u32,
+    width: Option<u32>,
+    height: Option<u32>,
     #[serde(default)]
     animate: CameraAnimate,
 }
@@ -157,6 +171,8 @@ struct HairToml {
     #[serde(default)]
     file_colours: bool,
     radius_scale: Option<f32>,
+    /// The unit of the file's coordinates (and radii).
+    units: Option<Unit>,
     #[serde(default)]
     transform: TransformToml,
     #[serde(default)]
@@ -183,6 +199,8 @@ struct ObjectToml {
     normal: Option<[f64; 3]>,
     size: Option<f64>,
     file: Option<String>,
+    /// The unit of the object's own lengths (centre, radius, point, size, mesh).
+    units: Option<Unit>,
     #[serde(default)]
     material: MaterialToml,
     #[serde(default)]
@@ -212,10 +230,18 @@ pub use super::animated::load_sequence;
 pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneError> {
     let doc: SceneToml =
         toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
-    let mut ctx = Ctx { text, path, dir: path.parent().unwrap_or(Path::new(".")), first_frame: None };
+    let mut ctx = Ctx {
+        text,
+        path,
+        dir: path.parent().unwrap_or(Path::new(".")),
+        first_frame: None,
+        units: doc.units.unwrap_or(Unit::M),
+        cache_dir: super::hair_cache::cache_dir(),
+    };
     let animation = doc.animation.as_ref().map(|a| ctx.animation(a)).transpose()?;
     ctx.first_frame = animation.map(|a| a.start);
-    let camera = ctx.camera(&doc.camera)?;
+    let camera_span = doc.camera.as_ref().map_or(0..0, |c| c.span());
+    let camera = ctx.camera(doc.camera.as_ref())?;
     let background = match &doc.background {
         None => [0.0, 0.0, 0.0, 1.0],
         Some(b) => match b.get_ref().as_slice() {
@@ -228,11 +254,17 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
     };
     let plate = match &doc.plate {
         None => None,
-        Some(p) => Some(ctx.file_pattern(doc.camera.span(), "plate", p)?),
+        Some(p) => Some(ctx.file_pattern(camera_span, "plate", p)?),
     };
     let mut scene = Scene {
         source: path.to_path_buf(),
-        camera,
+        // Replaced below when framed.
+        camera: match &camera {
+            CameraChoice::Given(c) => c.clone(),
+            CameraChoice::ToFrame { fov_y_deg, width, height, .. } => {
+                Camera { origin: DVec3::Z, target: DVec3::ZERO, up: DVec3::Y, fov_y_deg: *fov_y_deg, width: *width, height: *height }
+            }
+        },
         ambient: Vec3::from(doc.ambient.unwrap_or([0.05; 3])),
         background,
         lights: Vec::new(),
@@ -240,15 +272,50 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
         objects: Vec::new(),
         plate: plate.as_ref().map(|p| ctx.first_path(p)),
     };
+    let camera_tracks = match &doc.camera {
+        Some(c) => ctx.camera_tracks(&c.get_ref().animate)?,
+        None => Default::default(),
+    };
     let mut anim = AnimatedScene {
-        camera: ctx.camera_tracks(&doc.camera.get_ref().animate)?,
+        camera: camera_tracks,
         lights: Vec::new(),
         hair: Vec::new(),
         objects: Vec::new(),
         plate: plate.filter(|p| p.pattern.has_frame()),
         animation,
         base: Scene { lights: Vec::new(), hair: Vec::new(), objects: Vec::new(), ..scene.clone() },
+        notices: Vec::new(),
     };
+    let mut framed = SceneBox::EMPTY;
+    for (i, h) in doc.hair.iter().enumerate() {
+        let (layer, a, notice) = ctx.hair(i, h)?;
+        anim.notices.extend(notice);
+        if layer.file.header().strand_count == 0 {
+            anim.notices.push(Notice::EmptyHair { layer: layer.name.clone(), line: ctx.line(h.span()) });
+        }
+        framed = framed.union(&framing::hair_box(&layer.file, &layer.world_from_hair));
+        scene.hair.push(layer);
+        anim.hair.push(a);
+    }
+    for (i, o) in doc.objects.iter().enumerate() {
+        let (object, a) = ctx.object(i, o)?;
+        // Planes are backdrops: framing them would shrink the subject to a dot.
+        if o.get_ref().kind != ObjectType::Plane {
+            framed = framed.union(&framing::mesh_box(&object.mesh, &object.world_from_object));
+        }
+        scene.objects.push(object);
+        anim.objects.push(a);
+    }
+    if let CameraChoice::ToFrame { up, fov_y_deg, width, height } = camera {
+        scene.camera = framing::frame(&framed, up, fov_y_deg, width, height).ok_or_else(|| {
+            SceneError::Framing {
+                path: path.into(),
+                what: "no camera `origin` and `target`, and no hair or object with an extent to frame: give a [camera]"
+                    .into(),
+            }
+        })?;
+        anim.notices.push(Notice::FramedCamera { camera: scene.camera.clone() });
+    }
     for (i, l) in doc.lights.iter().enumerate() {
         let light = ctx.light(i, l)?;
         let (has_position, has_direction) = match light.kind {
@@ -259,15 +326,10 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
         anim.lights.push(ctx.light_tracks(i, l.span(), &l.get_ref().animate, has_position, has_direction)?);
         scene.lights.push(light);
     }
-    for (i, h) in doc.hair.iter().enumerate() {
-        let (layer, a) = ctx.hair(i, h)?;
-        scene.hair.push(layer);
-        anim.hair.push(a);
-    }
-    for (i, o) in doc.objects.iter().enumerate() {
-        let (object, a) = ctx.object(i, o)?;
-        scene.objects.push(object);
-        anim.objects.push(a);
+    if doc.lights.is_empty() && doc.default_lights.unwrap_or(true) {
+        scene.lights = framing::three_point_rig(&scene.camera);
+        anim.lights = vec![Default::default(); scene.lights.len()];
+        anim.notices.push(Notice::DefaultLights { lights: scene.lights.len() });
     }
     anim.base = scene;
     if anim.animation.is_none() {
@@ -277,6 +339,22 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
         anim.check_frames(range.frames())?;
     }
     Ok(anim)
+}
+
+/// The scene `hairblend render HAIR_FILE` renders: that one hair file (any
+/// format hairconv reads, converted through the cache) in its own units, framed
+/// by the rule of [`framing`], lit by the default rig, over the default scene's
+/// dark grey background. Errors name the hair file.
+pub fn hair_file_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
+    let name = path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |n| n.to_string_lossy().into_owned());
+    let stem = path.file_stem().map_or("hair".into(), |n| n.to_string_lossy().into_owned());
+    let quoted = |s: String| toml::Value::String(s).to_string();
+    let text = format!(
+        "background = [0.09, 0.1, 0.12]\n[[hair]]\nname = {}\nfile = {}\n",
+        quoted(stem),
+        quoted(name)
+    );
+    parse_sequence(&text, path)
 }
 
 /// The embedded default scene.
@@ -289,6 +367,12 @@ pub fn default_sequence() -> Result<AnimatedScene, SceneError> {
     parse_sequence(DEFAULT_SCENE, Path::new("<default scene>"))
 }
 
+/// The camera of a scene file: given whole, or to be framed with these keys.
+enum CameraChoice {
+    Given(Camera),
+    ToFrame { up: DVec3, fov_y_deg: f64, width: u32, height: u32 },
+}
+
 pub(super) struct Ctx<'a> {
     text: &'a str,
     pub(super) path: &'a Path,
@@ -296,6 +380,10 @@ pub(super) struct Ctx<'a> {
     /// The animation's first frame: the frame whose files a `{frame}` pattern opens
     /// for the static scene.
     pub(super) first_frame: Option<u32>,
+    /// The scene's unit of length.
+    units: Unit,
+    /// Where hair files in other formats are converted to.
+    cache_dir: PathBuf,
 }
 
 impl Ctx<'_> {
@@ -307,21 +395,44 @@ impl Ctx<'_> {
         SceneError::Invalid { path: self.path.into(), line: self.line(span), key: key.into(), what: what.into() }
     }
 
-    fn camera(&self, c: &Spanned<CameraToml>) -> Result<Camera, SceneError> {
+    /// The camera a `[camera]` table gives; without `origin` and `target` (or
+    /// without the table) only the keys framing keeps, with their defaults.
+    fn camera(&self, c: Option<&Spanned<CameraToml>>) -> Result<CameraChoice, SceneError> {
+        let (w, h) = framing::DEFAULT_SIZE;
+        let Some(c) = c else {
+            return Ok(CameraChoice::ToFrame { up: DVec3::Y, fov_y_deg: framing::DEFAULT_FOV_Y_DEG, width: w, height: h });
+        };
         let t = c.get_ref();
         let a = &t.animate;
-        let missing =
-            |key: &str| self.invalid(c.span(), &format!("camera.{key}"), "missing: give a value or animate it");
-        let camera = Camera {
-            origin: t.origin.or_else(|| keys::first_value(&a.origin)).ok_or_else(|| missing("origin"))?.into(),
-            target: t.target.or_else(|| keys::first_value(&a.target)).ok_or_else(|| missing("target"))?.into(),
-            up: t.up.or_else(|| keys::first_value(&a.up)).unwrap_or([0.0, 1.0, 0.0]).into(),
-            fov_y_deg: t.fov_y_deg.or_else(|| keys::first_value(&a.fov_y_deg)).ok_or_else(|| missing("fov_y_deg"))?,
-            width: t.width,
-            height: t.height,
+        let origin = t.origin.or_else(|| keys::first_value(&a.origin));
+        let target = t.target.or_else(|| keys::first_value(&a.target));
+        let up = DVec3::from(t.up.or_else(|| keys::first_value(&a.up)).unwrap_or([0.0, 1.0, 0.0]));
+        let fov_y_deg = t.fov_y_deg.or_else(|| keys::first_value(&a.fov_y_deg)).unwrap_or(framing::DEFAULT_FOV_Y_DEG);
+        let (width, height) = (t.width.unwrap_or(w), t.height.unwrap_or(h));
+        let camera = match (origin, target) {
+            (Some(origin), Some(target)) => {
+                Camera { origin: origin.into(), target: target.into(), up, fov_y_deg, width, height }
+            }
+            (None, None) => {
+                // Checked on a stand-in view: the framed one is checked when made.
+                let probe = Camera { origin: DVec3::Z, target: DVec3::ZERO, up: DVec3::Y, fov_y_deg, width, height };
+                probe.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
+                if !(up.is_finite() && up.length() > 0.0) {
+                    return Err(self.invalid(c.span(), "camera.up", "must be a finite, non-zero vector"));
+                }
+                return Ok(CameraChoice::ToFrame { up, fov_y_deg, width, height });
+            }
+            (o, _) => {
+                let key = if o.is_none() { "camera.origin" } else { "camera.target" };
+                return Err(self.invalid(
+                    c.span(),
+                    key,
+                    "missing: give `origin` and `target` (or animate them), or neither to frame the hair",
+                ));
+            }
         };
         camera.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
-        Ok(camera)
+        Ok(CameraChoice::Given(camera))
     }
 
     fn light(&self, i: usize, l: &Spanned<LightToml>) -> Result<Light, SceneError> {
@@ -471,10 +582,16 @@ impl Ctx<'_> {
         Ok(Transform { translate, rotate, scale })
     }
 
-    fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<(HairLayer, HairAnim), SceneError> {
+    /// The factor from a layer's or object's `units` to the scene's.
+    fn unit_scale(&self, units: Option<Unit>) -> f64 {
+        units.map_or(1.0, |u| u.metres() / self.units.metres())
+    }
+
+    fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<(HairLayer, HairAnim, Option<Notice>), SceneError> {
         let t = h.get_ref();
         let key = format!("hair[{i}]");
         let mut sequence = None;
+        let mut notice = None;
         let file = match (&t.file, &t.generate) {
             (Some(f), None) => {
                 let pattern = self.file_pattern(h.span(), &format!("{key}.file"), f)?;
@@ -501,24 +618,17 @@ impl Ctx<'_> {
                         pattern: p,
                     });
                 }
-                SegmentFile::open(&path).map_err(|source| {
-                    // A hair format other than ours is the likely mistake: say how to convert it.
-                    let hint = match path.extension().and_then(|x| x.to_str()) {
-                        Some(x) if x != "hsf" && path.is_file() => format!(
-                            " (a .{x} file: convert it first, `hairconv convert {} -o {}`)",
-                            path.display(),
-                            path.with_extension("hsf").display()
-                        ),
-                        _ => String::new(),
-                    };
-                    SceneError::HairFile {
-                        path: self.path.into(),
-                        line: self.line(h.span()),
-                        key: format!("{key}.file"),
-                        source,
-                        hint,
+                let (file, converted) = super::hair_cache::open(&path, &self.cache_dir).map_err(|e| {
+                    let (line, key) = (self.line(h.span()), format!("{key}.file"));
+                    match e {
+                        ConvertError::Output(source) => {
+                            SceneError::HairFile { path: self.path.into(), line, key, source }
+                        }
+                        e => SceneError::HairConvert { path: self.path.into(), line, key, source: Box::new(e) },
                     }
-                })?
+                })?;
+                notice = converted;
+                file
             }
             (None, Some(g)) => self.generate(h.span(), &key, g)?,
             _ => {
@@ -531,15 +641,16 @@ impl Ctx<'_> {
         }
         let transform = self.transform(h.span(), &format!("{key}.transform"), &t.transform)?;
         let tracks = self.transform_tracks(&key, h.span(), &t.animate)?;
+        let unit = self.unit_scale(t.units);
         let layer = HairLayer {
             name: t.name.clone().unwrap_or_else(|| format!("hair{i}")),
             file: Arc::new(file),
-            world_from_hair: transform.matrix(),
+            world_from_hair: transform.in_units(unit).matrix(),
             material: self.material(h.span(), &format!("{key}.material"), Material::HAIR, &t.material)?,
             use_file_colours: t.file_colours,
             radius_scale,
         };
-        Ok((layer, HairAnim { transform, tracks, file: sequence }))
+        Ok((layer, HairAnim { transform, unit, tracks, file: sequence }, notice))
     }
 
     /// Generates a hair layer into memory from a `hairgen` preset and overrides.
@@ -610,12 +721,13 @@ impl Ctx<'_> {
                 })?
             }
         };
+        let unit = self.unit_scale(t.units);
         let object = Object {
             name: t.name.clone().unwrap_or_else(|| format!("object{i}")),
             mesh: Arc::new(mesh),
-            world_from_object: object_matrix(transform, sphere),
+            world_from_object: object_matrix(transform.in_units(unit), sphere),
             material: self.material(o.span(), &format!("{key}.material"), Material::SURFACE, &t.material)?,
         };
-        Ok((object, ObjectAnim { transform, sphere, tracks }))
+        Ok((object, ObjectAnim { transform, unit, sphere, tracks }))
     }
 }

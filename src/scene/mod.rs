@@ -12,6 +12,8 @@
 
 pub mod animated;
 pub mod file;
+pub mod framing;
+pub mod hair_cache;
 pub mod keys;
 
 use crate::camera::Camera;
@@ -25,6 +27,57 @@ use std::sync::Arc;
 pub use animated::{AnimatedScene, load_sequence};
 pub use file::{SceneError, load, parse, parse_sequence};
 pub use keys::Animation;
+
+/// What loading a scene chose for the user, or found suspicious: printed on
+/// stderr; with `--strict` a warning is an error.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Notice {
+    /// The scene gave no camera position: the camera frames the hair and objects
+    /// ([`framing`]).
+    FramedCamera { camera: Camera },
+    /// The scene gave no light: the default three-point rig ([`framing`]).
+    DefaultLights { lights: usize },
+    /// A hair file in another format was converted into the cache (`radius`: the
+    /// radius chosen for its strands, which had none).
+    Converted { file: PathBuf, cache: PathBuf, strands: u64, radius: Option<f32> },
+    /// Warning: a hair layer has no strands.
+    EmptyHair { layer: String, line: usize },
+}
+
+impl Notice {
+    /// Whether this is a likely mistake (`--strict` refuses it), not a choice made.
+    pub fn is_warning(&self) -> bool {
+        matches!(self, Notice::EmptyHair { .. })
+    }
+}
+
+impl std::fmt::Display for Notice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = |d: DVec3| format!("[{:.4}, {:.4}, {:.4}]", d.x, d.y, d.z);
+        match self {
+            Notice::FramedCamera { camera: c } => write!(
+                f,
+                "no camera position given: framed the hair and objects from origin {} at target {}, fov_y_deg {}, {}×{}",
+                v(c.origin),
+                v(c.target),
+                c.fov_y_deg,
+                c.width,
+                c.height
+            ),
+            Notice::DefaultLights { lights } => {
+                write!(f, "no lights given: using the default three-point rig ({lights} directional lights)")
+            }
+            Notice::Converted { file, cache, strands, radius } => {
+                write!(f, "converted {} ({strands} strands) into {}", file.display(), cache.display())?;
+                match radius {
+                    Some(r) => write!(f, "; its strands carry no radius: chose {r} from the hair's scale"),
+                    None => Ok(()),
+                }
+            }
+            Notice::EmptyHair { layer, line } => write!(f, "hair layer `{layer}` (line {line}) has no strands"),
+        }
+    }
+}
 
 /// Everything one frame is rendered from.
 #[derive(Clone)]
@@ -208,5 +261,12 @@ impl Default for Transform {
 impl Transform {
     pub fn matrix(&self) -> DMat4 {
         DMat4::from_scale_rotation_translation(self.scale, self.rotate, self.translate)
+    }
+
+    /// The transform of something whose own lengths are `unit` scene units: the
+    /// unit scales first, before the transform's own scale.
+    pub fn in_units(mut self, unit: f64) -> Transform {
+        self.scale *= unit;
+        self
     }
 }
