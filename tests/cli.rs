@@ -333,3 +333,31 @@ fn every_tool_exits_quietly_into_a_closed_pipe() {
     into_closed_pipe(bin("hairblend").arg("render").arg(&scene).arg("-o").arg(&frames).args(["--frames", "1-2"]));
     assert!(dir.path().join("f2.exr").is_file());
 }
+
+/// A file truncated while it is mapped: the page past its new end faults, and the
+/// guard turns the SIGBUS into an error naming the file and exit status 1. The
+/// test runs itself as the child that maps, truncates and reads.
+#[test]
+fn a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus() {
+    const CHILD: &str = "HAIRBLEND_TEST_TRUNCATE_CHILD";
+    if let Some(path) = std::env::var_os(CHILD) {
+        let path = std::path::PathBuf::from(path);
+        let map = hairblend::mmap::MappedFile::open(&path).unwrap();
+        std::fs::OpenOptions::new().write(true).open(&path).unwrap().set_len(0).unwrap();
+        let last = map.bytes()[map.bytes().len() - 1];
+        println!("read {last} past the end");
+        std::process::exit(0);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("victim.hsf");
+    std::fs::write(&path, vec![7u8; 3 << 16]).unwrap();
+    let o = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus", "--nocapture"])
+        .env(CHILD, &path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    use std::os::unix::process::ExitStatusExt;
+    assert_eq!((o.status.code(), o.status.signal()), (Some(1), None), "{err}");
+    assert!(err.contains("victim.hsf: the file was truncated while it was being read"), "{err}");
+}
