@@ -3,6 +3,7 @@
 
 use hairblend::animation::{FramePattern, FrameRange};
 use hairblend::blend::Compositing;
+use hairblend::preview::{Preview, Tone};
 use hairblend::project::Skips;
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
@@ -18,9 +19,18 @@ pub struct RenderArgs {
     /// The EXR to write.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Also write an sRGB PNG preview here.
+    /// Also write an sRGB PNG preview here (see --exposure and --tone; the EXR stays linear).
     #[arg(long)]
     pub png: Option<PathBuf>,
+    /// PNG preview exposure in stops, -20 to 20: the linear colour is multiplied by
+    /// 2^EV before the tone curve; the EXR is not touched [default: 0].
+    #[arg(long, value_name = "EV", allow_negative_numbers = true)]
+    pub exposure: Option<f32>,
+    /// PNG preview tone curve: `filmic` (the ACES fitted curve: highlights roll off,
+    /// reaching white at 7.24) or `clip` (clamped at 1); the EXR is not touched
+    /// [default: filmic].
+    #[arg(long, value_name = "clip|filmic")]
+    pub tone: Option<Tone>,
     /// Write render statistics as JSON here.
     #[arg(long)]
     pub stats: Option<PathBuf>,
@@ -128,6 +138,8 @@ pub struct RenderJob {
     pub stats: Option<PathBuf>,
     /// How the EXR is stored.
     pub exr: ExrEncoding,
+    /// How the PNG is made from the linear frame.
+    pub preview: Preview,
 }
 
 impl RenderArgs {
@@ -138,6 +150,17 @@ impl RenderArgs {
     /// A sequence when asked for frames, resume, a log, or when the scene is animated.
     pub fn is_sequence(&self, scene: &AnimatedScene) -> bool {
         self.frames.is_some() || self.resume || self.keep_going || self.log.is_some() || scene.is_animated()
+    }
+
+    /// The PNG preview's exposure and tone curve, checked: they need `--png`.
+    fn preview(&self) -> Result<Preview, String> {
+        if self.png.is_none() && (self.exposure.is_some() || self.tone.is_some()) {
+            return Err(
+                "--exposure and --tone shape the PNG preview: give --png FILE.png too (the EXR stays linear)".into()
+            );
+        }
+        let exposure = self.exposure.unwrap_or(0.0);
+        Preview::new(exposure, self.tone.unwrap_or_default()).map_err(|e| format!("--exposure {exposure}: {e}"))
     }
 
     fn compositing(&self) -> Compositing {
@@ -248,8 +271,17 @@ impl RenderArgs {
         });
         let settings =
             RenderSettings { plate: self.plate.clone(), shadow_maps: self.shadow_maps.clone(), ..self.settings() };
-        let exr = self.exr_encoding();
-        Ok(RenderJob { scene, settings, reference, output: self.output, png: self.png, stats: self.stats, exr })
+        let (exr, preview) = (self.exr_encoding(), self.preview()?);
+        Ok(RenderJob {
+            scene,
+            settings,
+            reference,
+            output: self.output,
+            png: self.png,
+            stats: self.stats,
+            exr,
+            preview,
+        })
     }
 
     /// A sequence of frames of `scene`.
@@ -277,6 +309,7 @@ impl RenderArgs {
             width: self.width,
             height: self.height,
             exr: self.exr_encoding(),
+            preview: self.preview()?,
             resume: self.resume,
             keep_going: self.keep_going,
             reuse: !self.no_reuse,

@@ -42,6 +42,7 @@ pub mod metrics;
 pub mod mmap;
 pub mod output;
 pub mod plate;
+pub mod preview;
 pub mod project;
 pub mod raster;
 pub mod record;

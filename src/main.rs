@@ -72,7 +72,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
         let t = std::time::Instant::now();
         hairblend::output::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
         if let Some(png) = &job.png {
-            hairblend::output::write_png(&frame, png).map_err(|e| e.to_string())?;
+            hairblend::output::write_png(&frame, png, job.preview, &[]).map_err(|e| e.to_string())?;
         }
         stats.seconds.total += t.elapsed().as_secs_f64();
         if let Some(path) = &job.stats {
@@ -85,7 +85,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     // The fast path streams rows into the files as they are blended.
     let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.exr, &[]))];
     if let Some(png) = &job.png {
-        sinks.push(Box::new(PngStream::create(png)));
+        sinks.push(Box::new(PngStream::create(png, job.preview, &[])));
     }
     let stats = hairblend::render::render_to(&job.scene, &job.settings, &mut Tee(sinks)).map_err(|e| e.to_string())?;
     if let Some(path) = &job.stats {

@@ -3,7 +3,8 @@
 //! Input: a finished [`Frame`]. Output: an EXR with `R G B A` (premultiplied, float
 //! or half), `Z` (the hairless scene's camera depth), the hair AOVs `hair.A`
 //! (hair-only alpha) and `hair.Z` (nearest hair depth), and the standard
-//! `worldToCamera` / `worldToNDC` attributes; optionally an sRGB PNG preview. Depth
+//! `worldToCamera` / `worldToNDC` attributes; optionally an sRGB PNG preview (RGB,
+//! over black, through the exposure and tone curve of [`crate::preview`]). Depth
 //! channels are always float. Empty depth (nothing there) is written as
 //! [`FAR_DEPTH`], so no infinity reaches a file.
 //!
@@ -99,9 +100,16 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), Ima
     result
 }
 
-/// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over black).
-pub fn write_png(frame: &Frame, path: &Path) -> Result<(), ImageError> {
-    let mut sink = crate::write::PngStream::create(path);
+/// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over
+/// black) through `preview`'s exposure and tone curve, with extra text chunks.
+pub fn write_png(
+    frame: &Frame,
+    path: &Path,
+    preview: crate::preview::Preview,
+    extra: ExtraAttributes<'_>,
+) -> Result<(), ImageError> {
+    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut sink = crate::write::PngStream::create(path, preview, &extra);
     write_frame(frame, &mut sink)
 }
 

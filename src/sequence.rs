@@ -20,7 +20,8 @@
 //!   name means its frame is done.
 //! - *Resume trusts only what it checks.* A frame is skipped only if its EXR reads
 //!   back whole, carries the fingerprint of this frame's inputs
-//!   ([`crate::fingerprint`]), and its PNG (when asked for) decodes.
+//!   ([`crate::fingerprint`]), and its PNG (when asked for) decodes and carries the
+//!   same fingerprint and preview settings (exposure, tone curve) in text chunks.
 //! - The EXR header carries exactly one extra attribute: the exr crate writes
 //!   extra attributes in hash-map order, so two would make the bytes differ from
 //!   run to run.
@@ -66,11 +67,14 @@ pub struct SequenceJob {
     pub height: Option<u32>,
     /// How the frames' EXRs are stored.
     pub exr: crate::write::ExrEncoding,
+    /// How the PNGs (with `png`) are made from the linear frames; the EXRs do not
+    /// depend on it.
+    pub preview: crate::preview::Preview,
     pub resume: bool,
     pub keep_going: bool,
     /// Reuse shadow buffers across frames (off: rebuild the same buffers every frame).
     pub reuse: bool,
-    /// Append one JSON object per frame here.
+    /// Append one JSON object per frame here (and a summary), each with the run's id.
     pub log: Option<PathBuf>,
     pub progress: Progress,
 }
@@ -302,7 +306,7 @@ fn render_frame(
     let png = job.png.as_ref().map(|p| p.path(frame));
     if job.resume {
         stage("checking");
-        if is_current(&exr, png.as_deref(), &fingerprint).is_ok() {
+        if is_current(&exr, png.as_deref().map(|p| (p, &job.preview)), &fingerprint).is_ok() {
             return Ok(Outcome::Skipped { fingerprint });
         }
     }
@@ -311,18 +315,19 @@ fn render_frame(
     let (image, mut stats) = crate::render::render_with_cache(&scene, &settings, cache).map_err(|e| e.to_string())?;
     stage("writing");
     let w = Instant::now();
+    let tag = [(fingerprint::ATTRIBUTE, fingerprint.clone())];
     if let Some(png) = &png {
-        crate::output::write_png(&image, png).map_err(|e| e.to_string())?;
+        crate::output::write_png(&image, png, job.preview, &tag).map_err(|e| e.to_string())?;
     }
-    crate::output::write_exr(&image, &exr, job.exr, &[(fingerprint::ATTRIBUTE, fingerprint.clone())])
-        .map_err(|e| e.to_string())?;
+    crate::output::write_exr(&image, &exr, job.exr, &tag).map_err(|e| e.to_string())?;
     stats.seconds.write = w.elapsed().as_secs_f64();
     Ok(Outcome::Rendered { stats: Box::new(stats), seconds: t.elapsed().as_secs_f64(), fingerprint })
 }
 
-/// Whether the frame on disk is whole and made from the same inputs; the error
-/// says why not.
-pub fn is_current(exr: &Path, png: Option<&Path>, fingerprint: &str) -> Result<(), String> {
+/// Whether the frame on disk is whole and made from the same inputs; with a PNG,
+/// that it decodes and carries the same fingerprint and preview settings. The
+/// error says why not.
+pub fn is_current(exr: &Path, png: Option<(&Path, &crate::preview::Preview)>, fingerprint: &str) -> Result<(), String> {
     if !exr.is_file() {
         return Err("no file".into());
     }
@@ -347,9 +352,23 @@ pub fn is_current(exr: &Path, png: Option<&Path>, fingerprint: &str) -> Result<(
         .all_attributes()
         .from_file(exr)
         .map_err(|e| e.to_string())?;
-    if let Some(png) = png {
+    if let Some((png, preview)) = png {
         let file = std::fs::File::open(png).map_err(|e| e.to_string())?;
         let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| e.to_string())?;
+        let text = |key: &str| {
+            let chunks = &reader.info().uncompressed_latin1_text;
+            chunks.iter().find(|c| c.keyword == key).map(|c| c.text.clone())
+        };
+        // The EXR does not depend on the preview settings, so only the PNG can say
+        // whether it was made with these (and from this frame's inputs).
+        let (made, wanted) = (text(crate::write::PNG_PREVIEW_KEY), preview.describe());
+        if made.as_deref() != Some(wanted.as_str()) {
+            return Err(format!("{}: preview {made:?} is not {wanted}", png.display()));
+        }
+        let found = text(fingerprint::ATTRIBUTE);
+        if found.as_deref() != Some(fingerprint) {
+            return Err(format!("{}: fingerprint {found:?} is not {fingerprint}", png.display()));
+        }
         let mut buf = vec![0; reader.output_buffer_size().ok_or("PNG too large")?];
         reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
     }

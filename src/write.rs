@@ -2,11 +2,12 @@
 //!
 //! Input: [`TileRow`]s — full-width bands of blended pixels — strictly top to
 //! bottom. Output: an OpenEXR written block by block as the bands arrive (scanline
-//! blocks, ZIP unless [`ExrCompression`] says otherwise), an sRGB PNG preview written row by row, or a [`Frame`]
-//! in memory. A file streamer holds at most one block of lines beyond the band in
-//! hand, so a 16K × 16K frame never has to be in memory whole. Files go to a
-//! temporary name and are renamed by [`FrameSink::finish`]; a sink dropped without
-//! finishing removes its temporary file.
+//! blocks, ZIP unless [`ExrCompression`] says otherwise), an sRGB PNG preview written
+//! row by row (exposure and tone curve from [`crate::preview`]; the EXR is never
+//! toned), or a [`Frame`] in memory. A file streamer holds at most one block of
+//! lines beyond the band in hand, so a 16K × 16K frame never has to be in memory
+//! whole. Files go to a temporary name and are renamed by [`FrameSink::finish`]; a
+//! sink dropped without finishing removes its temporary file.
 //!
 //! Channels (sorted, as OpenEXR stores them): `A B G R` (half or float), `Z`
 //! (scene depth, float), `hair.A` (half or float), `hair.Z` (float). Depth with
@@ -14,6 +15,7 @@
 
 use crate::camera::Camera;
 use crate::output::{FAR_DEPTH, Frame, ImageError};
+use crate::preview::Preview;
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::BlockDescription;
 use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};
@@ -381,16 +383,23 @@ impl FrameSink for ExrStream {
     }
 }
 
-/// Streams rows into an sRGB PNG preview.
+/// Streams rows into an sRGB PNG preview: RGB, the frame over black, through a
+/// [`Preview`] (exposure and tone curve). The settings go into a `tEXt` chunk
+/// `hairblend.preview` (see [`Preview::describe`]), with any extra text chunks.
 pub struct PngStream {
     writer: Option<png::StreamWriter<'static, std::io::BufWriter<std::fs::File>>>,
     file: PendingFile,
+    preview: Preview,
+    extra: Vec<(String, String)>,
 }
+
+/// The PNG text chunk that names the preview's settings.
+pub const PNG_PREVIEW_KEY: &str = "hairblend.preview";
 
 impl PngStream {
     /// A stream into `path` (written through a temporary name once started).
-    pub fn create(path: &Path) -> PngStream {
-        PngStream { writer: None, file: PendingFile::new(path) }
+    pub fn create(path: &Path, preview: Preview, extra: &[(String, String)]) -> PngStream {
+        PngStream { writer: None, file: PendingFile::new(path), preview, extra: extra.to_vec() }
     }
 }
 
@@ -404,11 +413,16 @@ impl FrameSink for PngStream {
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let text = std::iter::once((PNG_PREVIEW_KEY.to_string(), self.preview.describe())).chain(self.extra.clone());
+        for (key, value) in text {
+            enc.add_text_chunk(key, value).map_err(err)?;
+        }
         self.writer = Some(enc.write_header().map_err(err)?.into_stream_writer().map_err(err)?);
         Ok(())
     }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
-        let bytes: Vec<u8> = row.rgba.iter().flat_map(|p| [srgb8(p[0]), srgb8(p[1]), srgb8(p[2])]).collect();
+        let p = &self.preview;
+        let bytes: Vec<u8> = row.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
         let w = self.writer.as_mut().expect("started before its first row");
         std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.tmp.clone(), source })
     }
@@ -417,11 +431,4 @@ impl FrameSink for PngStream {
         w.finish().map_err(|e| ImageError::Exr { path: self.file.dest.clone(), what: e.to_string() })?;
         self.file.commit()
     }
-}
-
-/// Linear to sRGB-encoded 8 bit.
-pub fn srgb8(v: f32) -> u8 {
-    let v = if v.is_finite() { v.clamp(0.0, 1.0) } else { 0.0 };
-    let s = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
-    (s * 255.0 + 0.5) as u8
 }

@@ -485,7 +485,9 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         }
         let frame = frame.expect("at least one run");
         if i == 0 {
-            crate::output::write_png(&frame, &args.out.join("default.png")).map_err(|e| e.to_string())?;
+            // Clipped, not filmic: the previews show what ꟻLIP compared.
+            crate::output::write_png(&frame, &args.out.join("default.png"), crate::preview::Preview::CLIP, &[])
+                .map_err(|e| e.to_string())?;
         }
         let img = Image::from(&frame);
         let all = metrics::compare(&ref_img, &img, Mask::All, false).map_err(|e| e.to_string())?;
@@ -540,7 +542,8 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         hair_depth: vec![f32::INFINITY; ref_img.rgba.len()],
         camera: scene.camera.clone(),
     };
-    crate::output::write_png(&preview, &args.out.join("reference.png")).map_err(|e| e.to_string())?;
+    crate::output::write_png(&preview, &args.out.join("reference.png"), crate::preview::Preview::CLIP, &[])
+        .map_err(|e| e.to_string())?;
     Ok(())
 }
 

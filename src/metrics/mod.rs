@@ -7,8 +7,8 @@
 //! Conventions: colour is compared as stored (linear, premultiplied); PSNR uses a
 //! peak of 1 (the LDR white) and is capped at [`PSNR_CAP`] dB for identical images so
 //! that every number is finite. FLIP compares the sRGB previews (premultiplied
-//! colour over black, clamped to [0, 1], as `--png` writes them) at 67 pixels per
-//! degree; it is computed over the whole image (it filters spatially) and averaged
+//! colour over black, clamped to [0, 1], as `--png … --tone clip` writes them) at
+//! 67 pixels per degree; it is computed over the whole image (it filters spatially) and averaged
 //! over the mask. The hair mask is the union of the two images' `hair.A > 0`.
 //! Cost: a few passes over the pixels; FLIP dominates (separable filters of radius
 //! ≈ 10 pixels).

@@ -68,7 +68,8 @@ pub fn write_diff(a: &Frame, b: &Frame, name: &str, gain: f32) -> PathBuf {
         }
         d[3] = 1.0;
     }
-    hairblend::output::write_png(&diff, &path).unwrap();
+    // Clipped: a difference image shows |a − b| × gain as it is.
+    hairblend::output::write_png(&diff, &path, hairblend::preview::Preview::CLIP, &[]).unwrap();
     path
 }
 
