@@ -115,7 +115,7 @@ pub struct RenderArgs {
     /// Print nothing but failures.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Append a JSON line per frame (and a summary) to this file.
+    /// Append a JSON line per frame (and a summary) to this file, each naming this run.
     #[arg(long)]
     pub log: Option<PathBuf>,
     /// Rebuild shadow buffers every frame instead of reusing them while lights and

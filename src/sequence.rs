@@ -4,6 +4,12 @@
 //! and what to do on resume and failure. Output: one EXR (and optional PNG) per
 //! frame, a JSON-lines log, progress on the terminal, and a [`SequenceReport`].
 //!
+//! The log is appended to, so it may hold several runs: every line of a run,
+//! the summary included, carries the same `run` id (start time and process id).
+//! Every frame asked for gets a line: `rendered`, `skipped`, `failed`, or
+//! `not_attempted` for frames never begun (after a failure without `keep_going`,
+//! or after a stop request — Ctrl-C — which ends the run even with `keep_going`).
+//!
 //! Order of work: every frame the job asks for is checked before the first is
 //! rendered (frame in range, values valid, per-frame files present, outputs
 //! distinct), so a bad scene fails at once, naming its line or the missing file;
@@ -85,8 +91,11 @@ pub struct SequenceReport {
     pub rendered: Vec<u32>,
     pub skipped: Vec<u32>,
     pub failed: Vec<(u32, String)>,
-    /// Frames not attempted because an earlier one failed (without `keep_going`).
+    /// Frames not started: an earlier one failed (without `keep_going`), or a stop
+    /// was requested ([`crate::stop`], e.g. Ctrl-C).
     pub not_attempted: Vec<u32>,
+    /// Whether a stop was requested (Ctrl-C): the run ended early, or its last frame was cut short.
+    pub interrupted: bool,
     pub seconds: f64,
 }
 
@@ -123,16 +132,24 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
         None => None,
         Some(path) => Some(open_log(path)?),
     };
+    let run = run_id();
     prepare_outputs(job)?;
     let display = Display::new(job.progress, job.frames.len());
     let mut cache = FrameCache::new(job.reuse);
     let mut fingerprints = Fingerprinter::default();
     let mut report = SequenceReport::default();
     for (index, &frame) in job.frames.iter().enumerate() {
+        // Checked before each frame: after Ctrl-C the frames not yet begun are not
+        // attempted, even with --keep-going (each would only fail "interrupted").
+        if crate::stop::requested() {
+            report.not_attempted = job.frames[index..].to_vec();
+            break;
+        }
         let t = Instant::now();
         let result = render_frame(job, frame, &mut cache, &mut fingerprints, &mut |stage| display.stage(frame, stage));
         let output = job.output.path(frame);
         let mut line = serde_json::json!({
+            "run": run,
             "frame": frame,
             "output": output,
             "seconds": t.elapsed().as_secs_f64(),
@@ -175,16 +192,32 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
             break;
         }
     }
+    // Also when the stop cut a frame short and, without `keep_going`, ended the run.
+    report.interrupted = crate::stop::requested();
     report.seconds = start.elapsed().as_secs_f64();
     display.finish(&report);
     if let Some(log) = &mut log {
+        // A line per frame never begun, so the log accounts for every frame asked for.
+        let reason = if report.interrupted { "stop requested (Ctrl-C or SIGTERM)" } else { "an earlier frame failed" };
+        for &frame in &report.not_attempted {
+            let line = serde_json::json!({
+                "run": run,
+                "frame": frame,
+                "output": job.output.path(frame),
+                "status": "not_attempted",
+                "reason": reason,
+            });
+            write_log(log, job, &line)?;
+        }
         let summary = serde_json::json!({
+            "run": run,
             "summary": true,
             "frames": job.frames.len(),
             "rendered": report.rendered.len(),
             "skipped": report.skipped.len(),
             "failed": report.failed.iter().map(|(f, e)| serde_json::json!({"frame": f, "error": e})).collect::<Vec<_>>(),
             "not_attempted": report.not_attempted,
+            "interrupted": report.interrupted,
             "success": report.success(),
             "seconds": report.seconds,
         });
@@ -375,6 +408,36 @@ pub fn is_current(exr: &Path, png: Option<(&Path, &crate::preview::Preview)>, fi
     Ok(())
 }
 
+/// This run's id in the log: its start (UTC, to the second) and the process id,
+/// unique among runs appending to one log; a second run in the same process
+/// gets `.2`, and so on.
+fn run_id() -> String {
+    static RUNS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = RUNS.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (y, m, d) = civil_date(secs / 86_400);
+    let t = secs % 86_400;
+    let mut id = format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{}", t / 3600, t / 60 % 60, t % 60, std::process::id());
+    if n > 1 {
+        id.push_str(&format!(".{n}"));
+    }
+    id
+}
+
+/// The proleptic Gregorian date of a day count since 1970-01-01 (Hinnant's
+/// `civil_from_days`), so that the id reads as a time without a date crate.
+fn civil_date(days: u64) -> (u64, u64, u64) {
+    let z = days + 719_468;
+    let era = z / 146_097;
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    (yoe + era * 400 + u64::from(m <= 2), m, d)
+}
+
 fn open_log(path: &Path) -> Result<std::fs::File, SequenceError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| SequenceError::Io { path: dir.into(), source })?;
@@ -468,5 +531,27 @@ impl Display {
                 report.seconds
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn run_ids_read_as_dates() {
+        assert_eq!(super::civil_date(0), (1970, 1, 1));
+        assert_eq!(super::civil_date(11_016), (2000, 2, 29));
+        assert_eq!(super::civil_date(19_723), (2024, 1, 1));
+        assert_eq!(super::civil_date(20_454), (2026, 1, 1));
+        // Start time to the second, then the process; a second run in the same
+        // process (and second) is told apart by a counter.
+        let (a, b) = (super::run_id(), super::run_id());
+        let pid = format!("Z-{}", std::process::id());
+        for id in [&a, &b] {
+            let (time, rest) = id.split_at(15);
+            assert!(time.as_bytes()[8] == b'T' && time.bytes().filter(u8::is_ascii_digit).count() == 14, "{id}");
+            assert!(rest.starts_with(&pid), "{id}");
+        }
+        assert!(b.rsplit_once('.').is_some_and(|(_, n)| n.parse::<u32>().unwrap() >= 2), "{b}");
+        assert_ne!(a, b);
     }
 }
