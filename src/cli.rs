@@ -3,6 +3,7 @@
 
 use hairblend::animation::{FramePattern, FrameRange};
 use hairblend::blend::Compositing;
+use hairblend::destination::{self, DestinationError, Destinations, Extensions};
 use hairblend::project::Skips;
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
@@ -11,53 +12,66 @@ use hairblend::sequence::{Progress, SequenceJob};
 use hairblend::write::{ExrCompression, ExrEncoding};
 use std::path::PathBuf;
 
+/// `-o` of a render: an OpenEXR, named so.
+const EXR_NAME: Extensions =
+    Extensions { expected: &["exr"], hint: "-o writes an OpenEXR; for a PNG preview add --png FILE.png" };
+/// `--png`: the preview, named so.
+const PNG_NAME: Extensions =
+    Extensions { expected: &["png"], hint: "--png writes an sRGB PNG preview; the EXR goes to -o FILE.exr" };
+
 #[derive(clap::Args)]
 pub struct RenderArgs {
-    /// The scene file (TOML); the embedded default scene without one.
+    /// The scene file (TOML) [default: the embedded default scene].
+    #[arg(value_name = "SCENE.toml")]
     pub scene: Option<PathBuf>,
-    /// The EXR to write.
-    #[arg(short, long)]
+    /// The OpenEXR to write, ending in .exr (a `{frame}` pattern for a sequence);
+    /// its folder is made when missing.
+    #[arg(short, long, value_name = "OUT.exr")]
     pub output: PathBuf,
-    /// Also write an sRGB PNG preview here.
-    #[arg(long)]
+    /// Also write an sRGB PNG preview here, ending in .png [default: none].
+    #[arg(long, value_name = "P.png")]
     pub png: Option<PathBuf>,
-    /// Write render statistics as JSON here.
-    #[arg(long)]
+    /// Write render statistics as JSON here (a still only) [default: none].
+    #[arg(long, value_name = "S.json")]
     pub stats: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads, 1 to 1024 [default: all cores].
+    #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
-    /// Override the camera's image width (and height, with --height).
-    #[arg(long)]
+    /// Override the camera's image width in pixels [default: the scene's].
+    #[arg(long, value_name = "W")]
     pub width: Option<u32>,
-    #[arg(long)]
+    /// Override the camera's image height in pixels [default: the scene's].
+    #[arg(long, value_name = "H")]
     pub height: Option<u32>,
     /// Write colour and alpha as half floats (depth stays float).
     #[arg(long)]
     pub half: bool,
     /// EXR compression: none, rle, zips, zip or piz (all lossless).
-    #[arg(long, default_value = "zip")]
+    #[arg(long, default_value = "zip", value_name = "METHOD")]
     pub exr_compression: ExrCompression,
-    /// Tile side in pixels.
-    #[arg(long, default_value_t = 32)]
+    /// Tile side in pixels, 1 to 4096.
+    #[arg(long, default_value_t = 32, value_name = "N")]
     pub tile_size: u32,
-    /// Composite onto this EXR (RGBA + a depth channel) instead of the scene's objects.
-    #[arg(long)]
+    /// Composite onto this EXR (RGBA + a depth channel) instead of the scene's objects
+    /// [default: the scene's plate, if any].
+    #[arg(long, value_name = "BEAUTY.exr")]
     pub plate: Option<PathBuf>,
     /// Composite front to back with *under* (stops per pixel once opaque) instead of *over*.
     #[arg(long)]
     pub under: bool,
-    /// With --under: alpha at which a pixel counts as opaque (1 = exact).
-    #[arg(long, default_value_t = 1.0)]
+    /// With --under: alpha at which a pixel counts as opaque, in (0, 1] (1 = exact).
+    #[arg(long, default_value_t = 1.0, value_name = "A")]
     pub opaque_at: f32,
-    /// Write each light's composite shadow buffer as an EXR depth map into this folder.
-    #[arg(long)]
+    /// Write each light's composite shadow buffer as an EXR depth map into this folder
+    /// (made when missing) [default: none].
+    #[arg(long, value_name = "DIR")]
     pub shadow_maps: Option<PathBuf>,
-    /// Memory for everything that grows with the hair, e.g. 256MiB (default: a quarter of RAM, at most 1 GiB).
-    #[arg(long, value_parser = hairblend::memory::parse_size)]
+    /// Memory for everything that grows with the hair, e.g. 256MiB, at least 1MiB
+    /// [default: a quarter of RAM, at most 1 GiB].
+    #[arg(long, value_parser = hairblend::memory::parse_size, value_name = "SIZE")]
     pub mem_budget: Option<u64>,
-    /// Where sort spills go (default: the system temporary folder).
-    #[arg(long)]
+    /// Where sort spills go [default: the system temporary folder].
+    #[arg(long, value_name = "DIR")]
     pub tmp_dir: Option<PathBuf>,
     /// Turn every exact skip off (the image stays the same; for checking and timing).
     #[arg(long)]
@@ -75,26 +89,27 @@ pub struct RenderArgs {
     #[arg(long)]
     pub no_opaque_skip: bool,
     /// Level of detail: where hair piles up, keep about this many layers of
-    /// coverage per pixel (a deterministic fraction of the strands, widened).
-    #[arg(long)]
+    /// coverage per pixel (a deterministic fraction of the strands, widened); positive
+    /// [default: off, every strand drawn].
+    #[arg(long, value_name = "LAYERS")]
     pub lod: Option<f32>,
-    /// Fail rather than spill more than this many bytes, e.g. 10G.
-    #[arg(long, value_parser = hairblend::memory::parse_size)]
+    /// Fail rather than spill more than this many bytes, e.g. 10G [default: no limit].
+    #[arg(long, value_parser = hairblend::memory::parse_size, value_name = "SIZE")]
     pub spill_limit: Option<u64>,
     /// Render the slow, exact reference instead: supersampled ray tracing of the hair
     /// as round tubes, with shadow rays.
     #[arg(long)]
     pub reference: bool,
-    /// With --reference: samples per pixel.
-    #[arg(long, default_value_t = 64)]
+    /// With --reference: samples per pixel, 1 to 65536.
+    #[arg(long, default_value_t = 64, value_name = "N")]
     pub spp: u32,
     /// With --reference: radius of each point light as a disc (scene units; for a
     /// directional light the tangent of its angular radius). 0 = point lights.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_name = "R")]
     pub light_radius: f64,
     /// Render these frames: N, A-B or A-B:STEP (inclusive). Paths may then hold
-    /// `{frame}` or `{frame:04}`; an animated scene renders its whole range without it.
-    #[arg(long)]
+    /// `{frame}` or `{frame:04}` [default: a still, or an animated scene's whole range].
+    #[arg(long, value_name = "FRAMES")]
     pub frames: Option<FrameRange>,
     /// Skip frames whose output is whole and made from the same inputs.
     #[arg(long)]
@@ -105,8 +120,9 @@ pub struct RenderArgs {
     /// Print nothing but failures.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Append a JSON line per frame (and a summary) to this file.
-    #[arg(long)]
+    /// Append a JSON line per frame (and a summary) to this file (makes a sequence)
+    /// [default: none].
+    #[arg(long, value_name = "RUN.jsonl")]
     pub log: Option<PathBuf>,
     /// Rebuild shadow buffers every frame instead of reusing them while lights and
     /// geometry hold still (same images; for measurements).
@@ -167,28 +183,46 @@ impl RenderArgs {
         }
     }
 
-    /// Refuses, before any work, outputs that cannot be written: `-o`, `--png`,
-    /// `--stats` and `--log` must not be folders, and a still's must go into a
-    /// folder that takes a new file (a pattern's folders are made per frame, so a
-    /// pattern is checked when its frames are); `--shadow-maps` must not be a file.
-    pub fn check_outputs(&self) -> Result<(), String> {
+    /// Checks every output before any work, the same way every tool does
+    /// ([`hairblend::destination`]): `-o` must end in `.exr` and `--png` in `.png`
+    /// (the extension picks the format); `-o`, `--png`, `--stats` and `--log` must
+    /// not be folders, `--shadow-maps` not a file. Then the folders of a still's
+    /// outputs are made when missing and probed (a pattern's are checked per frame
+    /// by the sequence). The returned guard removes what a failed run wrote, and
+    /// the folders it made if empty, unless it is kept.
+    pub fn check_outputs(&self) -> Result<Destinations, String> {
         let files = [("-o", Some(&self.output)), ("--png", self.png.as_ref()), ("--stats", self.stats.as_ref())];
-        for (flag, path) in files.into_iter().filter_map(|(f, p)| Some((f, p?))) {
-            check_not_a_folder(flag, path)?;
-            if !path.to_string_lossy().contains('{') {
-                check_folder_takes_a_file(flag, path)?;
-            }
+        let files: Vec<(&'static str, &PathBuf)> = files.into_iter().filter_map(|(f, p)| Some((f, p?))).collect();
+        let named = |flag| match flag {
+            "-o" => Some(EXR_NAME),
+            "--png" => Some(PNG_NAME),
+            _ => None,
+        };
+        // Names first, so a refusal comes before any folder is made.
+        for &(flag, path) in &files {
+            destination::check_name(flag, path, named(flag)).map_err(|e| e.to_string())?;
         }
         if let Some(log) = &self.log {
-            check_not_a_folder("--log", log)?;
+            destination::check_name("--log", log, None).map_err(|e| e.to_string())?;
         }
         if let Some(dir) = &self.shadow_maps
             && dir.exists()
             && !dir.is_dir()
         {
-            return Err(format!("--shadow-maps {}: is a file; give a folder", dir.display()));
+            return Err(DestinationError::IsAFile { flag: "--shadow-maps", path: dir.clone() }.to_string());
         }
-        Ok(())
+        let mut outputs = Destinations::new();
+        let still = |p: &PathBuf| !p.to_string_lossy().contains('{');
+        for (flag, path) in files.into_iter().filter(|(_, p)| still(p)) {
+            outputs.file(flag, path).map_err(|e| e.to_string())?;
+        }
+        if let Some(log) = self.log.as_ref().filter(|p| still(p)) {
+            outputs.kept_file("--log", log).map_err(|e| e.to_string())?;
+        }
+        if let Some(dir) = self.shadow_maps.as_ref().filter(|p| still(p)) {
+            outputs.folder("--shadow-maps", dir).map_err(|e| e.to_string())?;
+        }
+        Ok(outputs)
     }
 
     fn check_flags(&self) -> Result<(), String> {
@@ -285,32 +319,4 @@ impl RenderArgs {
             scene,
         })
     }
-}
-
-fn check_not_a_folder(flag: &str, path: &std::path::Path) -> Result<(), String> {
-    if path.is_dir() {
-        return Err(format!("{flag} {}: is a folder; give a file name", path.display()));
-    }
-    Ok(())
-}
-
-/// Whether the folder of `path` exists and a new file can be made in it: a probe
-/// file is created there and removed at once.
-fn check_folder_takes_a_file(flag: &str, path: &std::path::Path) -> Result<(), String> {
-    let folder = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => std::path::Path::new("."),
-    };
-    if !folder.is_dir() {
-        return Err(format!("{flag} {}: the folder {} does not exist", path.display(), folder.display()));
-    }
-    let name = path.file_name().map_or("out".into(), |n| n.to_string_lossy().into_owned());
-    let probe = folder.join(format!(".{name}.probe-{}", std::process::id()));
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&probe)
-        .map_err(|e| format!("{flag} {}: cannot write in {}: {e}", path.display(), folder.display()))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
 }

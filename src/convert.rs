@@ -20,14 +20,21 @@
 //! [`ConvertPlan::Sequence`], one conversion per frame, every frame's input checked
 //! before any is converted.
 //!
+//! Output: the output must end in `.hsf` and not be a folder (checked with the
+//! options); its folder is made when missing ([`Destinations`]). A conversion that
+//! writes no strand, or drops strands (fewer than two points), says so in
+//! [`ConvertReport::warning`]; with `strict` it is an error and nothing is written.
+//!
 //! Invariants: on any error the writer is dropped, which removes its temporary
-//! file, so no partial output appears under the output name. Cost: one pass over
-//! each input; memory is the writer's window plus one strand.
+//! file, and a folder the conversion made is removed again, so a failed run leaves
+//! nothing. Cost: one pass over each input; memory is the writer's window plus one
+//! strand.
 
 pub mod sequence;
 
 pub use sequence::{ConvertPlan, FrameConversion, SequenceReport, convert_sequence};
 
+use crate::destination::{self, DestinationError, Destinations, Extensions};
 use crate::format::{Codec, FormatError, RadiusSpec, SegmentFileWriter, WriterOptions};
 use crate::geom::Bounds;
 use crate::import::{self, HairFormat, ImportError, ImportReport, Strand};
@@ -41,27 +48,36 @@ use std::time::Instant;
 /// assets are). Pass `--radius` for files in other units.
 pub const DEFAULT_RADIUS: f32 = 0.0035;
 
+/// The name a segment file must have, and the hint for another.
+pub const HSF_NAME: Extensions = Extensions {
+    expected: &["hsf"],
+    hint: "convert writes a segment file; for OBJ, HAIR, Mitsuba or USD text, convert to .hsf and then `hairconv export FILE.hsf -o OUT`",
+};
+
 /// Raw conversion options as the user typed them.
 #[derive(Clone, Debug, Default, clap::Args)]
 pub struct ConvertRequest {
     /// Input files; several are merged into one output. `{frame}` or `{frame:04}`
     /// makes a sequence (every frame found, or those of --frames).
-    #[arg(required = true)]
+    #[arg(required = true, value_name = "IN")]
     pub inputs: Vec<PathBuf>,
-    /// The output segment file (a `{frame}` pattern for a sequence).
-    #[arg(short, long)]
+    /// The segment file to write, ending in .hsf (a `{frame}` pattern for a
+    /// sequence); its folder is made when missing.
+    #[arg(short, long, value_name = "OUT.hsf")]
     pub output: PathBuf,
-    /// Input format (tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba, usd, alembic); detected when absent.
-    #[arg(long)]
+    /// Input format: tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba,
+    /// usd or alembic [default: detected from the file's first bytes and extension].
+    #[arg(long, value_name = "FORMAT")]
     pub format: Option<String>,
-    /// Uniform scale, applied first.
-    #[arg(long, allow_hyphen_values = true)]
+    /// Uniform scale, applied first; non-zero [default: 1].
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
     pub scale: Option<f32>,
-    /// Translation X,Y,Z, applied last.
-    #[arg(long, allow_hyphen_values = true)]
+    /// Translation, applied last [default: 0,0,0].
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     pub translate: Option<String>,
-    /// Rotation AXIS_X,AXIS_Y,AXIS_Z,DEGREES about the origin, after the scale.
-    #[arg(long, allow_hyphen_values = true)]
+    /// Rotation by DEGREES about the axis through the origin, after the scale
+    /// [default: none].
+    #[arg(long, allow_hyphen_values = true, value_name = "AX,AY,AZ,DEGREES")]
     pub rotate: Option<String>,
     /// Radius of strands whose format has none, in output units [default: 0.0035].
     #[arg(long, allow_negative_numbers = true)]
@@ -70,15 +86,22 @@ pub struct ConvertRequest {
     /// files whose thickness is a placeholder.
     #[arg(long, allow_negative_numbers = true)]
     pub force_radius: Option<f32>,
-    /// Payload compression: raw, zstd or zstd:LEVEL.
-    #[arg(long)]
+    /// Payload compression: raw (or none), zstd (level 3) or zstd:LEVEL (at most
+    /// 22) [default: raw].
+    #[arg(long, value_name = "CODEC")]
     pub compress: Option<String>,
-    /// The most points per chunk.
-    #[arg(long)]
+    /// The most points per chunk, 2 to 4194304 (a longer strand gets a chunk of its
+    /// own) [default: 65536].
+    #[arg(long, value_name = "N")]
     pub chunk_points: Option<u32>,
-    /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist.
-    #[arg(long)]
+    /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist
+    /// [default: every frame the first input pattern finds].
+    #[arg(long, value_name = "FRAMES")]
     pub frames: Option<String>,
+    /// Refuse, writing nothing, a conversion that writes no strand or drops strands
+    /// (the `hairconv convert --strict` flag, which the binary sets).
+    #[arg(skip)]
+    pub strict: bool,
 }
 
 /// A similarity transform applied to every point.
@@ -120,6 +143,8 @@ pub struct ConvertSettings {
     /// When set, the radius of every strand (output units), replacing the file's.
     pub forced_radius: Option<f32>,
     pub writer: WriterOptions,
+    /// A [`ConvertWarning`] is an error, and nothing is written.
+    pub strict: bool,
 }
 
 /// An error of a conversion.
@@ -135,6 +160,34 @@ pub enum ConvertError {
     Sequence(#[from] crate::animation::pattern::SequenceError),
     #[error("frame {frame}: {source}")]
     Frame { frame: u32, source: Box<ConvertError> },
+    #[error(transparent)]
+    Destination(#[from] DestinationError),
+    #[error("{}: {warning}; nothing written (--strict)", path.display())]
+    Strict { path: PathBuf, warning: ConvertWarning },
+}
+
+/// Something a conversion did that the user probably did not want; printed as a
+/// warning, or refused with `strict`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ConvertWarning {
+    #[error("no strands written ({})", match dropped {
+        0 => "the inputs hold none".to_string(),
+        n => format!("all {n} had fewer than 2 points"),
+    })]
+    Empty { dropped: u64 },
+    #[error("{dropped} of {read} strands dropped (fewer than 2 points)")]
+    Dropped { dropped: u64, read: u64 },
+}
+
+impl ConvertWarning {
+    /// The warning for `kept` strands written and `dropped` dropped, if any.
+    pub fn of(kept: u64, dropped: u64) -> Option<ConvertWarning> {
+        match (kept, dropped) {
+            (0, dropped) => Some(ConvertWarning::Empty { dropped }),
+            (_, 0) => None,
+            (kept, dropped) => Some(ConvertWarning::Dropped { dropped, read: kept + dropped }),
+        }
+    }
 }
 
 fn settings_error(what: impl Into<String>) -> ConvertError {
@@ -200,6 +253,7 @@ impl ConvertSettings {
                 settings_error(format!("--format: unknown format `{name}` (one of {})", names.join(", ")))
             })?),
         };
+        destination::check_name("-o", &req.output, Some(HSF_NAME))?;
         let mut inputs = Vec::with_capacity(req.inputs.len());
         for path in &req.inputs {
             if same_file(path, &req.output) {
@@ -249,6 +303,7 @@ impl ConvertSettings {
             default_radius,
             forced_radius,
             writer,
+            strict: req.strict,
         })
     }
 }
@@ -278,6 +333,11 @@ pub struct ConvertReport {
 }
 
 impl ConvertReport {
+    /// What the user should hear about: nothing written, or strands dropped.
+    pub fn warning(&self) -> Option<ConvertWarning> {
+        ConvertWarning::of(self.strands, self.dropped_strands)
+    }
+
     /// Input megabytes (10^6 bytes) per second.
     pub fn mb_per_second(&self) -> f64 {
         self.read.bytes_read as f64 / 1e6 / self.seconds.max(1e-9)
@@ -306,8 +366,18 @@ impl fmt::Display for ConvertReport {
     }
 }
 
-/// Converts every input into the settings' output file.
+/// Converts every input into the settings' output file, its folder made if
+/// missing (and removed again if the conversion fails).
 pub fn convert(settings: &ConvertSettings) -> Result<ConvertReport, ConvertError> {
+    let mut outputs = Destinations::new();
+    outputs.file("-o", &settings.output)?;
+    let report = convert_checked(settings)?;
+    outputs.keep();
+    Ok(report)
+}
+
+/// [`convert`] of an output whose folder is known to take it.
+fn convert_checked(settings: &ConvertSettings) -> Result<ConvertReport, ConvertError> {
     let start = Instant::now();
     let mut writer = SegmentFileWriter::create(&settings.output, settings.writer.clone())?;
     let mut read = ImportReport::default();
@@ -317,6 +387,12 @@ pub fn convert(settings: &ConvertSettings) -> Result<ConvertReport, ConvertError
             push(&mut writer, settings, &mut scratch, s).map_err(ImportError::from)
         })?;
         read.add(&report);
+    }
+    if settings.strict
+        && let Some(warning) =
+            ConvertWarning::of(writer.strands_kept(), read.dropped_strands + writer.strands_dropped())
+    {
+        return Err(ConvertError::Strict { path: settings.output.clone(), warning });
     }
     // Until `finish` returns, an error drops the writer, which removes its temporary file.
     let summary = writer.finish()?;

@@ -14,11 +14,14 @@
 //! The HAIR arrays are each contiguous, so each chunk's part of each array is
 //! written at its computed offset (the counts are known from the header).
 //!
-//! Invariant: the output is written to `<out>.tmp-<pid>` and renamed when complete;
-//! any error removes the temporary file, so no partial output appears. That
+//! Invariant: the output is checked first ([`Destinations`]: not a folder, its folder
+//! made when missing), written to `<out>.tmp-<pid>` and renamed when complete; any
+//! error (the rename included) removes the temporary file and a folder the export
+//! made, so no partial output appears and errors name `out`, never the temporary. That
 //! includes a stop requested by Ctrl-C or SIGTERM ([`crate::stop`], checked before
 //! each chunk) and a chunk whose checksum does not match (checked on its read).
 
+use crate::destination::Destinations;
 use crate::error::Place;
 use crate::format::{ChunkData, FormatError, SegmentFile, temporary_name};
 use glam::Vec3;
@@ -74,7 +77,8 @@ struct TempFile {
 impl TempFile {
     fn create(dest: &Path) -> Result<TempFile, FormatError> {
         let tmp = temporary_name(dest);
-        let file = File::create(&tmp).map_err(|e| FormatError::io(&tmp, e))?;
+        // Errors name the output, never the temporary name the user did not type.
+        let file = File::create(&tmp).map_err(|e| FormatError::io(dest, e))?;
         Ok(TempFile { out: Some(BufWriter::with_capacity(1 << 20, file)), tmp, dest: dest.to_path_buf() })
     }
 
@@ -88,12 +92,19 @@ impl TempFile {
 
     fn commit(mut self) -> Result<u64, FormatError> {
         let out = self.out.take().expect("present until commit");
-        let file = out.into_inner().map_err(|e| FormatError::io(&self.tmp, e.into_error()))?;
-        file.sync_all().map_err(|e| FormatError::io(&self.tmp, e))?;
-        let bytes = file.metadata().map(|m| m.len()).map_err(|e| FormatError::io(&self.tmp, e))?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.dest).map_err(|e| FormatError::io(&self.dest, e))?;
-        Ok(bytes)
+        // `out` is taken, so `Drop` no longer removes the temporary file: a
+        // failure here removes it itself.
+        let done = out.into_inner().map_err(|e| e.into_error()).and_then(|file| {
+            file.sync_all()?;
+            let bytes = file.metadata()?.len();
+            drop(file);
+            std::fs::rename(&self.tmp, &self.dest)?;
+            Ok(bytes)
+        });
+        done.map_err(|e| {
+            let _ = std::fs::remove_file(&self.tmp);
+            FormatError::io(&self.dest, e)
+        })
     }
 }
 
@@ -105,8 +116,12 @@ impl Drop for TempFile {
     }
 }
 
-/// Writes `file` to `out` in `format`.
+/// Writes `file` to `out` in `format`. `out` is checked first ([`Destinations`]: not
+/// a folder, its folder made if missing and writable); a failed export leaves
+/// neither the file nor a folder it made.
 pub fn export(file: &SegmentFile, out: &Path, format: ExportFormat) -> Result<ExportReport, FormatError> {
+    let mut outputs = Destinations::new();
+    outputs.file("-o", out)?;
     let mut tmp = TempFile::create(out)?;
     match format {
         ExportFormat::Mitsuba => for_each_chunk(file, |_, c| write_mitsuba(&mut tmp, c))?,
@@ -120,6 +135,7 @@ pub fn export(file: &SegmentFile, out: &Path, format: ExportFormat) -> Result<Ex
         ExportFormat::Usda => usda::write(file, &mut tmp)?,
     }
     let bytes = tmp.commit()?;
+    outputs.keep();
     Ok(ExportReport { strands: file.header().strand_count, points: file.header().point_count, bytes })
 }
 

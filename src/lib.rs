@@ -28,6 +28,7 @@ pub mod console;
 pub mod convert;
 pub mod coverage;
 pub mod cull;
+pub mod destination;
 pub mod error;
 pub mod export;
 pub mod fingerprint;

@@ -41,7 +41,8 @@ fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
 
 /// `hairblend render`: a still, or a sequence of frames. `Ok(false)`: some frames failed.
 fn render(args: RenderArgs) -> Result<bool, String> {
-    args.check_outputs()?;
+    // Dropped on any failure below: what the run wrote and the folders it made go.
+    let outputs = args.check_outputs()?;
     let animated = load_sequence(args.scene.as_ref())?;
     if args.is_sequence(&animated) {
         let job = args.sequence(animated)?;
@@ -49,11 +50,17 @@ fn render(args: RenderArgs) -> Result<bool, String> {
         for (frame, e) in &report.failed {
             eprintln!("hairblend: frame {frame} failed: {e}");
         }
+        if report.success() {
+            outputs.keep();
+        }
         return Ok(report.success());
     }
     let job = args.still(animated.base().clone())?;
     let output = job.output.clone();
+    // The EXR is renamed into place before the PNG and the stats are finished: a
+    // failure of either removes it again (through `outputs`).
     let s = run_render(job)?;
+    outputs.keep();
     eprintln!("{}: {}×{}, {}, {:.3} s", output.display(), s.width, s.height, s.drawn, s.seconds);
     Ok(true)
 }
@@ -99,7 +106,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
     let json = serde_json::to_string_pretty(value).expect("stats serialize");
     hairblend::output::write_atomically(path, |tmp| {
-        std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: tmp.into(), source })
+        std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: path.into(), source })
     })
     .map_err(|e| e.to_string())
 }

@@ -7,8 +7,10 @@
 //! Order of work: every frame the job asks for is checked before the first is
 //! rendered (frame in range, values valid, per-frame files present, outputs
 //! distinct), so a bad scene fails at once, naming its line or the missing file;
-//! then stale temporaries of the job's outputs are removed (a killed run leaves
-//! them); then frame by frame: scene, fingerprint, resume check, render, write.
+//! then every frame's outputs are checked ([`Destinations`]: not a folder, the
+//! folders made when missing and able to take a file) and stale temporaries of
+//! the job's outputs removed (a killed run leaves them); then frame by frame:
+//! scene, fingerprint, resume check, render, write.
 //!
 //! Invariants:
 //! - *Frames are independent.* A frame's pixels depend on the scene file, the
@@ -17,7 +19,9 @@
 //!   split across machines give the same files, byte for byte, as one run.
 //! - *Files appear whole.* Each file is written under a temporary name and renamed
 //!   when complete; the PNG is written before the EXR, so an EXR under its final
-//!   name means its frame is done.
+//!   name means its frame is done (a frame whose EXR fails loses its PNG too).
+//!   Finished frames stay when a later one fails; a folder the run made that is
+//!   still empty when the run fails is removed again.
 //! - *Resume trusts only what it checks.* A frame is skipped only if its EXR reads
 //!   back whole, carries the fingerprint of this frame's inputs
 //!   ([`crate::fingerprint`]), and its PNG (when asked for) decodes.
@@ -29,6 +33,7 @@
 //! and, on resume, one read of the existing EXR.
 
 use crate::animation::FramePattern;
+use crate::destination::{DestinationError, Destinations};
 use crate::fingerprint::{self, Fingerprinter, FrameOptions};
 use crate::render::{RenderSettings, RenderStats};
 use crate::reuse::FrameCache;
@@ -102,6 +107,8 @@ pub enum SequenceError {
     Job(String),
     #[error("{}: {source}", path.display())]
     Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Destination(#[from] DestinationError),
 }
 
 /// How one frame ended.
@@ -115,11 +122,16 @@ enum Outcome {
 pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
     let start = Instant::now();
     check(job)?;
+    let mut outputs = Destinations::new();
+    // The log records the failures, so it stays whatever happens.
+    if let Some(path) = &job.log {
+        outputs.kept_file("--log", path)?;
+    }
+    prepare_outputs(job, &mut outputs)?;
     let mut log = match &job.log {
         None => None,
         Some(path) => Some(open_log(path)?),
     };
-    prepare_outputs(job)?;
     let display = Display::new(job.progress, job.frames.len());
     let mut cache = FrameCache::new(job.reuse);
     let mut fingerprints = Fingerprinter::default();
@@ -186,6 +198,9 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
         });
         write_log(log, job, &summary)?;
     }
+    if report.success() {
+        outputs.keep();
+    }
     Ok(report)
 }
 
@@ -241,24 +256,25 @@ fn check(job: &SequenceJob) -> Result<(), SequenceError> {
     Ok(())
 }
 
-/// Creates the output folders and removes temporaries a killed run left for
-/// this job's frames (only those: another job may be writing its own).
-fn prepare_outputs(job: &SequenceJob) -> Result<(), SequenceError> {
+/// Checks every frame's outputs (making their folders) and removes temporaries a
+/// killed run left for this job's frames (only those: another job may be writing
+/// its own). Frames are kept outputs: a finished frame stays when a later one fails.
+fn prepare_outputs(job: &SequenceJob, checked: &mut Destinations) -> Result<(), SequenceError> {
     let mut names: BTreeMap<PathBuf, BTreeSet<std::ffi::OsString>> = BTreeMap::new();
     for &f in &job.frames {
-        for p in [Some(&job.output), job.png.as_ref()].into_iter().flatten() {
+        for (flag, p) in [("-o", Some(&job.output)), ("--png", job.png.as_ref())] {
+            let Some(p) = p else { continue };
             let path = p.path(f);
-            let dir = match path.parent() {
-                Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-                _ => PathBuf::from("."),
-            };
+            checked.kept_file(flag, &path)?;
             if let Some(name) = path.file_name() {
-                names.entry(dir).or_default().insert(name.to_os_string());
+                names.entry(crate::destination::folder_of(&path)).or_default().insert(name.to_os_string());
             }
+        }
+        if let Some(p) = &job.shadow_maps {
+            checked.kept_folder("--shadow-maps", &p.path(f))?;
         }
     }
     for (dir, outputs) in names {
-        std::fs::create_dir_all(&dir).map_err(|source| SequenceError::Io { path: dir.clone(), source })?;
         let io = |source| SequenceError::Io { path: dir.clone(), source };
         for entry in std::fs::read_dir(&dir).map_err(io)? {
             let entry = entry.map_err(io)?;
@@ -314,8 +330,13 @@ fn render_frame(
     if let Some(png) = &png {
         crate::output::write_png(&image, png).map_err(|e| e.to_string())?;
     }
-    crate::output::write_exr(&image, &exr, job.exr, &[(fingerprint::ATTRIBUTE, fingerprint.clone())])
-        .map_err(|e| e.to_string())?;
+    if let Err(e) = crate::output::write_exr(&image, &exr, job.exr, &[(fingerprint::ATTRIBUTE, fingerprint.clone())]) {
+        // A frame is its EXR: without it, its PNG is no finished output either.
+        if let Some(png) = &png {
+            let _ = std::fs::remove_file(png);
+        }
+        return Err(e.to_string());
+    }
     stats.seconds.write = w.elapsed().as_secs_f64();
     Ok(Outcome::Rendered { stats: Box::new(stats), seconds: t.elapsed().as_secs_f64(), fingerprint })
 }
@@ -356,10 +377,8 @@ pub fn is_current(exr: &Path, png: Option<&Path>, fingerprint: &str) -> Result<(
     Ok(())
 }
 
+/// Opens the log for appending (its folder was made when it was checked).
 fn open_log(path: &Path) -> Result<std::fs::File, SequenceError> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|source| SequenceError::Io { path: dir.into(), source })?;
-    }
     std::fs::OpenOptions::new()
         .create(true)
         .append(true)

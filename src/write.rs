@@ -252,7 +252,7 @@ impl ExrStream {
         let (file, half) = (&self.file, self.encoding.half);
         let uncompressed = self.encoding.compression == ExrCompression::None;
         let out =
-            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
+            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.dest.clone(), source })?;
         let header = exr_header(camera, self.encoding, &self.extra);
         let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
         let (w, name) = (camera.width as usize, file.dest.clone());
@@ -399,7 +399,7 @@ impl FrameSink for PngStream {
         let file = &self.file;
         let err = |e: png::EncodingError| ImageError::Exr { path: file.dest.clone(), what: e.to_string() };
         let out =
-            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.tmp.clone(), source })?;
+            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.dest.clone(), source })?;
         let mut enc = png::Encoder::new(std::io::BufWriter::new(out), camera.width, camera.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
@@ -410,7 +410,7 @@ impl FrameSink for PngStream {
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         let bytes: Vec<u8> = row.rgba.iter().flat_map(|p| [srgb8(p[0]), srgb8(p[1]), srgb8(p[2])]).collect();
         let w = self.writer.as_mut().expect("started before its first row");
-        std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.tmp.clone(), source })
+        std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.dest.clone(), source })
     }
     fn finish(&mut self) -> Result<(), ImageError> {
         let w = self.writer.take().expect("started, and finished once");

@@ -164,21 +164,97 @@ fn outputs_that_cannot_be_written_are_refused_before_the_render() {
     let dir = tempfile::tempdir().unwrap();
     let (scene, _) = small_hair_scene(dir.path());
     let out = dir.path().join("x.exr");
+    let (as_png, as_exr) = (dir.path().join("x.png"), dir.path().join("p.exr"));
     let missing = dir.path().join("missing");
-    let (stats, png) = (missing.join("s.json"), missing.join("p.png"));
-    let cases: [(&[&std::ffi::OsStr], &str); 4] = [
+    let later = missing.join("x.exr");
+    let cases: [(&[&std::ffi::OsStr], &str); 6] = [
         (&[dir.path().as_os_str()], "is a folder"),
-        (&[out.as_os_str(), "--stats".as_ref(), stats.as_os_str()], "does not exist"),
-        (&[out.as_os_str(), "--png".as_ref(), png.as_os_str()], "does not exist"),
+        (&[out.as_os_str(), "--stats".as_ref(), dir.path().as_os_str()], "--stats"),
         (&[out.as_os_str(), "--shadow-maps".as_ref(), scene.as_os_str()], "is a file"),
+        // The extension of -o picks the format: only OpenEXR goes there.
+        (&[as_png.as_os_str()], "must end in .exr, not .png: -o writes an OpenEXR; for a PNG preview add --png"),
+        (&[out.as_os_str(), "--png".as_ref(), as_exr.as_os_str()], "--png"),
+        // Refused by name before the missing folder of another output is made.
+        (&[later.as_os_str(), "--png".as_ref(), as_exr.as_os_str()], "must end in .png"),
     ];
     for (args, what) in cases {
         let o = hairblend().arg("render").arg(&scene).arg("-o").args(args).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && err.contains(what), "{args:?}: {err}");
-        assert!(!out.exists() && !missing.exists(), "{args:?} wrote before refusing");
+        assert!(!out.exists() && !missing.exists() && !as_png.exists(), "{args:?} wrote before refusing");
     }
     assert_eq!(files_in(dir.path()).len(), 2, "no probe or temporary file is left: {:?}", files_in(dir.path()));
+}
+
+/// Runs `cmd` under a file size limit of `blocks` × 512 bytes, where writing past
+/// it fails with an error (EFBIG) instead of killing the process (SIGXFSZ ignored).
+fn with_file_size_limit(blocks: u32, cmd: &Command) -> std::process::Output {
+    let mut sh = Command::new("sh");
+    sh.arg("-c").arg(format!("trap '' XFSZ; ulimit -f {blocks}; exec \"$0\" \"$@\"")).arg(cmd.get_program());
+    sh.args(cmd.get_args()).output().unwrap()
+}
+
+#[test]
+fn outputs_go_into_folders_made_for_them_and_a_failed_render_leaves_neither_files_nor_folders() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scene, hair) = small_hair_scene(dir.path());
+    let inputs = files_in(dir.path());
+    let new = dir.path().join("new");
+    let still_with = |stats: bool, args: &[&str]| {
+        let mut c = hairblend();
+        c.arg("render").arg(&scene).args(["--width", "1", "--height", "1", "--half", "--exr-compression", "none"]);
+        c.arg("-o").arg(new.join("a/x.exr")).arg("--png").arg(new.join("b/x.png"));
+        if stats {
+            c.arg("--stats").arg(new.join("s.json"));
+        }
+        c.args(args);
+        c
+    };
+    let still = |args: &[&str]| still_with(true, args);
+    let o = still(&[]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(files_in(&new), ["a", "b", "s.json"]);
+    assert_eq!((files_in(&new.join("a")), files_in(&new.join("b"))), (vec!["x.exr".into()], vec!["x.png".into()]));
+    let sizes: Vec<u64> =
+        ["a/x.exr", "b/x.png", "s.json"].map(|f| std::fs::metadata(new.join(f)).unwrap().len()).into();
+    std::fs::remove_dir_all(&new).unwrap();
+
+    // The stats fail while being written, after the EXR and the PNG were renamed
+    // into place: those go again, and so do the folders made for them.
+    assert!(sizes[0].max(sizes[1]) <= 1024 && sizes[2] > 1024, "the limit falls between: {sizes:?}");
+    let o = with_file_size_limit(2, &still(&[]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("s.json") && !err.contains(".tmp-"), "{err}");
+    assert!(!new.exists(), "{:?}", files_in(&new));
+    // The EXR fails while being written: the PNG streaming beside it goes too.
+    let o = with_file_size_limit(1, &still_with(false, &[]));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("x.exr") && !err.contains(".tmp-"), "{err}");
+    assert!(!new.exists(), "{:?}", files_in(&new));
+
+    // A run that fails on its input after the folders were made: a bad scene, and a
+    // corrupt chunk met while rendering.
+    let o = still(&[]).arg("--width").arg("0").output().unwrap();
+    assert!(!o.status.success() && !new.exists());
+    let mut bytes = std::fs::read(&hair).unwrap();
+    let n = bytes.len();
+    bytes[n / 2] ^= 0x20;
+    std::fs::write(&hair, &bytes).unwrap();
+    let o = still(&["--no-skip"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("tiny.hsf"), "{err}");
+    assert!(!new.exists(), "{:?}", files_in(&new));
+
+    // A sequence makes its folder too, and removes it when its frames fail.
+    let o = hairblend()
+        .arg("render")
+        .arg(&scene)
+        .args(["--frames", "1-2", "--no-skip", "-o"])
+        .arg(new.join("f.{frame}.exr"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success() && !new.exists(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(files_in(dir.path()), inputs);
 }
 
 #[test]
@@ -255,4 +331,90 @@ fn every_tool_exits_quietly_into_a_closed_pipe() {
     let frames = dir.path().join("f{frame}.exr");
     into_closed_pipe(bin("hairblend").arg("render").arg(&scene).arg("-o").arg(&frames).args(["--frames", "1-2"]));
     assert!(dir.path().join("f2.exr").is_file());
+}
+
+/// Each option of `-h`'s Options and Arguments sections with its help text
+/// (clap puts the text on the flag's line, or on the next lines when flags are long).
+fn help_entries(help: &str) -> Vec<(String, String)> {
+    let mut entries: Vec<(String, String)> = Vec::new();
+    let mut in_list = false;
+    for line in help.lines() {
+        if line == "Options:" || line == "Arguments:" {
+            in_list = true;
+            continue;
+        }
+        if !line.starts_with(' ') {
+            in_list = false;
+            continue;
+        }
+        if !in_list {
+            continue;
+        }
+        let body = line.trim_start();
+        let indent = line.len() - body.len();
+        if indent <= 6 && (body.starts_with('-') || body.starts_with('<') || body.starts_with('[')) {
+            let (flag, text) = body.split_once("  ").unwrap_or((body, ""));
+            entries.push((flag.trim().to_string(), text.trim().to_string()));
+        } else if let Some(last) = entries.last_mut() {
+            last.1 = format!("{} {}", last.1, body).trim().to_string();
+        }
+    }
+    entries
+}
+
+#[test]
+fn every_option_of_every_tool_says_what_it_is_its_values_and_its_default() {
+    let tools: [(&str, &[&str]); 12] = [
+        (env!("CARGO_BIN_EXE_hairblend"), &["render"]),
+        (env!("CARGO_BIN_EXE_hairblend"), &["info"]),
+        (env!("CARGO_BIN_EXE_hairconv"), &["convert"]),
+        (env!("CARGO_BIN_EXE_hairconv"), &["info"]),
+        (env!("CARGO_BIN_EXE_hairconv"), &["verify"]),
+        (env!("CARGO_BIN_EXE_hairconv"), &["export"]),
+        (env!("CARGO_BIN_EXE_hairgen"), &[]),
+        (env!("CARGO_BIN_EXE_hairbench"), &["compare"]),
+        (env!("CARGO_BIN_EXE_hairbench"), &["tradeoff"]),
+        (env!("CARGO_BIN_EXE_hairbench"), &["throughput"]),
+        (env!("CARGO_BIN_EXE_hairbench"), &["scale"]),
+        (env!("CARGO_BIN_EXE_hairbench"), &[]),
+    ];
+    let mut all = std::collections::HashMap::new();
+    for (bin, sub) in tools {
+        let o = Command::new(bin).args(sub).arg("-h").output().unwrap();
+        assert!(o.status.success());
+        let name = format!("{} {}", std::path::Path::new(bin).file_name().unwrap().to_string_lossy(), sub.join(" "));
+        let entries = help_entries(&String::from_utf8_lossy(&o.stdout));
+        assert!(entries.len() >= 2, "{name}: {entries:?}");
+        for (flag, text) in &entries {
+            assert!(!text.is_empty(), "{name} {flag}: no help text");
+            // An optional value says what it is when left out. Left alone: required
+            // outputs, positional inputs, and the radius flags being reworked elsewhere.
+            let optional_value =
+                flag.starts_with("--") && flag.contains('<') || flag.contains(", --") && flag.contains('<');
+            let exempt = ["--output", "--radius <RADIUS>", "--force-radius"].iter().any(|e| flag.contains(e));
+            if optional_value && !exempt {
+                assert!(text.contains("[default: ") || text.contains("possible values"), "{name} {flag}: {text}");
+            }
+            all.insert(
+                format!("{name} {}", flag.split([' ', ',']).find(|w| w.starts_with('-')).unwrap_or(flag)),
+                text.clone(),
+            );
+        }
+    }
+    let has = |key: &str, want: &str| {
+        let text = all.get(key).unwrap_or_else(|| panic!("no {key}: {:?}", all.keys().collect::<Vec<_>>()));
+        assert!(text.contains(want), "{key}: `{want}` not in {text}");
+    };
+    has("hairgen  --style", "[possible values: straight, wavy, curly]");
+    has("hairgen  --strands", "[default: the preset's]");
+    has("hairgen  --seed", "[default: the preset's, 1991]");
+    has("hairgen  --compress", "[default: raw]");
+    has("hairgen  --chunk-points", "[default: 65536]");
+    has("hairconv convert --compress", "[default: raw]");
+    has("hairconv convert --chunk-points", "[default: 65536]");
+    has("hairconv convert --strict", "nothing");
+    has("hairconv export --format", "[possible values: mitsuba, hair, obj, usda]");
+    has("hairblend render --height", "[default: the scene's]");
+    has("hairblend render -o", ".exr");
+    has("hairbench tradeoff --plot", "[possible values: rmse, rmse_hair, flip, flip_hair, shadow_rmse]");
 }

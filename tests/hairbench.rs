@@ -91,3 +91,47 @@ fn tradeoff_writes_its_table_plot_and_cache_and_compare_reads_exrs() {
     let bad = hairbench().arg("tradeoff").arg(&scene).args(["--knobs", "nonsense"]).output().unwrap();
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown knob"));
 }
+
+#[test]
+fn tradeoff_and_scale_check_their_folders_before_work_and_a_failed_run_leaves_none() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = scene_file(dir.path());
+    let before = std::fs::read_dir(dir.path()).unwrap().count();
+    // A file where a folder is wanted: refused naming it, before the reference.
+    for (sub, flag) in [("tradeoff", "-o"), ("tradeoff", "--cache"), ("scale", "--dir")] {
+        let mut c = hairbench();
+        c.arg(sub);
+        if sub == "tradeoff" {
+            c.arg(&scene);
+        }
+        if flag == "--cache" {
+            c.arg("-o").arg(dir.path().join("new/out"));
+        }
+        let o = c.arg(flag).arg(&scene).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(&format!("{flag} {}: is a file", scene.display())), "{err}");
+        assert!(!err.contains("reference: rendering"), "refused before any work: {err}");
+    }
+    // Folders made for a run whose scene then fails are removed again.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[camera]\nwidth = \"wide\"\n").unwrap();
+    let (out, cache) = (dir.path().join("new/out"), dir.path().join("new/cache"));
+    let o = hairbench().arg("tradeoff").arg(&bad).arg("-o").arg(&out).arg("--cache").arg(&cache).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("bad.toml"), "{err}");
+    assert!(!dir.path().join("new").exists(), "no folder is left");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), before + 1, "only bad.toml was added");
+    // The folders are made where the user names them (the run itself is the first test's).
+    let o = hairbench()
+        .arg("tradeoff")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .args(["--spp", "1", "--runs", "1", "--knobs", "tile", "--width", "8", "--height", "8"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.join("tradeoff.csv").is_file() && cache.is_dir());
+}

@@ -134,10 +134,17 @@ fn export_writes_each_format_and_it_converts_back() {
         let o = hairconv(&["convert", p(&out), "-o", p(&back)]);
         assert!(text(&o).0.contains("strands          228"), "{name}: {}", text(&o).1);
     }
+    // The extension picks the format: an unknown one is refused, --format or not,
+    // and --format must agree with it.
     let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("x.abc"))]);
-    assert_fails(&o, &["x.abc", "--format"]);
+    assert_fails(&o, &["x.abc", ".abc", ".obj"]);
     let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("x.abc")), "--format", "obj"]);
-    assert!(o.status.success());
+    assert_fails(&o, &["x.abc", ".abc"]);
+    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("x.txt")), "--format", "obj"]);
+    assert_fails(&o, &["--format obj", "x.txt"]);
+    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("x.obj")), "--format", "obj"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert!(!dir.path().join("x.abc").exists() && !dir.path().join("x.txt").exists());
 }
 
 #[test]
@@ -342,8 +349,9 @@ fn export_usda_and_convert_it_back() {
         "{}",
         text(&o).1
     );
-    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("s.layer")), "--format", "usda"]);
-    assert!(o.status.success());
+    let o = hairconv(&["export", p(&hsf), "-o", p(&dir.path().join("s.usd")), "--format", "usda"]);
+    assert!(o.status.success(), "{}", text(&o).1);
+    assert!(std::fs::read_to_string(dir.path().join("s.usd")).unwrap().starts_with("#usda 1.0"), ".usd is USD text");
 }
 
 /// Pixar's USD (`pip install usd-core`) reads the exported usda back: the same curve
@@ -425,4 +433,161 @@ fn a_negative_radius_is_our_error_not_an_unknown_flag() {
         assert_fails(&o, &[flag, "-1 must be finite and not negative"]);
     }
     assert!(names(dir.path()).is_empty(), "{:?}", names(dir.path()));
+}
+
+/// Every path under `dir`, relative, sorted: nothing may be left anywhere, not
+/// even a temporary file or an empty folder.
+fn tree(dir: &Path) -> Vec<String> {
+    fn walk(root: &Path, at: &Path, out: &mut Vec<String>) {
+        for e in std::fs::read_dir(at).unwrap() {
+            let path = e.unwrap().path();
+            out.push(path.strip_prefix(root).unwrap().to_string_lossy().into_owned());
+            if path.is_dir() {
+                walk(root, &path, out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+#[test]
+fn outputs_are_checked_before_work_made_where_missing_and_a_failed_run_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = data("tressfx/sintel_hair_v4.tfx");
+    let hsf = dir.path().join("s.hsf");
+    assert!(hairconv(&["convert", p(&input), "-o", p(&hsf), "--chunk-points", "2000"]).status.success());
+    // -o a folder: refused naming it, before any work, for convert and export alike.
+    let folder = dir.path().join("out");
+    std::fs::create_dir(&folder).unwrap();
+    for o in [hairconv(&["convert", p(&input), "-o", p(&folder)]), hairconv(&["export", p(&hsf), "-o", p(&folder)])] {
+        assert_fails(&o, &[&format!("-o {}: is a folder", p(&folder))]);
+        assert!(!text(&o).1.contains(".tmp-"), "the error names the user's path: {}", text(&o).1);
+    }
+    // The extension of -o picks the format: convert writes only .hsf.
+    let obj = dir.path().join("x.obj");
+    assert_fails(&hairconv(&["convert", p(&input), "-o", p(&obj)]), &["x.obj", "must end in .hsf", "hairconv export"]);
+    assert_eq!(tree(dir.path()), ["out", "s.hsf"], "no temporary file in the folder or beside it");
+
+    // A missing folder is made, as deep as named.
+    let deep = dir.path().join("new/sub/s.hsf");
+    assert!(hairconv(&["convert", p(&input), "-o", p(&deep)]).status.success());
+    assert_eq!(SegmentFile::open(&deep).unwrap().header().strand_count, 228);
+    let exported = dir.path().join("exp/s.obj");
+    assert!(hairconv(&["export", p(&hsf), "-o", p(&exported)]).status.success());
+    assert!(std::fs::read_to_string(&exported).unwrap().contains("\nl "));
+
+    // A run that fails after its folder was made leaves neither the file nor the folder:
+    // a truncated input, a good input followed by it, a corrupt chunk met by export.
+    let cut = dir.path().join("cut.hair");
+    let bytes = std::fs::read(data("cyhair/harolongo.hair")).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let gone = dir.path().join("gone/deeper/x.hsf");
+    assert_fails(&hairconv(&["convert", p(&cut), "-o", p(&gone)]), &["cut.hair", "byte 8"]);
+    assert_fails(&hairconv(&["convert", p(&input), p(&cut), "-o", p(&gone)]), &["cut.hair"]);
+    let corrupt = dir.path().join("corrupt.hsf");
+    let file = SegmentFile::open(&hsf).unwrap();
+    let at = file.chunks()[2].offset as usize + file.chunks()[2].stored_size as usize / 2;
+    drop(file);
+    let mut bytes = std::fs::read(&hsf).unwrap();
+    bytes[at] ^= 0x10;
+    std::fs::write(&corrupt, &bytes).unwrap();
+    let gone_obj = dir.path().join("gone/x.obj");
+    assert_fails(&hairconv(&["export", p(&corrupt), "-o", p(&gone_obj)]), &["corrupt.hsf", "chunk 2", "checksum"]);
+    std::fs::remove_file(&corrupt).unwrap();
+    assert_eq!(
+        tree(dir.path()),
+        ["cut.hair", "exp", "exp/s.obj", "new", "new/sub", "new/sub/s.hsf", "out", "s.hsf"],
+        "no `gone` folder, no temporary file"
+    );
+}
+
+#[test]
+fn the_readme_sequence_example_makes_its_cache_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    std::fs::create_dir(&sim).unwrap();
+    let frames: Vec<u32> = (1..=48).collect();
+    write_obj_frames(&sim, &frames);
+    // README, section hairconv, word for word; `cache/` does not exist.
+    let readme =
+        "hairconv convert 'sim/hair.{frame:04}.obj' -o 'cache/hair.{frame:04}.hsf' --frames 1-48 --radius 0.0035";
+    assert!(std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap().contains(readme));
+    let o = Command::new(env!("CARGO_BIN_EXE_hairconv"))
+        .current_dir(dir.path())
+        .args(["convert", "sim/hair.{frame:04}.obj", "-o", "cache/hair.{frame:04}.hsf", "--frames", "1-48"])
+        .args(["--radius", "0.0035"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o).1);
+    let cache = dir.path().join("cache");
+    assert_eq!(names(&cache).len(), 48);
+    assert_eq!(SegmentFile::open(&cache.join("hair.0048.hsf")).unwrap().header().strand_count, 48);
+
+    // A sequence whose first frame fails leaves no folder; a later failure keeps
+    // the finished frames whole (and names the frame and the file, never a temporary).
+    let bad = dir.path().join("bad");
+    std::fs::create_dir(&bad).unwrap();
+    write_obj_frames(&bad, &[1, 2]);
+    std::fs::write(bad.join("hair.0001.obj"), "v 0 0 0\nv 0 1 0\nl 1 9\n").unwrap();
+    let input = format!("{}/hair.{{frame:04}}.obj", bad.display());
+    let out = dir.path().join("cache2");
+    let o = hairconv(&["convert", &input, "-o", &format!("{}/h.{{frame}}.hsf", out.display()), "--frames", "1-2"]);
+    assert_fails(&o, &["frame 1", "hair.0001.obj", "line 3"]);
+    assert!(!text(&o).1.contains(".tmp-"));
+    assert!(!out.exists(), "the folder made for the run is gone with it");
+    std::fs::write(bad.join("hair.0001.obj"), "v 0 0 0\nv 0 1 0\nl 1 2\n").unwrap();
+    std::fs::write(bad.join("hair.0002.obj"), "v 0 0 0\nv 0 1 0\nl 1 9\n").unwrap();
+    let o = hairconv(&["convert", &input, "-o", &format!("{}/h.{{frame}}.hsf", out.display()), "--frames", "1-2"]);
+    assert_fails(&o, &["frame 2", "hair.0002.obj"]);
+    assert_eq!(names(&out), ["h.1.hsf"]);
+    // The pattern's extension is checked as a single output's is.
+    let o = hairconv(&["convert", &input, "-o", &format!("{}/h.{{frame}}.obj", out.display()), "--frames", "1-2"]);
+    assert_fails(&o, &["h.{frame}.obj", "must end in .hsf"]);
+}
+
+#[test]
+fn empty_conversions_warn_and_strict_refuses_writing_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    // Mitsuba text: strands end at blank lines; a one-point strand is dropped.
+    let none = dir.path().join("none.txt");
+    std::fs::write(&none, "0 0 0\n\n1 1 1\n").unwrap();
+    let some = dir.path().join("some.txt");
+    std::fs::write(&some, "0 0 0\n0 1 0\n\n5 5 5\n").unwrap();
+    let out = |name: &str| dir.path().join(name);
+
+    let o = hairconv(&["convert", p(&none), "-o", p(&out("a.hsf"))]);
+    assert!(o.status.success(), "without --strict the file is written");
+    let err = text(&o).1;
+    assert!(
+        err.contains("warning") && err.contains("a.hsf: no strands written (all 2 had fewer than 2 points)"),
+        "{err}"
+    );
+    let o = hairconv(&["convert", p(&some), "-o", p(&out("b.hsf"))]);
+    assert!(o.status.success() && text(&o).1.contains("b.hsf: 1 of 2 strands dropped"), "{}", text(&o).1);
+    assert_eq!(SegmentFile::open(&out("b.hsf")).unwrap().header().strand_count, 1);
+
+    assert_fails(
+        &hairconv(&["convert", p(&none), "-o", p(&out("new/c.hsf")), "--strict"]),
+        &["c.hsf", "no strands written", "--strict"],
+    );
+    assert_fails(&hairconv(&["convert", p(&some), "-o", p(&out("d.hsf")), "--strict"]), &["1 of 2 strands dropped"]);
+    let good = data("tressfx/sintel_hair_v4.tfx");
+    let o = hairconv(&["convert", p(&good), "-o", p(&out("e.hsf")), "--strict"]);
+    assert!(o.status.success() && !text(&o).1.contains("warning"), "{}", text(&o).1);
+
+    // In a sequence, the frame is named; the frames before it stay.
+    std::fs::copy(&some, out("f.1.txt")).unwrap();
+    std::fs::copy(&none, out("f.2.txt")).unwrap();
+    let input = format!("{}/f.{{frame}}.txt", dir.path().display());
+    let output = format!("{}/seq/f.{{frame}}.hsf", dir.path().display());
+    let o = hairconv(&["convert", &input, "-o", &output]);
+    assert!(o.status.success() && text(&o).1.contains("f.2.hsf: no strands written"), "{}", text(&o).1);
+    std::fs::remove_dir_all(out("seq")).unwrap();
+    std::fs::write(out("f.1.txt"), "0 0 0\n0 1 0\n").unwrap();
+    assert_fails(&hairconv(&["convert", &input, "-o", &output, "--strict"]), &["frame 2", "no strands written"]);
+    assert_eq!(names(&out("seq")), ["f.1.hsf"]);
+    assert_eq!(names(dir.path()), ["a.hsf", "b.hsf", "e.hsf", "f.1.txt", "f.2.txt", "none.txt", "seq", "some.txt"]);
 }

@@ -255,3 +255,49 @@ fn hairgen_refuses_strands_whose_file_cannot_fit_the_free_disk() {
     assert!(start.elapsed().as_secs() < 60, "refused before any work");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
 }
+
+/// The names in `dir`, sorted.
+fn names(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn cli_checks_its_output_before_work_and_a_failed_run_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let folder = dir.path().join("out");
+    std::fs::create_dir(&folder).unwrap();
+    let path = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    // -o a folder: refused naming it, before the strands are grown.
+    let run = hairgen_cmd(&["--preset", "tiny", "-o", &path(&folder)]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains(&format!("-o {}: is a folder", path(&folder))), "{err}");
+    assert!(!err.contains(".tmp-"), "{err}");
+    assert!(names(&folder).is_empty() && names(dir.path()) == ["out"], "no temporary file in it or beside it");
+    // Another format's extension is refused, naming it.
+    let obj = dir.path().join("h.obj");
+    let run = hairgen_cmd(&["--preset", "tiny", "-o", &path(&obj)]);
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("h.obj") && err.contains("must end in .hsf"), "{err}");
+    assert!(!obj.exists());
+    // A missing folder is made.
+    let deep = dir.path().join("new/sub/h.hsf");
+    let run = hairgen_cmd(&["--preset", "tiny", "-o", &path(&deep)]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    assert_eq!(SegmentFile::open(&deep).unwrap().header().strand_count, 300);
+    // A run that fails while writing (a 1 KiB file size limit; the file is ~19 KB)
+    // after its folder was made leaves neither the file nor the folder.
+    let gone = dir.path().join("gone/deeper/h.hsf");
+    let run = Command::new("sh")
+        .arg("-c")
+        .arg("trap '' XFSZ; ulimit -f 2; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_hairgen"))
+        .args(["--preset", "tiny", "-o", &path(&gone)])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success() && err.contains("h.hsf") && !err.contains(".tmp-"), "{err}");
+    assert_eq!(names(dir.path()), ["new", "out"], "no `gone` folder");
+}

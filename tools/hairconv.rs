@@ -4,11 +4,15 @@
 //! A thin command-line layer: clap parses the flags into the library's raw request
 //! types, the library validates them ([`hairblend::convert::ConvertPlan`]) and
 //! does the work. Every error is printed on stderr naming the file and the place in
-//! it, and the exit status is non-zero; outputs are written under a temporary name
-//! and renamed only when complete, so a failed run leaves no partial file.
+//! it, and the exit status is non-zero; every output is checked before any work
+//! ([`hairblend::destination`]: its folder made when missing, its extension the
+//! format's), written under a temporary name and renamed only when complete, so a
+//! failed run leaves no file (and no folder it made). A conversion that writes no
+//! strand or drops strands warns on stderr; `--strict` refuses it.
 
 use clap::{Parser, Subcommand};
-use hairblend::convert::{self, ConvertPlan, ConvertRequest};
+use hairblend::convert::{self, ConvertPlan, ConvertReport, ConvertRequest};
+use hairblend::destination::{self, Extensions};
 use hairblend::export::{self, ExportFormat};
 use hairblend::format::SegmentFile;
 use hairblend::info;
@@ -27,26 +31,68 @@ struct Cli {
 enum Command {
     /// Convert hair files (TressFX, HAIR, USC, OBJ, pbrt, Mitsuba, USD, Alembic) into one .hsf file,
     /// or a whole sequence: `hairconv convert 'sim/h.{frame:04}.obj' -o 'cache/h.{frame:04}.hsf'`.
-    Convert(ConvertRequest),
+    Convert {
+        #[command(flatten)]
+        request: ConvertRequest,
+        /// Refuse, writing nothing, a conversion that writes no strand or drops
+        /// strands (fewer than 2 points) [default: warn and write].
+        #[arg(long)]
+        strict: bool,
+    },
     /// Print counts, sizes, compression and quantization precision of a .hsf file.
     Info {
+        /// The segment file to describe.
+        #[arg(value_name = "FILE.hsf")]
         file: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
         json: bool,
     },
     /// Check every checksum and structure of a .hsf file.
-    Verify { file: PathBuf },
-    /// Export a .hsf file to Mitsuba text (.txt), Cem Yuksel HAIR (.hair), OBJ (.obj)
-    /// or USD text (.usda: linear BasisCurves, widths as diameters, Y up).
-    Export {
+    Verify {
+        /// The segment file to check.
+        #[arg(value_name = "FILE.hsf")]
         file: PathBuf,
-        #[arg(short, long)]
+    },
+    /// Export a .hsf file to Mitsuba text (.txt), Cem Yuksel HAIR (.hair), OBJ (.obj)
+    /// or USD text (.usda or .usd: linear BasisCurves, widths as diameters, Y up).
+    Export {
+        /// The segment file to export.
+        #[arg(value_name = "FILE.hsf")]
+        file: PathBuf,
+        /// The file to write; its extension picks the format (.txt, .hair, .obj, .usda
+        /// or .usd); its folder is made when missing.
+        #[arg(short, long, value_name = "OUT")]
         output: PathBuf,
-        /// mitsuba, hair, obj or usda; from the output's extension when absent.
-        #[arg(long)]
+        /// The format, which must agree with the extension of -o [default: the
+        /// extension's].
+        #[arg(long, value_parser = export_formats())]
         format: Option<String>,
     },
+}
+
+/// The export format names, with the older spellings as hidden aliases.
+fn export_formats() -> clap::builder::PossibleValuesParser {
+    use clap::builder::PossibleValue;
+    clap::builder::PossibleValuesParser::new([
+        PossibleValue::new("mitsuba").alias("txt"),
+        PossibleValue::new("hair").alias("cyhair"),
+        PossibleValue::new("obj"),
+        PossibleValue::new("usda").alias("usd"),
+    ])
+}
+
+/// The extensions `hairconv export -o` takes.
+const EXPORT_NAME: Extensions = Extensions {
+    expected: &["txt", "hair", "obj", "usda", "usd"],
+    hint: "the extension picks the export format: .txt (Mitsuba), .hair, .obj, .usda or .usd (USD text)",
+};
+
+/// Warns on stderr about a conversion the user probably did not mean.
+fn warn(output: &std::path::Path, report: &ConvertReport) {
+    if let Some(w) = report.warning() {
+        eprintln!("hairconv: warning: {}: {w} (--strict refuses this)", output.display());
+    }
 }
 
 fn main() -> ExitCode {
@@ -65,10 +111,18 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
     match command {
-        Command::Convert(request) => match ConvertPlan::from_request(&request)? {
-            ConvertPlan::Single(settings) => out!("{}", convert::convert(&settings)?),
+        Command::Convert { request, strict } => match ConvertPlan::from_request(&ConvertRequest { strict, ..request })?
+        {
+            ConvertPlan::Single(settings) => {
+                let report = convert::convert(&settings)?;
+                out!("{report}");
+                warn(&settings.output, &report);
+            }
             ConvertPlan::Sequence(plan) => {
-                let mut line = |job: &_, report: &_| outln!("{}", convert::sequence::frame_line(job, report));
+                let mut line = |job: &convert::FrameConversion, report: &ConvertReport| {
+                    outln!("{}", convert::sequence::frame_line(job, report));
+                    warn(&job.settings.output, report);
+                };
                 out!("{}", convert::convert_sequence(&plan, &mut line)?);
             }
         },
@@ -92,13 +146,20 @@ fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
             );
         }
         Command::Export { file, output, format } => {
-            let format = match format {
-                Some(name) => ExportFormat::from_name(&name)
-                    .ok_or_else(|| format!("--format: unknown export format `{name}` (mitsuba, hair, obj or usda)"))?,
-                None => ExportFormat::from_path(&output).ok_or_else(|| {
-                    format!("{}: cannot tell the export format from the extension; use --format", output.display())
-                })?,
-            };
+            // The extension picks the format, so a file's name never lies about it.
+            destination::check_name("-o", &output, Some(EXPORT_NAME))?;
+            let by_name = ExportFormat::from_path(&output)
+                .ok_or_else(|| format!("-o {}: no export format has this extension", output.display()))?;
+            if let Some(name) = format
+                && ExportFormat::from_name(&name) != Some(by_name)
+            {
+                return Err(format!(
+                    "--format {name}: -o {} names another format by its extension; give one that agrees",
+                    output.display()
+                )
+                .into());
+            }
+            let format = by_name;
             let report = export::export(&SegmentFile::open(&file)?, &output, format)?;
             outln!(
                 "{}: {} strands, {} points, {} bytes",

@@ -3,9 +3,12 @@
 //! A thin layer over [`hairblend::hairgen`]: a preset, overridden by flags, checked
 //! as a whole ([`HairParams::validate`]) before any work, then streamed through the
 //! segment-file writer (which writes under a temporary name and renames when whole).
+//! `-o` must end in `.hsf` and not be a folder; its folder is made when missing and
+//! removed again if the run fails ([`hairblend::destination`], as every tool does).
 //! Bad flags or values exit non-zero with a message naming the flag or field.
 
 use clap::Parser;
+use hairblend::destination;
 use hairblend::format::layout::MAX_STRAND_POINTS;
 use hairblend::format::{Codec, WriterOptions};
 use hairblend::hairgen::{self, HairParams, PRESET_NAMES, Style};
@@ -19,52 +22,102 @@ use std::time::Instant;
 /// (paper), --strands scales that total in proportion unless --segments-total or
 /// --points-per-strand is given.
 #[derive(Parser, Debug)]
-#[command(name = "hairgen", version, allow_negative_numbers = true)]
+#[command(name = "hairgen", version, allow_negative_numbers = true, after_help = preset_table())]
 struct Cli {
-    /// The segment file to write.
+    /// The segment file to write, ending in .hsf; its folder is made when missing.
     #[arg(short, long, value_name = "OUT.hsf")]
     output: PathBuf,
-    /// The parameter set to start from.
+    /// The parameter set to start from (the values of each are listed below).
     #[arg(long, default_value = "default", value_parser = PRESET_NAMES)]
     preset: String,
     /// Strands to grow; with their points at most 2^36 points, and a file that fits
-    /// the free space of the output's file system.
-    #[arg(long)]
+    /// the free space of the output's file system [default: the preset's].
+    #[arg(long, value_name = "N")]
     strands: Option<u64>,
-    /// Points per strand (>= 2); clears the preset's --segments-total.
-    #[arg(long, conflicts_with = "segments_total")]
+    /// Points per strand, at least 2; clears the preset's --segments-total
+    /// [default: the preset's].
+    #[arg(long, value_name = "N", conflicts_with = "segments_total")]
     points_per_strand: Option<u32>,
-    /// Spread exactly this many segments over the strands.
-    #[arg(long)]
+    /// Spread exactly this many segments over the strands [default: the preset's;
+    /// only paper has one].
+    #[arg(long, value_name = "N")]
     segments_total: Option<u64>,
-    #[arg(long)]
+    /// Random seed: the same seed and parameters give the same file, byte for byte
+    /// [default: the preset's, 1991].
+    #[arg(long, value_name = "N")]
     seed: Option<u64>,
-    #[arg(long, value_parser = parse_style)]
-    style: Option<Style>,
-    /// Strand length in metres.
-    #[arg(long)]
+    /// Strand shape: straight, wavy (a planar sine wave) or curly (a helix)
+    /// [default: the preset's].
+    #[arg(long, value_enum)]
+    style: Option<StyleArg>,
+    /// Strand length in metres, positive [default: the preset's].
+    #[arg(long, value_name = "M")]
     length: Option<f32>,
-    /// Root radius in metres.
-    #[arg(long)]
+    /// Root radius in metres, positive [default: the preset's].
+    #[arg(long, value_name = "M")]
     radius: Option<f32>,
-    /// 0 = straight out along the scalp normal, 1 = hangs down strongly.
-    #[arg(long)]
+    /// 0 = straight out along the scalp normal, 1 = hangs down strongly
+    /// [default: the preset's].
+    #[arg(long, value_name = "G")]
     gravity: Option<f32>,
-    /// A spherical head of this radius (metres).
-    #[arg(long, conflicts_with = "head_radii")]
+    /// A spherical head of this radius in metres [default: the preset's head].
+    #[arg(long, value_name = "M", conflicts_with = "head_radii")]
     head_radius: Option<f32>,
-    /// Ellipsoid head semi-axes in metres.
+    /// Ellipsoid head semi-axes in metres [default: the preset's].
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     head_radii: Option<[f32; 3]>,
-    /// Linear RGB colour stored per strand.
+    /// Linear RGB colour stored per strand [default: the preset's; paper stores none].
     #[arg(long, value_name = "R,G,B", value_parser = parse_vec3, allow_hyphen_values = true)]
     colour: Option<[f32; 3]>,
-    /// Chunk compression: raw, zstd or zstd:LEVEL (1-22).
+    /// Chunk compression: raw (or none), zstd (level 3) or zstd:LEVEL (1-22)
+    /// [default: raw].
     #[arg(long, value_name = "CODEC", value_parser = parse_codec)]
     compress: Option<Codec>,
-    /// The most points per chunk.
+    /// The most points per chunk, 2 to 4194304 [default: 65536].
     #[arg(long, value_name = "N")]
     chunk_points: Option<u32>,
+}
+
+/// `--style`, as clap lists and parses it.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum StyleArg {
+    Straight,
+    Wavy,
+    Curly,
+}
+
+impl From<StyleArg> for Style {
+    fn from(s: StyleArg) -> Style {
+        match s {
+            StyleArg::Straight => Style::Straight,
+            StyleArg::Wavy => Style::Wavy,
+            StyleArg::Curly => Style::Curly,
+        }
+    }
+}
+
+/// The values each preset gives, for `--help`: what a flag left out means.
+fn preset_table() -> String {
+    let mut text = String::from("Presets (the defaults of the flags above):\n");
+    for name in PRESET_NAMES {
+        let Some(p) = HairParams::preset(name) else { continue };
+        let points = match p.segments_total {
+            Some(total) => format!("{total} segments in all"),
+            None => format!("{} points each", p.points_per_strand),
+        };
+        let colour = p.colour.map_or("no colour".to_string(), |c| format!("colour {},{},{}", c[0], c[1], c[2]));
+        let [x, y, z] = p.head_radii;
+        text += &format!(
+            "  {name:<8} {} strands, {points}, seed {}, {}, length {} m, radius {} m, gravity {}, head {x},{y},{z} m, {colour}\n",
+            p.strands,
+            p.seed,
+            format!("{:?}", p.style).to_lowercase(),
+            p.length,
+            p.radius,
+            p.gravity
+        );
+    }
+    text
 }
 
 fn main() -> ExitCode {
@@ -82,6 +135,8 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: &Cli) -> Result<(), String> {
+    // The name first: a folder or another format's extension is refused before anything.
+    destination::check_name("-o", &cli.output, Some(hairblend::convert::HSF_NAME)).map_err(|e| e.to_string())?;
     let params = params_from(cli)?;
     let options = options_from(cli)?;
     let started = Instant::now();
@@ -119,7 +174,10 @@ fn params_from(cli: &Cli) -> Result<HairParams, String> {
     macro_rules! set {
         ($($field:ident),*) => { $(if let Some(v) = cli.$field { p.$field = v; })* };
     }
-    set!(seed, style, length, radius, gravity, head_radii);
+    set!(seed, length, radius, gravity, head_radii);
+    if let Some(s) = cli.style {
+        p.style = s.into();
+    }
     if let Some(r) = cli.head_radius {
         p.head_radii = [r; 3];
     }
@@ -145,15 +203,6 @@ fn options_from(cli: &Cli) -> Result<WriterOptions, String> {
         options.chunk_points = n;
     }
     Ok(options)
-}
-
-fn parse_style(s: &str) -> Result<Style, String> {
-    match s {
-        "straight" => Ok(Style::Straight),
-        "wavy" => Ok(Style::Wavy),
-        "curly" => Ok(Style::Curly),
-        _ => Err("expected straight, wavy or curly".into()),
-    }
 }
 
 fn parse_vec3(s: &str) -> Result<[f32; 3], String> {

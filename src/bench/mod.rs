@@ -46,14 +46,14 @@ pub use crate::console::print_line;
 /// Image size and thread overrides shared by the subcommands that render a scene.
 #[derive(clap::Args, Clone, Debug, Default)]
 pub struct FrameArgs {
-    /// Override the image width.
-    #[arg(long)]
+    /// Override the image width in pixels [default: the scene's].
+    #[arg(long, value_name = "W")]
     pub width: Option<u32>,
-    /// Override the image height.
-    #[arg(long)]
+    /// Override the image height in pixels [default: the scene's].
+    #[arg(long, value_name = "H")]
     pub height: Option<u32>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
+    /// Worker threads [default: all cores].
+    #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
 }
 

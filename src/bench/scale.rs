@@ -10,6 +10,7 @@
 //! high-water mark never goes down). The hair is generated once per size and kept
 //! in the work folder for reruns. Cost: generating and rendering every size.
 
+use crate::destination::Destinations;
 use crate::format::WriterOptions;
 use crate::hairgen::{HairParams, write_file};
 use std::path::{Path, PathBuf};
@@ -20,20 +21,23 @@ use std::time::Instant;
 #[derive(clap::Args, Clone, Debug)]
 pub struct ScaleArgs {
     /// Segment counts, comma-separated; k, M and G suffixes allowed.
-    #[arg(long, value_delimiter = ',', default_value = "1M,10M,100M")]
+    #[arg(long, value_delimiter = ',', default_value = "1M,10M,100M", value_name = "N,...")]
     pub sizes: Vec<String>,
-    /// The memory budget of every render.
-    #[arg(long, default_value = "256MiB")]
+    /// The memory budget of every render (as `hairblend render --mem-budget`).
+    #[arg(long, default_value = "256MiB", value_name = "SIZE")]
     pub mem_budget: String,
-    /// Where the hair files, scenes, images and spills go.
-    #[arg(long, default_value = "hairbench-scale")]
+    /// Where the hair files (kept for reruns), scenes, images, spills and `scale.json`
+    /// go; made when missing.
+    #[arg(long, default_value = "hairbench-scale", value_name = "DIR")]
     pub dir: PathBuf,
-    #[arg(long, default_value_t = 1920)]
+    /// Image width of every render in pixels.
+    #[arg(long, default_value_t = 1920, value_name = "W")]
     pub width: u32,
-    #[arg(long, default_value_t = 1080)]
+    /// Image height of every render in pixels.
+    #[arg(long, default_value_t = 1080, value_name = "H")]
     pub height: u32,
-    /// Worker threads of each render (default: all cores).
-    #[arg(long)]
+    /// Worker threads of each render [default: all cores].
+    #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
 }
 
@@ -157,6 +161,9 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
     if !hairblend.exists() {
         return Err(format!("{} not found: build it with `cargo build --release`", hairblend.display()));
     }
+    // The generated hair is kept for reruns, so the folder's files stay either way.
+    let mut outputs = Destinations::new();
+    outputs.kept_folder("--dir", &args.dir).map_err(|e| e.to_string())?;
     let mib = |b: u64| b as f64 / (1 << 20) as f64;
     super::print_line(&format!(
         "{:>13} {:>10} {:>12} {:>11} {:>11} {:>11} {:>11}",
@@ -178,8 +185,12 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
         rows.push(r);
     }
     let json = args.dir.join("scale.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&rows).expect("serialize"))
-        .map_err(|e| format!("{}: {e}", json.display()))?;
+    let text = serde_json::to_string_pretty(&rows).expect("serialize");
+    crate::output::write_atomically(&json, |tmp| {
+        std::fs::write(tmp, text).map_err(|source| crate::output::ImageError::Io { path: json.clone(), source })
+    })
+    .map_err(|e| e.to_string())?;
+    outputs.keep();
     Ok(())
 }
 

@@ -26,7 +26,7 @@ pub struct ThroughputArgs {
     /// The scene file (TOML); the embedded default scene without one.
     pub scene: Option<PathBuf>,
     /// Renders; medians are reported.
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, default_value_t = 5, value_name = "N")]
     pub runs: usize,
     #[command(flatten)]
     pub frame: super::FrameArgs,
@@ -41,7 +41,7 @@ pub struct ThroughputArgs {
     #[arg(long)]
     pub json: bool,
     /// EXR compression of the streamed frame: none, rle, zips, zip or piz.
-    #[arg(long, default_value = "zip")]
+    #[arg(long, default_value = "zip", value_name = "METHOD")]
     pub exr_compression: crate::write::ExrCompression,
 }
 

@@ -31,6 +31,7 @@
 
 use super::plot::{Point, pareto_front, svg};
 use crate::blend::Compositing;
+use crate::destination::Destinations;
 use crate::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
 use crate::metrics::{self, Image, Mask};
 use crate::output::Frame;
@@ -49,30 +50,31 @@ use std::time::Instant;
 pub struct TradeoffArgs {
     /// The scene file (TOML). `# hairbench-source:` comments name real data to convert first.
     pub scene: PathBuf,
-    /// Folder for the table, the plot and the previews.
-    #[arg(short, long, default_value = "tradeoff")]
+    /// Folder for the table, the plot and the previews (made when missing).
+    #[arg(short, long, default_value = "tradeoff", value_name = "DIR")]
     pub out: PathBuf,
-    /// Folder of cached references (default: `hairbench-cache` beside the output folder).
-    #[arg(long)]
+    /// Folder of cached references (made when missing) [default: `hairbench-cache`
+    /// beside the output folder].
+    #[arg(long, value_name = "DIR")]
     pub cache: Option<PathBuf>,
     /// Reference samples per pixel.
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, default_value_t = 64, value_name = "N")]
     pub spp: u32,
     /// Reference light radius (see `hairblend render --light-radius`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_name = "R")]
     pub light_radius: f64,
-    /// Renders per setting (the median time is reported).
-    #[arg(long, default_value_t = 3)]
+    /// Renders per setting (the median time is reported), at least 1.
+    #[arg(long, default_value_t = 3, value_name = "N")]
     pub runs: u32,
     #[command(flatten)]
     pub frame: super::FrameArgs,
-    /// Only these knobs, comma-separated (default: all): resolution, filter, samples,
-    /// technique, layers, layer_depth, opacity_resolution, subdivide, tile, lod,
-    /// opaque_at, skips.
-    #[arg(long, value_delimiter = ',')]
+    /// Only these knobs, comma-separated: resolution, filter, samples, technique,
+    /// layers, layer_depth, opacity_resolution, subdivide, tile, lod, opaque_at, skips
+    /// [default: all].
+    #[arg(long, value_delimiter = ',', value_name = "KNOB,...")]
     pub knobs: Vec<String>,
-    /// The error plotted: rmse, rmse_hair, flip, flip_hair or shadow_rmse.
-    #[arg(long, default_value = "flip")]
+    /// The error plotted.
+    #[arg(long, default_value = "flip", value_parser = ["rmse", "rmse_hair", "flip", "flip_hair", "shadow_rmse"])]
     pub plot: String,
 }
 
@@ -365,7 +367,7 @@ fn cached_reference(
 
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
     crate::output::write_atomically(path, |tmp| {
-        std::fs::write(tmp, text).map_err(|source| crate::output::ImageError::Io { path: tmp.into(), source })
+        std::fs::write(tmp, text).map_err(|source| crate::output::ImageError::Io { path: path.into(), source })
     })
     .map_err(|e| e.to_string())
 }
@@ -442,6 +444,13 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         return Err("--runs must be at least 1".into());
     }
     let settings = sweep(&args.knobs)?;
+    let cache =
+        args.cache.clone().unwrap_or_else(|| args.out.parent().unwrap_or(Path::new(".")).join("hairbench-cache"));
+    // Both folders before any work; a failed run removes what it wrote to -o (and
+    // the folders it made, if empty), and keeps the cached references.
+    let mut outputs = Destinations::new();
+    outputs.folder("-o", &args.out).map_err(|e| e.to_string())?;
+    outputs.kept_folder("--cache", &cache).map_err(|e| e.to_string())?;
     for p in super::realdata::prepare(&args.scene)? {
         eprintln!("converted {}", p.display());
     }
@@ -449,14 +458,11 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
     let mut scene = crate::scene::parse(&text, &args.scene).map_err(|e| e.to_string())?;
     args.frame.apply(&mut scene)?;
     let reference = ReferenceSettings { spp: args.spp, light_radius: args.light_radius, threads: args.frame.threads };
-    let cache =
-        args.cache.clone().unwrap_or_else(|| args.out.parent().unwrap_or(Path::new(".")).join("hairbench-cache"));
     let key = reference_key(&text, &scene, &reference, true);
     let (ref_img, ref_stats) = cached_reference(&cache, &key, &scene, &reference)?;
     let bare = without_shadows(&scene);
     let key0 = reference_key(&text, &bare, &reference, false);
     let (ref0, _) = cached_reference(&cache, &key0, &bare, &reference)?;
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let auto_depth = crate::shadow::opacity::layer_depth(
         &crate::setup::FrameSetup::new(&scene),
         &scene.lights.first().map(|l| l.shadow.clone()).unwrap_or_default(),
@@ -541,6 +547,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         camera: scene.camera.clone(),
     };
     crate::output::write_png(&preview, &args.out.join("reference.png")).map_err(|e| e.to_string())?;
+    outputs.keep();
     Ok(())
 }
 

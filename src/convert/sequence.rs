@@ -11,9 +11,12 @@
 //! Invariants: the whole plan is checked before any file is written — every
 //! pattern parses, every frame's input exists (the error names the frame and the
 //! path), every option is valid and every input's format is detected — so a typo
-//! or a hole in a cache costs nothing. Each frame's file is written under a
-//! temporary name and renamed when whole (as a single conversion is), so a failure
-//! at frame k leaves frames before k complete and nothing of frame k.
+//! or a hole in a cache costs nothing. Before the first frame converts, every
+//! frame's output folder is made when missing and checked to take a file
+//! ([`Destinations`]). Each frame's file is written under a temporary name and
+//! renamed when whole (as a single conversion is), so a failure at frame k leaves
+//! frames before k complete and nothing of frame k; a folder the run made that is
+//! still empty then is removed again.
 //!
 //! A request with no `{frame` in any input and no `frames` is a single conversion
 //! of the paths exactly as typed (braces and all), as before sequences existed.
@@ -21,8 +24,9 @@
 //! Cost: planning reads one folder (when scanning) and the first bytes of every
 //! input (format detection); converting is one [`convert`] per frame.
 
-use super::{ConvertError, ConvertReport, ConvertRequest, ConvertSettings, convert, settings_error};
+use super::{ConvertError, ConvertReport, ConvertRequest, ConvertSettings, convert_checked, settings_error};
 use crate::animation::pattern::{FramePattern, FrameRange, expand_sequence};
+use crate::destination::Destinations;
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -62,6 +66,8 @@ impl ConvertPlan {
             return Err(settings_error("no input files"));
         }
         let inputs: Vec<FramePattern> = req.inputs.iter().map(|p| pattern(p)).collect::<Result<_, _>>()?;
+        // The pattern's extension is every frame's: refused once, naming the pattern.
+        crate::destination::check_name("-o", &req.output, Some(super::HSF_NAME))?;
         let output = pattern(&req.output)?;
         let frames = frames(req.frames.as_deref(), &inputs)?;
         // Per input pattern, each frame's (input, output) pair; every input checked to exist.
@@ -127,12 +133,19 @@ pub fn convert_sequence(
     done: &mut dyn FnMut(&FrameConversion, &ConvertReport),
 ) -> Result<SequenceReport, ConvertError> {
     let start = Instant::now();
+    // Finished frames stay when a later one fails: they are whole, and converting
+    // the rest again is the remedy.
+    let mut outputs = Destinations::new();
+    for job in plan {
+        outputs.kept_file("-o", &job.settings.output).map_err(|e| in_frame(job.frame, e.into()))?;
+    }
     let mut frames = Vec::with_capacity(plan.len());
     for job in plan {
-        let report = convert(&job.settings).map_err(|e| in_frame(job.frame, e))?;
+        let report = convert_checked(&job.settings).map_err(|e| in_frame(job.frame, e))?;
         done(job, &report);
         frames.push((job.frame, job.settings.output.clone(), report));
     }
+    outputs.keep();
     Ok(SequenceReport { frames, seconds: start.elapsed().as_secs_f64() })
 }
 

@@ -55,6 +55,9 @@ pub enum FormatError {
     /// Stopped by [`crate::stop`] (Ctrl-C, SIGTERM); the unfinished output was removed.
     #[error("{}: interrupted", path.display())]
     Interrupted { path: PathBuf },
+    /// The output path cannot be written (checked before any work).
+    #[error(transparent)]
+    Destination(#[from] crate::destination::DestinationError),
 }
 
 impl FormatError {

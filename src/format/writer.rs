@@ -123,7 +123,8 @@ impl SegmentFileWriter {
     /// Starts writing to `path` (through a temporary name).
     pub fn create(path: &Path, options: WriterOptions) -> Result<SegmentFileWriter, FormatError> {
         let tmp = temporary_name(path);
-        let file = File::create(&tmp).map_err(|e| FormatError::io(&tmp, e))?;
+        // Errors name the output, never the temporary name the user did not type.
+        let file = File::create(&tmp).map_err(|e| FormatError::io(path, e))?;
         let sink = Sink::File { out: BufWriter::with_capacity(1 << 20, file), tmp, dest: path.to_path_buf() };
         Self::start(sink, path, options)
     }
@@ -202,15 +203,32 @@ impl SegmentFileWriter {
         Ok(())
     }
 
+    /// Strands pushed so far that will be written (those with two points or more).
+    pub fn strands_kept(&self) -> u64 {
+        self.pushed - self.dropped
+    }
+
+    /// Strands pushed so far with fewer than two points, dropped.
+    pub fn strands_dropped(&self) -> u64 {
+        self.dropped
+    }
+
     /// Completes the file and renames it to its final name.
     pub fn finish(mut self) -> Result<WriteSummary, FormatError> {
         let summary = self.write_tail()?;
         match self.sink.take() {
             Some(Sink::File { out, tmp, dest }) => {
-                let file = out.into_inner().map_err(|e| FormatError::io(&tmp, e.into_error()))?;
-                file.sync_all().map_err(|e| FormatError::io(&tmp, e))?;
-                drop(file);
-                std::fs::rename(&tmp, &dest).map_err(|e| FormatError::io(&dest, e))?;
+                // The sink is out of `self` now, so `Drop` no longer removes the
+                // temporary file: every failure from here removes it itself.
+                let done = out
+                    .into_inner()
+                    .map_err(|e| e.into_error())
+                    .and_then(|file| file.sync_all())
+                    .and_then(|()| std::fs::rename(&tmp, &dest));
+                if let Err(e) = done {
+                    let _ = std::fs::remove_file(&tmp);
+                    return Err(FormatError::io(&dest, e));
+                }
             }
             Some(Sink::Memory(_)) => unreachable!("in-memory writers finish with finish_to_memory"),
             None => {}

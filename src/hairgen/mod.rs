@@ -42,6 +42,7 @@ pub use presets::{PAPER_SEGMENTS, PAPER_STRANDS, PRESET_NAMES};
 pub use scalp::FACE_POLAR_DEG;
 pub use strand::SHELL_MIN;
 
+use crate::destination::Destinations;
 use crate::error::Place;
 use crate::format::layout::MAX_STRAND_POINTS;
 use crate::format::{FormatError, RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
@@ -301,14 +302,21 @@ impl GenReport {
 /// Generates `params` into the segment file `path` (written under a temporary name
 /// and renamed when whole).
 ///
-/// Refused before any work: parameters out of range, and an output that cannot
-/// fit the free space of the folder's file system ([`HairParams::min_file_bytes`]).
+/// Refused before any work: parameters out of range, an output that is a folder or
+/// whose folder takes no file (the folder is made when missing: [`Destinations`]),
+/// and an output that cannot fit the free space of the folder's file system
+/// ([`HairParams::min_file_bytes`]). A failed run leaves neither the file nor a
+/// folder it made.
 pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> Result<WriteSummary, FormatError> {
     params.validate().map_err(|e| param_error(path, e))?;
+    let mut outputs = Destinations::new();
+    outputs.file("-o", path)?;
     check_free_space(params.min_file_bytes(), path)?;
     let mut writer = SegmentFileWriter::create(path, options)?;
     push_all(params, &mut writer, path)?;
-    writer.finish()
+    let summary = writer.finish()?;
+    outputs.keep();
+    Ok(summary)
 }
 
 /// Generates `params` into an in-memory segment file called `name` and returns its bytes.
