@@ -80,7 +80,8 @@ fn check_hair_in_view(scene: &scene::Scene, strict: bool) -> Result<(), String> 
 
 /// `hairblend render`: a still, or a sequence of frames. `Ok(false)`: some frames failed.
 fn render(args: RenderArgs) -> Result<bool, String> {
-    args.check_outputs()?;
+    // Dropped on any failure below: what the run wrote and the folders it made go.
+    let outputs = args.check_outputs()?;
     let animated = load_sequence(args.scene.as_ref())?;
     report_notices(&animated, args.quiet, args.strict)?;
     check_hair_in_view(animated.base(), args.strict)?;
@@ -90,22 +91,27 @@ fn render(args: RenderArgs) -> Result<bool, String> {
         for (frame, e) in &report.failed {
             eprintln!("hairblend: frame {frame} failed: {e}");
         }
+        if report.success() {
+            outputs.keep();
+        }
         return Ok(report.success());
     }
     let strict = args.strict;
     let job = args.still(animated.base().clone())?;
     let has_hair = !job.scene.hair.is_empty();
-    let outputs: Vec<PathBuf> = [Some(&job.output), job.png.as_ref(), job.stats.as_ref()].into_iter().flatten().cloned().collect();
     let output = job.output.clone();
+    // The EXR is renamed into place before the PNG and the stats are finished: a
+    // failure of either removes it again (through `outputs`).
     let s = run_render(job)?;
     if has_hair && s.segments == 0 {
         let what = "no hair was drawn: every strand is outside the view or hidden behind the objects";
         if strict {
-            outputs.iter().for_each(|p| drop(std::fs::remove_file(p)));
+            // `outputs` removes what this run wrote.
             return Err(format!("{what} (a warning; --strict makes it an error; nothing written)"));
         }
         eprintln!("hairblend: warning: {what}");
     }
+    outputs.keep();
     eprintln!("{}: {}×{}, {}, {:.3} s", output.display(), s.width, s.height, s.drawn, s.seconds);
     Ok(true)
 }
@@ -155,7 +161,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
     let json = serde_json::to_string_pretty(value).expect("stats serialize");
     hairblend::output::write_atomically(path, |tmp| {
-        std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: tmp.into(), source })
+        std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: path.into(), source })
     })
     .map_err(|e| e.to_string())
 }

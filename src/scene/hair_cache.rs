@@ -105,6 +105,7 @@ pub fn open(path: &Path, dir: &Path) -> Result<(SegmentFile, Option<Notice>), Co
         default_radius: None,
         forced_radius: None,
         writer: WriterOptions::default(),
+        strict: false,
     };
     let report = convert::convert(&settings)?;
     let notice = Notice::Converted {
