@@ -2,6 +2,11 @@
 
 use std::process::Command;
 
+#[path = "cli/farm.rs"]
+mod farm;
+#[path = "cli/preview.rs"]
+mod preview;
+
 fn hairblend() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hairblend"))
 }

@@ -3,18 +3,8 @@
 
 use hairblend::preview::{Preview, Tone};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
-}
+use super::{files_in, hairblend};
 
 /// A small head of hair under a key light bright enough that its highlights and
 /// the lit sphere go well above 1, where clip and filmic part.

@@ -7,11 +7,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+use super::hairblend;
 
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 fn readme() -> String {
     std::fs::read_to_string(Path::new(ROOT).join("README.md")).unwrap()
