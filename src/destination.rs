@@ -234,6 +234,8 @@ impl Destinations {
         })?;
         let _ = std::fs::remove_file(&probe);
         self.probed.insert(folder.into());
+        // What killed runs left here goes now (never a live job's: see `litter`).
+        crate::litter::clean_folder(folder);
         Ok(())
     }
 }

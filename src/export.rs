@@ -72,6 +72,8 @@ struct TempFile {
     out: Option<BufWriter<File>>,
     tmp: PathBuf,
     dest: PathBuf,
+    /// Marks `tmp` as this live writer's (`litter`); dropped after the rename.
+    _lock: crate::litter::Held,
 }
 
 impl TempFile {
@@ -79,7 +81,8 @@ impl TempFile {
         let tmp = temporary_name(dest);
         // Errors name the output, never the temporary name the user did not type.
         let file = File::create(&tmp).map_err(|e| FormatError::io(dest, e))?;
-        Ok(TempFile { out: Some(BufWriter::with_capacity(1 << 20, file)), tmp, dest: dest.to_path_buf() })
+        let _lock = crate::litter::hold(&tmp).map_err(|e| FormatError::io(dest, e))?;
+        Ok(TempFile { out: Some(BufWriter::with_capacity(1 << 20, file)), tmp, dest: dest.to_path_buf(), _lock })
     }
 
     fn writer(&mut self) -> &mut BufWriter<File> {

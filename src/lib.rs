@@ -37,6 +37,7 @@ pub mod geom;
 pub mod hairgen;
 pub mod import;
 pub mod info;
+pub mod litter;
 pub mod memory;
 pub mod mesh;
 pub mod metrics;

@@ -90,10 +90,13 @@ fn from_imath(m: &[f32; 16]) -> DMat4 {
     glam::Mat4::from_cols_array(m).as_dmat4()
 }
 
-/// Runs `write(tmp)` and renames `tmp` to `path`; removes `tmp` on failure.
+/// Runs `write(tmp)` and renames `tmp` to `path`; removes `tmp` on failure. `tmp`
+/// exists (empty, locked as this live writer's, see `litter`) when `write` starts.
 pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), ImageError>) -> Result<(), ImageError> {
     let tmp = crate::format::temporary_name(path);
-    let result = write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(io(path)));
+    std::fs::File::create(&tmp).map_err(io(path))?;
+    let lock = crate::litter::hold(&tmp).map_err(io(path));
+    let result = lock.and_then(|_lock| write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(io(path))));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

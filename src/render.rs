@@ -339,6 +339,8 @@ fn render_on_pool(
     let back_to_front = settings.compositing == Compositing::Over;
     let spill =
         SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
+    // Spill folders of killed runs go now, whether or not this frame spills.
+    crate::litter::clean_spills(&spill.dir);
     let input = crate::project::ProjectInput {
         setup: &setup,
         shadows,

@@ -45,7 +45,7 @@ use crate::fingerprint::{self, Fingerprinter, FrameOptions};
 use crate::render::{RenderSettings, RenderStats};
 use crate::reuse::FrameCache;
 use crate::scene::{AnimatedScene, Scene, SceneError};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -293,39 +293,18 @@ fn check(job: &SequenceJob) -> Result<(), SequenceError> {
     Ok(())
 }
 
-/// Checks every frame's outputs (making their folders) and removes temporaries a
-/// killed run left for this job's frames (only those: another job may be writing
-/// its own). Frames are kept outputs: a finished frame stays when a later one fails.
+/// Checks every frame's outputs (making their folders); checking a folder removes
+/// the litter killed runs left there, never a live job's (`crate::litter`).
+/// Frames are kept outputs: a finished frame stays when a later one fails.
 fn prepare_outputs(job: &SequenceJob, checked: &mut Destinations) -> Result<(), SequenceError> {
-    let mut names: BTreeMap<PathBuf, BTreeSet<std::ffi::OsString>> = BTreeMap::new();
     for &f in &job.frames {
         for (flag, p) in [("-o", Some(&job.output)), ("--png", job.png.as_ref())] {
-            let Some(p) = p else { continue };
-            let path = p.path(f);
-            checked.kept_file(flag, &path)?;
-            if let Some(name) = path.file_name() {
-                names.entry(crate::destination::folder_of(&path)).or_default().insert(name.to_os_string());
+            if let Some(p) = p {
+                checked.kept_file(flag, &p.path(f))?;
             }
         }
         if let Some(p) = &job.shadow_maps {
             checked.kept_folder("--shadow-maps", &p.path(f))?;
-        }
-    }
-    for (dir, outputs) in names {
-        let io = |source| SequenceError::Io { path: dir.clone(), source };
-        for entry in std::fs::read_dir(&dir).map_err(io)? {
-            let entry = entry.map_err(io)?;
-            let name = entry.file_name();
-            let Some((stem, pid)) = name.to_str().and_then(|n| n.rsplit_once(".tmp-")) else {
-                continue;
-            };
-            if !pid.is_empty()
-                && pid.bytes().all(|b| b.is_ascii_digit())
-                && outputs.contains(std::ffi::OsStr::new(stem))
-            {
-                // A file that is already gone (another cleaner) is not an error.
-                let _ = std::fs::remove_file(entry.path());
-            }
         }
     }
     Ok(())

@@ -32,17 +32,24 @@ pub struct SpillDir {
     limit: Option<u64>,
     spilled: AtomicU64,
     runs: AtomicU64,
+    /// Held on `<path>/lock` while the folder lives, so that a later run can tell
+    /// this folder from a killed run's (`litter`).
+    _lock: crate::litter::Held,
 }
 
 static NEXT: AtomicU64 = AtomicU64::new(0);
 
 impl SpillDir {
-    /// Creates `<parent>/hairblend-<pid>-<n>`.
+    /// Creates `<parent>/hairblend-<pid>-<n>` with its lock, first removing the
+    /// spill folders of killed runs from `parent`.
     pub fn create(parent: &Path, limit: Option<u64>) -> Result<SpillDir, SpillError> {
+        crate::litter::clean_spills(parent);
         let name = format!("hairblend-{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed));
         let path = parent.join(name);
         std::fs::create_dir(&path).map_err(io(&path))?;
-        Ok(SpillDir { path, limit, spilled: AtomicU64::new(0), runs: AtomicU64::new(0) })
+        let lock = path.join("lock");
+        let _lock = std::fs::File::create(&lock).and_then(|_| crate::litter::hold(&lock)).map_err(io(&lock))?;
+        Ok(SpillDir { path, limit, spilled: AtomicU64::new(0), runs: AtomicU64::new(0), _lock })
     }
 
     pub fn path(&self) -> &Path {

@@ -115,11 +115,21 @@ struct PendingFile {
     tmp: PathBuf,
     dest: PathBuf,
     done: bool,
+    /// Marks `tmp` as this live writer's from its creation until the rename (`litter`).
+    lock: Option<crate::litter::Held>,
 }
 
 impl PendingFile {
     fn new(dest: &Path) -> PendingFile {
-        PendingFile { tmp: crate::format::temporary_name(dest), dest: dest.to_path_buf(), done: false }
+        PendingFile { tmp: crate::format::temporary_name(dest), dest: dest.to_path_buf(), done: false, lock: None }
+    }
+
+    /// Creates the temporary file and takes its lock.
+    fn create(&mut self) -> Result<std::fs::File, ImageError> {
+        let io = |source| ImageError::Io { path: self.dest.clone(), source };
+        let file = std::fs::File::create(&self.tmp).map_err(io)?;
+        self.lock = Some(crate::litter::hold(&self.tmp).map_err(io)?);
+        Ok(file)
     }
     fn commit(&mut self) -> Result<(), ImageError> {
         std::fs::rename(&self.tmp, &self.dest).map_err(|source| ImageError::Io { path: self.dest.clone(), source })?;
@@ -251,10 +261,9 @@ impl ExrStream {
 
     /// Creates the temporary file and starts the writer thread for `camera`'s image.
     fn open(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let out = self.file.create()?;
         let (file, half) = (&self.file, self.encoding.half);
         let uncompressed = self.encoding.compression == ExrCompression::None;
-        let out =
-            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.dest.clone(), source })?;
         let header = exr_header(camera, self.encoding, &self.extra);
         let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
         let (w, name) = (camera.width as usize, file.dest.clone());
@@ -405,10 +414,9 @@ impl PngStream {
 
 impl FrameSink for PngStream {
     fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let out = self.file.create()?;
         let file = &self.file;
         let err = |e: png::EncodingError| ImageError::Exr { path: file.dest.clone(), what: e.to_string() };
-        let out =
-            std::fs::File::create(&file.tmp).map_err(|source| ImageError::Io { path: file.dest.clone(), source })?;
         let mut enc = png::Encoder::new(std::io::BufWriter::new(out), camera.width, camera.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);

@@ -92,26 +92,43 @@ fn a_failing_spill_is_a_clean_error_that_leaves_nothing_behind() {
     assert!(!out.exists());
 }
 
+/// SIGKILL while the render writes its EXR and spills: nothing under the final
+/// name; then the next run into the same folders removes what the killed one left
+/// (its temporary EXR and its spill folder, whose owner is dead and whose locks are
+/// free), and only that.
 #[test]
-fn a_killed_render_leaves_no_file_under_the_final_name() {
+fn a_killed_render_leaves_no_file_under_the_final_name_and_the_next_run_cleans_its_litter() {
     let dir = tempfile::tempdir().unwrap();
+    let spills = dir.path().join("spills");
+    std::fs::create_dir(&spills).unwrap();
     let out = dir.path().join("killed.exr");
-    let mut child =
-        hairblend().args(["render", "--width", "1024", "--height", "1024", "-o"]).arg(&out).spawn().unwrap();
-    // Wait until the render has started writing its temporary file, then kill it.
+    let render = |out: &std::path::Path, size: &str| {
+        let mut c = hairblend();
+        c.args(["render", "--width", size, "--height", size, "--mem-budget", "1MiB", "-o"]).arg(out);
+        c.arg("--tmp-dir").arg(&spills).stderr(std::process::Stdio::null());
+        c
+    };
+    let mut child = render(&out, "1024").spawn().unwrap();
+    let litter = || {
+        let tmp = std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".tmp-")).count();
+        (tmp, std::fs::read_dir(&spills).unwrap().count())
+    };
+    // Wait until the render writes its temporary EXR while it holds spilled runs, then kill it.
     let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 60 {
-        let started =
-            std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().contains(".tmp-"));
-        if started || child.try_wait().unwrap().is_some() {
-            break;
-        }
+    while start.elapsed().as_secs() < 120 && (litter().0 == 0 || litter().1 == 0) && child.try_wait().unwrap().is_none() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     child.kill().unwrap();
     let status = child.wait().unwrap();
     assert!(!status.success(), "the render was killed before it finished");
     assert!(!out.exists(), "no output under its final name");
+    assert_eq!(litter(), (1, 1), "the killed run's temporary EXR and spill folder");
+    // Another job's live temporary beside them stays.
+    let alive = dir.path().join(format!("other.exr.tmp-{}", std::process::id()));
+    std::fs::write(&alive, b"in progress").unwrap();
+    assert!(render(&dir.path().join("next.exr"), "16").status().unwrap().success());
+    assert_eq!(litter(), (1, 0), "only the live temporary is left");
+    assert!(alive.exists());
 }
 
 #[test]

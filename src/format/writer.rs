@@ -87,7 +87,8 @@ struct PendingStrand {
 }
 
 enum Sink {
-    File { out: BufWriter<File>, tmp: PathBuf, dest: PathBuf },
+    /// `lock` marks `tmp` as this live writer's until after the rename (`litter`).
+    File { out: BufWriter<File>, tmp: PathBuf, dest: PathBuf, lock: crate::litter::Held },
     Memory(Cursor<Vec<u8>>),
 }
 
@@ -125,7 +126,8 @@ impl SegmentFileWriter {
         let tmp = temporary_name(path);
         // Errors name the output, never the temporary name the user did not type.
         let file = File::create(&tmp).map_err(|e| FormatError::io(path, e))?;
-        let sink = Sink::File { out: BufWriter::with_capacity(1 << 20, file), tmp, dest: path.to_path_buf() };
+        let lock = crate::litter::hold(&tmp).map_err(|e| FormatError::io(path, e))?;
+        let sink = Sink::File { out: BufWriter::with_capacity(1 << 20, file), tmp, dest: path.to_path_buf(), lock };
         Self::start(sink, path, options)
     }
 
@@ -217,7 +219,7 @@ impl SegmentFileWriter {
     pub fn finish(mut self) -> Result<WriteSummary, FormatError> {
         let summary = self.write_tail()?;
         match self.sink.take() {
-            Some(Sink::File { out, tmp, dest }) => {
+            Some(Sink::File { out, tmp, dest, lock }) => {
                 // The sink is out of `self` now, so `Drop` no longer removes the
                 // temporary file: every failure from here removes it itself.
                 let done = out
@@ -229,6 +231,7 @@ impl SegmentFileWriter {
                     let _ = std::fs::remove_file(&tmp);
                     return Err(FormatError::io(&dest, e));
                 }
+                drop(lock);
             }
             Some(Sink::Memory(_)) => unreachable!("in-memory writers finish with finish_to_memory"),
             None => {}
