@@ -89,44 +89,42 @@ fn first_visit(dir: &Path) -> bool {
     seen.get_or_insert_with(HashSet::new).insert(key)
 }
 
-/// Removes the litter temporaries and probes in `dir` (once per folder per
-/// process); returns how many. Errors (a file another cleaner removed first, a
-/// folder that cannot be read) are not a run's failure and are ignored.
-pub fn clean_folder(dir: &Path) -> usize {
+/// Removes from `dir` (once per folder per process) each entry that `pid_of`
+/// names and `litter` condemns, with `remove`; how many went. Errors (an entry
+/// another cleaner removed first, a folder that cannot be read) are not a run's
+/// failure and are ignored.
+fn clean(
+    dir: &Path,
+    pid_of: fn(&str) -> Option<u32>,
+    litter: fn(&std::fs::DirEntry, u32) -> bool,
+    remove: fn(&Path) -> std::io::Result<()>,
+) -> usize {
     if !first_visit(dir) {
         return 0;
     }
     let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
-    let mut removed = 0;
-    for entry in entries.flatten() {
-        let Some(pid) = entry.file_name().to_str().and_then(temporary_pid) else { continue };
-        let path = entry.path();
-        if entry.file_type().is_ok_and(|t| t.is_file()) && is_litter(&path, pid) && std::fs::remove_file(&path).is_ok()
-        {
-            removed += 1;
-        }
-    }
-    removed
+    entries
+        .flatten()
+        .filter(|e| e.file_name().to_str().and_then(pid_of).is_some_and(|pid| litter(e, pid)))
+        .filter(|e| remove(&e.path()).is_ok())
+        .count()
 }
 
-/// Removes the litter spill folders in `dir` (once per folder per process).
+/// Removes the litter temporaries and probes in `dir`; how many.
+pub fn clean_folder(dir: &Path) -> usize {
+    let litter = |e: &std::fs::DirEntry, pid| e.file_type().is_ok_and(|t| t.is_file()) && is_litter(&e.path(), pid);
+    clean(dir, temporary_pid, litter, |p| std::fs::remove_file(p))
+}
+
+/// Removes the litter spill folders in `dir`; how many.
 pub fn clean_spills(dir: &Path) -> usize {
-    if !first_visit(dir) {
-        return 0;
-    }
-    let Ok(entries) = std::fs::read_dir(dir) else { return 0 };
-    let mut removed = 0;
-    for entry in entries.flatten() {
-        let Some(pid) = entry.file_name().to_str().and_then(spill_pid) else { continue };
-        let path = entry.path();
-        let lock = path.join("lock");
+    let litter = |e: &std::fs::DirEntry, pid| {
+        let lock = e.path().join("lock");
         // A folder from before spill folders had locks: its PID alone decides.
         let litter = if lock.exists() { is_litter(&lock, pid) } else { !alive(pid) };
-        if entry.file_type().is_ok_and(|t| t.is_dir()) && litter && std::fs::remove_dir_all(&path).is_ok() {
-            removed += 1;
-        }
-    }
-    removed
+        e.file_type().is_ok_and(|t| t.is_dir()) && litter
+    };
+    clean(dir, spill_pid, litter, |p| std::fs::remove_dir_all(p))
 }
 
 #[cfg(test)]

@@ -52,6 +52,23 @@ pub fn open_regular(path: &Path) -> io::Result<File> {
     File::open(path)
 }
 
+/// Reads the first bytes of the regular file at `path` into `head` (fewer when the
+/// file is shorter); how many were read.
+pub fn read_head(path: &Path, head: &mut [u8]) -> io::Result<usize> {
+    use std::io::Read;
+    let mut file = open_regular(path)?;
+    let mut n = 0;
+    while n < head.len() {
+        match file.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
 /// A file mapped read-only into memory.
 pub struct MappedFile {
     /// `None` for an empty file: mapping zero bytes is an error on some systems.

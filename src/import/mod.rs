@@ -38,7 +38,7 @@ use crate::error::Place;
 use crate::format::FormatError;
 use crate::mmap::MappedFile;
 use glam::Vec3;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
 /// One strand as an importer produces it.
@@ -230,16 +230,7 @@ impl<'s, 'a> Emitter<'s, 'a> {
 /// `.usdz` → USD, `.abc` → Alembic.
 pub fn detect(path: &Path) -> Result<HairFormat, ImportError> {
     let mut head = [0u8; 128];
-    let mut file = crate::mmap::open_regular(path).map_err(|e| ImportError::io(path, e))?;
-    let mut n = 0;
-    while n < head.len() {
-        match file.read(&mut head[n..]) {
-            Ok(0) => break,
-            Ok(k) => n += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(ImportError::io(path, e)),
-        }
-    }
+    let n = crate::mmap::read_head(path, &mut head).map_err(|e| ImportError::io(path, e))?;
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
     detect_from(&head[..n], &ext).ok_or_else(|| {
         ImportError::unsupported(

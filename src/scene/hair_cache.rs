@@ -44,18 +44,8 @@ pub fn cache_dir() -> PathBuf {
 
 /// Whether `path` starts with a segment file's magic bytes.
 fn is_segment_file(path: &Path) -> Result<bool, FormatError> {
-    let io = |source| FormatError::Io { path: path.into(), source };
     let mut head = [0u8; 8];
-    let mut file = crate::mmap::open_regular(path).map_err(io)?;
-    let mut n = 0;
-    while n < head.len() {
-        match file.read(&mut head[n..]) {
-            Ok(0) => break,
-            Ok(k) => n += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(io(e)),
-        }
-    }
+    let n = crate::mmap::read_head(path, &mut head).map_err(|source| FormatError::Io { path: path.into(), source })?;
     Ok(n == head.len() && head == crate::format::layout::MAGIC)
 }
 
