@@ -165,7 +165,10 @@ fn cli_rejects_bad_flags_with_a_nonzero_exit() {
     let o = out.to_str().unwrap();
     let cases: [(&[&str], &str); 10] = [
         (&["--points-per-strand", "1"], "points-per-strand"),
-        (&["--strands", "100000000000"], "limit of 68719476736"),
+        (
+            &["--strands", "100000000000"],
+            "points (a segment file of at least 11.2 TB), more than the limit of 68719476736",
+        ),
         (&["--strands", "0"], "strands"),
         (&["--radius", "-1"], "radius"),
         (&["--gravity", "nan"], "gravity"),
@@ -252,6 +255,9 @@ fn hairgen_refuses_strands_whose_file_cannot_fit_the_free_disk() {
     let run = hairgen_cmd(&["-o", out.to_str().unwrap(), "--strands", &n, "--points-per-strand", "6"]);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("GB are free"), "{err}");
+    // The message names the counts that size the file, and what to change.
+    assert!(err.contains(&format!("{n} strands of {} points in all need at least", strands * 6)), "{err}");
+    assert!(err.contains("fewer --strands"), "{err}");
     assert!(start.elapsed().as_secs() < 60, "refused before any work");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
 }
@@ -300,4 +306,16 @@ fn cli_checks_its_output_before_work_and_a_failed_run_leaves_nothing() {
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(!run.status.success() && err.contains("h.hsf") && !err.contains(".tmp-"), "{err}");
     assert_eq!(names(dir.path()), ["new", "out"], "no `gone` folder");
+}
+
+/// In a table (a scene's `generate`), a count may be written as a float with no
+/// fraction, as TOML writes `1e8`; a fraction or a negative count is refused.
+#[test]
+fn counts_in_a_table_may_be_whole_floats() {
+    let params = |text: &str| toml::from_str::<HairParams>(text).map_err(|e| e.message().to_string());
+    let p = params("strands = 3e2\npoints_per_strand = 8.0\nsegments_total = 2.1e3").unwrap();
+    assert_eq!((p.strands, p.points_per_strand, p.segments_total), (300, 8, Some(2100)));
+    assert!(params("strands = 2.5").unwrap_err().contains("whole number"));
+    assert!(params("strands = -3").unwrap_err().contains("at least 0"));
+    assert!(params("points_per_strand = 1e10").unwrap_err().contains("too large"));
 }

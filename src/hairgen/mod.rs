@@ -59,10 +59,14 @@ pub const MAX_POINTS: u64 = 1 << 36;
 #[derive(Clone, Debug, serde::Deserialize, serde::Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct HairParams {
+    /// A count in a table may be written as a float with no fraction (`1e8`): see [`whole`].
+    #[serde(deserialize_with = "whole")]
     pub strands: u64,
     /// Points per strand, at least 2; ignored when `segments_total` is set.
+    #[serde(deserialize_with = "whole")]
     pub points_per_strand: u32,
     /// When set, distribute exactly this many segments over the strands (used by the paper preset).
+    #[serde(deserialize_with = "whole_or_none")]
     pub segments_total: Option<u64>,
     pub seed: u64,
     pub head_center: [f32; 3],
@@ -214,7 +218,11 @@ impl HairParams {
             Some(s) if s.checked_add(n).is_none() => bad("segments_total", format!("{s} segments overflow")),
             _ if self.totals().1 > MAX_POINTS => bad(
                 "strands",
-                format!("{n} strands make {} points, more than the limit of {MAX_POINTS}", self.totals().1),
+                format!(
+                    "{n} strands make {} points (a segment file of at least {:.1} TB), more than the limit of {MAX_POINTS}",
+                    self.totals().1,
+                    self.min_file_bytes() as f64 / 1e12
+                ),
             ),
             _ => Ok(()),
         }
@@ -227,6 +235,36 @@ impl HairParams {
         let colours = if self.colour.is_some() { 12 } else { 0 };
         let per_strand = strands.saturating_mul(4 + colours);
         (crate::format::layout::HEADER_LEN as u64).saturating_add(points.saturating_mul(6)).saturating_add(per_strand)
+    }
+
+    /// The bytes of the segment file these strands make with `options` and the raw
+    /// codec (an upper bound with zstd): header, point counts, quantized points,
+    /// radii when the strands taper, colours, and the chunk table for the most
+    /// chunks the writer can cut (it fills a chunk to at least half unless a
+    /// window or a long strand ends it). Exact but for the table, 80 bytes a chunk.
+    pub fn file_bytes(&self, options: &WriterOptions) -> u64 {
+        let (strands, points, _) = self.totals();
+        let radii = if self.tip_radius_scale != 1.0 { 2 } else { 0 };
+        let colours = if self.colour.is_some() { 12 } else { 0 };
+        let chunk = options.chunk_points.max(2) as u64;
+        let window = (options.window_points as u64).max(chunk);
+        let chunks = strands.min(points.div_ceil(chunk).saturating_mul(2)) + points.div_ceil(window) + 1;
+        (crate::format::layout::HEADER_LEN as u64)
+            .saturating_add(strands.saturating_mul(4 + colours))
+            .saturating_add(points.saturating_mul(6 + radii))
+            .saturating_add(chunks.saturating_mul(crate::format::layout::CHUNK_ENTRY_LEN as u64))
+    }
+
+    /// The most bytes generating these strands holds besides the file it writes:
+    /// the writer's window (points and radii as pushed, the window's encoded chunks,
+    /// its strand list and Morton order: 28 bytes a point and 48 a strand at most)
+    /// and the generator's batches (about 1 MiB a thread: `batch.rs`).
+    pub fn generation_bytes(&self, options: &WriterOptions, threads: usize) -> u64 {
+        let (strands, points, _) = self.totals();
+        let window = points.min(options.window_points as u64);
+        // Every strand has at least two points.
+        let window_strands = strands.min(window / 2 + 1);
+        window * 28 + window_strands * 48 + threads as u64 * (1 << 20)
     }
 
     fn check_head(&self) -> Result<(), ParamError> {
@@ -243,6 +281,40 @@ impl HairParams {
         let field = if (0.0..180.0).contains(&lo) { "scalp_max_polar_deg" } else { "scalp_min_polar_deg" };
         bad(field, format!("need 0 <= scalp_min_polar_deg ({lo}) < scalp_max_polar_deg ({hi}) <= 180"))
     }
+}
+
+/// Deserializes a count written as an integer or as a float with no fraction
+/// (TOML's `1e8`, which a person means as 100,000,000), refusing fractions,
+/// negatives and what does not fit.
+fn whole<'de, D: serde::Deserializer<'de>, T: TryFrom<u64>>(d: D) -> Result<T, D::Error> {
+    struct Whole;
+    impl serde::de::Visitor<'_> for Whole {
+        type Value = u64;
+        fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("a whole number (e.g. 20000 or 2e4)")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::custom(format!("must be at least 0, got {v}")))
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<u64, E> {
+            // Below 2^63 every f64 with no fraction converts exactly.
+            if v.is_finite() && v.fract() == 0.0 && (0.0..9.2e18).contains(&v) {
+                Ok(v as u64)
+            } else {
+                Err(E::custom(format!("must be a whole number from 0 to 9.2e18, got {v}")))
+            }
+        }
+    }
+    let v = d.deserialize_any(Whole)?;
+    T::try_from(v).map_err(|_| serde::de::Error::custom(format!("{v} is too large")))
+}
+
+/// [`whole`] for an optional count.
+fn whole_or_none<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<u64>, D::Error> {
+    whole(d).map(Some)
 }
 
 fn bad(field: &'static str, what: String) -> Result<(), ParamError> {
@@ -311,7 +383,13 @@ pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> R
     params.validate().map_err(|e| param_error(path, e))?;
     let mut outputs = Destinations::new();
     outputs.file("-o", path)?;
-    check_free_space(params.min_file_bytes(), path)?;
+    // The raw codec's size is known to the chunk table; zstd's is not known before
+    // the points are compressed, so only the points' raw size counts for it (as ever).
+    let need = match options.codec {
+        crate::format::Codec::Raw => params.file_bytes(&options),
+        crate::format::Codec::Zstd(_) => params.min_file_bytes(),
+    };
+    check_free_space(params, need, path)?;
     let mut writer = SegmentFileWriter::create(path, options)?;
     push_all(params, &mut writer, path)?;
     let summary = writer.finish()?;
@@ -337,8 +415,9 @@ fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) ->
 }
 
 /// An error if the file system of `path`'s folder has fewer than `need` bytes free
-/// (nothing is checked where the free space cannot be read).
-fn check_free_space(need: u64, path: &Path) -> Result<(), FormatError> {
+/// for the strands of `params` (nothing is checked where the free space cannot be
+/// read). The message names the counts that size the file.
+fn check_free_space(params: &HairParams, need: u64, path: &Path) -> Result<(), FormatError> {
     let folder = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
@@ -349,8 +428,9 @@ fn check_free_space(need: u64, path: &Path) -> Result<(), FormatError> {
         return Ok(());
     }
     let gb = |b: u64| b as f64 / 1e9;
+    let (strands, points, _) = params.totals();
     let what = format!(
-        "the strands need at least {:.1} GB, only {:.1} GB are free in {}",
+        "{strands} strands of {points} points in all need at least {:.1} GB, only {:.1} GB are free in {} (fewer --strands or --points-per-strand, or another folder)",
         gb(need),
         gb(free),
         folder.display()
