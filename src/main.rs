@@ -38,10 +38,11 @@ enum Command {
 }
 
 /// Loads a scene file (`.toml`), a hair file of any other format (framed and lit
-/// by default), or the embedded default scene.
-fn load_sequence(path: Option<&PathBuf>) -> Result<AnimatedScene, String> {
+/// by default), or the embedded default scene. A scene file's shadow buffers and
+/// generated hair are checked against `mem_budget` before any hair is generated.
+fn load_sequence(path: Option<&PathBuf>, mem_budget: u64) -> Result<AnimatedScene, String> {
     match path {
-        Some(p) if p.extension().is_some_and(|x| x == "toml") => scene::load_sequence(p),
+        Some(p) if p.extension().is_some_and(|x| x == "toml") => scene::load_sequence_within(p, mem_budget),
         Some(p) => scene::file::hair_file_sequence(p),
         None => scene::file::default_sequence(),
     }
@@ -82,7 +83,8 @@ fn check_hair_in_view(scene: &scene::Scene, strict: bool) -> Result<(), String> 
 fn render(args: RenderArgs) -> Result<bool, String> {
     // Dropped on any failure below: what the run wrote and the folders it made go.
     let outputs = args.check_outputs()?;
-    let animated = load_sequence(args.scene.as_ref())?;
+    let budget = args.mem_budget.unwrap_or_else(hairblend::memory::default_budget);
+    let animated = load_sequence(args.scene.as_ref(), budget)?;
     report_notices(&animated, args.quiet, args.strict)?;
     check_hair_in_view(animated.base(), args.strict)?;
     if args.is_sequence(&animated) {
@@ -167,7 +169,7 @@ fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(
 }
 
 fn info(path: Option<&PathBuf>, json: bool) -> Result<(), String> {
-    let info = scene_info::SceneInfo::of(&load_sequence(path)?)?;
+    let info = scene_info::SceneInfo::of(&load_sequence(path, hairblend::memory::default_budget())?)?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&info).expect("scene info serializes"));
     } else {

@@ -4,8 +4,11 @@
 //! [`MemoryBudget`] split into the allotments the out-of-core stages draw from, and
 //! [`ResidentMemory`] readings of `/proc/self/status` (total and anonymous) for the
 //! stats. Everything that grows with the hair — the sort buffer, record batches in
-//! flight, merge read buffers — takes its share of the budget; shadow buffers, the
-//! plate and the tiles in flight are fixed costs, reported separately.
+//! flight, merge read buffers — takes its share of the budget; what the settings
+//! size — shadow buffers, generated hair, the plate, the rows in flight — is counted
+//! before any work by [`plan`] and refused beyond the budget plus a fixed allowance.
+
+pub mod plan;
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

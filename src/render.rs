@@ -13,9 +13,17 @@
 //! returns a token per row, so at most `2·threads + 2` rows are ever in flight. No
 //! mutex is taken on any hot path.
 //!
+//! Memory: before any work, [`footprint`] counts what the scene and the settings
+//! make the frame allocate, and a frame whose peak exceeds the budget plus
+//! [`crate::memory::plan::FIXED_ALLOWANCE`] is refused ([`RenderError::Memory`]).
+//!
 //! The image does not depend on the thread count, tile size, budget or spills:
 //! stages write disjoint outputs or merge order-independently, and fragments
 //! compose in the total order of [`crate::record::Record::order`].
+
+mod footprint;
+
+pub use footprint::{FrameUse, footprint};
 
 use crate::blend::{BlendMode, Compositing, TileBlender};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
@@ -92,31 +100,10 @@ pub enum RenderError {
     Settings(String),
     #[error("interrupted")]
     Interrupted,
-    #[error(
-        "scene line {line}: light `{light}` ([[light]] {index}): shadow resolution {resolution} needs {} MiB of shadow buffers, over the {} MiB allowed (the memory budget plus {} MiB for shadow buffers); lower `shadow.resolution` or raise --mem-budget",
-        bytes >> 20, limit >> 20, SHADOW_ALLOWANCE >> 20
-    )]
-    ShadowMemory { light: String, line: usize, index: usize, resolution: u32, bytes: u64, limit: u64 },
-}
-
-/// What shadow buffers may take beyond the memory budget (which covers what grows
-/// with the hair): enough for a dozen 1024² deep opacity views.
-pub const SHADOW_ALLOWANCE: u64 = 2 << 30;
-
-/// Refuses, before any work, a scene whose shadow buffers cannot fit: each light's
-/// views ([`crate::shadow::bytes_needed`]) summed against the budget plus
-/// [`SHADOW_ALLOWANCE`], naming the light that crosses it.
-fn check_shadow_memory(scene: &Scene, mem_budget: u64) -> Result<(), RenderError> {
-    let limit = mem_budget.saturating_add(SHADOW_ALLOWANCE);
-    let mut total = 0u64;
-    for (i, light) in scene.lights.iter().enumerate() {
-        total = total.saturating_add(crate::shadow::bytes_needed(light));
-        if total > limit {
-            let (name, line, resolution) = (light.name.clone(), light.line, light.shadow.resolution);
-            return Err(RenderError::ShadowMemory { light: name, line, index: i + 1, resolution, bytes: total, limit });
-        }
-    }
-    Ok(())
+    /// What the scene and the settings would allocate exceeds the budget plus its
+    /// allowance (checked before any work; the error lists the largest items).
+    #[error(transparent)]
+    Memory(#[from] Box<crate::memory::plan::OverBudget>),
 }
 
 /// Asks every render in this process to stop at the next check (for Ctrl-C
@@ -173,6 +160,8 @@ pub struct RenderStats {
     pub budget: Option<MemoryBudget>,
     pub fixed: FixedCosts,
     pub memory: ResidentMemory,
+    /// What the settings size, as planned before any work ([`footprint`]).
+    pub plan: Option<crate::memory::plan::Footprint>,
     pub tiles: u32,
     pub tiles_with_hair: u32,
     pub fragments: u64,
@@ -249,12 +238,22 @@ fn render_to_cached(
     sink: &mut dyn FrameSink,
 ) -> Result<RenderStats, RenderError> {
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    // Settings are checked before any work, even before the workers are started.
+    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
+    let frame_use = match (&cache, sink.holds_frame()) {
+        (Some(_), _) => FrameUse::Sequence,
+        (None, true) => FrameUse::InMemory,
+        (None, false) => FrameUse::Streamed,
+    };
+    let plan = footprint(scene, settings, threads, frame_use);
+    plan.check(settings.mem_budget)?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
     let sampler = MemorySampler::start();
-    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, cache, sink))?;
+    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, budget, cache, sink))?;
+    stats.plan = Some(plan);
     stats.memory = sampler.finish();
     Ok(stats)
 }
@@ -263,13 +262,11 @@ fn render_on_pool(
     scene: &Scene,
     settings: &RenderSettings,
     threads: usize,
+    budget: MemoryBudget,
     cache: Option<&mut crate::reuse::FrameCache>,
     sink: &mut dyn FrameSink,
 ) -> Result<RenderStats, RenderError> {
     let start = Instant::now();
-    // Settings are checked before any work.
-    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
-    check_shadow_memory(scene, settings.mem_budget)?;
     let mut stats = RenderStats { threads, ..Default::default() };
     let mut clock = Instant::now();
     let mut lap = |slot: &mut f64| {

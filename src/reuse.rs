@@ -82,6 +82,9 @@ impl FrameCache {
             c.origin = self.anchor;
             c.target = self.anchor + forward;
             let setup = FrameSetup::new(&anchored).verifying(verify);
+            // The old buffers go before the new are built, so a rebuild never holds
+            // two sets (the memory plan counts one).
+            self.shadows = Vec::new();
             self.shadows = crate::shadow::build(&setup, settings, Receivers::Scene, true, stats)?;
             self.views = self
                 .shadows

@@ -1,6 +1,7 @@
 //! `hairblend info`: what a scene holds, resolved — the camera (framed or given),
 //! the lights (given or the default rig), every hair layer's counts and world box,
-//! the objects and the box of everything — as text for people or JSON for tools.
+//! the objects and the box of everything, and the memory its settings plan for a
+//! still at the default budget — as text for people or JSON for tools.
 
 use hairblend::scene::framing::{self, SceneBox};
 use hairblend::scene::{AnimatedScene, LightKind, ShadowTechnique};
@@ -21,6 +22,21 @@ pub struct SceneInfo {
     bounds: Option<BoxInfo>,
     /// What loading chose or noticed, as printed on stderr by `render`.
     notices: Vec<String>,
+    memory: MemoryInfo,
+}
+
+/// The memory plan of rendering the scene as a still with the default settings
+/// ([`hairblend::render::footprint`]).
+#[derive(Serialize)]
+struct MemoryInfo {
+    /// Bytes the settings size at the frame's peak, and the stage of that peak.
+    peak_bytes: u64,
+    peak_stage: hairblend::memory::plan::Stage,
+    /// The default budget, and what the settings may take with it.
+    budget_bytes: u64,
+    limit_bytes: u64,
+    /// The largest items alive at the peak: what, whose, bytes.
+    largest: Vec<(String, u64)>,
 }
 
 #[derive(Serialize)]
@@ -120,6 +136,16 @@ impl SceneInfo {
                 ObjectInfo { name: o.name.clone(), triangles: o.mesh.triangles.len(), bounds: BoxInfo::of(&b) }
             })
             .collect();
+        let settings = hairblend::render::RenderSettings::default();
+        let threads = rayon::current_num_threads();
+        let plan = hairblend::render::footprint(&scene, &settings, threads, hairblend::render::FrameUse::Streamed);
+        let memory = MemoryInfo {
+            peak_bytes: plan.peak_bytes,
+            peak_stage: plan.peak_stage,
+            budget_bytes: settings.mem_budget,
+            limit_bytes: hairblend::memory::plan::Footprint::limit(settings.mem_budget),
+            largest: plan.largest(3).into_iter().map(|i| (i.to_string(), i.bytes)).collect(),
+        };
         Ok(SceneInfo {
             scene: scene.source.display().to_string(),
             animation: animated.animation().map(|a| AnimationInfo { start: a.start, end: a.end, fps: a.fps }),
@@ -139,6 +165,7 @@ impl SceneInfo {
             objects,
             bounds: BoxInfo::of(&all),
             notices: animated.notices().iter().map(|n| n.to_string()).collect(),
+            memory,
         })
     }
 }
@@ -206,6 +233,20 @@ impl Display for SceneInfo {
         }
         for o in &self.objects {
             writeln!(f, "object      {}: {} triangles, bounds {}", o.name, o.triangles, boxed(&o.bounds))?;
+        }
+        let m = &self.memory;
+        let size = hairblend::memory::plan::size;
+        let fits = if m.peak_bytes <= m.limit_bytes { "within" } else { "OVER" };
+        writeln!(
+            f,
+            "memory      the settings need {} {}, {fits} the {} allowed at the default --mem-budget {}",
+            size(m.peak_bytes),
+            m.peak_stage.describe(),
+            size(m.limit_bytes),
+            size(m.budget_bytes)
+        )?;
+        for (what, bytes) in &m.largest {
+            writeln!(f, "            {:>10}  {what}", size(*bytes))?;
         }
         for n in &self.notices {
             writeln!(f, "note        {n}")?;

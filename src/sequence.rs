@@ -12,7 +12,9 @@
 //!
 //! Order of work: every frame the job asks for is checked before the first is
 //! rendered (frame in range, values valid, per-frame files present, outputs
-//! distinct), so a bad scene fails at once, naming its line or the missing file;
+//! distinct, and the memory plan of the settings within the budget:
+//! [`crate::render::footprint`]), so a bad scene fails at once, naming its line or
+//! the missing file;
 //! then every frame's outputs are checked ([`Destinations`]: not a folder, the
 //! folders made when missing and able to take a file) and stale temporaries of
 //! the job's outputs removed (a killed run leaves them); then frame by frame:
@@ -122,6 +124,9 @@ pub enum SequenceError {
     Io { path: PathBuf, source: std::io::Error },
     #[error(transparent)]
     Destination(#[from] DestinationError),
+    /// What the settings size cannot fit the memory budget plus its allowance.
+    #[error(transparent)]
+    Memory(#[from] Box<crate::memory::plan::OverBudget>),
 }
 
 /// How one frame ended.
@@ -290,6 +295,19 @@ fn check(job: &SequenceJob) -> Result<(), SequenceError> {
     camera.width = job.width.unwrap_or(camera.width);
     camera.height = job.height.unwrap_or(camera.height);
     camera.validate().map_err(|e| SequenceError::Job(format!("--width/--height: {e}")))?;
+    // The memory plan of the first frame: lights, shadow settings, the image size
+    // and the generated hair hold for every frame, so a run that cannot fit is
+    // refused before any frame is begun (each frame's render checks its own again).
+    let mut scene = job.scene.base().clone();
+    scene.camera = camera;
+    let settings = RenderSettings {
+        plate: job.plate.as_ref().map(|p| p.path(job.frames[0])),
+        shadow_maps: job.shadow_maps.as_ref().map(|p| p.path(job.frames[0])),
+        ..job.settings.clone()
+    };
+    let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    crate::render::footprint(&scene, &settings, threads, crate::render::FrameUse::Sequence)
+        .check(settings.mem_budget)?;
     Ok(())
 }
 

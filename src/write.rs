@@ -43,6 +43,10 @@ pub trait FrameSink: Send {
     fn row(&mut self, row: TileRow) -> Result<(), ImageError>;
     /// Called once after the last row.
     fn finish(&mut self) -> Result<(), ImageError>;
+    /// Whether the sink keeps the whole frame in memory (the memory plan counts it).
+    fn holds_frame(&self) -> bool {
+        false
+    }
 }
 
 /// Assembles rows into a [`Frame`] in memory.
@@ -87,6 +91,9 @@ impl FrameSink for FrameAssembler {
     fn finish(&mut self) -> Result<(), ImageError> {
         Ok(())
     }
+    fn holds_frame(&self) -> bool {
+        true
+    }
 }
 
 /// Sends every row to several sinks.
@@ -107,6 +114,9 @@ impl FrameSink for Tee {
     }
     fn finish(&mut self) -> Result<(), ImageError> {
         self.0.iter_mut().try_for_each(|s| s.finish())
+    }
+    fn holds_frame(&self) -> bool {
+        self.0.iter().any(|s| s.holds_frame())
     }
 }
 

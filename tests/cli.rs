@@ -4,6 +4,8 @@ use std::process::Command;
 
 #[path = "cli/farm.rs"]
 mod farm;
+#[path = "cli/memory.rs"]
+mod memory;
 #[path = "cli/preview.rs"]
 mod preview;
 

@@ -385,20 +385,34 @@ fn a_mesh_seen_from_its_back_is_shaded_like_its_front() {
     assert!((back - front).abs() < 1e-6, "back {back} vs front {front}");
 }
 
+/// A shadow resolution whose buffers cannot fit the budget plus its allowance is
+/// refused by the loader, before any hair is generated, naming the file, the line,
+/// the light, the setting and the bytes; a scene changed after loading is refused
+/// by the render the same way, before any work.
 #[test]
 fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
     let dir = tempfile::tempdir().unwrap();
     write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-1.0, 0.0, -3.0), Vec3::new(1.0, 0.0, -3.0), 5), 0.01)]);
-    let text = format!(
-        "{}[[light]]\nname = \"huge\"\ntype = \"directional\"\ndirection = [0.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ resolution = 16384 }}\n[[hair]]\nfile = \"h.hsf\"\n",
-        camera(32, 32, 30.0)
-    );
-    let err = hairblend::render::render(&scene(dir.path(), &text), &Default::default()).err().expect("refused");
-    let msg = err.to_string();
-    // The [[light]] table is on line 8 (the camera takes seven).
-    assert!(msg.contains("scene line 8: light `huge` ([[light]] 1): shadow resolution 16384 needs"), "{msg}");
-    // 16384² texels × (12 + 4 layers × 32) bytes.
-    assert!(msg.contains(&format!("{} MiB", (16384u64 * 16384 * 140) >> 20)), "{msg}");
+    let text = |resolution: u32| {
+        format!(
+            "{}[[light]]\nname = \"huge\"\ntype = \"directional\"\ndirection = [0.0, -1.0, 0.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ resolution = {resolution} }}\n[[hair]]\nfile = \"h.hsf\"\n",
+            camera(32, 32, 30.0)
+        )
+    };
+    let path = dir.path().join("scene.toml");
+    // 16384² texels × (12 + 4 layers × 8) bytes kept: 11.0 GiB.
+    let kept = "line 8: light `huge`: shadow buffers (shadow.resolution = 16384, 4 opacity layers)";
+    let err = hairblend::scene::parse_sequence_within(&text(16384), &path, 1 << 30).err().expect("refused").to_string();
+    assert!(err.starts_with(&format!("{}: the scene's settings need", path.display())), "{err}");
+    assert!(err.contains(&format!("    11.0 GiB  {kept}")), "{err}");
+    assert!(err.contains("more than the 3.0 GiB allowed (--mem-budget 1.0 GiB plus 2.0 GiB"), "{err}");
+    // A budget that holds them loads the scene.
+    assert!(hairblend::scene::parse_sequence_within(&text(16384), &path, 40 << 30).is_ok());
+
+    let mut loaded = scene(dir.path(), &text(64));
+    loaded.lights[0].shadow.resolution = 16384;
+    let err = hairblend::render::render(&loaded, &Default::default()).expect_err("refused").to_string();
+    assert!(err.contains(kept) && err.contains("refused before any work"), "{err}");
 }
 
 /// `units` on a layer and an object scale them into the scene's unit before their

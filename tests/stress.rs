@@ -405,3 +405,29 @@ fn a_shadow_bias_sweep_shows_no_acne_on_a_lit_hair_layer_and_the_default_needs_n
     let f = lit_layer(dir.path(), Some(0.0), true);
     assert!(acne(&f, &unshadowed) > 100);
 }
+
+/// The largest image the camera takes, and the most threads with the largest tile
+/// on a wide one, are refused before any work (before a worker is started) when
+/// what they size cannot fit memory, the error naming the size and the settings.
+#[test]
+fn settings_that_size_more_than_memory_holds_are_refused_naming_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut scene =
+        unlit_scene(dir.path(), &[(line(Vec3::new(-1.0, 0.0, -3.0), Vec3::new(1.0, 0.0, -3.0), 4), 0.01)], 32, 32);
+    (scene.camera.width, scene.camera.height) = (65536, 65536);
+    let err = hairblend::render::render(&scene, &Default::default()).expect_err("refused").to_string();
+    // 65536² pixels × 20 bytes of plate, and as much again in memory for the frame.
+    assert!(err.contains("80.0 GiB  plate (colour and depth) (65536×65536 pixels"), "{err}");
+    assert!(err.contains("frame in memory") && err.contains("render a smaller image"), "{err}");
+    (scene.camera.width, scene.camera.height) = (16384, 4096);
+    let settings = hairblend::render::RenderSettings { threads: Some(1024), tile_size: 4096, ..Default::default() };
+    let err = hairblend::render::render(&scene, &settings).expect_err("refused").to_string();
+    // (2 × 1024 + 4) rows of 16384 × 4096 pixels × 28 bytes, and the 16 lines of an EXR block.
+    let rows = (2 * 1024 + 4) * 16384u64 * 4096 * 28 + 16 * 16384 * 28;
+    let listed = format!(
+        "{}  tile rows in flight (--threads 1024 × --tile-size 4096 lines of 16384 pixels)",
+        hairblend::memory::plan::size(rows)
+    );
+    assert!(err.contains(&listed), "{err}");
+    assert!(err.contains("use fewer --threads"), "{err}");
+}

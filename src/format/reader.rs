@@ -118,6 +118,16 @@ impl SegmentFile {
         &self.path
     }
 
+    /// The bytes this file holds in memory: all of them when it was made in memory
+    /// ([`SegmentFile::from_bytes`], e.g. generated hair), none when it is mapped
+    /// (its pages are the file's, read from disk as needed).
+    pub fn resident_bytes(&self) -> u64 {
+        match &self.source {
+            Source::Mapped(_) => 0,
+            Source::Owned(v) => v.len() as u64,
+        }
+    }
+
     /// The whole file's bytes (through the map).
     pub fn bytes(&self) -> &[u8] {
         match &self.source {

@@ -312,8 +312,16 @@ impl AnimatedScene {
     }
 }
 
-/// Reads and validates an animated (or still) scene file.
+/// Reads and validates an animated (or still) scene file, with the default memory
+/// budget ([`load_sequence_within`]).
 pub fn load_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
+    load_sequence_within(path, crate::memory::default_budget())
+}
+
+/// Reads and validates an animated (or still) scene file; what its settings
+/// allocate is checked against `mem_budget` before any hair is generated
+/// ([`super::file::parse_sequence_within`]).
+pub fn load_sequence_within(path: &Path, mem_budget: u64) -> Result<AnimatedScene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
-    super::file::parse_sequence(&text, path)
+    super::file::parse_sequence_within(&text, path, mem_budget)
 }

@@ -53,6 +53,10 @@ pub enum SceneError {
     MeshFile { path: PathBuf, line: usize, key: String, source: MeshError },
     #[error(transparent)]
     Hair(#[from] FormatError),
+    /// The shadow buffers and generated hair the file asks for cannot fit the
+    /// memory budget plus its allowance (checked before any hair is generated).
+    #[error(transparent)]
+    Memory(#[from] Box<crate::memory::plan::OverBudget>),
 }
 
 #[derive(Deserialize)]
@@ -226,8 +230,18 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
 pub use super::animated::load_sequence;
 
 /// Parses a scene file with its animation; checks every frame of its
-/// `[animation]` range (values and per-frame files) before returning.
+/// `[animation]` range (values and per-frame files) before returning. What the
+/// file's settings allocate is checked against the default memory budget
+/// ([`parse_sequence_within`]).
 pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneError> {
+    parse_sequence_within(text, path, crate::memory::default_budget())
+}
+
+/// [`parse_sequence`] with the memory budget `mem_budget` (`--mem-budget`): before
+/// any hair is generated, the shadow buffers of every light and the hair of every
+/// `generate` table must fit it plus [`crate::memory::plan::FIXED_ALLOWANCE`]
+/// ([`SceneError::Memory`] names the largest, with their lines).
+pub fn parse_sequence_within(text: &str, path: &Path, mem_budget: u64) -> Result<AnimatedScene, SceneError> {
     let doc: SceneToml =
         toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
     let mut ctx = Ctx {
@@ -286,9 +300,35 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
         base: Scene { lights: Vec::new(), hair: Vec::new(), objects: Vec::new(), ..scene.clone() },
         notices: Vec::new(),
     };
+    // Lights first, so that what they and the generated hair allocate is checked
+    // before any hair is generated (the default rig's buffers do not depend on the
+    // camera it is placed by).
+    let lights = doc.lights.iter().enumerate().map(|(i, l)| ctx.light(i, l)).collect::<Result<Vec<_>, _>>()?;
+    let generate = doc
+        .hair
+        .iter()
+        .enumerate()
+        .map(|(i, h)| {
+            h.get_ref().generate.as_ref().map(|g| ctx.generate_params(h.span(), &format!("hair[{i}]"), g)).transpose()
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let planned: Vec<Light> = match lights.is_empty() && doc.default_lights.unwrap_or(true) {
+        true => framing::three_point_rig(&scene.camera),
+        false => lights.clone(),
+    };
+    let layers: Vec<super::budget::ToGenerate<'_>> = generate
+        .iter()
+        .enumerate()
+        .filter_map(|(i, g)| {
+            let (h, params) = (&doc.hair[i], g.as_ref()?);
+            let name = h.get_ref().name.clone().unwrap_or_else(|| format!("hair{i}"));
+            Some(super::budget::ToGenerate { name, key: format!("hair[{i}]"), line: ctx.line(h.span()), params })
+        })
+        .collect();
+    super::budget::check_before_generating(path, &planned, &layers, !doc.hair.is_empty(), mem_budget)?;
     let mut framed = SceneBox::EMPTY;
     for (i, h) in doc.hair.iter().enumerate() {
-        let (layer, a, notice) = ctx.hair(i, h)?;
+        let (layer, a, notice) = ctx.hair(i, h, generate[i].as_ref())?;
         anim.notices.extend(notice);
         if layer.file.header().strand_count == 0 {
             anim.notices.push(Notice::EmptyHair { layer: layer.name.clone(), line: ctx.line(h.span()) });
@@ -316,8 +356,7 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
         })?;
         anim.notices.push(Notice::FramedCamera { camera: scene.camera.clone() });
     }
-    for (i, l) in doc.lights.iter().enumerate() {
-        let light = ctx.light(i, l)?;
+    for ((i, l), light) in doc.lights.iter().enumerate().zip(lights) {
         let (has_position, has_direction) = match light.kind {
             LightKind::Directional { .. } => (false, true),
             LightKind::Point { .. } => (true, false),
@@ -587,7 +626,14 @@ impl Ctx<'_> {
         units.map_or(1.0, |u| u.metres() / self.units.metres())
     }
 
-    fn hair(&self, i: usize, h: &Spanned<HairToml>) -> Result<(HairLayer, HairAnim, Option<Notice>), SceneError> {
+    /// Layer `i`; `generated`: the parameters of its `generate` table, parsed and
+    /// checked against the budget by the caller.
+    fn hair(
+        &self,
+        i: usize,
+        h: &Spanned<HairToml>,
+        generated: Option<&crate::hairgen::HairParams>,
+    ) -> Result<(HairLayer, HairAnim, Option<Notice>), SceneError> {
         let t = h.get_ref();
         let key = format!("hair[{i}]");
         let mut sequence = None;
@@ -630,7 +676,7 @@ impl Ctx<'_> {
                 notice = converted;
                 file
             }
-            (None, Some(g)) => self.generate(h.span(), &key, g)?,
+            (None, Some(_)) => self.generate(&key, generated.expect("the caller parsed every `generate` table"))?,
             _ => {
                 return Err(self.invalid(h.span(), &key, "give exactly one of `file` and `generate`"));
             }
@@ -653,13 +699,13 @@ impl Ctx<'_> {
         Ok((layer, HairAnim { transform, unit, tracks, file: sequence }, notice))
     }
 
-    /// Generates a hair layer into memory from a `hairgen` preset and overrides.
-    fn generate(
+    /// The parameters of a `generate` table: a `hairgen` preset and overrides, checked.
+    fn generate_params(
         &self,
         span: std::ops::Range<usize>,
         key: &str,
         table: &toml::Table,
-    ) -> Result<SegmentFile, SceneError> {
+    ) -> Result<crate::hairgen::HairParams, SceneError> {
         let bad = |what: String| self.invalid(span.clone(), &format!("{key}.generate"), what);
         let mut table = table.clone();
         let preset = match table.remove("preset") {
@@ -674,8 +720,13 @@ impl Ctx<'_> {
         let params: crate::hairgen::HairParams =
             merged.try_into().map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
         params.validate().map_err(|e| bad(e.to_string()))?;
+        Ok(params)
+    }
+
+    /// Generates a hair layer into memory.
+    fn generate(&self, key: &str, params: &crate::hairgen::HairParams) -> Result<SegmentFile, SceneError> {
         let name = format!("{}: {key} (generated)", self.path.display());
-        let bytes = crate::hairgen::write_memory(&params, &name, WriterOptions::default())?;
+        let bytes = crate::hairgen::write_memory(params, &name, WriterOptions::default())?;
         Ok(SegmentFile::from_bytes(bytes, &name)?)
     }
 

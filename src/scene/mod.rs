@@ -11,6 +11,7 @@
 //! f32, so scenes far from the world origin render as precisely as scenes near it.
 
 pub mod animated;
+pub mod budget;
 pub mod file;
 pub mod framing;
 pub mod hair_cache;
@@ -24,8 +25,8 @@ use glam::{DMat4, DQuat, DVec3, Vec3};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-pub use animated::{AnimatedScene, load_sequence};
-pub use file::{SceneError, load, parse, parse_sequence};
+pub use animated::{AnimatedScene, load_sequence, load_sequence_within};
+pub use file::{SceneError, load, parse, parse_sequence, parse_sequence_within};
 pub use keys::Animation;
 
 /// What loading a scene chose for the user, or found suspicious: printed on

@@ -48,6 +48,11 @@ use rayon::prelude::*;
 /// Segments projected at once into a light view: bounds the batch (32 bytes a
 /// segment and 4 per band it crosses), whatever the size of the hair.
 const HAIR_BATCH_SEGMENTS: u64 = 1 << 20;
+// The memory plan counts a batch as this many segments, each twice and binned.
+const _: () = assert!(
+    HAIR_BATCH_SEGMENTS * (2 * std::mem::size_of::<HairSegment>() as u64 + 8)
+        == crate::memory::plan::SHADOW_BATCH_BYTES
+);
 
 /// Rows of a band: one worker's share of the view at a time. 16 rows of a
 /// 1024-wide view are 64 KiB of depth, and with four layers 1.5 MiB of sums and

@@ -168,23 +168,6 @@ pub fn build(
     Ok(out)
 }
 
-/// The most bytes a light's shadow can take: its views (six for a point light, which
-/// may need a cube) of `resolution²` texels, each with three depth buffers and, for
-/// deep opacity maps, the layers and their build-time sums.
-pub fn bytes_needed(light: &crate::scene::Light) -> u64 {
-    let s = &light.shadow;
-    if !s.enabled {
-        return 0;
-    }
-    let views = if matches!(light.kind, crate::scene::LightKind::Point { .. }) { 6 } else { 1 };
-    let per_texel = 12
-        + match s.technique {
-            crate::scene::ShadowTechnique::Opacity => s.layers as u64 * opacity::BYTES_PER_LAYER,
-            crate::scene::ShadowTechnique::Buffer => 0,
-        };
-    views * (s.resolution as u64).pow(2) * per_texel
-}
-
 /// `n` offsets spread evenly over a disc of `radius` (Vogel's golden-angle spiral).
 pub fn vogel_disc(n: u32, radius: f32) -> Vec<Vec2> {
     if n <= 1 || radius == 0.0 {

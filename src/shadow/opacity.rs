@@ -94,9 +94,10 @@ impl Layer {
     pub const CLEAR: Layer = Layer { optical_depth: 0.0, rise: [0, STEPS_PER_LAYER as u16] };
 }
 
-/// Bytes a layer takes per texel while it is built: its three sums and the
-/// finished [`Layer`].
-pub const BYTES_PER_LAYER: u64 = 24 + std::mem::size_of::<Layer>() as u64;
+// The memory plan counts a finished layer and its three build-time sums with these
+// sizes; a change of either type must change the plan too.
+const _: () = assert!(std::mem::size_of::<Layer>() as u64 == crate::memory::plan::OPACITY_LAYER_BYTES);
+const _: () = assert!(std::mem::size_of::<[f64; 3]>() as u64 == crate::memory::plan::OPACITY_SUM_BYTES);
 
 /// Depth resolution of the deposit moments: this many steps per layer.
 const STEPS_PER_LAYER: f32 = 64.0;
