@@ -62,6 +62,8 @@ class Bench:
     def disturbed(self, category, cmd, disturb, folder, clean_cmd, seconds):
         """Runs `cmd`, calls `disturb(proc)` after a random share of `seconds`,
         then checks how it ended and that `clean_cmd` (the next run) leaves no litter."""
+        if self.only not in category:
+            return
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         time.sleep(self.rng.uniform(0.0, seconds))
         disturb(proc)
@@ -89,12 +91,14 @@ def main():
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1991)
     ap.add_argument("--bin", default="target/release")
+    ap.add_argument("--only", default="", help="run only the categories whose name holds this")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     work = tempfile.mkdtemp(prefix="hostile-")
     env = dict(os.environ, HAIRBLEND_CACHE_DIR=os.path.join(work, "cache"))
     os.environ.update(env)
     b = Bench(args.bin, work, rng)
+    b.only = args.only
     hairgen, hairconv, hairblend = b.bin("hairgen"), b.bin("hairconv"), b.bin("hairblend")
 
     pristine = os.path.join(work, "pristine.hsf")

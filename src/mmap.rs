@@ -52,6 +52,31 @@ pub fn open_regular(path: &Path) -> io::Result<File> {
     File::open(path)
 }
 
+/// What tells a file rewritten, truncated or replaced from the one a run opened:
+/// its inode, length and modification time. Readers take it when they open an
+/// input and compare it after their reads: a change in between is an error, so a
+/// run that finishes read one consistent version of the file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FileStamp {
+    ino: u64,
+    len: u64,
+    modified: Option<std::time::SystemTime>,
+}
+
+impl FileStamp {
+    pub fn of(path: &Path) -> io::Result<FileStamp> {
+        use std::os::unix::fs::MetadataExt;
+        let m = std::fs::metadata(path)?;
+        Ok(FileStamp { ino: m.ino(), len: m.len(), modified: m.modified().ok() })
+    }
+
+    /// Whether the file at `path` is still the one stamped (an error reading it
+    /// counts as changed: it was removed or replaced).
+    pub fn still(&self, path: &Path) -> bool {
+        FileStamp::of(path).is_ok_and(|now| now == *self)
+    }
+}
+
 /// Reads the first bytes of the regular file at `path` into `head` (fewer when the
 /// file is shorter); how many were read.
 pub fn read_head(path: &Path, head: &mut [u8]) -> io::Result<usize> {

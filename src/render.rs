@@ -350,6 +350,11 @@ fn render_on_pool(
     };
     let (sorter, project_stats) = project_and_collect(&input, budget, spill)?;
     stats.project = project_stats;
+    // The hair's last read is done: a file changed before now fails the frame, so a
+    // frame that is written was made from one version of each file.
+    for layer in &scene.hair {
+        layer.file.check_unchanged()?;
+    }
     lap(&mut stats.seconds.project);
 
     let sorted = sorter.finish();

@@ -456,3 +456,20 @@ fn units_scale_layers_and_objects_and_camera_keys_default() {
     let e = hairblend::scene::parse("units = \"ft\"\n", &dir.path().join("s.toml")).err().unwrap();
     assert!(e.to_string().contains("ft"), "{e}");
 }
+
+/// A hair file rewritten in place after the scene opened it (here with its own
+/// bytes: the inode stays, the modification time moves) fails the render naming
+/// the file, instead of drawing a mix of two versions.
+#[test]
+fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let hair = write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, 0.0, -2.0), Vec3::new(0.5, 0.0, -2.0), 8), 0.01)]);
+    let s = scene(dir.path(), &format!("{}[[hair]]\nfile = \"h.hsf\"\n", camera(32, 32, 60.0)));
+    assert!(hairblend::render::render(&s, &Default::default()).is_ok());
+    let bytes = std::fs::read(&hair).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    std::fs::write(&hair, &bytes).unwrap();
+    let e = hairblend::render::render(&s, &Default::default()).err().expect("a changed file fails the render");
+    let text = e.to_string();
+    assert!(text.contains("h.hsf") && text.contains("changed while it was being read"), "{text}");
+}

@@ -52,6 +52,9 @@ pub enum FormatError {
     Unsupported { path: PathBuf, place: Place, what: String },
     #[error("{}: strand {strand}: {what}", path.display())]
     BadStrand { path: PathBuf, strand: u64, what: String },
+    /// The file changed (rewritten, truncated or replaced) while it was read.
+    #[error("{}: the file changed while it was being read (rewritten or replaced by another program); stopped", path.display())]
+    Changed { path: PathBuf },
     /// Stopped by [`crate::stop`] (Ctrl-C, SIGTERM); the unfinished output was removed.
     #[error("{}: interrupted", path.display())]
     Interrupted { path: PathBuf },

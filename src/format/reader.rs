@@ -34,6 +34,8 @@ pub struct SegmentFile {
     chunks: Vec<ChunkEntry>,
     /// One bit per chunk: its payload checksum matched (see [`SegmentFile::chunk_checked`]).
     verified: Box<[AtomicU64]>,
+    /// The mapped file as opened (`None` in memory): see [`SegmentFile::check_unchanged`].
+    stamp: Option<crate::mmap::FileStamp>,
     /// Stored bytes [`SegmentFile::chunk_checked`] hashed, and the nanoseconds it took.
     checked_bytes: AtomicU64,
     checked_nanos: AtomicU64,
@@ -51,8 +53,19 @@ pub struct VerifyReport {
 impl SegmentFile {
     /// Maps and validates the file at `path`.
     pub fn open(path: &Path) -> Result<SegmentFile, FormatError> {
+        let stamp = crate::mmap::FileStamp::of(path).map_err(|e| FormatError::io(path, e))?;
         let map = MappedFile::open(path).map_err(|e| FormatError::io(path, e))?;
-        Self::parse(Source::Mapped(map), path)
+        Ok(SegmentFile { stamp: Some(stamp), ..Self::parse(Source::Mapped(map), path)? })
+    }
+
+    /// An error if the mapped file changed (rewritten, truncated or replaced) since
+    /// it was opened: checked before every chunk is read, and by the renderer after
+    /// its last read, so a render that succeeds read one version of the file.
+    pub fn check_unchanged(&self) -> Result<(), FormatError> {
+        match &self.stamp {
+            Some(s) if !s.still(&self.path) => Err(FormatError::Changed { path: self.path.clone() }),
+            _ => Ok(()),
+        }
     }
 
     /// Validates a segment file held in memory; `name` is used in errors.
@@ -101,6 +114,7 @@ impl SegmentFile {
             header,
             chunks,
             verified,
+            stamp: None,
             checked_bytes: AtomicU64::new(0),
             checked_nanos: AtomicU64::new(0),
         })
@@ -144,6 +158,7 @@ impl SegmentFile {
 
     /// A view of chunk `index`; zstd chunks are decoded into `scratch`.
     pub fn chunk<'a>(&'a self, index: usize, scratch: &'a mut Vec<u8>) -> Result<ChunkData<'a>, FormatError> {
+        self.check_unchanged()?;
         let entry = &self.chunks[index];
         let stored = self.stored_payload(index);
         let raw: &[u8] = match entry.codec {

@@ -179,6 +179,9 @@ pub enum ImportError {
     Invalid { path: PathBuf, place: Place, what: String },
     #[error("{}: {place}: unsupported: {what}", path.display())]
     Unsupported { path: PathBuf, place: Place, what: String },
+    /// The input changed (rewritten, truncated or replaced) while it was read.
+    #[error("{}: the file changed while it was being read (rewritten or replaced by another program); stopped", path.display())]
+    Changed { path: PathBuf },
     #[error(transparent)]
     Output(#[from] FormatError),
 }
@@ -278,6 +281,7 @@ fn detect_from(head: &[u8], ext: &str) -> Option<HairFormat> {
 /// Reads the file at `path` in `format`, handing each strand of two or more points
 /// to `sink`. A sink error stops the import and is returned.
 pub fn import(path: &Path, format: HairFormat, sink: &mut Sink<'_>) -> Result<ImportReport, ImportError> {
+    let stamp = crate::mmap::FileStamp::of(path).map_err(|e| ImportError::io(path, e))?;
     let mut report = if format.is_binary() {
         let map = MappedFile::open(path).map_err(|e| ImportError::io(path, e))?;
         read_binary(path, map.bytes(), format, sink)?
@@ -286,6 +290,11 @@ pub fn import(path: &Path, format: HairFormat, sink: &mut Sink<'_>) -> Result<Im
         let mut input = BufReader::with_capacity(1 << 16, file);
         read_text(path, &mut input, format, sink)?
     };
+    // Strands already handed on were read from one version of the file only if it
+    // is still that version now.
+    if !stamp.still(path) {
+        return Err(ImportError::Changed { path: path.into() });
+    }
     report.bytes_read = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     Ok(report)
 }
