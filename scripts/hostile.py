@@ -92,6 +92,7 @@ def main():
     ap.add_argument("--seed", type=int, default=1991)
     ap.add_argument("--bin", default="target/release")
     ap.add_argument("--only", default="", help="run only the categories whose name holds this")
+    ap.add_argument("--corruptions", type=int, default=2000, help="single-byte corruptions to render")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     work = tempfile.mkdtemp(prefix="hostile-")
@@ -177,6 +178,26 @@ def main():
             proc.kill()
         for i in range(args.trials):
             b.disturbed(f"{name}, SIGKILL then a rerun", cmd, sigkill, out, cmd, seconds)
+            for f in os.listdir(out):
+                os.remove(os.path.join(out, f))
+
+    # Single-byte corruptions of a small segment file, rendered framed (every chunk
+    # is read): each must be refused (status 1) naming the file.
+    category = "render of a segment file with one byte changed"
+    if args.only in category:
+        small = os.path.join(work, "small.hsf")
+        run_tool([hairgen, "--preset", "tiny", "-o", small])
+        data = open(small, "rb").read()
+        bad = os.path.join(work, "bad.hsf")
+        for i in range(args.corruptions):
+            at = rng.randrange(len(data))
+            changed = bytearray(data)
+            changed[at] ^= rng.randrange(1, 256)
+            open(bad, "wb").write(changed)
+            p = run_tool([hairblend, "render", bad, "-o", os.path.join(out, "b.exr"), "--width", "16", "--height", "16"])
+            refused = p.returncode == 1 and "bad.hsf" in p.stderr.decode(errors="replace")
+            ok = refused and ended_cleanly(p.returncode, p.stderr) and not litter(out) and not os.listdir(out)
+            b.record(category, ok, "refused" if refused else f"status {p.returncode}", f"byte {at}: {p.stderr.decode(errors='replace')[-200:]}")
             for f in os.listdir(out):
                 os.remove(os.path.join(out, f))
 
