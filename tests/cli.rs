@@ -4,6 +4,8 @@ use std::process::Command;
 
 #[path = "cli/farm.rs"]
 mod farm;
+#[path = "common/sequence_logs.rs"]
+mod sequence_logs;
 #[path = "cli/memory.rs"]
 mod memory;
 #[path = "cli/preview.rs"]

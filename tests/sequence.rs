@@ -2,6 +2,10 @@
 //! kill, invalidation, failures.
 
 use std::path::{Path, PathBuf};
+
+#[path = "common/sequence_logs.rs"]
+mod sequence_logs;
+use sequence_logs::{assert_same_files, log_lines, statuses};
 use std::process::{Command, Stdio};
 
 fn hairblend() -> Command {
@@ -107,24 +111,8 @@ fn exr_names(frames: impl IntoIterator<Item = u32>) -> Vec<String> {
     frames.into_iter().map(|f| format!("frame.{f:04}.exr")).collect()
 }
 
-fn log_lines(path: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
-}
 
-fn statuses(lines: &[serde_json::Value]) -> Vec<(u64, String)> {
-    lines
-        .iter()
-        .filter(|l| l.get("frame").is_some())
-        .map(|l| (l["frame"].as_u64().unwrap(), l["status"].as_str().unwrap().to_string()))
-        .collect()
-}
 
-fn assert_same_files(a: &Path, b: &Path, names: &[String]) {
-    for n in names {
-        let (x, y) = (std::fs::read(a.join(n)).unwrap(), std::fs::read(b.join(n)).unwrap());
-        assert!(x == y, "{n} differs between {} and {}", a.display(), b.display());
-    }
-}
 
 #[test]
 fn a_sequence_split_into_three_ranges_equals_one_run_bit_for_bit() {

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 use super::hairblend;
+use super::sequence_logs::{assert_same_files, log_lines, statuses};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -43,25 +44,8 @@ fn files_in(dir: &Path) -> Vec<String> {
     names
 }
 
-fn log_lines(path: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
-}
 
-/// (frame, status) of a log's frame lines, in order.
-fn statuses(lines: &[serde_json::Value]) -> Vec<(u64, String)> {
-    lines
-        .iter()
-        .filter(|l| l.get("frame").is_some())
-        .map(|l| (l["frame"].as_u64().unwrap(), l["status"].as_str().unwrap().to_string()))
-        .collect()
-}
 
-fn assert_same_files(a: &Path, b: &Path, names: &[String]) {
-    for n in names {
-        let (x, y) = (std::fs::read(a.join(n)).unwrap(), std::fs::read(b.join(n)).unwrap());
-        assert!(x == y, "{n} differs between {} and {}", a.display(), b.display());
-    }
-}
 
 /// A 240-frame shot small enough to render whole in a test: 8×8 pixels, a
 /// turning camera, tiny generated hair, one shadowed light.
