@@ -33,6 +33,7 @@ pub mod error;
 pub mod export;
 pub mod fingerprint;
 pub mod format;
+pub mod fuzz;
 pub mod geom;
 pub mod hairgen;
 pub mod import;

@@ -76,14 +76,18 @@ impl Mesh {
     /// weighted by area, when the file gives none.
     pub fn load_obj(path: &Path) -> Result<Mesh, MeshError> {
         let file = crate::mmap::open_regular(path).map_err(|source| MeshError::Io { path: path.into(), source })?;
-        let mut reader = std::io::BufReader::new(file);
+        Mesh::read_obj(path, &mut std::io::BufReader::new(file))
+    }
+
+    /// Like [`load_obj`](Self::load_obj), from any reader; `path` names it in errors.
+    pub fn read_obj(path: &Path, reader: &mut dyn BufRead) -> Result<Mesh, MeshError> {
         let mut mesh = Mesh::default();
         let mut line = Vec::new();
         let mut number = 0u64;
         loop {
             line.clear();
             number += 1;
-            let n = std::io::Read::take(&mut reader, 1 << 20)
+            let n = std::io::Read::take(&mut *reader, 1 << 20)
                 .read_until(b'\n', &mut line)
                 .map_err(|source| MeshError::Io { path: path.into(), source })?;
             if n == 0 {

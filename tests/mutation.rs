@@ -3,13 +3,21 @@
 //! or `Err`: a panic (index out of range, overflow, failed allocation) fails the
 //! test. The strands that do come out are pushed through the segment file writer,
 //! so its checks are exercised by the same inputs.
+//!
+//! Then the seeded in-tree fuzz test: every target of `hairblend::fuzz` (each
+//! importer, the segment file reader, the scene parser, the OBJ mesh reader) on
+//! [`FUZZ_RUNS`] mutants of its seeds, from a fixed seed, so CI runs the same
+//! inputs every time; and the inputs the long `cargo fuzz` runs found, as
+//! regression tests (`fuzz/README.md`).
 
 mod common;
 
 use common::data;
 use glam::Vec3;
 use hairblend::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
+use hairblend::fuzz::{self, SceneSandbox, Target};
 use hairblend::import::{self, HairFormat, ImportError, Strand};
+use std::cell::RefCell;
 use std::path::Path;
 
 /// Imports `bytes` into an in-memory segment file; `Ok` or `Err`, never a panic.
@@ -201,6 +209,17 @@ fn a_usd_array_marked_inlined_is_refused_before_openusd_reads_it() {
 }
 
 #[test]
+fn a_usdz_package_imports_from_memory_under_any_name() {
+    // openusd opens a usdz root as `ROOT.usdz[FIRST]` through its resolver, whose
+    // default reads ROOT from disk: bytes from memory (the fuzz harness, a file
+    // renamed `.usd`) must be served their first entry from memory instead.
+    let usdc = std::fs::read(data("usd/tinyusdz_hair-blender-2.83.usdc")).unwrap();
+    let package = fuzz::seeds::usdz("hair.usdc", &usdc);
+    assert_eq!(run(HairFormat::Usd, &package).unwrap_or_else(|e| panic!("{e}")), 10);
+    mutate(HairFormat::Usd, &package, 10);
+}
+
+#[test]
 fn alembic_mutations() {
     mutate(HairFormat::Alembic, &std::fs::read(data("alembic/cortex_curves.abc")).unwrap(), 3);
     mutate(HairFormat::Alembic, &std::fs::read(data("alembic/alembic_pybind_curves1.abc")).unwrap(), 2);
@@ -214,3 +233,73 @@ fn a_file_without_newlines_is_an_error_not_an_allocation() {
         assert!(e.contains("longer than"), "{format:?}: {e}");
     }
 }
+
+/// Executions per target in the seeded fuzz test: a short, fixed budget (the
+/// long runs are `cargo fuzz`'s, see `fuzz/README.md`).
+const FUZZ_RUNS: u64 = 5_000;
+
+/// Runs the seeded fuzzer on `target`: every seed must be accepted, no mutant
+/// may panic (the panic names the execution and the input).
+fn seeded_fuzz(target: Target) {
+    let data_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    let seeds = fuzz::seeds::seeds(target, &data_dir).unwrap();
+    let sandbox_dir = tempfile::tempdir().unwrap();
+    let sandbox = SceneSandbox::new(sandbox_dir.path()).unwrap();
+    let run = |d: &[u8]| if target == Target::Scene { sandbox.run(d) } else { target.run(d) };
+    for (i, seed) in seeds.iter().enumerate() {
+        assert!(run(seed), "{}: seed {i} is not accepted", target.name());
+    }
+    let last = RefCell::new((0u64, Vec::new()));
+    let record = |n: u64, d: &[u8]| *last.borrow_mut() = (n, d.to_vec());
+    // The seed of the mutator differs per target, and is fixed.
+    let seed = target.name().bytes().fold(14u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64));
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        fuzz::campaign(&seeds, FUZZ_RUNS, seed, 16_384, record, run)
+    }));
+    let c = outcome.unwrap_or_else(|_| {
+        let (n, input) = &*last.borrow();
+        panic!(
+            "{}: execution {n} (seed {seed}) panicked on input {:?}",
+            target.name(),
+            input.escape_ascii().to_string()
+        )
+    });
+    assert_eq!(c.executions, FUZZ_RUNS);
+    println!("{}: {} executions, {} accepted", target.name(), c.executions, c.accepted);
+}
+
+macro_rules! seeded_fuzz_tests {
+    ($($name:ident: $target:expr,)*) => {
+        $(
+            #[test]
+            fn $name() {
+                seeded_fuzz($target);
+            }
+        )*
+        /// The targets the tests above fuzz.
+        const SEEDED_FUZZ_TARGETS: &[Target] = &[$($target),*];
+    };
+}
+
+seeded_fuzz_tests! {
+    seeded_fuzz_import_tressfx_ascii: Target::Import(HairFormat::TressFxAscii),
+    seeded_fuzz_import_tressfx3: Target::Import(HairFormat::TressFx3),
+    seeded_fuzz_import_tressfx4: Target::Import(HairFormat::TressFx4),
+    seeded_fuzz_import_hair: Target::Import(HairFormat::CyHair),
+    seeded_fuzz_import_usc: Target::Import(HairFormat::Usc),
+    seeded_fuzz_import_obj: Target::Import(HairFormat::Obj),
+    seeded_fuzz_import_pbrt: Target::Import(HairFormat::Pbrt),
+    seeded_fuzz_import_mitsuba: Target::Import(HairFormat::Mitsuba),
+    seeded_fuzz_import_usd: Target::Import(HairFormat::Usd),
+    seeded_fuzz_import_alembic: Target::Import(HairFormat::Alembic),
+    seeded_fuzz_segment_file: Target::SegmentFile,
+    seeded_fuzz_scene: Target::Scene,
+    seeded_fuzz_mesh_obj: Target::MeshObj,
+}
+
+#[test]
+fn every_fuzz_target_has_a_seeded_test() {
+    // A target added to `Target::ALL` needs a line in `seeded_fuzz_tests!`.
+    assert_eq!(SEEDED_FUZZ_TARGETS, Target::ALL.as_slice());
+}
+

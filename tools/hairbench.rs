@@ -1,8 +1,9 @@
 //! `hairbench`: measuring the renderer. Each subcommand is a thin wrapper over
-//! [`hairblend::bench`] and [`hairblend::metrics`]; add new ones as variants of
+//! [`hairblend::bench`], [`hairblend::metrics`] and [`hairblend::fuzz`]; add new ones as variants of
 //! [`Command`].
 
 use clap::{Parser, Subcommand};
+use hairblend::fuzz::{self, SceneSandbox, Target};
 use hairblend::metrics::{self, Mask};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -27,6 +28,40 @@ enum Command {
     Throughput(hairblend::bench::throughput::ThroughputArgs),
     /// Time and memory of renders of generated hair of growing size under a budget.
     Scale(hairblend::bench::scale::ScaleArgs),
+    /// Write every fuzz target's seed inputs (built from `data/`) as the `cargo fuzz`
+    /// corpus: one folder per target under OUT (see fuzz/README.md).
+    FuzzCorpus(FuzzCorpusArgs),
+    /// Run the in-tree seeded mutation fuzzer (no coverage feedback; for machines
+    /// without `cargo fuzz`) on a target for a number of executions; a panic is a
+    /// finding, and its input is written to `fuzz-crash-TARGET-N.bin`.
+    Fuzz(FuzzArgs),
+}
+
+#[derive(clap::Args)]
+struct FuzzCorpusArgs {
+    /// The folder to write `TARGET/seed-N` files into (usually `fuzz/corpus`).
+    out: PathBuf,
+    /// The repository's data folder, which the seeds are cut from.
+    #[arg(long, default_value = "data")]
+    data: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct FuzzArgs {
+    /// A target name (`import_usc`, `segment_file`, `scene`, ...; see fuzz/README.md) or `all`.
+    target: String,
+    /// Executions per target, the seeds included.
+    #[arg(long, default_value_t = 100_000)]
+    runs: u64,
+    /// The mutator's seed: the same seed gives the same inputs.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Longest input, in bytes.
+    #[arg(long, default_value_t = 16_384)]
+    max_len: usize,
+    /// The repository's data folder, which the seeds are cut from.
+    #[arg(long, default_value = "data")]
+    data: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -66,6 +101,78 @@ fn compare(args: CompareArgs) -> Result<(), String> {
     Ok(())
 }
 
+fn fuzz_targets(name: &str) -> Result<Vec<Target>, String> {
+    if name == "all" {
+        return Ok(Target::ALL.to_vec());
+    }
+    let names = || Target::ALL.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ");
+    Target::from_name(name)
+        .map(|t| vec![t])
+        .ok_or_else(|| format!("no fuzz target `{name}`: expected all, {}", names()))
+}
+
+fn fuzz_corpus(args: FuzzCorpusArgs) -> Result<(), String> {
+    for target in Target::ALL {
+        let seeds = fuzz::seeds::seeds(target, &args.data).map_err(|e| format!("{}: {e}", args.data.display()))?;
+        let dir = args.out.join(target.name());
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for (i, seed) in seeds.iter().enumerate() {
+            let path = dir.join(format!("seed-{i}"));
+            std::fs::write(&path, seed).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        hairblend::bench::print_line(&format!("{}: {} seeds in {}", target.name(), seeds.len(), dir.display()));
+    }
+    Ok(())
+}
+
+fn fuzz(args: FuzzArgs) -> Result<(), String> {
+    let sandbox_dir = std::env::temp_dir().join(format!("hairblend-fuzz-scene-{}", std::process::id()));
+    let mut sandbox = None;
+    for target in fuzz_targets(&args.target)? {
+        let seeds = fuzz::seeds::seeds(target, &args.data).map_err(|e| format!("{}: {e}", args.data.display()))?;
+        if target == Target::Scene && sandbox.is_none() {
+            let made = SceneSandbox::new(&sandbox_dir).map_err(|e| format!("{}: {e}", sandbox_dir.display()))?;
+            sandbox = Some(made);
+        }
+        let last = std::cell::RefCell::new((0, Vec::new()));
+        let start = std::time::Instant::now();
+        let run = |data: &[u8]| match (&sandbox, target) {
+            (Some(s), Target::Scene) => s.run(data),
+            _ => target.run(data),
+        };
+        let record = |n: u64, data: &[u8]| {
+            let mut l = last.borrow_mut();
+            l.0 = n;
+            l.1.clear();
+            l.1.extend_from_slice(data);
+        };
+        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            fuzz::campaign(&seeds, args.runs, args.seed, args.max_len, record, run)
+        }));
+        let c = match outcome {
+            Ok(c) => c,
+            Err(_) => {
+                let (n, input) = &*last.borrow();
+                let path = PathBuf::from(format!("fuzz-crash-{}-{n}.bin", target.name()));
+                std::fs::write(&path, input).map_err(|e| format!("{}: {e}", path.display()))?;
+                return Err(format!("{}: execution {n} panicked; its input is in {}", target.name(), path.display()));
+            }
+        };
+        let seconds = start.elapsed().as_secs_f64();
+        hairblend::bench::print_line(&format!(
+            "{}: {} executions ({} accepted), seed {}, {seconds:.1} s, no finding",
+            target.name(),
+            c.executions,
+            c.accepted,
+            args.seed
+        ));
+    }
+    if sandbox.is_some() {
+        let _ = std::fs::remove_dir_all(&sandbox_dir);
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the render in progress, which removes its temporaries.
@@ -75,6 +182,8 @@ fn main() -> ExitCode {
         Command::Tradeoff(args) => hairblend::bench::tradeoff::run(&args),
         Command::Throughput(args) => hairblend::bench::throughput::run(&args),
         Command::Scale(args) => hairblend::bench::scale::run(&args),
+        Command::FuzzCorpus(args) => fuzz_corpus(args),
+        Command::Fuzz(args) => fuzz(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -105,11 +105,21 @@ impl ar::Resolver for MemoryRoot {
         self.disk.resolve_for_new_asset(asset_path)
     }
     fn open_asset(&self, resolved: &ar::ResolvedPath) -> io::Result<Box<dyn ar::Asset>> {
-        if resolved.to_str() == Some(self.id.as_str()) {
-            Ok(Box::new(io::Cursor::new(self.bytes.as_ref().clone())))
-        } else {
-            self.disk.open_asset(resolved)
+        let name = resolved.to_str();
+        if name == Some(self.id.as_str()) {
+            return Ok(Box::new(io::Cursor::new(self.bytes.as_ref().clone())));
         }
+        // A usdz root opens as `ROOT.usdz[FIRST]`: its first entry is served from
+        // memory too (openusd's default resolver would open ROOT on disk, which
+        // for bytes imported from memory, or a file renamed, is not there).
+        if let Some((package, inner)) = name.and_then(ar::split_package_relative_path_outer)
+            && package == self.id
+            && let Some((_, layer)) =
+                stored_first_entry(&self.bytes).filter(|_| first_entry_name(&self.bytes) == Some(inner.as_str()))
+        {
+            return Ok(Box::new(io::Cursor::new(layer.to_vec())));
+        }
+        self.disk.open_asset(resolved)
     }
     fn get_modification_timestamp(
         &self,
@@ -143,6 +153,12 @@ fn stored_first_entry(bytes: &[u8]) -> Option<(u64, &[u8])> {
     }
     let start = 30 + u16_at(26)? + u16_at(28)?;
     Some((start as u64, bytes.get(start..start.checked_add(u32_at(18)?)?)?))
+}
+
+/// The name of a zip's first entry, from its local header.
+fn first_entry_name(bytes: &[u8]) -> Option<&str> {
+    let n = u16::from_le_bytes(bytes.get(26..28)?.try_into().ok()?) as usize;
+    std::str::from_utf8(bytes.get(30..30 + n)?).ok()
 }
 
 thread_local! {

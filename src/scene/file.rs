@@ -228,6 +228,14 @@ pub use super::animated::load_sequence;
 /// Parses a scene file with its animation; checks every frame of its
 /// `[animation]` range (values and per-frame files) before returning.
 pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneError> {
+    parse_sequence_with_cache(text, path, &super::hair_cache::cache_dir())
+}
+
+/// Like [`parse_sequence`], converting hair files in other formats into
+/// `cache_dir` instead of the [`cache_dir`](super::hair_cache::cache_dir) the
+/// environment names (for callers that must not touch the user's cache, such as
+/// the fuzz harness of [`crate::fuzz`]).
+pub fn parse_sequence_with_cache(text: &str, path: &Path, cache_dir: &Path) -> Result<AnimatedScene, SceneError> {
     let doc: SceneToml =
         toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
     let mut ctx = Ctx {
@@ -236,7 +244,7 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
         dir: path.parent().unwrap_or(Path::new(".")),
         first_frame: None,
         units: doc.units.unwrap_or(Unit::M),
-        cache_dir: super::hair_cache::cache_dir(),
+        cache_dir: cache_dir.to_path_buf(),
     };
     let animation = doc.animation.as_ref().map(|a| ctx.animation(a)).transpose()?;
     ctx.first_frame = animation.map(|a| a.start);

@@ -25,7 +25,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 pub use animated::{AnimatedScene, load_sequence};
-pub use file::{SceneError, load, parse, parse_sequence};
+pub use file::{SceneError, load, parse, parse_sequence, parse_sequence_with_cache};
 pub use keys::Animation;
 
 /// What loading a scene chose for the user, or found suspicious: printed on

@@ -1,0 +1,10 @@
+//! `cargo fuzz run import_tressfx4`: see `fuzz/README.md` and `hairblend::fuzz`.
+#![no_main]
+
+use hairblend::fuzz::Target;
+use hairblend::import::HairFormat;
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    Target::Import(HairFormat::TressFx4).run(data);
+});
