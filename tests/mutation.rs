@@ -303,3 +303,65 @@ fn every_fuzz_target_has_a_seeded_test() {
     assert_eq!(SEEDED_FUZZ_TARGETS, Target::ALL.as_slice());
 }
 
+/// The inputs the `cargo fuzz` runs found (`fuzz/README.md`), as libFuzzer wrote
+/// them, each through its target: every one must end, in well under a second.
+#[test]
+fn cargo_fuzz_findings_stay_fixed() {
+    let found: [(Target, &[u8]); 3] = [
+        (
+            Target::Import(HairFormat::TressFx3),
+            include_bytes!("fuzz_regressions/import_tressfx3-timeout-strands-of-no-points"),
+        ),
+        (
+            Target::Import(HairFormat::TressFx4),
+            include_bytes!("fuzz_regressions/import_tressfx4-timeout-strands-of-no-points"),
+        ),
+        (Target::Import(HairFormat::Usd), include_bytes!("fuzz_regressions/import_usd-crash-usdz-offset-overflow")),
+    ];
+    for (target, input) in found {
+        let start = std::time::Instant::now();
+        target.run(input);
+        let seconds = start.elapsed().as_secs_f64();
+        assert!(seconds < 1.0, "{}: {seconds:.1} s", target.name());
+    }
+}
+
+#[test]
+fn tressfx_strands_of_no_points_are_counted_not_looped_over() {
+    // The import_tressfx3/4 timeouts: a header stating millions of strands of 0
+    // points, whose points array is empty, so no file length bounds the count.
+    for (format, version, offset_at, header_len) in
+        [(HairFormat::TressFx3, 3.0f32, 144, 148), (HairFormat::TressFx4, 4.0, 12, 16)]
+    {
+        for per_strand in [0u32, 1] {
+            let mut b = vec![0u8; header_len];
+            b[..4].copy_from_slice(&version.to_le_bytes());
+            b[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
+            b[8..12].copy_from_slice(&per_strand.to_le_bytes());
+            b[offset_at..offset_at + 4].copy_from_slice(&(header_len as u32).to_le_bytes());
+            b.extend(vec![0u8; 12 * per_strand as usize]);
+            let start = std::time::Instant::now();
+            let r = import::import_bytes(Path::new("t.tfx"), &b, format, &mut |_: &Strand| Ok(()));
+            if per_strand == 0 {
+                let r = r.unwrap_or_else(|e| panic!("{format:?}: {e}"));
+                assert_eq!((r.strands, r.dropped_strands), (0, u32::MAX as u64), "{format:?}");
+            } else {
+                // One point a strand: the points array runs past the end.
+                assert!(r.is_err(), "{format:?}");
+            }
+            assert!(start.elapsed().as_secs_f64() < 1.0, "{format:?}");
+        }
+    }
+}
+
+#[test]
+fn a_usdc_offset_past_the_end_inside_a_usdz_is_an_error_not_an_overflow() {
+    // The import_usd crash: a usdz whose crate layer states a table of contents
+    // at an offset near 2^64; its place (package offset + that) overflowed.
+    let usdc = std::fs::read(data("usd/tinyusdz_hair-blender-2.83.usdc")).unwrap();
+    let mut package = fuzz::seeds::usdz("hair.usdc", &usdc);
+    let base = package.windows(8).position(|w| w == b"PXR-USDC").unwrap();
+    package[base + 16..base + 24].copy_from_slice(&(u64::MAX - 4).to_le_bytes());
+    let e = run(HairFormat::Usd, &package).unwrap_err().to_string();
+    assert!(e.contains("the section count") && e.contains("run past the end"), "{e}");
+}

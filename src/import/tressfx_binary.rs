@@ -9,7 +9,9 @@
 //!
 //! Output: one strand per hair, no radius, no colour. Invariant: the points array
 //! (strands × points × stride) is checked to lie inside the file with checked
-//! arithmetic before any point is read. Cost: one pass over the map.
+//! arithmetic before any point is read; with fewer than 2 points per strand the
+//! array is empty whatever the strand count, and every strand is counted as
+//! dropped at once. Cost: one pass over the map.
 
 use super::binary::{self, Bytes};
 use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
@@ -33,6 +35,12 @@ pub(crate) fn read(file: &Bytes<'_>, version: u32, out: &mut Emitter<'_, '_>) ->
         .checked_mul(per_strand)
         .ok_or_else(|| file.invalid(4, format!("{strands} strands × {per_strand} points overflow")))?;
     let points = file.slice(offset, total, 4 * stride as u64, "points")?;
+    if per_strand < 2 {
+        // Every strand is dropped, and none takes a byte: count them without a
+        // loop over a strand count no file length bounds (4 billion, at most).
+        out.report.dropped_strands += strands;
+        return Ok(());
+    }
     let mut strand = Strand::default();
     for s in 0..strands as usize {
         strand.clear();

@@ -198,7 +198,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8], out: &mut Emitter<'_, '_>) -> Resu
         LayerKind::Usda => None,
     };
     if let Some((base, layer)) = crate_file {
-        usdc_check::check(layer).map_err(|(at, what)| ImportError::invalid(path, Place::Byte(base + at), what))?;
+        // `at` may be an offset the file states, far past its end: saturate, not wrap.
+        usdc_check::check(layer)
+            .map_err(|(at, what)| ImportError::invalid(path, Place::Byte(base.saturating_add(at)), what))?;
     }
     match catch_panics(|| read_stage(path, bytes, kind, out)) {
         Ok(result) => result,
