@@ -3,13 +3,21 @@
 //! or `Err`: a panic (index out of range, overflow, failed allocation) fails the
 //! test. The strands that do come out are pushed through the segment file writer,
 //! so its checks are exercised by the same inputs.
+//!
+//! Then the seeded in-tree fuzz test: every target of `hairblend::fuzz` (each
+//! importer, the segment file reader, the scene parser, the OBJ mesh reader) on
+//! [`FUZZ_RUNS`] mutants of its seeds, from a fixed seed, so CI runs the same
+//! inputs every time; and the inputs the long `cargo fuzz` runs found, as
+//! regression tests (`fuzz/README.md`).
 
 mod common;
 
 use common::data;
 use glam::Vec3;
 use hairblend::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
+use hairblend::fuzz::{self, SceneSandbox, Target};
 use hairblend::import::{self, HairFormat, ImportError, Strand};
+use std::cell::RefCell;
 use std::path::Path;
 
 /// Imports `bytes` into an in-memory segment file; `Ok` or `Err`, never a panic.
@@ -201,6 +209,17 @@ fn a_usd_array_marked_inlined_is_refused_before_openusd_reads_it() {
 }
 
 #[test]
+fn a_usdz_package_imports_from_memory_under_any_name() {
+    // openusd opens a usdz root as `ROOT.usdz[FIRST]` through its resolver, whose
+    // default reads ROOT from disk: bytes from memory (the fuzz harness, a file
+    // renamed `.usd`) must be served their first entry from memory instead.
+    let usdc = std::fs::read(data("usd/tinyusdz_hair-blender-2.83.usdc")).unwrap();
+    let package = fuzz::seeds::usdz("hair.usdc", &usdc);
+    assert_eq!(run(HairFormat::Usd, &package).unwrap_or_else(|e| panic!("{e}")), 10);
+    mutate(HairFormat::Usd, &package, 10);
+}
+
+#[test]
 fn alembic_mutations() {
     mutate(HairFormat::Alembic, &std::fs::read(data("alembic/cortex_curves.abc")).unwrap(), 3);
     mutate(HairFormat::Alembic, &std::fs::read(data("alembic/alembic_pybind_curves1.abc")).unwrap(), 2);
@@ -213,4 +232,136 @@ fn a_file_without_newlines_is_an_error_not_an_allocation() {
         let e = run(format, &long).unwrap_err().to_string();
         assert!(e.contains("longer than"), "{format:?}: {e}");
     }
+}
+
+/// Executions per target in the seeded fuzz test: a short, fixed budget (the
+/// long runs are `cargo fuzz`'s, see `fuzz/README.md`).
+const FUZZ_RUNS: u64 = 5_000;
+
+/// Runs the seeded fuzzer on `target`: every seed must be accepted, no mutant
+/// may panic (the panic names the execution and the input).
+fn seeded_fuzz(target: Target) {
+    let data_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data");
+    let seeds = fuzz::seeds::seeds(target, &data_dir).unwrap();
+    let sandbox_dir = tempfile::tempdir().unwrap();
+    let sandbox = SceneSandbox::new(sandbox_dir.path()).unwrap();
+    let run = |d: &[u8]| if target == Target::Scene { sandbox.run(d) } else { target.run(d) };
+    for (i, seed) in seeds.iter().enumerate() {
+        assert!(run(seed), "{}: seed {i} is not accepted", target.name());
+    }
+    let last = RefCell::new((0u64, Vec::new()));
+    let record = |n: u64, d: &[u8]| *last.borrow_mut() = (n, d.to_vec());
+    // The seed of the mutator differs per target, and is fixed.
+    let seed = target.name().bytes().fold(14u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64));
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        fuzz::campaign(&seeds, FUZZ_RUNS, seed, 16_384, record, run)
+    }));
+    let c = outcome.unwrap_or_else(|_| {
+        let (n, input) = &*last.borrow();
+        panic!(
+            "{}: execution {n} (seed {seed}) panicked on input {:?}",
+            target.name(),
+            input.escape_ascii().to_string()
+        )
+    });
+    assert_eq!(c.executions, FUZZ_RUNS);
+    println!("{}: {} executions, {} accepted", target.name(), c.executions, c.accepted);
+}
+
+macro_rules! seeded_fuzz_tests {
+    ($($name:ident: $target:expr,)*) => {
+        $(
+            #[test]
+            fn $name() {
+                seeded_fuzz($target);
+            }
+        )*
+        /// The targets the tests above fuzz.
+        const SEEDED_FUZZ_TARGETS: &[Target] = &[$($target),*];
+    };
+}
+
+seeded_fuzz_tests! {
+    seeded_fuzz_import_tressfx_ascii: Target::Import(HairFormat::TressFxAscii),
+    seeded_fuzz_import_tressfx3: Target::Import(HairFormat::TressFx3),
+    seeded_fuzz_import_tressfx4: Target::Import(HairFormat::TressFx4),
+    seeded_fuzz_import_hair: Target::Import(HairFormat::CyHair),
+    seeded_fuzz_import_usc: Target::Import(HairFormat::Usc),
+    seeded_fuzz_import_obj: Target::Import(HairFormat::Obj),
+    seeded_fuzz_import_pbrt: Target::Import(HairFormat::Pbrt),
+    seeded_fuzz_import_mitsuba: Target::Import(HairFormat::Mitsuba),
+    seeded_fuzz_import_usd: Target::Import(HairFormat::Usd),
+    seeded_fuzz_import_alembic: Target::Import(HairFormat::Alembic),
+    seeded_fuzz_segment_file: Target::SegmentFile,
+    seeded_fuzz_scene: Target::Scene,
+    seeded_fuzz_mesh_obj: Target::MeshObj,
+}
+
+#[test]
+fn every_fuzz_target_has_a_seeded_test() {
+    // A target added to `Target::ALL` needs a line in `seeded_fuzz_tests!`.
+    assert_eq!(SEEDED_FUZZ_TARGETS, Target::ALL.as_slice());
+}
+
+/// The inputs the `cargo fuzz` runs found (`fuzz/README.md`), as libFuzzer wrote
+/// them, each through its target: every one must end, in well under a second.
+#[test]
+fn cargo_fuzz_findings_stay_fixed() {
+    let found: [(Target, &[u8]); 3] = [
+        (
+            Target::Import(HairFormat::TressFx3),
+            include_bytes!("fuzz_regressions/import_tressfx3-timeout-strands-of-no-points"),
+        ),
+        (
+            Target::Import(HairFormat::TressFx4),
+            include_bytes!("fuzz_regressions/import_tressfx4-timeout-strands-of-no-points"),
+        ),
+        (Target::Import(HairFormat::Usd), include_bytes!("fuzz_regressions/import_usd-crash-usdz-offset-overflow")),
+    ];
+    for (target, input) in found {
+        let start = std::time::Instant::now();
+        target.run(input);
+        let seconds = start.elapsed().as_secs_f64();
+        assert!(seconds < 1.0, "{}: {seconds:.1} s", target.name());
+    }
+}
+
+#[test]
+fn tressfx_strands_of_no_points_are_counted_not_looped_over() {
+    // The import_tressfx3/4 timeouts: a header stating millions of strands of 0
+    // points, whose points array is empty, so no file length bounds the count.
+    for (format, version, offset_at, header_len) in
+        [(HairFormat::TressFx3, 3.0f32, 144, 148), (HairFormat::TressFx4, 4.0, 12, 16)]
+    {
+        for per_strand in [0u32, 1] {
+            let mut b = vec![0u8; header_len];
+            b[..4].copy_from_slice(&version.to_le_bytes());
+            b[4..8].copy_from_slice(&u32::MAX.to_le_bytes());
+            b[8..12].copy_from_slice(&per_strand.to_le_bytes());
+            b[offset_at..offset_at + 4].copy_from_slice(&(header_len as u32).to_le_bytes());
+            b.extend(vec![0u8; 12 * per_strand as usize]);
+            let start = std::time::Instant::now();
+            let r = import::import_bytes(Path::new("t.tfx"), &b, format, &mut |_: &Strand| Ok(()));
+            if per_strand == 0 {
+                let r = r.unwrap_or_else(|e| panic!("{format:?}: {e}"));
+                assert_eq!((r.strands, r.dropped_strands), (0, u32::MAX as u64), "{format:?}");
+            } else {
+                // One point a strand: the points array runs past the end.
+                assert!(r.is_err(), "{format:?}");
+            }
+            assert!(start.elapsed().as_secs_f64() < 1.0, "{format:?}");
+        }
+    }
+}
+
+#[test]
+fn a_usdc_offset_past_the_end_inside_a_usdz_is_an_error_not_an_overflow() {
+    // The import_usd crash: a usdz whose crate layer states a table of contents
+    // at an offset near 2^64; its place (package offset + that) overflowed.
+    let usdc = std::fs::read(data("usd/tinyusdz_hair-blender-2.83.usdc")).unwrap();
+    let mut package = fuzz::seeds::usdz("hair.usdc", &usdc);
+    let base = package.windows(8).position(|w| w == b"PXR-USDC").unwrap();
+    package[base + 16..base + 24].copy_from_slice(&(u64::MAX - 4).to_le_bytes());
+    let e = run(HairFormat::Usd, &package).unwrap_err().to_string();
+    assert!(e.contains("the section count") && e.contains("run past the end"), "{e}");
 }

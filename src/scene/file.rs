@@ -242,6 +242,18 @@ pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneErr
 /// `generate` table must fit it plus [`crate::memory::plan::FIXED_ALLOWANCE`]
 /// ([`SceneError::Memory`] names the largest, with their lines).
 pub fn parse_sequence_within(text: &str, path: &Path, mem_budget: u64) -> Result<AnimatedScene, SceneError> {
+    parse_sequence_with(text, path, mem_budget, &super::hair_cache::cache_dir())
+}
+
+/// Like [`parse_sequence`], converting hair files in other formats into
+/// `cache_dir` instead of the [`cache_dir`](super::hair_cache::cache_dir) the
+/// environment names (for callers that must not touch the user's cache, such as
+/// the fuzz harness of [`crate::fuzz`]).
+pub fn parse_sequence_with_cache(text: &str, path: &Path, cache_dir: &Path) -> Result<AnimatedScene, SceneError> {
+    parse_sequence_with(text, path, crate::memory::default_budget(), cache_dir)
+}
+
+fn parse_sequence_with(text: &str, path: &Path, mem_budget: u64, cache_dir: &Path) -> Result<AnimatedScene, SceneError> {
     let doc: SceneToml =
         toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
     let mut ctx = Ctx {
@@ -250,7 +262,7 @@ pub fn parse_sequence_within(text: &str, path: &Path, mem_budget: u64) -> Result
         dir: path.parent().unwrap_or(Path::new(".")),
         first_frame: None,
         units: doc.units.unwrap_or(Unit::M),
-        cache_dir: super::hair_cache::cache_dir(),
+        cache_dir: cache_dir.to_path_buf(),
     };
     let animation = doc.animation.as_ref().map(|a| ctx.animation(a)).transpose()?;
     ctx.first_frame = animation.map(|a| a.start);

@@ -26,7 +26,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 pub use animated::{AnimatedScene, load_sequence, load_sequence_within};
-pub use file::{SceneError, load, parse, parse_sequence, parse_sequence_within};
+pub use file::{SceneError, load, parse, parse_sequence, parse_sequence_with_cache, parse_sequence_within};
 pub use keys::Animation;
 
 /// What loading a scene chose for the user, or found suspicious: printed on
