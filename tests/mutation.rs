@@ -236,7 +236,7 @@ fn a_file_without_newlines_is_an_error_not_an_allocation() {
 
 /// Executions per target in the seeded fuzz test: a short, fixed budget (the
 /// long runs are `cargo fuzz`'s, see `fuzz/README.md`).
-const FUZZ_RUNS: u64 = 5_000;
+const FUZZ_RUNS: u64 = 10_000;
 
 /// Runs the seeded fuzzer on `target`: every seed must be accepted, no mutant
 /// may panic (the panic names the execution and the input).
