@@ -3,8 +3,8 @@
 
 use hairblend::animation::{FramePattern, FrameRange};
 use hairblend::blend::Compositing;
-use hairblend::preview::{Preview, Tone};
 use hairblend::destination::{self, DestinationError, Destinations, Extensions};
+use hairblend::preview::{Preview, Tone};
 use hairblend::project::Skips;
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;

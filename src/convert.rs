@@ -145,12 +145,9 @@ pub fn parse_length(text: &str, flag: &str, output_metres: Option<f64>) -> Resul
     let t = text.trim();
     let split = t.find(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E').unwrap_or(t.len());
     let (number, unit) = t.split_at(split);
-    let value: f64 = number
-        .trim()
-        .parse()
-        .ok()
-        .filter(|v: &f64| v.is_finite())
-        .ok_or_else(|| settings_error(format!("{flag} {text}: not a finite number (with an optional unit m, cm, mm, um)")))?;
+    let value: f64 = number.trim().parse().ok().filter(|v: &f64| v.is_finite()).ok_or_else(|| {
+        settings_error(format!("{flag} {text}: not a finite number (with an optional unit m, cm, mm, um)"))
+    })?;
     let factor = match unit.trim() {
         "" => return Ok(value as f32),
         "m" => 1.0,
@@ -160,7 +157,9 @@ pub fn parse_length(text: &str, flag: &str, output_metres: Option<f64>) -> Resul
         other => return Err(settings_error(format!("{flag} {text}: unknown unit `{other}` (m, cm, mm, um)"))),
     };
     let metres = output_metres.ok_or_else(|| {
-        settings_error(format!("{flag} {text}: a length with a unit needs --units (the input's unit; the output is then in metres)"))
+        settings_error(format!(
+            "{flag} {text}: a length with a unit needs --units (the input's unit; the output is then in metres)"
+        ))
     })?;
     Ok((value * factor / metres) as f32)
 }
@@ -396,9 +395,10 @@ impl ConvertSettings {
         }
         let units = match &req.units {
             None => None,
-            Some(name) => Some(Unit::from_name(name).ok_or_else(|| {
-                settings_error(format!("--units {name}: not a unit (m, cm or mm)"))
-            })?),
+            Some(name) => Some(
+                Unit::from_name(name)
+                    .ok_or_else(|| settings_error(format!("--units {name}: not a unit (m, cm or mm)")))?,
+            ),
         };
         let scale = user_scale * units.map_or(1.0, |u| u.metres() as f32);
         let output_metres = units.map(|_| 1.0);

@@ -49,15 +49,21 @@ fn load_sequence(path: Option<&PathBuf>, mem_budget: u64) -> Result<AnimatedScen
     .map_err(|e| e.to_string())
 }
 
+/// Prints a warning, or with `strict` makes it the error (`after` ends its text).
+fn warn(what: impl std::fmt::Display, strict: bool, after: &str) -> Result<(), String> {
+    if strict {
+        return Err(format!("{what} (a warning; --strict makes it an error{after})"));
+    }
+    eprintln!("hairblend: warning: {what}");
+    Ok(())
+}
+
 /// Prints what loading chose and found (unless `quiet`, which keeps warnings);
 /// with `strict`, a warning is the error.
 fn report_notices(animated: &AnimatedScene, quiet: bool, strict: bool) -> Result<(), String> {
     for n in animated.notices() {
         if n.is_warning() {
-            if strict {
-                return Err(format!("{n} (a warning; --strict makes it an error)"));
-            }
-            eprintln!("hairblend: warning: {n}");
+            warn(n, strict, "")?;
         } else if !quiet {
             eprintln!("hairblend: note: {n}");
         }
@@ -72,11 +78,7 @@ fn check_hair_in_view(scene: &scene::Scene, strict: bool) -> Result<(), String> 
         return Ok(());
     }
     let what = "no hair lies in the camera's view (check the camera's origin, target and fov_y_deg, or leave them out to frame the hair)";
-    if strict {
-        return Err(format!("{what} (a warning; --strict makes it an error)"));
-    }
-    eprintln!("hairblend: warning: {what}");
-    Ok(())
+    warn(what, strict, "")
 }
 
 /// `hairblend render`: a still, or a sequence of frames. `Ok(false)`: some frames failed.
@@ -106,12 +108,9 @@ fn render(args: RenderArgs) -> Result<bool, String> {
     // failure of either removes it again (through `outputs`).
     let s = run_render(job)?;
     if has_hair && s.segments == 0 {
+        // An error here drops `outputs`, which removes what this run wrote.
         let what = "no hair was drawn: every strand is outside the view or hidden behind the objects";
-        if strict {
-            // `outputs` removes what this run wrote.
-            return Err(format!("{what} (a warning; --strict makes it an error; nothing written)"));
-        }
-        eprintln!("hairblend: warning: {what}");
+        warn(what, strict, "; nothing written")?;
     }
     outputs.keep();
     eprintln!("{}: {}×{}, {}, {:.3} s", output.display(), s.width, s.height, s.drawn, s.seconds);

@@ -233,7 +233,9 @@ mod guard {
                 }
                 write_stderr(b"error: ");
                 write_stderr(&name[..n]);
-                write_stderr(b": the file was truncated while it was being read (changed by another program?); stopped\n");
+                write_stderr(
+                    b": the file was truncated while it was being read (changed by another program?); stopped\n",
+                );
                 // SAFETY: _exit is async-signal-safe and does not return.
                 unsafe { libc::_exit(1) };
             }

@@ -14,7 +14,7 @@ mod common;
 
 use common::data;
 use glam::Vec3;
-use hairblend::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
+use hairblend::fuzz::seeds::{hair, helix_strands};
 use hairblend::fuzz::{self, SceneSandbox, Target};
 use hairblend::import::{self, HairFormat, ImportError, Strand};
 use std::cell::RefCell;
@@ -22,19 +22,7 @@ use std::path::Path;
 
 /// Imports `bytes` into an in-memory segment file; `Ok` or `Err`, never a panic.
 fn run(format: HairFormat, bytes: &[u8]) -> Result<u64, ImportError> {
-    let options = WriterOptions { chunk_points: 64, ..Default::default() };
-    let mut writer = SegmentFileWriter::in_memory("m.hsf", options)?;
-    let report = import::import_bytes(Path::new("m"), bytes, format, &mut |s: &Strand| {
-        let radius = match &s.radii {
-            Some(r) => RadiusSpec::PerPoint(r),
-            None => RadiusSpec::Constant(0.01),
-        };
-        writer.push_strand(&s.points, radius, s.colour)?;
-        Ok(())
-    })?;
-    let (bytes, _) = writer.finish_to_memory()?;
-    SegmentFile::from_bytes(bytes, "m.hsf")?.verify()?;
-    Ok(report.strands)
+    fuzz::import_into_segment_file(Path::new("m"), format, bytes)
 }
 
 /// Applies truncations and bit flips to `valid`, which must import with `strands` strands.
@@ -89,52 +77,6 @@ fn ascii_prefix(n: usize) -> Vec<u8> {
     let text = std::fs::read_to_string(data("tressfx_ascii/ruby_short_hair_16_guide.tfx")).unwrap();
     let cut = text.find(&format!("strand {n} ")).unwrap();
     text[..cut].replace("numStrands 1867", &format!("numStrands {n}")).into_bytes()
-}
-
-/// A HAIR file with the given flags (segments, points, thickness, transparency, colours).
-fn hair(flags: u32, strands: &[Vec<Vec3>]) -> Vec<u8> {
-    let points: Vec<Vec3> = strands.iter().flatten().copied().collect();
-    let mut b = b"HAIR".to_vec();
-    let default_segments = strands[0].len() as u32 - 1;
-    for v in [strands.len() as u32, points.len() as u32, flags, default_segments] {
-        b.extend(v.to_le_bytes());
-    }
-    for v in [0.02f32, 1.0, 0.4, 0.3, 0.2] {
-        b.extend(v.to_le_bytes());
-    }
-    b.resize(128, 0);
-    if flags & 1 != 0 {
-        for s in strands {
-            b.extend((s.len() as u16 - 1).to_le_bytes());
-        }
-    }
-    let floats = |b: &mut Vec<u8>, v: &mut dyn Iterator<Item = f32>| v.for_each(|x| b.extend(x.to_le_bytes()));
-    if flags & 2 != 0 {
-        floats(&mut b, &mut points.iter().flat_map(|p| p.to_array()));
-    }
-    if flags & 4 != 0 {
-        floats(&mut b, &mut (0..points.len()).map(|i| 0.01 + i as f32 * 1e-4));
-    }
-    if flags & 8 != 0 {
-        floats(&mut b, &mut (0..points.len()).map(|_| 0.5));
-    }
-    if flags & 16 != 0 {
-        floats(&mut b, &mut (0..points.len()).flat_map(|i| [0.1, 0.2, i as f32 / 100.0]));
-    }
-    b
-}
-
-fn helix_strands(n: usize, len: usize) -> Vec<Vec<Vec3>> {
-    (0..n)
-        .map(|s| {
-            (0..len)
-                .map(|k| {
-                    let t = k as f32 * 0.4 + s as f32;
-                    Vec3::new(t.cos() + s as f32, k as f32 * 0.1, t.sin())
-                })
-                .collect()
-        })
-        .collect()
 }
 
 #[test]

@@ -88,7 +88,12 @@ struct PendingStrand {
 
 enum Sink {
     /// `lock` marks `tmp` as this live writer's until after the rename (`litter`).
-    File { out: BufWriter<File>, tmp: PathBuf, dest: PathBuf, lock: crate::litter::Held },
+    File {
+        out: BufWriter<File>,
+        tmp: PathBuf,
+        dest: PathBuf,
+        lock: crate::litter::Held,
+    },
     Memory(Cursor<Vec<u8>>),
 }
 

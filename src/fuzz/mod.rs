@@ -101,24 +101,27 @@ impl Target {
 /// Imports `data` as `format` into an in-memory segment file (small chunks, so
 /// several are written), then reads that file back through every check.
 pub fn import(format: HairFormat, data: &[u8]) -> bool {
-    let run = || -> Result<(), ImportError> {
-        let options = WriterOptions { chunk_points: 64, ..Default::default() };
-        let mut writer = SegmentFileWriter::in_memory("fuzz.hsf", options)?;
-        let name = Path::new("fuzz").with_extension(format.name());
-        import::import_bytes(&name, data, format, &mut |s: &Strand| {
-            let radius = match &s.radii {
-                Some(r) => RadiusSpec::PerPoint(r),
-                None => RadiusSpec::Constant(0.01),
-            };
-            writer.push_strand(&s.points, radius, s.colour)?;
-            Ok(())
-        })?;
-        let (bytes, _) = writer.finish_to_memory()?;
-        SegmentFile::from_bytes(bytes, "fuzz.hsf")?.verify()?;
-        Ok(())
-    };
+    let name = Path::new("fuzz").with_extension(format.name());
     // Formatting the error runs its Display code, which names file and place.
-    run().map_err(|e| e.to_string()).is_ok()
+    import_into_segment_file(&name, format, data).map_err(|e| e.to_string()).is_ok()
+}
+
+/// [`import`]'s work, with the strands written: `Ok` or `Err`, never a panic
+/// (the mutation tests' check too). `name` names the input in errors.
+pub fn import_into_segment_file(name: &Path, format: HairFormat, data: &[u8]) -> Result<u64, ImportError> {
+    let options = WriterOptions { chunk_points: 64, ..Default::default() };
+    let mut writer = SegmentFileWriter::in_memory("fuzz.hsf", options)?;
+    let report = import::import_bytes(name, data, format, &mut |s: &Strand| {
+        let radius = match &s.radii {
+            Some(r) => RadiusSpec::PerPoint(r),
+            None => RadiusSpec::Constant(0.01),
+        };
+        writer.push_strand(&s.points, radius, s.colour)?;
+        Ok(())
+    })?;
+    let (bytes, _) = writer.finish_to_memory()?;
+    SegmentFile::from_bytes(bytes, "fuzz.hsf")?.verify()?;
+    Ok(report.strands)
 }
 
 /// Reads `data` as an OBJ mesh.

@@ -165,7 +165,8 @@ fn first_strands(all: &[u8], format: HairFormat, n: usize) -> io::Result<Vec<Vec
     }
 }
 
-fn helix_strands(n: usize, len: usize) -> Vec<Vec<Vec3>> {
+/// `n` helical strands of `len` points each, side by side (seeds and mutation tests).
+pub fn helix_strands(n: usize, len: usize) -> Vec<Vec<Vec3>> {
     (0..n)
         .map(|s| {
             (0..len)
@@ -180,7 +181,7 @@ fn helix_strands(n: usize, len: usize) -> Vec<Vec<Vec3>> {
 
 /// A HAIR file with the given flags (segments, points, thickness, transparency,
 /// colours), each present array filled in.
-fn hair(flags: u32, strands: &[Vec<Vec3>]) -> Vec<u8> {
+pub fn hair(flags: u32, strands: &[Vec<Vec3>]) -> Vec<u8> {
     let points: Vec<Vec3> = strands.iter().flatten().copied().collect();
     let mut b = b"HAIR".to_vec();
     let default_segments = strands[0].len() as u32 - 1;

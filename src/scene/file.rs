@@ -253,7 +253,12 @@ pub fn parse_sequence_with_cache(text: &str, path: &Path, cache_dir: &Path) -> R
     parse_sequence_with(text, path, crate::memory::default_budget(), cache_dir)
 }
 
-fn parse_sequence_with(text: &str, path: &Path, mem_budget: u64, cache_dir: &Path) -> Result<AnimatedScene, SceneError> {
+fn parse_sequence_with(
+    text: &str,
+    path: &Path,
+    mem_budget: u64,
+    cache_dir: &Path,
+) -> Result<AnimatedScene, SceneError> {
     let doc: SceneToml =
         toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
     let mut ctx = Ctx {
@@ -287,9 +292,14 @@ fn parse_sequence_with(text: &str, path: &Path, mem_budget: u64, cache_dir: &Pat
         // Replaced below when framed.
         camera: match &camera {
             CameraChoice::Given(c) => c.clone(),
-            CameraChoice::ToFrame { fov_y_deg, width, height, .. } => {
-                Camera { origin: DVec3::Z, target: DVec3::ZERO, up: DVec3::Y, fov_y_deg: *fov_y_deg, width: *width, height: *height }
-            }
+            CameraChoice::ToFrame { fov_y_deg, width, height, .. } => Camera {
+                origin: DVec3::Z,
+                target: DVec3::ZERO,
+                up: DVec3::Y,
+                fov_y_deg: *fov_y_deg,
+                width: *width,
+                height: *height,
+            },
         },
         ambient: Vec3::from(doc.ambient.unwrap_or([0.05; 3])),
         background,
@@ -338,6 +348,8 @@ fn parse_sequence_with(text: &str, path: &Path, mem_budget: u64, cache_dir: &Pat
         })
         .collect();
     super::budget::check_before_generating(path, &planned, &layers, !doc.hair.is_empty(), mem_budget)?;
+    // The box of what a framed camera must see; only gathered when one is framed.
+    let framing_wanted = matches!(camera, CameraChoice::ToFrame { .. });
     let mut framed = SceneBox::EMPTY;
     for (i, h) in doc.hair.iter().enumerate() {
         let (layer, a, notice) = ctx.hair(i, h, generate[i].as_ref())?;
@@ -345,26 +357,26 @@ fn parse_sequence_with(text: &str, path: &Path, mem_budget: u64, cache_dir: &Pat
         if layer.file.header().strand_count == 0 {
             anim.notices.push(Notice::EmptyHair { layer: layer.name.clone(), line: ctx.line(h.span()) });
         }
-        framed = framed.union(&framing::hair_box(&layer.file, &layer.world_from_hair));
+        if framing_wanted {
+            framed = framed.union(&framing::hair_box(&layer.file, &layer.world_from_hair));
+        }
         scene.hair.push(layer);
         anim.hair.push(a);
     }
     for (i, o) in doc.objects.iter().enumerate() {
         let (object, a) = ctx.object(i, o)?;
         // Planes are backdrops: framing them would shrink the subject to a dot.
-        if o.get_ref().kind != ObjectType::Plane {
+        if framing_wanted && o.get_ref().kind != ObjectType::Plane {
             framed = framed.union(&framing::mesh_box(&object.mesh, &object.world_from_object));
         }
         scene.objects.push(object);
         anim.objects.push(a);
     }
     if let CameraChoice::ToFrame { up, fov_y_deg, width, height } = camera {
-        scene.camera = framing::frame(&framed, up, fov_y_deg, width, height).ok_or_else(|| {
-            SceneError::Framing {
-                path: path.into(),
-                what: "no camera `origin` and `target`, and no hair or object with an extent to frame: give a [camera]"
-                    .into(),
-            }
+        scene.camera = framing::frame(&framed, up, fov_y_deg, width, height).ok_or_else(|| SceneError::Framing {
+            path: path.into(),
+            what: "no camera `origin` and `target`, and no hair or object with an extent to frame: give a [camera]"
+                .into(),
         })?;
         anim.notices.push(Notice::FramedCamera { camera: scene.camera.clone() });
     }
@@ -397,14 +409,11 @@ fn parse_sequence_with(text: &str, path: &Path, mem_budget: u64, cache_dir: &Pat
 /// by the rule of [`framing`], lit by the default rig, over the default scene's
 /// dark grey background. Errors name the hair file.
 pub fn hair_file_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
-    let name = path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |n| n.to_string_lossy().into_owned());
+    let name =
+        path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |n| n.to_string_lossy().into_owned());
     let stem = path.file_stem().map_or("hair".into(), |n| n.to_string_lossy().into_owned());
     let quoted = |s: String| toml::Value::String(s).to_string();
-    let text = format!(
-        "background = [0.09, 0.1, 0.12]\n[[hair]]\nname = {}\nfile = {}\n",
-        quoted(stem),
-        quoted(name)
-    );
+    let text = format!("background = [0.09, 0.1, 0.12]\n[[hair]]\nname = {}\nfile = {}\n", quoted(stem), quoted(name));
     parse_sequence(&text, path)
 }
 
@@ -451,7 +460,12 @@ impl Ctx<'_> {
     fn camera(&self, c: Option<&Spanned<CameraToml>>) -> Result<CameraChoice, SceneError> {
         let (w, h) = framing::DEFAULT_SIZE;
         let Some(c) = c else {
-            return Ok(CameraChoice::ToFrame { up: DVec3::Y, fov_y_deg: framing::DEFAULT_FOV_Y_DEG, width: w, height: h });
+            return Ok(CameraChoice::ToFrame {
+                up: DVec3::Y,
+                fov_y_deg: framing::DEFAULT_FOV_Y_DEG,
+                width: w,
+                height: h,
+            });
         };
         let t = c.get_ref();
         let a = &t.animate;

@@ -127,14 +127,8 @@ pub fn frame(scene_box: &SceneBox, up: DVec3, fov_y_deg: f64, width: u32, height
     let (az, el) = (AZIMUTH_DEG.to_radians(), ELEVATION_DEG.to_radians());
     let towards_camera = DVec3::new(az.sin() * el.cos(), el.sin(), az.cos() * el.cos());
     let target = scene_box.center();
-    let probe = Camera {
-        origin: target + towards_camera,
-        target,
-        up,
-        fov_y_deg,
-        width: width.max(1),
-        height: height.max(1),
-    };
+    let probe =
+        Camera { origin: target + towards_camera, target, up, fov_y_deg, width: width.max(1), height: height.max(1) };
     let (r, u, f) = probe.basis();
     let tan_y = probe.tan_half_fov() * FILL;
     let tan_x = tan_y * f64::from(probe.width) / f64::from(probe.height);
@@ -184,13 +178,10 @@ pub fn sees_hair(camera: &Camera, file: &SegmentFile, world_from_hair: &DMat4) -
         let b = SceneBox { min: c.bounds.min.as_dvec3(), max: c.bounds.max.as_dvec3() }.transformed(&camera_from_hair);
         let corners = b.corners();
         // Outside when every corner is beyond the same plane of the frustum.
-        let planes: [&dyn Fn(DVec3) -> bool; 5] = [
-            &|p| p.z <= 0.0,
-            &|p| p.x > p.z * tan_x,
-            &|p| -p.x > p.z * tan_x,
-            &|p| p.y > p.z * tan_y,
-            &|p| -p.y > p.z * tan_y,
-        ];
+        let planes: [&dyn Fn(DVec3) -> bool; 5] =
+            [&|p| p.z <= 0.0, &|p| p.x > p.z * tan_x, &|p| -p.x > p.z * tan_x, &|p| p.y > p.z * tan_y, &|p| {
+                -p.y > p.z * tan_y
+            }];
         !planes.iter().any(|outside| corners.iter().all(|&p| outside(p)))
     })
 }
