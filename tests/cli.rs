@@ -4,12 +4,12 @@ use std::process::Command;
 
 #[path = "cli/farm.rs"]
 mod farm;
-#[path = "common/sequence_logs.rs"]
-mod sequence_logs;
 #[path = "cli/memory.rs"]
 mod memory;
 #[path = "cli/preview.rs"]
 mod preview;
+#[path = "common/sequence_logs.rs"]
+mod sequence_logs;
 
 fn hairblend() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hairblend"))
@@ -91,7 +91,14 @@ fn info_describes_the_scene_without_rendering() {
     let o = hairblend().arg("info").output().unwrap();
     assert!(o.status.success());
     let text = String::from_utf8_lossy(&o.stdout);
-    for w in ["camera      given: origin (0.2800, 0.1000, 0.7200)", "hair        scalp", "30000 strands", "light       key: spot", "object      head", "bounds"] {
+    for w in [
+        "camera      given: origin (0.2800, 0.1000, 0.7200)",
+        "hair        scalp",
+        "30000 strands",
+        "light       key: spot",
+        "object      head",
+        "bounds",
+    ] {
         assert!(text.contains(w), "info lacks `{w}`: {text}");
     }
     assert!(!text.contains("DVec3") && !text.contains("Spot {"), "no Rust debug structures: {text}");
@@ -306,7 +313,16 @@ fn a_raw_hair_file_renders_without_a_scene_through_the_cache() {
         (String::from_utf8_lossy(&o.stdout).into_owned(), err)
     };
     let out = dir.path().join("x.exr");
-    let (_, err) = run(&["render".as_ref(), raw.as_os_str(), "-o".as_ref(), out.as_os_str(), "--width".as_ref(), "64".as_ref(), "--height".as_ref(), "64".as_ref()]);
+    let (_, err) = run(&[
+        "render".as_ref(),
+        raw.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "--width".as_ref(),
+        "64".as_ref(),
+        "--height".as_ref(),
+        "64".as_ref(),
+    ]);
     for w in ["note: converted", "255 strands", "chose", "framed the hair", "three-point rig", "2. segments drawn"] {
         if w.starts_with("2.") {
             assert!(err.contains("segments drawn") && !err.contains(" 0 segments drawn"), "{err}");
@@ -315,7 +331,16 @@ fn a_raw_hair_file_renders_without_a_scene_through_the_cache() {
         }
     }
     assert_eq!(files_in(&cache).len(), 1, "one converted file");
-    let (_, again) = run(&["render".as_ref(), raw.as_os_str(), "-o".as_ref(), out.as_os_str(), "--width".as_ref(), "64".as_ref(), "--height".as_ref(), "64".as_ref()]);
+    let (_, again) = run(&[
+        "render".as_ref(),
+        raw.as_os_str(),
+        "-o".as_ref(),
+        out.as_os_str(),
+        "--width".as_ref(),
+        "64".as_ref(),
+        "--height".as_ref(),
+        "64".as_ref(),
+    ]);
     assert!(!again.contains("converted") && again.contains("framed"), "read from the cache: {again}");
     let scene = dir.path().join("scene.toml");
     std::fs::write(&scene, "[camera]\nwidth = 64\nheight = 48\n[[hair]]\nfile = \"hair.tfx\"\n").unwrap();
@@ -358,7 +383,10 @@ fn no_hair_in_view_warns_and_strict_refuses_with_nothing_written() {
     };
     let o = render(true);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("no hair lies in the camera's view") && err.contains("--strict"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("no hair lies in the camera's view") && err.contains("--strict"),
+        "{err}"
+    );
     assert!(!out.exists(), "nothing written");
     let o = render(false);
     let err = String::from_utf8_lossy(&o.stderr);

@@ -459,7 +459,8 @@ fn every_real_hair_file_renders_framed_and_lit_without_a_scene() {
         let lit = animated.notices().iter().any(|n| matches!(n, hairblend::scene::Notice::DefaultLights { .. }));
         assert!(framed && lit, "{rel}: {:?}", animated.notices());
         let (frame, stats) = render(animated.base());
-        let covered = frame.hair_alpha.iter().filter(|&&a| a >= 1.0 / 255.0).count() as f64 / frame.hair_alpha.len() as f64;
+        let covered =
+            frame.hair_alpha.iter().filter(|&&a| a >= 1.0 / 255.0).count() as f64 / frame.hair_alpha.len() as f64;
         let h = file.header();
         let diagonal = (h.bounds.max - h.bounds.min).length();
         if let Some(r) = chosen {
@@ -469,7 +470,12 @@ fn every_real_hair_file_renders_framed_and_lit_without_a_scene() {
             assert!(ratio >= lo * 0.999 && ratio <= hi * 1.001, "{rel}: radius {r} is {ratio:.2e} of {diagonal}");
             assert_eq!(h.max_radius, r);
         }
-        report.push(format!("{rel}: {:.1} % covered, radius {:.2e} of the diagonal, {} segments drawn", covered * 100.0, h.max_radius / diagonal, stats.project.segments_drawn));
+        report.push(format!(
+            "{rel}: {:.1} % covered, radius {:.2e} of the diagonal, {} segments drawn",
+            covered * 100.0,
+            h.max_radius / diagonal,
+            stats.project.segments_drawn
+        ));
         assert!(stats.project.segments_drawn == h.segment_count, "{rel}: the framed camera sees every segment");
         assert!(frame.rgba.iter().all(|p| p.iter().all(|c| c.is_finite())));
         let least = if rel.ends_with("cortex_curves.abc") { 0.01 } else { 0.05 };

@@ -110,12 +110,16 @@ fn a_killed_render_leaves_no_file_under_the_final_name_and_the_next_run_cleans_i
     };
     let mut child = render(&out, "1024").spawn().unwrap();
     let litter = || {
-        let tmp = std::fs::read_dir(dir.path()).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".tmp-")).count();
+        let tmp = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().contains(".tmp-"))
+            .count();
         (tmp, std::fs::read_dir(&spills).unwrap().count())
     };
     // Wait until the render writes its temporary EXR while it holds spilled runs, then kill it.
     let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 120 && (litter().0 == 0 || litter().1 == 0) && child.try_wait().unwrap().is_none() {
+    while start.elapsed().as_secs() < 120 && (litter().0 == 0 || litter().1 == 0) && child.try_wait().unwrap().is_none()
+    {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     child.kill().unwrap();

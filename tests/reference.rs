@@ -192,7 +192,10 @@ fn shadow_rays_cast_the_sphere_on_the_hair_and_a_disc_light_softens_them() {
 fn the_command_renders_the_reference_and_rejects_bad_flags() {
     let dir = tempfile::tempdir().unwrap();
     let (_, _) = tube_scene(dir.path());
-    let text = format!("default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"tube.hsf\"\n", camera(32, 16, 60.0));
+    let text = format!(
+        "default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"tube.hsf\"\n",
+        camera(32, 16, 60.0)
+    );
     let scene_path = dir.path().join("tube.toml");
     std::fs::write(&scene_path, text).unwrap();
     let out = dir.path().join("ref.exr");

@@ -34,7 +34,10 @@ fn summed_alpha_of_thin_strands_equals_projected_area() {
     write_hair(dir.path(), "h.hsf", &strands);
     let s = scene(
         dir.path(),
-        &format!("default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
+        &format!(
+            "default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n",
+            camera(256, 256, 60.0)
+        ),
     );
     let (frame, _) = render(&s);
     let focal = 128.0 / 30f64.to_radians().tan();
@@ -56,7 +59,10 @@ fn a_strand_three_pixels_wide_covers_its_band_fully_and_its_edges_softly() {
     write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, y, -2.0), Vec3::new(0.5, y, -2.0), 3), radius)]);
     let s = scene(
         dir.path(),
-        &format!("default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n", camera(256, 256, 60.0)),
+        &format!(
+            "default_lights = false\nambient = [1.0, 1.0, 1.0]\n{}[[hair]]\nfile = \"h.hsf\"\n",
+            camera(256, 256, 60.0)
+        ),
     );
     let (frame, _) = render(&s);
     // A column away from the joint at x = 128 (there the joint's round cut splits
@@ -423,12 +429,14 @@ fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
 #[test]
 fn units_scale_layers_and_objects_and_camera_keys_default() {
     let dir = tempfile::tempdir().unwrap();
-    let strands: Vec<(Vec<Vec3>, f32)> =
-        (0..40).map(|i| (line(Vec3::new(-20.0 + i as f32, -10.0, -5.0), Vec3::new(-15.0 + i as f32, 10.0, 5.0), 6), 0.3)).collect();
+    let strands: Vec<(Vec<Vec3>, f32)> = (0..40)
+        .map(|i| (line(Vec3::new(-20.0 + i as f32, -10.0, -5.0), Vec3::new(-15.0 + i as f32, 10.0, 5.0), 6), 0.3))
+        .collect();
     write_hair(dir.path(), "cm.hsf", &strands);
     let cam = "[camera]\norigin = [0.0, 0.0, 0.8]\ntarget = [0.0, 0.0, 0.0]\nwidth = 48\nheight = 40\n";
     let light = "[[light]]\ntype = \"directional\"\ndirection = [0.3, -1.0, -0.5]\nintensity = [1.0, 1.0, 1.0]\n";
-    let object = |radius: f64| format!("[[object]]\ntype = \"sphere\"\nradius = {radius}\ncenter = [0, 0, {}]\n", -2.0 * radius);
+    let object =
+        |radius: f64| format!("[[object]]\ntype = \"sphere\"\nradius = {radius}\ncenter = [0, 0, {}]\n", -2.0 * radius);
     let in_units = scene(
         dir.path(),
         &format!("{cam}{light}[[hair]]\nfile = \"cm.hsf\"\nunits = \"cm\"\n{}units = \"cm\"\n", object(5.0)),
@@ -463,7 +471,8 @@ fn units_scale_layers_and_objects_and_camera_keys_default() {
 #[test]
 fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
-    let hair = write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, 0.0, -2.0), Vec3::new(0.5, 0.0, -2.0), 8), 0.01)]);
+    let hair =
+        write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, 0.0, -2.0), Vec3::new(0.5, 0.0, -2.0), 8), 0.01)]);
     let s = scene(dir.path(), &format!("{}[[hair]]\nfile = \"h.hsf\"\n", camera(32, 32, 60.0)));
     assert!(hairblend::render::render(&s, &Default::default()).is_ok());
     let bytes = std::fs::read(&hair).unwrap();

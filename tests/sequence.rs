@@ -111,9 +111,6 @@ fn exr_names(frames: impl IntoIterator<Item = u32>) -> Vec<String> {
     frames.into_iter().map(|f| format!("frame.{f:04}.exr")).collect()
 }
 
-
-
-
 #[test]
 fn a_sequence_split_into_three_ranges_equals_one_run_bit_for_bit() {
     let dir = tempfile::tempdir().unwrap();

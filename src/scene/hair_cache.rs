@@ -137,7 +137,11 @@ mod tests {
         let obj = dir.path().join("h.obj");
         std::fs::write(&obj, "v 0 0 0\nv 0 1 0\nl 1 2\n").unwrap();
         let (_, _) = open(&obj, dir.path()).unwrap();
-        let hsf = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().path()).find(|p| p.extension().is_some_and(|x| x == "hsf")).unwrap();
+        let hsf = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.extension().is_some_and(|x| x == "hsf"))
+            .unwrap();
         let renamed = dir.path().join("hair.bin");
         std::fs::copy(&hsf, &renamed).unwrap();
         let (file, notice) = open(&renamed, &dir.path().join("never")).unwrap();

@@ -44,9 +44,6 @@ fn files_in(dir: &Path) -> Vec<String> {
     names
 }
 
-
-
-
 /// A 240-frame shot small enough to render whole in a test: 8×8 pixels, a
 /// turning camera, tiny generated hair, one shadowed light.
 fn tiny_shot(size: u32, end: u32) -> String {
