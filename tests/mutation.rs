@@ -236,7 +236,7 @@ fn a_file_without_newlines_is_an_error_not_an_allocation() {
 
 /// Executions per target in the seeded fuzz test: a short, fixed budget (the
 /// long runs are `cargo fuzz`'s, see `fuzz/README.md`).
-const FUZZ_RUNS: u64 = 5_000;
+const FUZZ_RUNS: u64 = 10_000;
 
 /// Runs the seeded fuzzer on `target`: every seed must be accepted, no mutant
 /// may panic (the panic names the execution and the input).
@@ -307,7 +307,7 @@ fn every_fuzz_target_has_a_seeded_test() {
 /// them, each through its target: every one must end, in well under a second.
 #[test]
 fn cargo_fuzz_findings_stay_fixed() {
-    let found: [(Target, &[u8]); 3] = [
+    let found: [(Target, &[u8]); 4] = [
         (
             Target::Import(HairFormat::TressFx3),
             include_bytes!("fuzz_regressions/import_tressfx3-timeout-strands-of-no-points"),
@@ -317,6 +317,10 @@ fn cargo_fuzz_findings_stay_fixed() {
             include_bytes!("fuzz_regressions/import_tressfx4-timeout-strands-of-no-points"),
         ),
         (Target::Import(HairFormat::Usd), include_bytes!("fuzz_regressions/import_usd-crash-usdz-offset-overflow")),
+        (
+            Target::Import(HairFormat::Usd),
+            include_bytes!("fuzz_regressions/import_usd-timeout-malformed-xform-op-name"),
+        ),
     ];
     for (target, input) in found {
         let start = std::time::Instant::now();
@@ -364,4 +368,22 @@ fn a_usdc_offset_past_the_end_inside_a_usdz_is_an_error_not_an_overflow() {
     package[base + 16..base + 24].copy_from_slice(&(u64::MAX - 4).to_le_bytes());
     let e = run(HairFormat::Usd, &package).unwrap_err().to_string();
     assert!(e.contains("the section count") && e.contains("run past the end"), "{e}");
+}
+
+#[test]
+fn a_malformed_xform_op_name_is_an_error_not_a_hang() {
+    // The second import_usd finding (a timeout): an `xformOpOrder` entry that is
+    // not an attribute name sent openusd up a path that never reached the root.
+    let text = "#usda 1.0\ndef Xform \"A\" {\n    uniform token[] xformOpOrder = [\"xformOp:tran1, -0.8), (2\"]\n\
+        def BasisCurves \"C\" {\n        uniform token type = \"linear\"\n        int[] curveVertexCounts = [2]\n\
+        point3f[] points = [(0, 0, 0), (0, 1, 0)]\n    }\n}\n";
+    let e = run(HairFormat::Usd, text.as_bytes()).unwrap_err().to_string();
+    assert!(e.contains("/A/C") && e.contains("is not an attribute name"), "{e}");
+    // Well-formed names, `!invert!` and `!resetXformStack!` still read.
+    let good = text.replace("xformOp:tran1, -0.8), (2", "!resetXformStack!\", \"!invert!xformOp:translate");
+    let good = good.replace(
+        "uniform token[] xformOpOrder",
+        "double3 xformOp:translate = (1, 2, 3)\n    uniform token[] xformOpOrder",
+    );
+    assert_eq!(run(HairFormat::Usd, good.as_bytes()).unwrap_or_else(|e| panic!("{e}\n{good}")), 1);
 }

@@ -417,6 +417,25 @@ fn read_prim(
     curves::emit(&batch, out, err)
 }
 
+/// Checks that every `xformOpOrder` entry is `!resetXformStack!` or an
+/// attribute name (`!invert!` allowed before it): openusd 0.6.0 builds a path
+/// from each entry, and on some malformed names (a fuzzed file's
+/// `xformOp:tran84020585, -0.87...`) its walk up that path never ends.
+fn check_op_names(x: &AnyXformable) -> anyhow::Result<()> {
+    for name in x.xform_op_order()?.unwrap_or_default() {
+        if name == "!resetXformStack!" {
+            continue;
+        }
+        let attribute = name.strip_prefix("!invert!").unwrap_or(&name);
+        if !attribute.split(':').all(sdf::Path::is_valid_identifier) {
+            let shown: String = name.chars().take(40).collect();
+            let more = if shown.len() < name.len() { "…" } else { "" };
+            anyhow::bail!("xformOpOrder entry `{}{more}` is not an attribute name", shown.escape_debug());
+        }
+    }
+    Ok(())
+}
+
 /// The prim's local-to-world transform (column vectors), at the earliest time.
 fn world_transform(prim: &usd::Prim, err: &dyn Fn(String) -> ImportError) -> Result<DMat4, ImportError> {
     let fail = |e: anyhow::Error| err(format!("transform: {e:#}"));
@@ -427,6 +446,7 @@ fn world_transform(prim: &usd::Prim, err: &dyn Fn(String) -> ImportError) -> Res
             break;
         }
         let x = AnyXformable(p.clone());
+        check_op_names(&x).map_err(|e| err(format!("transform: {e}")))?;
         // openusd's matrices are row-major for row vectors: their rows are glam's columns.
         let local = DMat4::from_cols_array(&x.local_to_parent_transform(TimeCode::EARLIEST).map_err(fail)?.0);
         world = local * world;
