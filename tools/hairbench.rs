@@ -152,6 +152,9 @@ fn fuzz(args: FuzzArgs) -> Result<(), String> {
         let c = match outcome {
             Ok(c) => c,
             Err(_) => {
+                if sandbox.is_some() {
+                    let _ = std::fs::remove_dir_all(&sandbox_dir);
+                }
                 let (n, input) = &*last.borrow();
                 let path = PathBuf::from(format!("fuzz-crash-{}-{n}.bin", target.name()));
                 std::fs::write(&path, input).map_err(|e| format!("{}: {e}", path.display()))?;
