@@ -6,8 +6,8 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use glam::Vec3;
-use hairblend::convert::{self, ConvertRequest, ConvertSettings};
-use hairblend::format::SegmentFile;
+use hairblend::ingest::convert::{self, ConvertRequest, ConvertSettings};
+use hairblend::ingest::format::SegmentFile;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 

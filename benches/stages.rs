@@ -6,14 +6,14 @@
 //! throughput is in the stage's own items (segments, records, fragments).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use hairblend::blend::{BlendMode, Compositing, TileBlender};
-use hairblend::cull::{TileDepths, classify, visible_bounds, visible_objects};
-use hairblend::project::{ProjectInput, Skips, Tiles, project};
-use hairblend::record::{Record, key_tile};
+use hairblend::render::blend::{BlendMode, Compositing, TileBlender};
+use hairblend::render::cull::{TileDepths, classify, visible_bounds, visible_objects};
+use hairblend::render::project::{ProjectInput, Skips, Tiles, project};
+use hairblend::render::record::{Record, key_tile};
 use hairblend::render::{RenderSettings, render};
 use hairblend::scene::Scene;
-use hairblend::setup::FrameSetup;
-use hairblend::shadow::Receivers;
+use hairblend::render::setup::FrameSetup;
+use hairblend::render::shadow::Receivers;
 use std::hint::black_box;
 use std::sync::Mutex;
 
@@ -31,15 +31,15 @@ fn bench(c: &mut Criterion) {
     let scene = scene();
     let setup = FrameSetup::new(&scene);
     let tiles = Tiles::new(512, 512, 32);
-    let bins = hairblend::plate::bins(&setup);
-    let depth = hairblend::plate::depth(&setup, &bins);
+    let bins = hairblend::render::plate::bins(&setup);
+    let depth = hairblend::render::plate::depth(&setup, &bins);
     let depths = TileDepths::new(&depth, tiles);
     let mut cull_stats = Default::default();
     let states = classify(&setup, Some(&depths), &mut cull_stats);
     let visible = visible_bounds(&setup, &states);
     let objects = visible_objects(&setup, Some(&depths));
     let settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
-    let shadows = hairblend::shadow::build(
+    let shadows = hairblend::render::shadow::build(
         &setup,
         &settings,
         Receivers::Visible { hair: &visible, objects: &objects },
@@ -47,7 +47,7 @@ fn bench(c: &mut Criterion) {
         &mut Default::default(),
     )
     .unwrap();
-    let plate = hairblend::plate::render(&setup, &bins, &shadows);
+    let plate = hairblend::render::plate::render(&setup, &bins, &shadows);
     let input = ProjectInput {
         setup: &setup,
         shadows: &shadows,
@@ -75,7 +75,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(setup.hair[0].chunk_bounds.len() as u64));
     g.bench_function("cull", |b| {
         b.iter(|| {
-            let d = hairblend::plate::depth(&setup, &bins);
+            let d = hairblend::render::plate::depth(&setup, &bins);
             let t = TileDepths::new(&d, tiles);
             black_box(classify(&setup, Some(&t), &mut Default::default()))
         })
@@ -83,7 +83,7 @@ fn bench(c: &mut Criterion) {
     g.throughput(Throughput::Elements(segments * scene.lights.len() as u64));
     g.bench_function("shadow pass", |b| {
         b.iter(|| {
-            hairblend::shadow::build(
+            hairblend::render::shadow::build(
                 &setup,
                 &settings,
                 Receivers::Visible { hair: &visible, objects: &objects },
@@ -94,18 +94,18 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.throughput(Throughput::Elements(512 * 512));
-    g.bench_function("scene pass", |b| b.iter(|| black_box(hairblend::plate::render(&setup, &bins, &shadows))));
+    g.bench_function("scene pass", |b| b.iter(|| black_box(hairblend::render::plate::render(&setup, &bins, &shadows))));
     g.throughput(Throughput::Elements(segments));
     g.bench_function("project and shade", |b| b.iter(|| black_box(collect())));
     g.throughput(Throughput::Elements(records.len() as u64));
     g.bench_function("bin and sort", |b| {
         b.iter_batched(
             || records.clone(),
-            |mut r| hairblend::sort::sort_in_place(&mut r, tiles.count()),
+            |mut r| hairblend::render::sort::sort_in_place(&mut r, tiles.count()),
             criterion::BatchSize::LargeInput,
         )
     });
-    let starts = hairblend::sort::sort_in_place(&mut records, tiles.count());
+    let starts = hairblend::render::sort::sort_in_place(&mut records, tiles.count());
     let mode = BlendMode { compositing: Compositing::Over, skip_opaque_tiles: true };
     g.bench_function("rasterize and blend", |b| {
         b.iter(|| {

@@ -2,15 +2,15 @@
 //! settings: a still's [`RenderJob`] or a sequence's [`SequenceJob`].
 
 use hairblend::animation::{FramePattern, FrameRange};
-use hairblend::blend::Compositing;
-use hairblend::destination::{self, DestinationError, Destinations, Extensions};
-use hairblend::preview::{Preview, Tone};
-use hairblend::project::Skips;
+use hairblend::render::blend::Compositing;
+use hairblend::files::destination::{self, DestinationError, Destinations, Extensions};
+use hairblend::image::preview::{Preview, Tone};
+use hairblend::render::project::Skips;
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
 use hairblend::scene::{AnimatedScene, Scene};
 use hairblend::sequence::{Progress, SequenceJob};
-use hairblend::write::{ExrCompression, ExrEncoding};
+use hairblend::render::write::{ExrCompression, ExrEncoding};
 use std::path::PathBuf;
 
 /// `-o` of a render: an OpenEXR, named so.
@@ -213,7 +213,7 @@ impl RenderArgs {
     }
 
     /// Checks every output before any work, the same way every tool does
-    /// ([`hairblend::destination`]): `-o` must end in `.exr` and `--png` in `.png`
+    /// ([`hairblend::files::destination`]): `-o` must end in `.exr` and `--png` in `.png`
     /// (the extension picks the format); `-o`, `--png`, `--stats` and `--log` must
     /// not be folders, `--shadow-maps` not a file. Then the folders of a still's
     /// outputs are made when missing and probed (a pattern's are checked per frame

@@ -11,7 +11,7 @@
 //! ```no_run
 //! let scene = hairblend::scene::file::default_scene()?;
 //! let (frame, stats) = hairblend::render::render(&scene, &Default::default())?;
-//! hairblend::output::write_exr(&frame, "out.exr".as_ref(), Default::default(), &[])?;
+//! hairblend::image::write_exr(&frame, "out.exr".as_ref(), Default::default(), &[])?;
 //! println!("{} fragments in {:.2} s", stats.fragments, stats.seconds.total);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -21,45 +21,21 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod animation;
-pub mod bench;
-pub mod blend;
 pub mod camera;
 pub mod console;
-pub mod convert;
-pub mod coverage;
-pub mod cull;
-pub mod destination;
 pub mod error;
-pub mod export;
-pub mod fingerprint;
-pub mod format;
+pub mod files;
 pub mod fuzz;
 pub mod geom;
-pub mod hairgen;
-pub mod import;
-pub mod info;
-pub mod litter;
+pub mod image;
+pub mod ingest;
 pub mod memory;
-pub mod mesh;
 pub mod metrics;
-pub mod mmap;
-pub mod output;
-pub mod plate;
-pub mod preview;
-pub mod project;
-pub mod raster;
-pub mod record;
 pub mod reference;
 pub mod render;
-pub mod reuse;
 pub mod scene;
 pub mod sequence;
-pub mod setup;
 pub mod shading;
-pub mod shadow;
-pub mod sort;
-pub mod spill;
 pub mod stop;
-pub mod write;
 
 pub use error::Place;

@@ -8,7 +8,7 @@ use cli::{RenderArgs, RenderJob};
 use hairblend::outln;
 use hairblend::render::RenderStats;
 use hairblend::scene::{self, AnimatedScene};
-use hairblend::write::{ExrStream, FrameSink, PngStream, Tee};
+use hairblend::render::write::{ExrStream, FrameSink, PngStream, Tee};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -131,9 +131,9 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
         let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
-        hairblend::output::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
+        hairblend::image::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
         if let Some(png) = &job.png {
-            hairblend::output::write_png(&frame, png, job.preview, &[]).map_err(|e| e.to_string())?;
+            hairblend::image::write_png(&frame, png, job.preview, &[]).map_err(|e| e.to_string())?;
         }
         stats.seconds.total += t.elapsed().as_secs_f64();
         if let Some(path) = &job.stats {
@@ -161,8 +161,8 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
 
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
     let json = serde_json::to_string_pretty(value).expect("stats serialize");
-    hairblend::output::write_atomically(path, |tmp| {
-        std::fs::write(tmp, json).map_err(|source| hairblend::output::ImageError::Io { path: path.into(), source })
+    hairblend::image::write_atomically(path, |tmp| {
+        std::fs::write(tmp, json).map_err(|source| hairblend::image::ImageError::Io { path: path.into(), source })
     })
     .map_err(|e| e.to_string())
 }

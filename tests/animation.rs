@@ -4,7 +4,7 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use hairblend::reuse::FrameCache;
+use hairblend::sequence::reuse::FrameCache;
 use hairblend::scene::{AnimatedScene, LightKind, parse_sequence};
 use std::path::Path;
 use std::sync::Arc;
@@ -240,7 +240,7 @@ size = 2.0
         let (z, _) = hairblend::render::render_with_cache(&scene, &settings, &mut FrameCache::new(false)).unwrap();
         assert_eq!(sy.shadow_maps_reused, 0);
         reused += sx.shadow_maps_reused;
-        let bits = |fr: &hairblend::output::Frame| -> Vec<u32> {
+        let bits = |fr: &hairblend::image::Frame| -> Vec<u32> {
             fr.rgba
                 .iter()
                 .flatten()

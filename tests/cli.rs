@@ -107,8 +107,8 @@ fn info_describes_the_scene_without_rendering() {
 /// A small scene beside a tiny generated hair file of several chunks; returns the
 /// scene's path and the hair file's.
 fn small_hair_scene(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
-    use hairblend::format::WriterOptions;
-    use hairblend::hairgen::{self, HairParams};
+    use hairblend::ingest::format::WriterOptions;
+    use hairblend::ingest::hairgen::{self, HairParams};
     let hair = dir.join("tiny.hsf");
     let params = HairParams::preset("tiny").unwrap();
     hairgen::write_file(&params, &hair, WriterOptions { chunk_points: 200, ..Default::default() }).unwrap();
@@ -124,7 +124,7 @@ fn small_hair_scene(dir: &std::path::Path) -> (std::path::PathBuf, std::path::Pa
 fn a_corrupt_chunk_fails_the_render_naming_it_and_writes_nothing_unless_no_verify() {
     let dir = tempfile::tempdir().unwrap();
     let (scene, hair) = small_hair_scene(dir.path());
-    let file = hairblend::format::SegmentFile::open(&hair).unwrap();
+    let file = hairblend::ingest::format::SegmentFile::open(&hair).unwrap();
     assert!(file.chunks().len() >= 4);
     let chunk = &file.chunks()[3];
     // A byte of the quantized points: the structure still holds, the checksum does not.
@@ -455,7 +455,7 @@ fn a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus() {
     const CHILD: &str = "HAIRBLEND_TEST_TRUNCATE_CHILD";
     if let Some(path) = std::env::var_os(CHILD) {
         let path = std::path::PathBuf::from(path);
-        let map = hairblend::mmap::MappedFile::open(&path).unwrap();
+        let map = hairblend::files::mmap::MappedFile::open(&path).unwrap();
         std::fs::OpenOptions::new().write(true).open(&path).unwrap().set_len(0).unwrap();
         let last = map.bytes()[map.bytes().len() - 1];
         println!("read {last} past the end");

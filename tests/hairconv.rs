@@ -4,7 +4,7 @@
 mod common;
 
 use common::data;
-use hairblend::format::SegmentFile;
+use hairblend::ingest::format::SegmentFile;
 use std::path::Path;
 use std::process::{Command, Output};
 

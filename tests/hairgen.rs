@@ -1,8 +1,8 @@
 //! The generator through its public API, the segment file it writes, and the command.
 
 use glam::Vec3;
-use hairblend::format::{Codec, SegmentFile, WriterOptions};
-use hairblend::hairgen::{self, GenError, HairParams, PAPER_SEGMENTS, PAPER_STRANDS, Style};
+use hairblend::ingest::format::{Codec, SegmentFile, WriterOptions};
+use hairblend::ingest::hairgen::{self, GenError, HairParams, PAPER_SEGMENTS, PAPER_STRANDS, Style};
 use std::process::Command;
 
 fn tiny() -> HairParams {

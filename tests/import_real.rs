@@ -6,9 +6,9 @@ mod common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::export::{self, ExportFormat};
-use hairblend::format::SegmentFile;
-use hairblend::import::{self, HairFormat, Strand};
+use hairblend::ingest::export::{self, ExportFormat};
+use hairblend::ingest::format::SegmentFile;
+use hairblend::ingest::import::{self, HairFormat, Strand};
 
 /// (file, format, strands, points per strand) from the README table.
 const TABLE: &[(&str, HairFormat, u64, u64)] = &[
@@ -466,7 +466,7 @@ fn every_real_hair_file_renders_framed_and_lit_without_a_scene() {
         if let Some(r) = chosen {
             // A radius the converter chose: the rule's, within its bounds of the box.
             let ratio = f64::from(r / diagonal);
-            let (lo, hi) = (hairblend::convert::AUTO_RADIUS_MIN, hairblend::convert::AUTO_RADIUS_MAX);
+            let (lo, hi) = (hairblend::ingest::convert::AUTO_RADIUS_MIN, hairblend::ingest::convert::AUTO_RADIUS_MAX);
             assert!(ratio >= lo * 0.999 && ratio <= hi * 1.001, "{rel}: radius {r} is {ratio:.2e} of {diagonal}");
             assert_eq!(h.max_radius, r);
         }

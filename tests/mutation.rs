@@ -16,7 +16,7 @@ use common::data;
 use glam::Vec3;
 use hairblend::fuzz::seeds::{hair, helix_strands};
 use hairblend::fuzz::{self, SceneSandbox, Target};
-use hairblend::import::{self, HairFormat, ImportError, Strand};
+use hairblend::ingest::import::{self, HairFormat, ImportError, Strand};
 use std::cell::RefCell;
 use std::path::Path;
 
@@ -169,7 +169,7 @@ fn alembic_mutations() {
 
 #[test]
 fn a_file_without_newlines_is_an_error_not_an_allocation() {
-    let long = vec![b'1'; hairblend::import::MAX_LINE * 2];
+    let long = vec![b'1'; hairblend::ingest::import::MAX_LINE * 2];
     for format in [HairFormat::Mitsuba, HairFormat::Obj, HairFormat::TressFxAscii, HairFormat::Pbrt] {
         let e = run(format, &long).unwrap_err().to_string();
         assert!(e.contains("longer than"), "{format:?}: {e}");

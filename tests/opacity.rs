@@ -25,7 +25,7 @@ fn mat_scene(dir: &std::path::Path, technique: &str) -> hairblend::scene::Scene 
     scene(dir, &text)
 }
 
-fn mean_red(f: &hairblend::output::Frame) -> f64 {
+fn mean_red(f: &hairblend::image::Frame) -> f64 {
     assert!(f.hair_alpha.iter().all(|&a| a == 0.0), "no hair in view");
     f.rgba.iter().map(|p| p[0] as f64).sum::<f64>() / f.rgba.len() as f64
 }

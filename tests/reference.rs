@@ -6,7 +6,7 @@ use common::*;
 use glam::Vec3;
 use hairblend::reference::{ReferenceSettings, render as reference};
 
-fn ref_render(s: &hairblend::scene::Scene, spp: u32) -> hairblend::output::Frame {
+fn ref_render(s: &hairblend::scene::Scene, spp: u32) -> hairblend::image::Frame {
     let settings = ReferenceSettings { spp, ..Default::default() };
     reference(s, &settings).unwrap_or_else(|e| panic!("{e}")).0
 }
@@ -104,11 +104,11 @@ fn the_fast_path_and_the_reference_agree_on_coverage_and_shading() {
     let s = scene(dir.path(), &text);
     let (fast, _) = render(&s);
     let refr = ref_render(&s, 64);
-    let sum = |f: &hairblend::output::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let sum = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
     let (a, b) = (sum(&fast), sum(&refr));
     assert!((a - b).abs() < 0.03 * b, "coverage: fast {a}, reference {b}");
     // Coverage-weighted mean radiance (premultiplied colour over alpha, summed).
-    let colour = |f: &hairblend::output::Frame| f.rgba.iter().map(|p| p[0] as f64).sum::<f64>();
+    let colour = |f: &hairblend::image::Frame| f.rgba.iter().map(|p| p[0] as f64).sum::<f64>();
     let (ca, cb) = (colour(&fast) / a, colour(&refr) / b);
     assert!((ca - cb).abs() < 0.03 * cb, "radiance: fast {ca}, reference {cb}");
     assert!(refr.rgba.iter().flatten().all(|v| v.is_finite()));
@@ -146,7 +146,7 @@ fn wide_strands_have_round_tips_and_joints_like_the_reference_tubes() {
         worst = worst.max(e);
         sum += e;
     }
-    let total = |f: &hairblend::output::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let total = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
     let (a, b) = (total(&fast), total(&refr));
     // Flat ends (e5c9486) missed whole pixels at the tips (worst 1.0) and 19 % of
     // the coverage. What is left is perspective: the fast path's width r·f/z does
@@ -170,7 +170,7 @@ fn shadow_rays_cast_the_sphere_on_the_hair_and_a_disc_light_softens_them() {
         camera(128, 128, 60.0)
     );
     let s = scene(dir.path(), &text);
-    let row = |f: &hairblend::output::Frame| -> Vec<f32> {
+    let row = |f: &hairblend::image::Frame| -> Vec<f32> {
         (0..128)
             .map(|x| {
                 let p = pixel(f, x, 64);
@@ -212,7 +212,7 @@ fn the_command_renders_the_reference_and_rejects_bad_flags() {
     let ok = run(&["--reference", "--spp", "4", "--light-radius", "0.1"]);
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     assert!(String::from_utf8_lossy(&ok.stderr).contains("reference at 4 spp"));
-    let plate = hairblend::output::read_plate(&out).unwrap().plate;
+    let plate = hairblend::image::read_plate(&out).unwrap().plate;
     assert_eq!((plate.width, plate.height), (32, 16));
     for bad in [
         &["--spp", "4"][..],

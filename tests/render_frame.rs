@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::blend::Compositing;
+use hairblend::render::blend::Compositing;
 use hairblend::render::RenderSettings;
 
 const NO_SHADOW: &str = "shadow = { enabled = false }";
@@ -13,7 +13,7 @@ const NO_SHADOW: &str = "shadow = { enabled = false }";
 /// The red radiance H of the hair at a pixel over a transparent black background:
 /// the premultiplied colour divided by alpha (a strand's own segments overlap at
 /// their joints, so alpha is not exactly 1 even inside a wide strand).
-fn radiance(frame: &hairblend::output::Frame, x: u32, y: u32) -> f32 {
+fn radiance(frame: &hairblend::image::Frame, x: u32, y: u32) -> f32 {
     let p = pixel(frame, x, y);
     if p[3] > 0.0 { p[0] / p[3] } else { 0.0 }
 }
@@ -82,7 +82,7 @@ fn lit_strand(
     material: &str,
     fov: f32,
     half_length: f32,
-) -> hairblend::output::Frame {
+) -> hairblend::image::Frame {
     let focal = 128.0 / (fov / 2.0).to_radians().tan();
     let radius = 2.0 * 2.0 / focal;
     let n = 361;
@@ -196,7 +196,7 @@ fn hair_shadows_the_head_beneath_it() {
 
 #[test]
 fn every_exr_compression_reads_back_the_same_pixels() {
-    use hairblend::write::{ExrCompression, ExrEncoding};
+    use hairblend::render::write::{ExrCompression, ExrEncoding};
     let dir = tempfile::tempdir().unwrap();
     let (frame, _) = render(&head_scene(dir.path(), true));
     let mut files = Vec::new();
@@ -204,8 +204,8 @@ fn every_exr_compression_reads_back_the_same_pixels() {
         let compression: ExrCompression = name.parse().unwrap();
         assert_eq!(compression.name(), name);
         let path = dir.path().join(format!("{name}.exr"));
-        hairblend::output::write_exr(&frame, &path, ExrEncoding { half: false, compression }, &[]).unwrap();
-        let layer = hairblend::output::read_layer(&path).unwrap();
+        hairblend::image::write_exr(&frame, &path, ExrEncoding { half: false, compression }, &[]).unwrap();
+        let layer = hairblend::image::read_layer(&path).unwrap();
         let samples: Vec<_> = layer.channel_data.list.iter().map(|c| c.sample_data.clone()).collect();
         files.push((name, std::fs::metadata(&path).unwrap().len(), samples));
     }
@@ -261,7 +261,7 @@ fn hair_composited_on_a_saved_plate_matches_the_direct_render() {
     bare.hair.clear();
     let (plate, _) = render(&bare);
     let plate_path = dir.path().join("plate.exr");
-    hairblend::output::write_exr(&plate, &plate_path, Default::default(), &[]).unwrap();
+    hairblend::image::write_exr(&plate, &plate_path, Default::default(), &[]).unwrap();
     let mut hair_only = s.clone();
     hair_only.objects.clear();
     let settings = RenderSettings { plate: Some(plate_path), ..Default::default() };
@@ -314,7 +314,7 @@ fn the_default_image_does_not_depend_on_the_scenes_units() {
     let (unit, _) = render(&scaled_head_scene(dir.path(), 1.0));
     let lit_hair = unit.hair_alpha.iter().filter(|a| **a > 0.5).count();
     assert!(lit_hair > 300, "{lit_hair} hair pixels");
-    let luminance = |f: &hairblend::output::Frame| {
+    let luminance = |f: &hairblend::image::Frame| {
         f.rgba.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f32>()
     };
     // A power of two scales every float exactly: nothing may depend on the units,

@@ -2,20 +2,20 @@
 //! export it.
 //!
 //! A thin command-line layer: clap parses the flags into the library's raw request
-//! types, the library validates them ([`hairblend::convert::ConvertPlan`]) and
+//! types, the library validates them ([`hairblend::ingest::convert::ConvertPlan`]) and
 //! does the work. Every error is printed on stderr naming the file and the place in
 //! it, and the exit status is non-zero; every output is checked before any work
-//! ([`hairblend::destination`]: its folder made when missing, its extension the
+//! ([`hairblend::files::destination`]: its folder made when missing, its extension the
 //! format's), written under a temporary name and renamed only when complete, so a
 //! failed run leaves no file (and no folder it made). A conversion that writes no
 //! strand or drops strands warns on stderr; `--strict` refuses it.
 
 use clap::{Parser, Subcommand};
-use hairblend::convert::{self, ConvertPlan, ConvertReport, ConvertRequest};
-use hairblend::destination::{self, Extensions};
-use hairblend::export::{self, ExportFormat};
-use hairblend::format::SegmentFile;
-use hairblend::info;
+use hairblend::ingest::convert::{self, ConvertPlan, ConvertReport, ConvertRequest};
+use hairblend::files::destination::{self, Extensions};
+use hairblend::ingest::export::{self, ExportFormat};
+use hairblend::ingest::format::SegmentFile;
+use hairblend::ingest::info;
 use hairblend::{out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;

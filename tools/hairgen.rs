@@ -1,17 +1,17 @@
 //! `hairgen`: procedural hair into a segment file.
 //!
-//! A thin layer over [`hairblend::hairgen`]: a preset, overridden by flags, checked
+//! A thin layer over [`hairblend::ingest::hairgen`]: a preset, overridden by flags, checked
 //! as a whole ([`HairParams::validate`]) before any work, then streamed through the
 //! segment-file writer (which writes under a temporary name and renames when whole).
 //! `-o` must end in `.hsf` and not be a folder; its folder is made when missing and
-//! removed again if the run fails ([`hairblend::destination`], as every tool does).
+//! removed again if the run fails ([`hairblend::files::destination`], as every tool does).
 //! Bad flags or values exit non-zero with a message naming the flag or field.
 
 use clap::Parser;
-use hairblend::destination;
-use hairblend::format::layout::MAX_STRAND_POINTS;
-use hairblend::format::{Codec, WriterOptions};
-use hairblend::hairgen::{self, HairParams, PRESET_NAMES, Style};
+use hairblend::files::destination;
+use hairblend::ingest::format::layout::MAX_STRAND_POINTS;
+use hairblend::ingest::format::{Codec, WriterOptions};
+use hairblend::ingest::hairgen::{self, HairParams, PRESET_NAMES, Style};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -136,7 +136,7 @@ fn main() -> ExitCode {
 
 fn run(cli: &Cli) -> Result<(), String> {
     // The name first: a folder or another format's extension is refused before anything.
-    destination::check_name("-o", &cli.output, Some(hairblend::convert::HSF_NAME)).map_err(|e| e.to_string())?;
+    destination::check_name("-o", &cli.output, Some(hairblend::ingest::convert::HSF_NAME)).map_err(|e| e.to_string())?;
     let params = params_from(cli)?;
     let options = options_from(cli)?;
     let started = Instant::now();

@@ -2,7 +2,7 @@
 #![no_main]
 
 use hairblend::fuzz::Target;
-use hairblend::import::HairFormat;
+use hairblend::ingest::import::HairFormat;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

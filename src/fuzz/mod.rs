@@ -22,9 +22,9 @@ pub mod scene;
 pub mod seeds;
 pub mod segment;
 
-use crate::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
-use crate::import::{self, HairFormat, ImportError, Strand};
-use crate::mesh::Mesh;
+use crate::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
+use crate::ingest::import::{self, HairFormat, ImportError, Strand};
+use crate::ingest::mesh::Mesh;
 use std::path::Path;
 
 pub use mutate::{Campaign, Mutator, campaign};

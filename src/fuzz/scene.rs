@@ -15,8 +15,8 @@
 //! Text that is not valid TOML is passed on too: the TOML document is parsed
 //! whole before any key is looked at, so it can open nothing.
 
-use crate::format::{RadiusSpec, SegmentFileWriter, WriterOptions};
-use crate::hairgen::HairParams;
+use crate::ingest::format::{RadiusSpec, SegmentFileWriter, WriterOptions};
+use crate::ingest::hairgen::HairParams;
 use crate::scene;
 use std::io;
 use std::path::{Path, PathBuf};
@@ -138,7 +138,7 @@ fn generates_little(table: &toml::Table) -> bool {
 }
 
 /// A two-strand segment file with radii and colours, in two chunks.
-fn small_segment_file() -> Result<Vec<u8>, crate::format::FormatError> {
+fn small_segment_file() -> Result<Vec<u8>, crate::ingest::format::FormatError> {
     let options = WriterOptions { chunk_points: 4, ..Default::default() };
     let mut w = SegmentFileWriter::in_memory("hair.hsf", options)?;
     let a = [glam::Vec3::ZERO, glam::Vec3::new(0.0, 0.1, 0.0), glam::Vec3::new(0.01, 0.2, 0.0)];

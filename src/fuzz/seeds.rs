@@ -9,9 +9,9 @@
 //! the `cargo fuzz` corpus; the in-tree fuzz test starts from them directly.
 
 use super::Target;
-use crate::format::{Codec, RadiusSpec, SegmentFileWriter, WriterOptions};
-use crate::hairgen::HairParams;
-use crate::import::{self, HairFormat, ImportError, Strand};
+use crate::ingest::format::{Codec, RadiusSpec, SegmentFileWriter, WriterOptions};
+use crate::ingest::hairgen::HairParams;
+use crate::ingest::import::{self, HairFormat, ImportError, Strand};
 use glam::Vec3;
 use std::io;
 use std::path::Path;
@@ -258,7 +258,7 @@ pub fn usdz(name: &str, layer: &[u8]) -> Vec<u8> {
 
 /// Small segment files: several chunks, raw and zstd, with and without radii
 /// and colours.
-fn segment_files() -> Result<Vec<Vec<u8>>, crate::format::FormatError> {
+fn segment_files() -> Result<Vec<Vec<u8>>, crate::ingest::format::FormatError> {
     let mut out = Vec::new();
     for (codec, colour, radii) in [(Codec::Raw, true, true), (Codec::Zstd(3), true, false), (Codec::Raw, false, false)]
     {
@@ -270,7 +270,7 @@ fn segment_files() -> Result<Vec<Vec<u8>>, crate::format::FormatError> {
         };
         let options = WriterOptions { chunk_points: 12, codec, ..Default::default() };
         if radii {
-            out.push(crate::hairgen::write_memory(&params, "seed.hsf", options)?);
+            out.push(crate::ingest::hairgen::write_memory(&params, "seed.hsf", options)?);
         } else {
             let mut w = SegmentFileWriter::in_memory("seed.hsf", options)?;
             for s in helix_strands(4, 4) {
@@ -289,7 +289,7 @@ mod tests {
     #[test]
     fn a_made_usdz_is_a_usd_package() {
         let z = usdz("a.usdc", b"PXR-USDC-not-really");
-        use crate::import::usd::{LayerKind, layer_kind};
+        use crate::ingest::import::usd::{LayerKind, layer_kind};
         assert!(matches!(layer_kind(&z[..64]), Some(LayerKind::Usdz)));
         let start = 30 + 6 + 4 + u16::from_le_bytes([z[30 + 6 + 2], z[30 + 6 + 3]]) as usize;
         assert_eq!(start % 64, 0);

@@ -5,11 +5,11 @@
 //! each input twice: as given (the checksum checks themselves), then with every
 //! checksum it can locate recomputed ([`fix_checksums`]), so mutated counts,
 //! offsets, codecs and payloads reach the checks behind them. Every chunk that
-//! opens is read through all of [`ChunkData`](crate::format::ChunkData)'s
+//! opens is read through all of [`ChunkData`](crate::ingest::format::ChunkData)'s
 //! accessors, as the renderer reads it.
 
-use crate::format::SegmentFile;
-use crate::format::layout::{CHUNK_ENTRY_LEN, HEADER_LEN};
+use crate::ingest::format::SegmentFile;
+use crate::ingest::format::layout::{CHUNK_ENTRY_LEN, HEADER_LEN};
 
 /// Runs `data` through the reader as given and with its checksums fixed; `true`
 /// if either was accepted by `verify`.
@@ -87,13 +87,13 @@ pub fn fix_checksums(bytes: &mut [u8]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::format::{SegmentFileWriter, WriterOptions};
+    use crate::ingest::format::{SegmentFileWriter, WriterOptions};
 
     #[test]
     fn fixed_checksums_let_a_changed_field_reach_the_structure_checks() {
         let mut w = SegmentFileWriter::in_memory("t.hsf", WriterOptions::default()).unwrap();
         let pts = [glam::Vec3::ZERO, glam::Vec3::X, glam::Vec3::Y];
-        w.push_strand(&pts, crate::format::RadiusSpec::Constant(0.01), None).unwrap();
+        w.push_strand(&pts, crate::ingest::format::RadiusSpec::Constant(0.01), None).unwrap();
         let (bytes, _) = w.finish_to_memory().unwrap();
         let mut copy = bytes.clone();
         assert!(fix_checksums(&mut copy));

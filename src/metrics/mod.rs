@@ -15,7 +15,7 @@
 
 pub mod flip;
 
-use crate::output::{Frame, ImageError};
+use crate::image::{Frame, ImageError};
 use std::path::Path;
 
 /// PSNR reported for identical images (dB).
@@ -183,7 +183,7 @@ pub fn flip_map(reference: &Image, test: &Image) -> Vec<f32> {
 /// Reads the `R G B A` (and `hair.A`, if present) channels of an EXR.
 pub fn read_exr(path: &Path) -> Result<Image, CompareError> {
     let bad = |what: String| ImageError::Exr { path: path.into(), what };
-    let layer = &crate::output::read_layer(path)?;
+    let layer = &crate::image::read_layer(path)?;
     let (w, h) = (layer.size.0, layer.size.1);
     let channel = |name: &str| -> Option<Vec<f32>> {
         layer

@@ -34,9 +34,9 @@ pub mod bvh;
 pub mod intersect;
 
 use crate::geom::Bounds;
-use crate::output::Frame;
+use crate::image::Frame;
 use crate::scene::Scene;
-use crate::setup::{FrameSetup, StrandScratch};
+use crate::render::setup::{FrameSetup, StrandScratch};
 use crate::shading::{LightSource, Material, shade_hair, shade_surface};
 use bvh::{Bvh, SlabRay};
 use glam::{DVec3, Vec3};
@@ -90,7 +90,7 @@ pub struct ReferenceStats {
 #[derive(Debug, thiserror::Error)]
 pub enum ReferenceError {
     #[error(transparent)]
-    Hair(#[from] crate::format::FormatError),
+    Hair(#[from] crate::ingest::format::FormatError),
     #[error("{0}")]
     Settings(String),
 }

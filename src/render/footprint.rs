@@ -34,7 +34,7 @@ use std::path::Path;
 pub enum FrameUse {
     /// Streamed into files as they come (the command's still).
     Streamed,
-    /// Assembled into a [`crate::output::Frame`] in memory ([`super::render`]).
+    /// Assembled into a [`crate::image::Frame`] in memory ([`super::render`]).
     InMemory,
     /// Assembled in memory, then written from there while the shadow buffers stay
     /// for the next frame (a sequence).
@@ -132,8 +132,8 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     let setting = format!("--tile-size {size}: {tiles} tiles of the {w}×{h} image");
     let project_to_blend = Stages::from_to(Stage::Project, Stage::Blend);
     items.push(Item::new(Kind::TileTables, project_to_blend, tiles * TILE_TABLE_BYTES, setting));
-    let batch = (crate::project::BATCH_RECORDS * crate::record::RECORD_BYTES) as u64;
-    let setting = format!("--threads {t}: a batch of {} records each", crate::project::BATCH_RECORDS);
+    let batch = (crate::render::project::BATCH_RECORDS * crate::render::record::RECORD_BYTES) as u64;
+    let setting = format!("--threads {t}: a batch of {} records each", crate::render::project::BATCH_RECORDS);
     items.push(Item::new(Kind::RecordBatches, Stages::of(&[Stage::Project]), t * batch, setting));
     // The blend's window of rows, one more in the writer's hand and one cloned for a
     // second file, and the EXR stream's block.

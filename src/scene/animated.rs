@@ -26,7 +26,7 @@
 use super::keys::{Animation, CameraTracks, LightTracks, TransformTracks};
 use super::{LightKind, Scene, SceneError, Transform};
 use crate::animation::{FramePattern, FrameRange};
-use crate::format::SegmentFile;
+use crate::ingest::format::SegmentFile;
 use glam::{DMat4, DVec3};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

@@ -16,8 +16,8 @@
 //! Cost: O(lights + layers).
 
 use super::{Light, LightKind, ShadowTechnique};
-use crate::format::WriterOptions;
-use crate::hairgen::HairParams;
+use crate::ingest::format::WriterOptions;
+use crate::ingest::hairgen::HairParams;
 use crate::memory::plan::{self, Footprint, Item, Kind, Stage, Stages};
 use std::path::Path;
 
@@ -158,7 +158,7 @@ mod tests {
     fn generated_hair_counts_the_file_it_will_write() {
         let p = HairParams::preset("tiny").unwrap();
         let [file, work] = generated_items(&p, "scalp", "hair[0]", 12);
-        let actual = crate::hairgen::write_memory(&p, "tiny", WriterOptions::default()).unwrap().len() as u64;
+        let actual = crate::ingest::hairgen::write_memory(&p, "tiny", WriterOptions::default()).unwrap().len() as u64;
         // Exact but for the chunk table, which counts the most chunks the writer could cut.
         assert!(file.bytes >= actual && file.bytes <= actual + 3 * 80, "estimate {} vs {actual}", file.bytes);
         assert!(file.setting.contains("hair[0].generate: strands = 300 × points_per_strand = 6"), "{}", file.setting);

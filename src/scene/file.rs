@@ -11,9 +11,9 @@ use super::framing::{self, SceneBox};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
 use super::{HairLayer, Light, LightKind, Notice, Object, Scene, ShadowSettings, ShadowTechnique, Transform};
 use crate::camera::Camera;
-use crate::convert::{ConvertError, Unit};
-use crate::format::{FormatError, SegmentFile, WriterOptions};
-use crate::mesh::{Mesh, MeshError};
+use crate::ingest::convert::{ConvertError, Unit};
+use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
+use crate::ingest::mesh::{Mesh, MeshError};
 use crate::shading::Material;
 use glam::{DQuat, DVec3, Vec3};
 use serde::Deserialize;
@@ -658,7 +658,7 @@ impl Ctx<'_> {
         &self,
         i: usize,
         h: &Spanned<HairToml>,
-        generated: Option<&crate::hairgen::HairParams>,
+        generated: Option<&crate::ingest::hairgen::HairParams>,
     ) -> Result<(HairLayer, HairAnim, Option<Notice>), SceneError> {
         let t = h.get_ref();
         let key = format!("hair[{i}]");
@@ -731,7 +731,7 @@ impl Ctx<'_> {
         span: std::ops::Range<usize>,
         key: &str,
         table: &toml::Table,
-    ) -> Result<crate::hairgen::HairParams, SceneError> {
+    ) -> Result<crate::ingest::hairgen::HairParams, SceneError> {
         let bad = |what: String| self.invalid(span.clone(), &format!("{key}.generate"), what);
         let mut table = table.clone();
         let preset = match table.remove("preset") {
@@ -740,19 +740,19 @@ impl Ctx<'_> {
             Some(_) => return Err(bad("`preset` must be a string".into())),
         };
         let base =
-            crate::hairgen::HairParams::preset(&preset).ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
+            crate::ingest::hairgen::HairParams::preset(&preset).ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
         let mut merged = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
         merged.extend(table);
-        let params: crate::hairgen::HairParams =
+        let params: crate::ingest::hairgen::HairParams =
             merged.try_into().map_err(|e: toml::de::Error| bad(e.message().to_string()))?;
         params.validate().map_err(|e| bad(e.to_string()))?;
         Ok(params)
     }
 
     /// Generates a hair layer into memory.
-    fn generate(&self, key: &str, params: &crate::hairgen::HairParams) -> Result<SegmentFile, SceneError> {
+    fn generate(&self, key: &str, params: &crate::ingest::hairgen::HairParams) -> Result<SegmentFile, SceneError> {
         let name = format!("{}: {key} (generated)", self.path.display());
-        let bytes = crate::hairgen::write_memory(params, &name, WriterOptions::default())?;
+        let bytes = crate::ingest::hairgen::write_memory(params, &name, WriterOptions::default())?;
         Ok(SegmentFile::from_bytes(bytes, &name)?)
     }
 

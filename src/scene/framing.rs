@@ -25,8 +25,8 @@
 
 use super::{Light, LightKind, ShadowSettings};
 use crate::camera::Camera;
-use crate::format::SegmentFile;
-use crate::mesh::Mesh;
+use crate::ingest::format::SegmentFile;
+use crate::ingest::mesh::Mesh;
 use glam::{DMat4, DVec3, Vec3};
 
 /// The default vertical field of view, degrees.

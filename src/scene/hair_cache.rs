@@ -23,10 +23,10 @@
 //! resolution would not).
 
 use super::Notice;
-use crate::convert::{self, ConvertError, ConvertSettings, Transform};
-use crate::fingerprint::Fnv64;
-use crate::format::{FormatError, SegmentFile, WriterOptions};
-use crate::import;
+use crate::ingest::convert::{self, ConvertError, ConvertSettings, Transform};
+use crate::sequence::fingerprint::Fnv64;
+use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
+use crate::ingest::import;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
@@ -45,14 +45,14 @@ pub fn cache_dir() -> PathBuf {
 /// Whether `path` starts with a segment file's magic bytes.
 fn is_segment_file(path: &Path) -> Result<bool, FormatError> {
     let mut head = [0u8; 8];
-    let n = crate::mmap::read_head(path, &mut head).map_err(|source| FormatError::Io { path: path.into(), source })?;
-    Ok(n == head.len() && head == crate::format::layout::MAGIC)
+    let n = crate::files::mmap::read_head(path, &mut head).map_err(|source| FormatError::Io { path: path.into(), source })?;
+    Ok(n == head.len() && head == crate::ingest::format::layout::MAGIC)
 }
 
 /// The cache key of `path`'s bytes.
 fn key(path: &Path) -> Result<u64, FormatError> {
     let io = |source| FormatError::Io { path: path.into(), source };
-    let mut file = crate::mmap::open_regular(path).map_err(io)?;
+    let mut file = crate::files::mmap::open_regular(path).map_err(io)?;
     let mut hash = Fnv64::new();
     hash.str(CACHE_VERSION);
     let mut block = vec![0u8; 1 << 20];

@@ -18,8 +18,8 @@ pub mod hair_cache;
 pub mod keys;
 
 use crate::camera::Camera;
-use crate::format::SegmentFile;
-use crate::mesh::Mesh;
+use crate::ingest::format::SegmentFile;
+use crate::ingest::mesh::Mesh;
 use crate::shading::{LightSource, Material};
 use glam::{DMat4, DQuat, DVec3, Vec3};
 use std::path::PathBuf;

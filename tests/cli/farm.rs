@@ -262,8 +262,8 @@ fn the_readmes_sequence_commands_and_xargs_recipe_run_as_written_and_agree() {
 fn scene_with_a_broken_frame(dir: &Path, frames: u32, broken: u32) -> PathBuf {
     let cache = dir.join("cache");
     std::fs::create_dir_all(&cache).unwrap();
-    let params = hairblend::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::hairgen::write_memory(&params, "tiny", hairblend::format::WriterOptions::default()).unwrap();
+    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
+    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
     for f in 1..=frames {
         std::fs::write(cache.join(format!("hair.{f:04}.hsf")), if f == broken { &b"not hair"[..] } else { &bytes })
             .unwrap();

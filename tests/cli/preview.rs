@@ -1,7 +1,7 @@
 //! The PNG preview's exposure and tone curve from the command line: they change
-//! the PNG exactly as `hairblend::preview` says, and never a bit of the EXR.
+//! the PNG exactly as `hairblend::image::preview` says, and never a bit of the EXR.
 
-use hairblend::preview::{Preview, Tone};
+use hairblend::image::preview::{Preview, Tone};
 use std::path::{Path, PathBuf};
 
 use super::{files_in, hairblend};
@@ -60,7 +60,7 @@ fn read_png(path: &Path) -> (Vec<u8>, Vec<(String, String)>) {
 /// What the PNG must hold: every channel of the EXR's (premultiplied, linear)
 /// colour through the preview.
 fn expected_png(exr: &Path, preview: Preview) -> Vec<u8> {
-    let plate = hairblend::output::read_plate(exr).unwrap().plate;
+    let plate = hairblend::image::read_plate(exr).unwrap().plate;
     plate.rgba.iter().flat_map(|p| [0, 1, 2].map(|c| preview.encode(p[c]))).collect()
 }
 
@@ -96,7 +96,7 @@ fn exposure_and_tone_change_the_png_exactly_and_never_the_exr() {
         }
     }
     // The scene is bright: clip blows pixels out that filmic keeps below white.
-    let plate = hairblend::output::read_plate(&dir.path().join("default.exr")).unwrap().plate;
+    let plate = hairblend::image::read_plate(&dir.path().join("default.exr")).unwrap().plate;
     let hot = plate.rgba.iter().filter(|p| p[0] > 1.0 && p[0] < 6.0).count();
     assert!(hot > 10, "{hot} pixels between 1 and 6");
     let white = |bytes: &[u8]| bytes.iter().step_by(3).filter(|&&r| r == 255).count();

@@ -3,11 +3,11 @@
 #![allow(dead_code)]
 
 use glam::Vec3;
-use hairblend::convert::{self, ConvertRequest, ConvertSettings};
-use hairblend::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions, quantize};
+use hairblend::ingest::convert::{self, ConvertRequest, ConvertSettings};
+use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions, quantize};
 use hairblend::geom::Bounds;
-use hairblend::import::{self, HairFormat, ImportReport, Strand};
-use hairblend::output::Frame;
+use hairblend::ingest::import::{self, HairFormat, ImportReport, Strand};
+use hairblend::image::Frame;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::{Path, PathBuf};
@@ -69,7 +69,7 @@ pub fn write_diff(a: &Frame, b: &Frame, name: &str, gain: f32) -> PathBuf {
         d[3] = 1.0;
     }
     // Clipped: a difference image shows |a − b| × gain as it is.
-    hairblend::output::write_png(&diff, &path, hairblend::preview::Preview::CLIP, &[]).unwrap();
+    hairblend::image::write_png(&diff, &path, hairblend::image::preview::Preview::CLIP, &[]).unwrap();
     path
 }
 

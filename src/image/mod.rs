@@ -1,0 +1,206 @@
+//! The write stage, and reading plates: OpenEXR and PNG files.
+//!
+//! Input: a finished [`Frame`]. Output: an EXR with `R G B A` (premultiplied, float
+//! or half), `Z` (the hairless scene's camera depth), the hair AOVs `hair.A`
+//! (hair-only alpha) and `hair.Z` (nearest hair depth), and the standard
+//! `worldToCamera` / `worldToNDC` attributes; optionally an sRGB PNG preview (RGB,
+//! over black, through the exposure and tone curve of [`crate::image::preview`]). Depth
+//! channels are always float. Empty depth (nothing there) is written as
+//! [`FAR_DEPTH`], so no infinity reaches a file.
+//!
+//! Every file is written under a temporary name in its folder and renamed when
+//! complete: a file under its final name is always whole.
+
+pub mod preview;
+
+use crate::camera::Camera;
+use crate::render::plate::Plate;
+use exr::prelude::{
+    AnyChannel, AnyChannels, Encoding, FlatSamples, Image, Layer, LayerAttributes, ReadChannels, ReadLayers,
+    WritableImage, read,
+};
+use glam::DMat4;
+use std::path::{Path, PathBuf};
+
+/// The depth written where nothing is (the largest finite f32).
+pub const FAR_DEPTH: f32 = f32::MAX;
+
+/// A rendered frame in memory.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// Premultiplied RGBA, row-major from the top-left.
+    pub rgba: Vec<[f32; 4]>,
+    /// Camera depth of the hairless scene.
+    pub scene_depth: Vec<f32>,
+    pub hair_alpha: Vec<f32>,
+    pub hair_depth: Vec<f32>,
+    pub camera: Camera,
+}
+
+/// An error writing an image or reading a plate.
+#[derive(Debug, thiserror::Error)]
+pub enum ImageError {
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: {what}", path.display())]
+    Exr { path: PathBuf, what: String },
+    #[error("{}: {what}", path.display())]
+    Invalid { path: PathBuf, what: String },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
+    move |source| ImageError::Io { path: path.into(), source }
+}
+
+/// Extra header text attributes (e.g. an input fingerprint).
+pub type ExtraAttributes<'a> = &'a [(&'a str, String)];
+
+/// Writes `frame` to `path` as OpenEXR, through a temporary name.
+pub fn write_exr(
+    frame: &Frame,
+    path: &Path,
+    encoding: crate::render::write::ExrEncoding,
+    extra: ExtraAttributes<'_>,
+) -> Result<(), ImageError> {
+    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut sink = crate::render::write::ExrStream::create(path, encoding, &extra);
+    write_frame(frame, &mut sink)
+}
+
+/// Sends a whole frame to a sink as one band.
+fn write_frame(frame: &Frame, sink: &mut dyn crate::render::write::FrameSink) -> Result<(), ImageError> {
+    sink.start(&frame.camera)?;
+    sink.row(crate::render::write::TileRow {
+        y0: 0,
+        y1: frame.height,
+        rgba: frame.rgba.clone(),
+        hair_alpha: frame.hair_alpha.clone(),
+        hair_depth: frame.hair_depth.clone(),
+        scene_depth: frame.scene_depth.clone(),
+    })?;
+    sink.finish()
+}
+
+/// A glam (column-vector) transform as an Imath row-vector matrix, row-major.
+fn imath_matrix(m: &DMat4) -> [f32; 16] {
+    m.as_mat4().to_cols_array()
+}
+
+fn from_imath(m: &[f32; 16]) -> DMat4 {
+    glam::Mat4::from_cols_array(m).as_dmat4()
+}
+
+/// Runs `write(tmp)` and renames `tmp` to `path`; removes `tmp` on failure. `tmp`
+/// exists (empty, locked as this live writer's, see `litter`) when `write` starts.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), ImageError>) -> Result<(), ImageError> {
+    let tmp = crate::ingest::format::temporary_name(path);
+    std::fs::File::create(&tmp).map_err(io(path))?;
+    let lock = crate::files::litter::hold(&tmp).map_err(io(path));
+    let result = lock.and_then(|_lock| write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(io(path))));
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over
+/// black) through `preview`'s exposure and tone curve, with extra text chunks.
+pub fn write_png(
+    frame: &Frame,
+    path: &Path,
+    preview: crate::image::preview::Preview,
+    extra: ExtraAttributes<'_>,
+) -> Result<(), ImageError> {
+    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut sink = crate::render::write::PngStream::create(path, preview, &extra);
+    write_frame(frame, &mut sink)
+}
+
+/// A plate read from an EXR, and the camera its header names, if any.
+pub struct LoadedPlate {
+    pub plate: Plate,
+    pub camera: Option<Camera>,
+}
+
+/// Whether an EXR channel name is a depth channel (`Z`, `Depth.Z`, `ViewLayer.Depth.Z`, …).
+fn is_depth_channel(name: &str) -> bool {
+    name == "Z" || name.ends_with(".Z") && name.to_ascii_lowercase().contains("depth")
+}
+
+/// The first layer of an EXR, every channel as read.
+pub type ExrLayer = exr::image::Layer<AnyChannels<FlatSamples>>;
+
+/// Reads the first valid layer of an EXR with all its channels and attributes.
+pub fn read_layer(path: &Path) -> Result<ExrLayer, ImageError> {
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })?;
+    Ok(image.layer_data)
+}
+
+/// Reads a beauty render with a depth channel to composite hair onto.
+pub fn read_plate(path: &Path) -> Result<LoadedPlate, ImageError> {
+    let layer = &read_layer(path)?;
+    let (w, h) = (layer.size.0, layer.size.1);
+    let find =
+        |names: &[&str]| layer.channel_data.list.iter().find(|c| names.iter().any(|n| c.name.eq_case_insensitive(n)));
+    let bad = |what: String| ImageError::Invalid { path: path.into(), what };
+    let values = |c: &AnyChannel<FlatSamples>| c.sample_data.values_as_f32().collect::<Vec<f32>>();
+    let [r, g, b] = ["R", "G", "B"].map(|n| find(&[n, &format!("Combined.{n}"), &format!("ViewLayer.Combined.{n}")]));
+    let (Some(r), Some(g), Some(b)) = (r, g, b) else {
+        return Err(bad("no R, G and B channels".into()));
+    };
+    let a = find(&["A", "Combined.A", "ViewLayer.Combined.A"]).map(values);
+    let depth = layer
+        .channel_data
+        .list
+        .iter()
+        .find(|c| is_depth_channel(&c.name.to_string()))
+        .ok_or_else(|| bad("no depth channel (Z, Depth.Z, ViewLayer.Depth.Z, …)".into()))?;
+    let (r, g, b, z) = (values(r), values(g), values(b), values(depth));
+    let finite = |v: f32| if v.is_finite() { v } else { 0.0 };
+    let rgba = (0..w * h)
+        .map(|i| [finite(r[i]), finite(g[i]), finite(b[i]), a.as_ref().map_or(1.0, |a| finite(a[i]))])
+        .collect();
+    // Renderers mark empty depth with huge values; anything non-finite is "far".
+    let depth = z.iter().map(|&d| if d.is_finite() && d < FAR_DEPTH { d } else { f32::INFINITY }).collect();
+    let attrs = &layer.attributes;
+    let camera = match (attrs.world_to_camera, attrs.world_to_normalized_device) {
+        (Some(c), Some(n)) => Camera::from_exr_matrices(from_imath(&c), from_imath(&n), w as u32, h as u32),
+        _ => None,
+    };
+    Ok(LoadedPlate { plate: Plate { width: w as u32, height: h as u32, rgba, depth }, camera })
+}
+
+/// Writes a depth map (e.g. a composite shadow buffer) as a one-channel EXR with its
+/// view matrix in the `worldToCamera` attribute and its projection in `worldToNDC`.
+pub fn write_depth_map(
+    path: &Path,
+    width: u32,
+    height: u32,
+    depth: &[f32],
+    camera_from_world: &DMat4,
+    ndc_from_world: &DMat4,
+) -> Result<(), ImageError> {
+    let z = FlatSamples::F32(depth.iter().map(|&d| if d.is_finite() { d } else { FAR_DEPTH }).collect());
+    let mut attributes = LayerAttributes::default();
+    attributes.world_to_camera = Some(imath_matrix(camera_from_world));
+    attributes.world_to_normalized_device = Some(imath_matrix(ndc_from_world));
+    let layer = Layer::new(
+        (width as usize, height as usize),
+        attributes,
+        Encoding::SMALL_LOSSLESS,
+        AnyChannels::sort(smallvec::smallvec![AnyChannel::new("Z", z)]),
+    );
+    let image = Image::from_layer(layer);
+    write_atomically(path, |tmp| {
+        image.write().to_file(tmp).map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })
+    })
+}

@@ -1,0 +1,171 @@
+//! The blend stage: one tile's records, in order, composited onto the plate.
+//!
+//! Input: a tile's records sorted back to front, the plate (colour and depth of the
+//! hairless scene). Output: the tile's final premultiplied RGBA and the hair AOVs
+//! (hair-only alpha, nearest hair depth). Each record's footprint coverage is its
+//! alpha (clamped to 1); colour and depth are interpolated along the segment; a
+//! fragment behind the plate's depth is discarded; the rest is composited with
+//! *over*, `P = (1 − A)·P + A·H`, from `P0` = the plate.
+//!
+//! [`Compositing::Under`] walks the same records front to back with *under* and
+//! stops per pixel once it is opaque; with threshold 1 it equals *over* up to
+//! rounding. A tile is written by one worker into its own buffers, so tiles blend
+//! in parallel without sharing anything mutable. Cost: O(pixels touched) per record.
+
+use crate::render::coverage::{PixelRect, segment_coverage};
+use crate::render::plate::Plate;
+use crate::render::record::Record;
+use glam::Vec3;
+
+/// How records are composited.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Compositing {
+    /// Back to front with *over* (the paper).
+    Over,
+    /// Front to back with *under*, skipping a pixel once its alpha reaches `opaque_at`.
+    Under { opaque_at: f32 },
+}
+
+/// Depth written to the nearest-hair AOV where no hair is.
+pub const NO_HAIR: f32 = f32::INFINITY;
+
+/// A finished tile.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileImage {
+    pub rect: PixelRect,
+    pub rgba: Vec<[f32; 4]>,
+    pub hair_alpha: Vec<f32>,
+    pub hair_depth: Vec<f32>,
+    /// Fragments composited (pixels × records that passed the depth test).
+    pub fragments: u64,
+    /// Records not even rasterized because the tile was already opaque.
+    pub records_skipped: u64,
+}
+
+impl TileImage {
+    fn from_plate(rect: PixelRect, plate: &Plate) -> TileImage {
+        let (w, h) = ((rect.x1 - rect.x0) as usize, (rect.y1 - rect.y0) as usize);
+        let mut rgba = Vec::with_capacity(w * h);
+        for y in rect.y0..rect.y1 {
+            let row = (y * plate.width) as usize;
+            rgba.extend_from_slice(&plate.rgba[row + rect.x0 as usize..row + rect.x1 as usize]);
+        }
+        TileImage {
+            rect,
+            rgba,
+            hair_alpha: vec![0.0; w * h],
+            hair_depth: vec![NO_HAIR; w * h],
+            fragments: 0,
+            records_skipped: 0,
+        }
+    }
+
+    pub fn width(&self) -> u32 {
+        self.rect.x1 - self.rect.x0
+    }
+}
+
+/// One fragment of one record in one pixel.
+struct Fragment {
+    index: usize,
+    alpha: f32,
+    colour: Vec3,
+    depth: f32,
+}
+
+/// Visits the fragments of `r` inside `rect` that lie in front of the plate.
+fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragment)) {
+    let w = rect.x1 - rect.x0;
+    let (c0, c1) = (Vec3::from(r.c0), Vec3::from(r.c1));
+    segment_coverage(&r.footprint(), rect, |x, y, area, t| {
+        let depth = 1.0 / (r.inv_z0 + (r.inv_z1 - r.inv_z0) * t);
+        if !(depth <= plate.depth[(y * plate.width + x) as usize]) {
+            return;
+        }
+        let index = ((y - rect.y0) * w + (x - rect.x0)) as usize;
+        f(Fragment { index, alpha: area.min(1.0), colour: c0.lerp(c1, t), depth });
+    });
+}
+
+/// Blends one tile from a stream of its records in drawing order: back to front
+/// for [`Compositing::Over`], front to back for [`Compositing::Under`] (the project
+/// stage orders the keys to match). Memory is the tile's own buffers, whatever the
+/// number of records.
+pub struct TileBlender<'p> {
+    tile: TileImage,
+    plate: &'p Plate,
+    mode: Compositing,
+    /// Front-to-back accumulation (premultiplied colour and alpha) for *under*.
+    under: Vec<[f32; 4]>,
+    /// Pixels whose *under* accumulation reached opacity.
+    opaque: usize,
+    skip_opaque_tile: bool,
+}
+
+/// How a tile is blended: the compositing, and whether a tile that is opaque
+/// everywhere (*under* only) skips its remaining records — exact, since every
+/// fragment of an opaque pixel is ignored anyway.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BlendMode {
+    pub compositing: Compositing,
+    pub skip_opaque_tiles: bool,
+}
+
+impl<'p> TileBlender<'p> {
+    pub fn new(rect: PixelRect, plate: &'p Plate, mode: BlendMode) -> TileBlender<'p> {
+        let tile = TileImage::from_plate(rect, plate);
+        let under = match mode.compositing {
+            Compositing::Over => Vec::new(),
+            Compositing::Under { .. } => vec![[0.0; 4]; tile.rgba.len()],
+        };
+        TileBlender { tile, plate, mode: mode.compositing, under, opaque: 0, skip_opaque_tile: mode.skip_opaque_tiles }
+    }
+
+    /// Composites one record.
+    pub fn push(&mut self, r: &Record) {
+        if self.skip_opaque_tile && !self.under.is_empty() && self.opaque == self.under.len() {
+            self.tile.records_skipped += 1;
+            return;
+        }
+        let rect = self.tile.rect;
+        let tile = &mut self.tile;
+        let opaque = &mut self.opaque;
+        match self.mode {
+            Compositing::Over => fragments(r, rect, self.plate, |f| {
+                let (a, p) = (f.alpha, &mut tile.rgba[f.index]);
+                let k = 1.0 - a;
+                *p = [k * p[0] + a * f.colour.x, k * p[1] + a * f.colour.y, k * p[2] + a * f.colour.z, k * p[3] + a];
+                tile.hair_alpha[f.index] = k * tile.hair_alpha[f.index] + a;
+                tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
+                tile.fragments += 1;
+            }),
+            Compositing::Under { opaque_at } => {
+                let acc = &mut self.under;
+                fragments(r, rect, self.plate, |f| {
+                    let p = &mut acc[f.index];
+                    if p[3] >= opaque_at {
+                        return;
+                    }
+                    let k = (1.0 - p[3]) * f.alpha;
+                    *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
+                    tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
+                    tile.fragments += 1;
+                    *opaque += (p[3] >= opaque_at) as usize;
+                })
+            }
+        }
+    }
+
+    /// The finished tile.
+    pub fn finish(mut self) -> TileImage {
+        if let Compositing::Under { .. } = self.mode {
+            for (i, a) in self.under.iter().enumerate() {
+                let k = 1.0 - a[3];
+                let p = &mut self.tile.rgba[i];
+                *p = [a[0] + k * p[0], a[1] + k * p[1], a[2] + k * p[2], a[3] + k * p[3]];
+                self.tile.hair_alpha[i] = a[3];
+            }
+        }
+        self.tile
+    }
+}

@@ -1,0 +1,597 @@
+//! The frame pipeline: scene → shadows → plate → projected records → external sort
+//! → blended tile rows → sink.
+//!
+//! Input: a [`Scene`] and [`RenderSettings`]. Output: finished rows streamed into a
+//! [`FrameSink`] (files, or a [`Frame`] in memory) and the [`RenderStats`].
+//!
+//! Threads: the project stage runs on a rayon pool of `threads` workers and hands
+//! record batches through a bounded crossbeam channel to the sorter's thread (the
+//! bound is the back-pressure that keeps records in flight within the budget).
+//! Blending runs on `threads` workers that claim tile rows in order from an atomic
+//! counter, each after taking a token from a bounded channel; the writer, on the
+//! calling thread, puts finished rows back in order, hands them to the sink and
+//! returns a token per row, so at most `2·threads + 2` rows are ever in flight. No
+//! mutex is taken on any hot path.
+//!
+//! Memory: before any work, [`footprint`] counts what the scene and the settings
+//! make the frame allocate, and a frame whose peak exceeds the budget plus
+//! [`crate::memory::plan::FIXED_ALLOWANCE`] is refused ([`RenderError::Memory`]).
+//!
+//! The image does not depend on the thread count, tile size, budget or spills:
+//! stages write disjoint outputs or merge order-independently, and fragments
+//! compose in the total order of [`crate::render::record::Record::order`].
+
+pub mod blend;
+pub mod coverage;
+pub mod cull;
+mod footprint;
+pub mod plate;
+pub mod project;
+pub mod raster;
+pub mod record;
+pub mod setup;
+pub mod shadow;
+pub mod sort;
+pub mod spill;
+pub mod write;
+
+pub use footprint::{FrameUse, footprint};
+
+use crate::render::blend::{BlendMode, Compositing, TileBlender};
+use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
+use crate::image::{Frame, ImageError};
+use crate::render::plate::Plate;
+use crate::render::project::{ProjectStats, Skips, Tiles};
+use crate::render::record::{Record, key_tile};
+use crate::scene::Scene;
+use crate::render::setup::FrameSetup;
+use crate::render::shadow::ShadowStats;
+use crate::render::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
+use crate::render::spill::SpillError;
+use crate::render::write::{FrameAssembler, FrameSink, TileRow};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::Instant;
+
+/// How to render (everything that is not the scene).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSettings {
+    /// Worker threads; `None` uses every core.
+    pub threads: Option<usize>,
+    /// Side of a square tile in pixels.
+    pub tile_size: u32,
+    pub compositing: Compositing,
+    /// Composite onto this EXR instead of rendering the scene's objects.
+    pub plate: Option<PathBuf>,
+    /// Write each light's composite shadow buffer into this folder.
+    pub shadow_maps: Option<PathBuf>,
+    /// Bytes for everything that grows with the hair (see [`MemoryBudget`]).
+    pub mem_budget: u64,
+    /// Where sort spills go (default: the system temporary folder).
+    pub tmp_dir: Option<PathBuf>,
+    /// The most bytes the sort may spill.
+    pub spill_limit: Option<u64>,
+    /// The exact skips (all on by default).
+    pub skips: Skips,
+    /// Level of detail: keep about this many layers of hair coverage per pixel.
+    pub lod: Option<f32>,
+    /// Verify each hair chunk's CRC-32 the first time the process reads it (see
+    /// [`crate::ingest::format::SegmentFile::chunk_checked`]); a mismatch fails the render
+    /// before anything is written. Off for files checked elsewhere.
+    pub verify_checksums: bool,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            threads: None,
+            tile_size: 32,
+            compositing: Compositing::Over,
+            plate: None,
+            shadow_maps: None,
+            mem_budget: crate::memory::default_budget(),
+            tmp_dir: None,
+            spill_limit: None,
+            skips: Skips::ALL,
+            lod: None,
+            verify_checksums: true,
+        }
+    }
+}
+
+/// An error rendering a frame.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Hair(#[from] crate::ingest::format::FormatError),
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    #[error("sort spill: {0}")]
+    Spill(#[from] SpillError),
+    #[error("{0}")]
+    Settings(String),
+    #[error("interrupted")]
+    Interrupted,
+    /// What the scene and the settings would allocate exceeds the budget plus its
+    /// allowance (checked before any work; the error lists the largest items).
+    #[error(transparent)]
+    Memory(#[from] Box<crate::memory::plan::OverBudget>),
+}
+
+/// Asks every render in this process to stop at the next check (for Ctrl-C
+/// handlers; see [`crate::stop`]): it returns [`RenderError::Interrupted`] after
+/// removing its temporary files.
+pub fn request_stop() {
+    crate::stop::request();
+}
+
+/// `Err(Interrupted)` once [`request_stop`] was called.
+pub fn check_stop() -> Result<(), RenderError> {
+    if crate::stop::requested() { Err(RenderError::Interrupted) } else { Ok(()) }
+}
+
+/// Seconds spent in each stage.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct StageSeconds {
+    pub setup: f64,
+    /// The depth-only pass of the objects and the chunk classification.
+    pub cull: f64,
+    pub shadow: f64,
+    pub scene: f64,
+    /// Projecting and shading, including handing records to the sorter (and the
+    /// spills that happen meanwhile).
+    pub project: f64,
+    /// Sorting the last in-memory buffer.
+    pub sort: f64,
+    /// Merging, blending and writing rows (they overlap).
+    pub blend: f64,
+    pub write: f64,
+    pub total: f64,
+}
+
+/// Memory that does not grow with the hair, in bytes.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct FixedCosts {
+    pub shadow_buffers: u64,
+    pub plate: u64,
+    /// Tile rows being blended or waiting for the writer.
+    pub rows_in_flight: u64,
+}
+
+/// What a render did.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RenderStats {
+    pub width: u32,
+    pub height: u32,
+    pub threads: usize,
+    pub seconds: StageSeconds,
+    pub cull: crate::render::cull::CullStats,
+    pub shadow: ShadowStats,
+    pub project: ProjectStats,
+    pub sort: SortStats,
+    pub budget: Option<MemoryBudget>,
+    pub fixed: FixedCosts,
+    pub memory: ResidentMemory,
+    /// What the settings size, as planned before any work ([`footprint`]).
+    pub plan: Option<crate::memory::plan::Footprint>,
+    pub tiles: u32,
+    pub tiles_with_hair: u32,
+    pub fragments: u64,
+    /// Records of tiles already opaque, not rasterized (*under* only).
+    pub records_skipped_opaque: u64,
+    /// Output values that were not finite and were replaced (should stay 0).
+    pub nonfinite_values: u64,
+    /// Shadow buffers taken from the previous frame instead of built
+    /// ([`render_with_cache`]).
+    pub shadow_maps_reused: u32,
+}
+
+/// Renders one frame of `scene` into memory.
+pub fn render(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, RenderStats), RenderError> {
+    render_in_memory(scene, settings, None)
+}
+
+fn render_in_memory(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: Option<&mut crate::sequence::reuse::FrameCache>,
+) -> Result<(Frame, RenderStats), RenderError> {
+    let mut sink = FrameAssembler::default();
+    let stats = render_to_cached(scene, settings, cache, &mut sink)?;
+    Ok((sink.into_frame().expect("a finished render started its sink"), stats))
+}
+
+/// The camera the frame is rendered with (a plate may bring its own) and the loaded plate.
+fn output_camera(
+    scene: &Scene,
+    settings: &RenderSettings,
+) -> Result<(crate::camera::Camera, Option<Plate>), RenderError> {
+    let plate_file = settings.plate.clone().or_else(|| scene.plate.clone());
+    let loaded = plate_file.as_deref().map(crate::image::read_plate).transpose()?;
+    let mut camera = scene.camera.clone();
+    let plate = loaded.map(|l| {
+        if let Some(c) = l.camera {
+            camera = c;
+        }
+        camera.width = l.plate.width;
+        camera.height = l.plate.height;
+        l.plate
+    });
+    Ok((camera, plate))
+}
+
+/// Renders one frame of a sequence into memory, reusing from `cache` what the
+/// previous frame left there (shadow buffers, while lights and geometry are
+/// unchanged; see [`crate::sequence::reuse`]). The image depends only on the scene and the
+/// settings, not on what is cached; its shadow buffers are fitted to the whole
+/// scene rather than to the camera, so it can differ from [`render`]'s still in
+/// shadow sharpness.
+pub fn render_with_cache(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: &mut crate::sequence::reuse::FrameCache,
+) -> Result<(Frame, RenderStats), RenderError> {
+    render_in_memory(scene, settings, Some(cache))
+}
+
+/// Renders one frame of `scene`, streaming finished rows into `sink`.
+pub fn render_to(
+    scene: &Scene,
+    settings: &RenderSettings,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
+    render_to_cached(scene, settings, None, sink)
+}
+
+fn render_to_cached(
+    scene: &Scene,
+    settings: &RenderSettings,
+    cache: Option<&mut crate::sequence::reuse::FrameCache>,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
+    let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    // Settings are checked before any work, even before the workers are started.
+    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
+    let frame_use = match (&cache, sink.holds_frame()) {
+        (Some(_), _) => FrameUse::Sequence,
+        (None, true) => FrameUse::InMemory,
+        (None, false) => FrameUse::Streamed,
+    };
+    let plan = footprint(scene, settings, threads, frame_use);
+    plan.check(settings.mem_budget)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
+    let sampler = MemorySampler::start();
+    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, budget, cache, sink))?;
+    stats.plan = Some(plan);
+    stats.memory = sampler.finish();
+    Ok(stats)
+}
+
+fn render_on_pool(
+    scene: &Scene,
+    settings: &RenderSettings,
+    threads: usize,
+    budget: MemoryBudget,
+    cache: Option<&mut crate::sequence::reuse::FrameCache>,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
+    let start = Instant::now();
+    let mut stats = RenderStats { threads, ..Default::default() };
+    let mut clock = Instant::now();
+    let mut lap = |slot: &mut f64| {
+        *slot = clock.elapsed().as_secs_f64();
+        clock = Instant::now();
+    };
+    let (camera, loaded_plate) = output_camera(scene, settings)?;
+    sink.start(&camera)?;
+    let mut scene = scene.clone();
+    scene.camera = camera;
+    let setup = FrameSetup::new(&scene).verifying(settings.verify_checksums);
+    let (w, h) = (setup.camera.width, setup.camera.height);
+    (stats.width, stats.height) = (w, h);
+    lap(&mut stats.seconds.setup);
+
+    let tiles = Tiles::new(w, h, settings.tile_size);
+    // Binned once for the depth-only pass here and the shaded scene pass below.
+    let bins = crate::render::plate::bins(&setup);
+    // A plate from elsewhere brings its depth; rendered objects get a depth-only pass.
+    let scene_depth = match &loaded_plate {
+        Some(p) => Some(p.depth.clone()),
+        None if !setup.objects.is_empty() => Some(crate::render::plate::depth(&setup, &bins)),
+        None => None,
+    };
+    let tile_depths = scene_depth.as_deref().map(|d| crate::render::cull::TileDepths::new(d, tiles));
+    drop(scene_depth);
+    let chunk_states = crate::render::cull::classify(&setup, tile_depths.as_ref(), &mut stats.cull);
+    let visible_hair = crate::render::cull::visible_bounds(&setup, &chunk_states);
+    let visible_objects = crate::render::cull::visible_objects(&setup, tile_depths.as_ref());
+    lap(&mut stats.seconds.cull);
+
+    let shadow_settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
+    let built;
+    let shadows = match cache {
+        None => {
+            built = crate::render::shadow::build(
+                &setup,
+                &shadow_settings,
+                crate::render::shadow::Receivers::Visible { hair: &visible_hair, objects: &visible_objects },
+                settings.skips.shadow_casters,
+                &mut stats.shadow,
+            )?;
+            &built[..]
+        }
+        Some(cache) => {
+            stats.shadow_maps_reused =
+                cache.prepare(&scene, &shadow_settings, settings.verify_checksums, &mut stats.shadow)?;
+            cache.shadows()
+        }
+    };
+    if let Some(dir) = &settings.shadow_maps {
+        write_shadow_maps(dir, &scene, shadows)?;
+    }
+    stats.fixed.shadow_buffers = stats.shadow.bytes;
+    lap(&mut stats.seconds.shadow);
+    check_stop()?;
+
+    let plate = match loaded_plate {
+        Some(p) => p,
+        None => crate::render::plate::render(&setup, &bins, shadows),
+    };
+    stats.fixed.plate = plate.rgba.len() as u64 * 20;
+    lap(&mut stats.seconds.scene);
+    check_stop()?;
+
+    stats.budget = Some(budget);
+    let back_to_front = settings.compositing == Compositing::Over;
+    let spill =
+        SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
+    // Spill folders of killed runs go now, whether or not this frame spills.
+    crate::files::litter::clean_spills(&spill.dir);
+    let input = crate::render::project::ProjectInput {
+        setup: &setup,
+        shadows,
+        tiles,
+        back_to_front,
+        chunks: &chunk_states,
+        tile_depths: tile_depths.as_ref(),
+        skips: settings.skips,
+        lod: settings.lod,
+    };
+    let (sorter, project_stats) = project_and_collect(&input, budget, spill)?;
+    stats.project = project_stats;
+    // The hair's last read is done: a file changed before now fails the frame, so a
+    // frame that is written was made from one version of each file.
+    for layer in &scene.hair {
+        layer.file.check_unchanged()?;
+    }
+    lap(&mut stats.seconds.project);
+
+    let sorted = sorter.finish();
+    stats.sort = sorted.stats;
+    lap(&mut stats.seconds.sort);
+
+    let window = 2 * threads + 2;
+    stats.fixed.rows_in_flight = (window as u64) * (w as u64) * (tiles.size as u64) * 28;
+    let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
+    let blended = blend_rows(&sorted, &plate, tiles, mode, threads, window, budget, sink)?;
+    stats.tiles = tiles.count();
+    stats.tiles_with_hair = blended.tiles_with_hair;
+    stats.fragments = blended.fragments;
+    stats.nonfinite_values = blended.nonfinite;
+    stats.records_skipped_opaque = blended.records_skipped;
+    lap(&mut stats.seconds.blend);
+    stats.seconds.total = start.elapsed().as_secs_f64();
+    Ok(stats)
+}
+
+/// Runs the project stage, feeding a sorter on its own thread.
+fn project_and_collect(
+    input: &crate::render::project::ProjectInput<'_>,
+    budget: MemoryBudget,
+    spill: SpillSettings,
+) -> Result<(Sorter, ProjectStats), RenderError> {
+    let batch_bytes = (crate::render::project::BATCH_RECORDS * crate::render::record::RECORD_BYTES) as u64;
+    let capacity = (budget.in_flight / batch_bytes).max(2) as usize;
+    let (tx, rx) = crossbeam::channel::bounded::<Vec<Record>>(capacity);
+    let mut sorter = Sorter::new(input.tiles.count(), budget.sort_buffer, spill);
+    std::thread::scope(|scope| {
+        let consumer = scope.spawn(move || -> Result<Sorter, RenderError> {
+            for batch in rx {
+                sorter.push(&batch)?;
+                check_stop()?;
+            }
+            Ok(sorter)
+        });
+        let emit = |batch: Vec<Record>| tx.send(batch).map_err(|_| RenderError::Interrupted);
+        let projected = crate::render::project::project(input, &emit);
+        drop(tx);
+        let sorter = consumer.join().map_err(|_| RenderError::Settings("the sorter thread panicked".into()))?;
+        // The sorter's own error explains a failed hand-over, so it comes first.
+        let sorter = sorter?;
+        Ok((sorter, projected?))
+    })
+}
+
+/// Blends every tile row on `threads` workers and hands rows to `sink` in order.
+#[allow(clippy::too_many_arguments)]
+fn blend_rows(
+    sorted: &SortedRecords,
+    plate: &Plate,
+    tiles: Tiles,
+    mode: BlendMode,
+    threads: usize,
+    window: usize,
+    budget: MemoryBudget,
+    sink: &mut dyn FrameSink,
+) -> Result<RowCounts, RenderError> {
+    let buffer = (budget.merge_buffers / ((sorted.runs().max(1) * window) as u64)).clamp(16 << 10, 1 << 20) as usize;
+    let (tokens_tx, tokens_rx) = crossbeam::channel::bounded::<()>(window);
+    for _ in 0..window {
+        tokens_tx.send(()).expect("room for every token");
+    }
+    let (rows_tx, rows_rx) = crossbeam::channel::unbounded::<Result<(u32, TileRow, RowCounts), RenderError>>();
+    let next_row = AtomicU32::new(0);
+    let failed = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            let (tokens_rx, rows_tx, next_row, failed) = (tokens_rx.clone(), rows_tx.clone(), &next_row, &failed);
+            scope.spawn(move || {
+                while tokens_rx.recv().is_ok() && !failed.load(Ordering::Relaxed) {
+                    let row = next_row.fetch_add(1, Ordering::Relaxed);
+                    if row >= tiles.rows {
+                        break;
+                    }
+                    let result = check_stop().and_then(|_| blend_row(row, sorted, plate, tiles, mode, buffer));
+                    if result.is_err() {
+                        failed.store(true, Ordering::Relaxed);
+                    }
+                    if rows_tx.send(result.map(|(r, c)| (row, r, c))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(rows_tx);
+        let written = write_in_order(rows_rx, tiles.rows, &tokens_tx, sink);
+        failed.store(true, Ordering::Relaxed);
+        // Wake workers waiting for a token so they see the end.
+        for _ in 0..threads {
+            let _ = tokens_tx.try_send(());
+        }
+        written
+    })
+}
+
+#[derive(Clone, Copy, Default)]
+struct RowCounts {
+    tiles_with_hair: u32,
+    fragments: u64,
+    nonfinite: u64,
+    records_skipped: u64,
+}
+
+/// Receives rows in any order and hands them to the sink in order.
+fn write_in_order(
+    rows: crossbeam::channel::Receiver<Result<(u32, TileRow, RowCounts), RenderError>>,
+    total: u32,
+    tokens: &crossbeam::channel::Sender<()>,
+    sink: &mut dyn FrameSink,
+) -> Result<RowCounts, RenderError> {
+    let mut waiting = std::collections::BTreeMap::new();
+    let mut next = 0u32;
+    let mut counts = RowCounts::default();
+    while next < total {
+        let Ok(received) = rows.recv() else {
+            return Err(RenderError::Settings("blend workers stopped early".into()));
+        };
+        let (index, row, c) = received?;
+        waiting.insert(index, row);
+        counts.tiles_with_hair += c.tiles_with_hair;
+        counts.fragments += c.fragments;
+        counts.nonfinite += c.nonfinite;
+        counts.records_skipped += c.records_skipped;
+        while let Some(row) = waiting.remove(&next) {
+            sink.row(row)?;
+            next += 1;
+            let _ = tokens.try_send(());
+        }
+    }
+    sink.finish()?;
+    Ok(counts)
+}
+
+/// Blends the tiles of one tile row from the merged record stream.
+fn blend_row(
+    row: u32,
+    sorted: &SortedRecords,
+    plate: &Plate,
+    tiles: Tiles,
+    mode: BlendMode,
+    buffer: usize,
+) -> Result<(TileRow, RowCounts), RenderError> {
+    let (t0, t1) = (row * tiles.columns, (row + 1) * tiles.columns);
+    let y0 = row * tiles.size;
+    let y1 = (y0 + tiles.size).min(tiles.height);
+    let w = tiles.width as usize;
+    let n = w * (y1 - y0) as usize;
+    let at = (y0 as usize) * w;
+    let mut out = TileRow {
+        y0,
+        y1,
+        rgba: vec![[0.0; 4]; n],
+        hair_alpha: vec![0.0; n],
+        hair_depth: vec![f32::INFINITY; n],
+        scene_depth: plate.depth[at..at + n].to_vec(),
+    };
+    let mut counts = RowCounts::default();
+    let mut merge = sorted.merge(t0..t1, buffer)?;
+    let mut next = merge.next_record()?;
+    for t in t0..t1 {
+        let mut blender = TileBlender::new(tiles.rect(t), plate, mode);
+        let mut any = false;
+        while let Some(r) = next.filter(|r| key_tile(r.key) == t) {
+            blender.push(&r);
+            any = true;
+            next = merge.next_record()?;
+        }
+        counts.tiles_with_hair += any as u32;
+        let tile = blender.finish();
+        counts.fragments += tile.fragments;
+        counts.records_skipped += tile.records_skipped;
+        let tw = tile.width() as usize;
+        for (k, y) in (tile.rect.y0..tile.rect.y1).enumerate() {
+            let dst = (y - y0) as usize * w + tile.rect.x0 as usize;
+            let src = k * tw..(k + 1) * tw;
+            out.rgba[dst..dst + tw].copy_from_slice(&tile.rgba[src.clone()]);
+            out.hair_alpha[dst..dst + tw].copy_from_slice(&tile.hair_alpha[src.clone()]);
+            out.hair_depth[dst..dst + tw].copy_from_slice(&tile.hair_depth[src]);
+        }
+    }
+    counts.nonfinite = sanitize(&mut out);
+    Ok((out, counts))
+}
+
+/// Replaces non-finite colour and alpha by 0 (a last guard; counted, should never fire).
+fn sanitize(row: &mut TileRow) -> u64 {
+    let mut count = 0;
+    for v in row.rgba.iter_mut().flatten().chain(row.hair_alpha.iter_mut()) {
+        if !v.is_finite() {
+            *v = 0.0;
+            count += 1;
+        }
+    }
+    count
+}
+
+/// Writes every composite shadow buffer as `<dir>/<light>[.<face>].exr`.
+fn write_shadow_maps(
+    dir: &std::path::Path,
+    scene: &Scene,
+    shadows: &[Option<crate::render::shadow::LightShadow>],
+) -> Result<(), RenderError> {
+    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io { path: dir.into(), source })?;
+    let render_from_world = crate::render::setup::render_from_world(scene.camera.origin);
+    for (light, shadow) in scene.lights.iter().zip(shadows) {
+        let Some(shadow) = shadow else { continue };
+        for (face, map) in shadow.maps.iter().enumerate() {
+            let name = if shadow.maps.len() == 1 {
+                format!("{}.exr", light.name)
+            } else {
+                format!("{}.{face}.exr", light.name)
+            };
+            let view_from_world = map.view.view_from_render.as_dmat4() * render_from_world;
+            crate::image::write_depth_map(
+                &dir.join(name),
+                map.view.width,
+                map.view.height,
+                &map.composite,
+                &view_from_world,
+                &(map.ndc_from_view() * view_from_world),
+            )?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,554 @@
+//! The project stage: hair chunks → shaded, clipped, binned blend records.
+//!
+//! Input: the [`FrameSetup`], the lights' shadows and the tile grid. Output: the
+//! [`Record`]s of every segment in every tile it touches, handed over in batches
+//! from the worker threads (in no particular order: the sort's order is total),
+//! plus counts.
+//!
+//! Per strand: each point is shaded once (Kajiya–Kay with ambient, per-light
+//! shadow factor from percentage-closer filtering) with the tangent the normalized
+//! mean of its two segments' directions; then each segment is moved to camera
+//! space, cut at the near plane (a crossing segment keeps its visible part, with
+//! colour and radius interpolated at the cut), projected, given its width in pixels
+//! (`2r·f/z` at each end), clipped to a guard band around the image, and binned into
+//! the tiles its footprint reaches.
+//!
+//! Cost: one shading per point (lights × filter samples lookups), O(tiles touched)
+//! per segment.
+
+use crate::render::coverage::PixelRect;
+use crate::render::cull::{ChunkState, TileDepths};
+use crate::render::record::{Record, segment_id, sort_key, tie_break};
+use crate::render::RenderError;
+use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
+use crate::shading::shade_hair;
+use crate::render::shadow::{LightShadow, Receiver};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+/// The tile grid of an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tiles {
+    pub size: u32,
+    pub width: u32,
+    pub height: u32,
+    pub columns: u32,
+    pub rows: u32,
+}
+
+impl Tiles {
+    pub fn new(width: u32, height: u32, size: u32) -> Tiles {
+        let size = size.max(1);
+        Tiles { size, width, height, columns: width.div_ceil(size), rows: height.div_ceil(size) }
+    }
+
+    pub fn count(&self) -> u32 {
+        self.columns * self.rows
+    }
+
+    /// The pixels of tile `index`.
+    pub fn rect(&self, index: u32) -> PixelRect {
+        let (tx, ty) = (index % self.columns, index / self.columns);
+        PixelRect {
+            x0: tx * self.size,
+            y0: ty * self.size,
+            x1: ((tx + 1) * self.size).min(self.width),
+            y1: ((ty + 1) * self.size).min(self.height),
+        }
+    }
+}
+
+/// Counts of the project stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ProjectStats {
+    pub points_shaded: u64,
+    pub segments_read: u64,
+    /// Segments crossing the near plane, cut there.
+    pub segments_clipped: u64,
+    /// Segments wholly behind the near plane or outside the image.
+    pub segments_culled: u64,
+    pub segments_drawn: u64,
+    pub records: u64,
+    /// Chunks the cull stage said the camera does not need, never read.
+    pub chunks_skipped: u64,
+    /// Records dropped because the scene hides them in their tile.
+    pub records_behind_scene: u64,
+    /// Strands level of detail left out.
+    pub lod_strands_dropped: u64,
+}
+
+impl ProjectStats {
+    fn add(mut self, o: ProjectStats) -> ProjectStats {
+        self.points_shaded += o.points_shaded;
+        self.segments_read += o.segments_read;
+        self.segments_clipped += o.segments_clipped;
+        self.segments_culled += o.segments_culled;
+        self.segments_drawn += o.segments_drawn;
+        self.records += o.records;
+        self.chunks_skipped += o.chunks_skipped;
+        self.records_behind_scene += o.records_behind_scene;
+        self.lod_strands_dropped += o.lod_strands_dropped;
+        self
+    }
+}
+
+/// A shaded point in camera space.
+#[derive(Clone, Copy)]
+struct CameraPoint {
+    p: Vec3,
+    colour: Vec3,
+    radius: f32,
+}
+
+struct Worker {
+    scratch: StrandScratch,
+    points: Vec<CameraPoint>,
+    batch: Vec<Record>,
+    tangents: Vec<Vec3>,
+    drawable: Vec<bool>,
+}
+
+/// Records per batch handed to the sorter.
+pub const BATCH_RECORDS: usize = 8192;
+
+/// Which exact skips are on (all by default; `hairblend render --no-skip` turns
+/// them off, and the image stays bit-identical).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Skips {
+    /// Chunks outside the camera frustum or hidden behind the scene are not read.
+    pub chunks: bool,
+    /// Per light, chunks that cannot write a texel any receiver looks at are not drawn.
+    pub shadow_casters: bool,
+    /// Records wholly behind the scene's farthest depth in their tile are dropped.
+    pub behind_scene: bool,
+    /// With *under*, a tile whose pixels are all opaque skips its remaining records.
+    pub opaque_tiles: bool,
+}
+
+impl Skips {
+    pub const ALL: Skips = Skips { chunks: true, shadow_casters: true, behind_scene: true, opaque_tiles: true };
+    pub const NONE: Skips = Skips { chunks: false, shadow_casters: false, behind_scene: false, opaque_tiles: false };
+}
+
+impl Default for Skips {
+    fn default() -> Self {
+        Skips::ALL
+    }
+}
+
+/// Everything the project stage reads.
+pub struct ProjectInput<'a> {
+    pub setup: &'a FrameSetup<'a>,
+    pub shadows: &'a [Option<LightShadow>],
+    pub tiles: Tiles,
+    pub back_to_front: bool,
+    /// Per layer and chunk, what the camera needs (from the cull stage).
+    pub chunks: &'a [Vec<ChunkState>],
+    pub tile_depths: Option<&'a TileDepths>,
+    pub skips: Skips,
+    /// Level of detail: keep about this many layers of coverage per pixel (None: all strands).
+    pub lod: Option<f32>,
+}
+
+/// Projects every hair layer into records, handing them to `emit` in batches of at
+/// most [`BATCH_RECORDS`] from the worker threads. Stops early with the error
+/// `emit` returns.
+pub fn project(
+    input: &ProjectInput<'_>,
+    emit: &(dyn Fn(Vec<Record>) -> Result<(), RenderError> + Sync),
+) -> Result<ProjectStats, RenderError> {
+    let mut stats = ProjectStats::default();
+    for (layer_index, hair) in input.setup.hair.iter().enumerate() {
+        let states = &input.chunks[layer_index];
+        let chunks: Vec<usize> =
+            (0..hair.chunk_bounds.len()).filter(|&c| !input.skips.chunks || states[c] == ChunkState::Visible).collect();
+        stats.chunks_skipped += (hair.chunk_bounds.len() - chunks.len()) as u64;
+        let layer_stats = chunks
+            .par_iter()
+            .map_init(
+                || Worker {
+                    scratch: StrandScratch::default(),
+                    points: Vec::new(),
+                    batch: Vec::new(),
+                    tangents: Vec::new(),
+                    drawable: Vec::new(),
+                },
+                |w, &c| -> Result<ProjectStats, RenderError> {
+                    crate::render::check_stop()?;
+                    let mut st = ProjectStats::default();
+                    let Worker { scratch, points, batch, tangents, drawable } = w;
+                    let keep = match input.lod {
+                        Some(target) => lod_fraction(input.setup, hair, c, scratch, target)?,
+                        None => 1.0,
+                    };
+                    let mut failed = None;
+                    hair.for_each_strand(c, scratch, |s| {
+                        if failed.is_some() {
+                            return;
+                        }
+                        if keep < 1.0 && !lod_keeps(s.first_point, keep) {
+                            st.lod_strands_dropped += 1;
+                            return;
+                        }
+                        shade_strand(input, hair.layer, &s, keep, points, drawable, tangents, &mut st);
+                        emit_segments(input, (layer_index, s.first_point), points, drawable, batch, &mut st);
+                        if batch.len() >= BATCH_RECORDS {
+                            failed = emit(std::mem::take(batch)).err();
+                        }
+                    })?;
+                    if let Some(e) = failed {
+                        return Err(e);
+                    }
+                    if !batch.is_empty() {
+                        emit(std::mem::take(batch))?;
+                    }
+                    Ok(st)
+                },
+            )
+            .try_reduce(ProjectStats::default, |a, b| Ok(a.add(b)))?;
+        stats = stats.add(layer_stats);
+    }
+    Ok(stats)
+}
+
+/// The fraction of a chunk's strands level of detail keeps: `target` layers of
+/// coverage over the chunk's screen footprint, against what all its strands cover.
+fn lod_fraction(
+    setup: &FrameSetup<'_>,
+    hair: &crate::render::setup::RenderHair<'_>,
+    chunk: usize,
+    scratch: &mut StrandScratch,
+    target: f32,
+) -> Result<f32, RenderError> {
+    let raster = setup.camera.raster_projection();
+    let view = &setup.view;
+    let (mut lo, mut hi) = (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY));
+    let mut coverage = 0.0f64;
+    hair.for_each_strand(chunk, scratch, |s| {
+        let mut prev: Option<(Vec2, f32)> = None;
+        for (p, r) in s.points.iter().zip(s.radii) {
+            let c = view.view_from_render.transform_point3(*p);
+            if c.z < view.near {
+                prev = None;
+                continue;
+            }
+            let q = raster.project(c);
+            lo = lo.min(q);
+            hi = hi.max(q);
+            let w = 2.0 * r * raster.focal / c.z;
+            if let Some((pq, pw)) = prev {
+                coverage += (0.5 * (w + pw) * (q - pq).length()) as f64;
+            }
+            prev = Some((q, w));
+        }
+    })?;
+    let size = Vec2::new(setup.camera.width as f32, setup.camera.height as f32);
+    let extent = (hi.min(size) - lo.max(Vec2::ZERO)).max(Vec2::ONE);
+    let density = coverage / (extent.x * extent.y) as f64;
+    Ok(if density > target as f64 { (target as f64 / density) as f32 } else { 1.0 })
+}
+
+/// Whether level of detail keeps the strand whose first point has this index: a
+/// hash of the index against the kept fraction, the same in every frame and run.
+fn lod_keeps(first_point: u64, keep: f32) -> bool {
+    let mut x = first_point.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^= x >> 31;
+    ((x >> 40) as f32) < keep * (1u64 << 24) as f32
+}
+
+/// The unit tangents of a strand: at each point the normalized mean of the
+/// directions to its nearest *distinct* neighbours on either side, so repeated
+/// points (zero-length segments) get the tangent the strand has there without
+/// them; zero where the whole strand is one point. O(points): the look-ahead only
+/// moves forward.
+fn tangents(points: &[Vec3], out: &mut Vec<Vec3>) {
+    out.clear();
+    let n = points.len();
+    let mut prev: Option<usize> = None;
+    let mut next = 0usize;
+    for i in 0..n {
+        if i > 0 && points[i] != points[i - 1] {
+            prev = Some(i - 1);
+        }
+        next = next.max(i + 1);
+        while next < n && points[next] == points[i] {
+            next += 1;
+        }
+        let mut t = Vec3::ZERO;
+        if let Some(p) = prev {
+            t += (points[i] - points[p]).normalize_or_zero();
+        }
+        if next < n {
+            t += (points[next] - points[i]).normalize_or_zero();
+        }
+        out.push(t.normalize_or_zero());
+    }
+}
+
+/// Shades the points of a strand that a drawable segment uses, after moving them
+/// to camera space. With the skips on, a segment that cannot draw — off screen, or
+/// behind the scene in every tile its box covers — does not ask for its points to
+/// be shaded (shading is the expensive part), and is not emitted.
+#[allow(clippy::too_many_arguments)]
+fn shade_strand(
+    input: &ProjectInput<'_>,
+    layer: &crate::scene::HairLayer,
+    s: &StrandRef<'_>,
+    keep: f32,
+    out: &mut Vec<CameraPoint>,
+    drawable: &mut Vec<bool>,
+    tangent_buf: &mut Vec<Vec3>,
+    stats: &mut ProjectStats,
+) {
+    let setup = input.setup;
+    // Level of detail widens the strands it keeps so coverage is preserved.
+    let widen = 1.0 / keep;
+    out.clear();
+    for (p, r) in s.points.iter().zip(s.radii) {
+        let p_cam = setup.view.view_from_render.transform_point3(*p);
+        out.push(CameraPoint { p: p_cam, colour: Vec3::ZERO, radius: r * widen });
+    }
+    drawable.clear();
+    drawable.extend((1..out.len()).map(|k| may_draw(input, out[k - 1], out[k])));
+    let mut material = layer.material;
+    if layer.use_file_colours
+        && let Some(c) = s.colour
+    {
+        material.colour = Vec3::from(c);
+    }
+    tangents(s.points, tangent_buf);
+    let mut last_tangent = Vec3::X;
+    for (i, &p) in s.points.iter().enumerate() {
+        let mut t = tangent_buf[i];
+        if t == Vec3::ZERO {
+            // A strand that is one point, or opposite segments: keep the last
+            // direction (finite shading).
+            t = last_tangent;
+        }
+        last_tangent = t;
+        let needed = (i > 0 && drawable[i - 1]) || (i < drawable.len() && drawable[i]);
+        if !needed {
+            continue;
+        }
+        let e = (-p).normalize_or(Vec3::Z);
+        out[i].colour = shade_hair(&material, setup.ambient, t, e, p, &setup.lights, |l| {
+            input.shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, Receiver::Hair { radius: s.radii[i] }))
+        });
+        stats.points_shaded += 1;
+    }
+}
+
+/// Whether the segment `a`–`b` can put a fragment on screen (always, with the
+/// chunk skip off): it reaches the image's guard band, and, with the behind-scene
+/// skip on, its nearest end is in front of the farthest scene depth of the tiles
+/// its box covers.
+fn may_draw(input: &ProjectInput<'_>, a: CameraPoint, b: CameraPoint) -> bool {
+    if !input.skips.chunks {
+        return true;
+    }
+    let Some(seg) = screen_segment(input, a, b) else { return false };
+    let (Some(depths), true) = (input.tile_depths, input.skips.behind_scene) else { return true };
+    let g = seg.h0.max(seg.h1) + 0.5;
+    let lo = seg.p0.min(seg.p1) - Vec2::splat(g);
+    let hi = seg.p0.max(seg.p1) + Vec2::splat(g);
+    let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
+    nearest <= depths.max_over(lo.x, lo.y, hi.x, hi.y)
+}
+
+/// The segment `a`–`b` cut at the near plane, projected and clipped to the guard
+/// band; `None` when nothing of it is left.
+fn screen_segment(input: &ProjectInput<'_>, a: CameraPoint, b: CameraPoint) -> Option<ScreenSegment> {
+    let (a, b, _) = clip_near(a, b, input.setup.view.near)?;
+    let raster = input.setup.camera.raster_projection();
+    let seg = ScreenSegment {
+        p0: raster.project(a.p),
+        p1: raster.project(b.p),
+        inv_z0: 1.0 / a.p.z,
+        inv_z1: 1.0 / b.p.z,
+        h0: a.radius * raster.focal / a.p.z,
+        h1: b.radius * raster.focal / b.p.z,
+        c0: a.colour,
+        c1: b.colour,
+    };
+    seg.clip_to_guard(input.tiles.width as f32, input.tiles.height as f32)
+}
+
+/// Cuts `a`–`b` at the near plane; `None` if wholly behind it.
+fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, CameraPoint, bool)> {
+    match (a.p.z >= near, b.p.z >= near) {
+        (true, true) => Some((a, b, false)),
+        (false, false) => None,
+        (ain, _) => {
+            let t = (near - a.p.z) / (b.p.z - a.p.z);
+            let cut = CameraPoint {
+                p: a.p.lerp(b.p, t),
+                colour: a.colour.lerp(b.colour, t),
+                radius: a.radius + (b.radius - a.radius) * t,
+            };
+            let mut cut = cut;
+            cut.p.z = near;
+            Some(if ain { (a, cut, true) } else { (cut, b, true) })
+        }
+    }
+}
+
+fn emit_segments(
+    input: &ProjectInput<'_>,
+    (layer, first_point): (usize, u64),
+    points: &[CameraPoint],
+    drawable: &[bool],
+    out: &mut Vec<Record>,
+    stats: &mut ProjectStats,
+) {
+    let (tiles, back_to_front) = (input.tiles, input.back_to_front);
+    let behind = if input.skips.behind_scene { input.tile_depths } else { None };
+    let near = input.setup.view.near;
+    for k in 1..points.len() {
+        stats.segments_read += 1;
+        let (a, b) = (points[k - 1], points[k]);
+        stats.segments_clipped += ((a.p.z < near) != (b.p.z < near)) as u64;
+        let seg = if drawable[k - 1] { screen_segment(input, a, b) } else { None };
+        let Some(seg) = seg else {
+            stats.segments_culled += 1;
+            continue;
+        };
+        let depth = 0.5 * (1.0 / seg.inv_z0 + 1.0 / seg.inv_z1);
+        let id = tie_break(segment_id(layer, first_point + k as u64 - 1), back_to_front);
+        let before = out.len();
+        let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
+        seg.bin(tiles, |tile| {
+            if behind.is_some_and(|d| nearest > d.max[tile as usize]) {
+                stats.records_behind_scene += 1;
+                return;
+            }
+            out.push(Record {
+                key: sort_key(tile, depth, back_to_front),
+                id,
+                p0: seg.p0,
+                p1: seg.p1,
+                inv_z0: seg.inv_z0,
+                inv_z1: seg.inv_z1,
+                h0: Record::signed_h0(seg.h0, k == 1),
+                h1: seg.h1,
+                c0: seg.c0.to_array(),
+                c1: seg.c1.to_array(),
+            })
+        });
+        stats.records += (out.len() - before) as u64;
+        if out.len() > before {
+            stats.segments_drawn += 1;
+        } else {
+            stats.segments_culled += 1;
+        }
+    }
+}
+
+/// A projected segment before binning.
+#[derive(Clone, Copy)]
+struct ScreenSegment {
+    p0: Vec2,
+    p1: Vec2,
+    inv_z0: f32,
+    inv_z1: f32,
+    h0: f32,
+    h1: f32,
+    c0: Vec3,
+    c1: Vec3,
+}
+
+impl ScreenSegment {
+    fn at(&self, t: f32) -> ScreenSegment {
+        ScreenSegment {
+            p0: self.p0.lerp(self.p1, t),
+            p1: self.p1,
+            inv_z0: self.inv_z0 + (self.inv_z1 - self.inv_z0) * t,
+            inv_z1: self.inv_z1,
+            h0: self.h0 + (self.h1 - self.h0) * t,
+            h1: self.h1,
+            c0: self.c0.lerp(self.c1, t),
+            c1: self.c1,
+        }
+    }
+
+    fn reversed(&self) -> ScreenSegment {
+        ScreenSegment {
+            p0: self.p1,
+            p1: self.p0,
+            inv_z0: self.inv_z1,
+            inv_z1: self.inv_z0,
+            h0: self.h1,
+            h1: self.h0,
+            c0: self.c1,
+            c1: self.c0,
+        }
+    }
+
+    /// Clips the segment to the image grown by its width (Liang–Barsky), so raster
+    /// coordinates stay small whatever the projection did; `None` if it misses.
+    fn clip_to_guard(self, width: f32, height: f32) -> Option<ScreenSegment> {
+        if !(self.p0.is_finite() && self.p1.is_finite() && self.h0.is_finite() && self.h1.is_finite()) {
+            return None;
+        }
+        let g = self.h0.max(self.h1) + 2.0;
+        let (lo, hi) = (Vec2::splat(-g), Vec2::new(width + g, height + g));
+        let d = self.p1 - self.p0;
+        let (mut t0, mut t1) = (0.0f32, 1.0f32);
+        for axis in 0..2 {
+            if d[axis] == 0.0 {
+                if self.p0[axis] < lo[axis] || self.p0[axis] > hi[axis] {
+                    return None;
+                }
+                continue;
+            }
+            let a = (lo[axis] - self.p0[axis]) / d[axis];
+            let b = (hi[axis] - self.p0[axis]) / d[axis];
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        }
+        if t0 > t1 {
+            return None;
+        }
+        if t0 == 0.0 && t1 == 1.0 {
+            return Some(self);
+        }
+        let head = if t0 > 0.0 { self.at(t0) } else { self };
+        // Cut the tail: parameter t1 of the original is (t1 − t0)/(1 − t0) of `head`.
+        let s = if t0 < 1.0 { (t1 - t0) / (1.0 - t0) } else { 1.0 };
+        Some(if s < 1.0 { head.reversed().at(1.0 - s).reversed() } else { head })
+    }
+
+    /// Calls `tile(index)` for every tile the footprint may cover.
+    fn bin(&self, tiles: Tiles, mut tile: impl FnMut(u32)) {
+        let g = self.h0.max(self.h1) + 0.5;
+        let lo = self.p0.min(self.p1) - Vec2::splat(g);
+        let hi = self.p0.max(self.p1) + Vec2::splat(g);
+        if hi.x < 0.0 || hi.y < 0.0 || lo.x >= tiles.width as f32 || lo.y >= tiles.height as f32 {
+            return;
+        }
+        let size = tiles.size as f32;
+        let tx0 = (lo.x.max(0.0) / size) as u32;
+        let ty0 = (lo.y.max(0.0) / size) as u32;
+        let tx1 = ((hi.x / size) as u32).min(tiles.columns - 1);
+        let ty1 = ((hi.y / size) as u32).min(tiles.rows - 1);
+        let single = tx0 == tx1 || ty0 == ty1;
+        for ty in ty0..=ty1 {
+            for tx in tx0..=tx1 {
+                if single || self.near_tile(tx, ty, size, g) {
+                    tile(ty * tiles.columns + tx);
+                }
+            }
+        }
+    }
+
+    /// Whether the segment passes within `g` of the tile's square (a conservative
+    /// test: distance from the tile centre to the segment against half a diagonal).
+    fn near_tile(&self, tx: u32, ty: u32, size: f32, g: f32) -> bool {
+        let c = Vec2::new((tx as f32 + 0.5) * size, (ty as f32 + 0.5) * size);
+        let d = self.p1 - self.p0;
+        let t = ((c - self.p0).dot(d) / d.length_squared().max(1e-30)).clamp(0.0, 1.0);
+        let dist = (self.p0 + d * t - c).length();
+        dist <= size * std::f32::consts::FRAC_1_SQRT_2 + g
+    }
+}

@@ -1,0 +1,452 @@
+//! The write stage: finished tile rows, in order, streamed into files or a frame.
+//!
+//! Input: [`TileRow`]s — full-width bands of blended pixels — strictly top to
+//! bottom. Output: an OpenEXR written block by block as the bands arrive (scanline
+//! blocks, ZIP unless [`ExrCompression`] says otherwise), an sRGB PNG preview written
+//! row by row (exposure and tone curve from [`crate::image::preview`]; the EXR is never
+//! toned), or a [`Frame`] in memory. A file streamer holds at most one block of
+//! lines beyond the band in hand, so a 16K × 16K frame never has to be in memory
+//! whole. Files go to a temporary name and are renamed by [`FrameSink::finish`]; a
+//! sink dropped without finishing removes its temporary file.
+//!
+//! Channels (sorted, as OpenEXR stores them): `A B G R` (half or float), `Z`
+//! (scene depth, float), `hair.A` (half or float), `hair.Z` (float). Depth with
+//! nothing there is written as [`crate::image::FAR_DEPTH`].
+
+use crate::camera::Camera;
+use crate::image::{FAR_DEPTH, Frame, ImageError};
+use crate::image::preview::Preview;
+use exr::block::{BlockIndex, UncompressedBlock};
+use exr::meta::BlockDescription;
+use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};
+use exr::meta::header::Header;
+use exr::prelude::{AttributeValue, Compression, f16};
+use std::path::{Path, PathBuf};
+
+/// Lines `y0..y1` of the image, full width, finished.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TileRow {
+    pub y0: u32,
+    pub y1: u32,
+    pub rgba: Vec<[f32; 4]>,
+    pub hair_alpha: Vec<f32>,
+    pub hair_depth: Vec<f32>,
+    pub scene_depth: Vec<f32>,
+}
+
+/// Where finished rows go. The renderer calls [`start`](Self::start) once it knows
+/// the frame's camera (a plate may bring its own), then `row` for every band top to
+/// bottom, then `finish`; so a caller never has to work out the camera (and read the
+/// plate) before the renderer does it anyway.
+pub trait FrameSink: Send {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError>;
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError>;
+    /// Called once after the last row.
+    fn finish(&mut self) -> Result<(), ImageError>;
+    /// Whether the sink keeps the whole frame in memory (the memory plan counts it).
+    fn holds_frame(&self) -> bool {
+        false
+    }
+}
+
+/// Assembles rows into a [`Frame`] in memory.
+#[derive(Default)]
+pub struct FrameAssembler {
+    frame: Option<Frame>,
+}
+
+impl FrameAssembler {
+    /// The assembled frame (`None` before the render started).
+    pub fn into_frame(self) -> Option<Frame> {
+        self.frame
+    }
+
+    fn frame(&mut self) -> &mut Frame {
+        self.frame.as_mut().expect("the renderer starts a sink before its first row")
+    }
+}
+
+impl FrameSink for FrameAssembler {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let n = camera.width as usize * camera.height as usize;
+        self.frame = Some(Frame {
+            width: camera.width,
+            height: camera.height,
+            rgba: Vec::with_capacity(n),
+            scene_depth: Vec::with_capacity(n),
+            hair_alpha: Vec::with_capacity(n),
+            hair_depth: Vec::with_capacity(n),
+            camera: camera.clone(),
+        });
+        Ok(())
+    }
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        let frame = self.frame();
+        frame.rgba.extend_from_slice(&row.rgba);
+        frame.hair_alpha.extend_from_slice(&row.hair_alpha);
+        frame.hair_depth.extend_from_slice(&row.hair_depth);
+        frame.scene_depth.extend_from_slice(&row.scene_depth);
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        Ok(())
+    }
+    fn holds_frame(&self) -> bool {
+        true
+    }
+}
+
+/// Sends every row to several sinks.
+pub struct Tee(pub Vec<Box<dyn FrameSink>>);
+
+impl FrameSink for Tee {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        self.0.iter_mut().try_for_each(|s| s.start(camera))
+    }
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        if let Some((last, rest)) = self.0.split_last_mut() {
+            for s in rest {
+                s.row(row.clone())?;
+            }
+            last.row(row)?;
+        }
+        Ok(())
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        self.0.iter_mut().try_for_each(|s| s.finish())
+    }
+    fn holds_frame(&self) -> bool {
+        self.0.iter().any(|s| s.holds_frame())
+    }
+}
+
+/// A file written under a temporary name, renamed on success, removed otherwise.
+struct PendingFile {
+    tmp: PathBuf,
+    dest: PathBuf,
+    done: bool,
+    /// Marks `tmp` as this live writer's from its creation until the rename (`litter`).
+    lock: Option<crate::files::litter::Held>,
+}
+
+impl PendingFile {
+    fn new(dest: &Path) -> PendingFile {
+        PendingFile { tmp: crate::ingest::format::temporary_name(dest), dest: dest.to_path_buf(), done: false, lock: None }
+    }
+
+    /// Creates the temporary file and takes its lock.
+    fn create(&mut self) -> Result<std::fs::File, ImageError> {
+        let io = |source| ImageError::Io { path: self.dest.clone(), source };
+        let file = std::fs::File::create(&self.tmp).map_err(io)?;
+        self.lock = Some(crate::files::litter::hold(&self.tmp).map_err(io)?);
+        Ok(file)
+    }
+    fn commit(&mut self) -> Result<(), ImageError> {
+        std::fs::rename(&self.tmp, &self.dest).map_err(|source| ImageError::Io { path: self.dest.clone(), source })?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for PendingFile {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Lines received but not yet written, per channel, full width.
+#[derive(Default)]
+struct Band {
+    y0: u32,
+    rgba: Vec<[f32; 4]>,
+    hair_alpha: Vec<f32>,
+    hair_depth: Vec<f32>,
+    scene_depth: Vec<f32>,
+}
+
+impl Band {
+    fn push(&mut self, row: TileRow, width: usize) {
+        if self.rgba.is_empty() {
+            self.y0 = row.y0;
+        }
+        debug_assert_eq!(self.y0 as usize + self.rgba.len() / width, row.y0 as usize);
+        self.rgba.extend_from_slice(&row.rgba);
+        self.hair_alpha.extend_from_slice(&row.hair_alpha);
+        self.hair_depth.extend_from_slice(&row.hair_depth);
+        self.scene_depth.extend_from_slice(&row.scene_depth);
+    }
+    fn end(&self, width: usize) -> u32 {
+        self.y0 + (self.rgba.len() / width) as u32
+    }
+    fn drop_lines(&mut self, lines: usize, width: usize) {
+        let n = lines * width;
+        self.rgba.drain(..n);
+        self.hair_alpha.drain(..n);
+        self.hair_depth.drain(..n);
+        self.scene_depth.drain(..n);
+        self.y0 += lines as u32;
+    }
+}
+
+/// Streams rows into an OpenEXR file on a thread of its own.
+pub struct ExrStream {
+    rows: Option<crossbeam::channel::Sender<TileRow>>,
+    thread: Option<std::thread::JoinHandle<Result<(), ImageError>>>,
+    file: PendingFile,
+    encoding: ExrEncoding,
+    extra: Vec<(String, String)>,
+}
+
+/// How an OpenEXR stores its pixels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ExrEncoding {
+    /// Colour and alpha as half floats (depth stays float).
+    pub half: bool,
+    pub compression: ExrCompression,
+}
+
+/// The lossless OpenEXR compressions (`--exr-compression`). Measured on
+/// `bench/scenes/paper_full_default.toml` (1000², float; the blend+write stage of
+/// `hairbench throughput --exr-compression C`, two or three runs each, alternating,
+/// on a shared 2-core machine): zip 9.2 MB in 0.74–0.79 s, zips 9.7 MB in
+/// 0.60–0.74 s, piz 9.4 MB in 0.71–0.77 s, rle 18.7 MB in 0.47–0.62 s, none
+/// 28.0 MB in 0.48–0.61 s. ZIP is the default: the smallest file, for a farm's
+/// network storage, and what compositing tools expect; the stage overlaps the
+/// compression with blending, so the faster ones save at most 0.3 s of a frame.
+/// The lossy methods (PXR24, B44, DWA) are left out: depth and hair alpha are
+/// data a compositor needs exact, and the exr crate does not write PXR24.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ExrCompression {
+    None,
+    /// Run lengths: fast, small gains on float data.
+    Rle,
+    /// Deflate per scanline.
+    Zips,
+    /// Deflate per 16 scanlines.
+    #[default]
+    Zip,
+    /// Wavelet and Huffman per 32 scanlines: good on noisy (grainy) images.
+    Piz,
+}
+
+impl ExrCompression {
+    pub const NAMES: [&'static str; 5] = ["none", "rle", "zips", "zip", "piz"];
+    const ALL: [ExrCompression; 5] =
+        [ExrCompression::None, ExrCompression::Rle, ExrCompression::Zips, ExrCompression::Zip, ExrCompression::Piz];
+
+    fn exr(self) -> Compression {
+        match self {
+            ExrCompression::None => Compression::Uncompressed,
+            ExrCompression::Rle => Compression::RLE,
+            ExrCompression::Zips => Compression::ZIP1,
+            ExrCompression::Zip => Compression::ZIP16,
+            ExrCompression::Piz => Compression::PIZ,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        // `ALL` lists the variants in declaration order, as `NAMES` names them.
+        Self::NAMES[self as usize]
+    }
+}
+
+impl std::str::FromStr for ExrCompression {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let at = Self::NAMES.iter().position(|n| n.eq_ignore_ascii_case(s));
+        at.map(|i| Self::ALL[i])
+            .ok_or_else(|| format!("unknown EXR compression '{s}' (one of {})", Self::NAMES.join(", ")))
+    }
+}
+
+const CHANNELS: [&str; 7] = ["A", "B", "G", "R", "Z", "hair.A", "hair.Z"];
+
+impl ExrStream {
+    /// A stream into `path` (written through a temporary name once started).
+    pub fn create(path: &Path, encoding: ExrEncoding, extra: &[(String, String)]) -> ExrStream {
+        ExrStream { rows: None, thread: None, file: PendingFile::new(path), encoding, extra: extra.to_vec() }
+    }
+
+    /// Creates the temporary file and starts the writer thread for `camera`'s image.
+    fn open(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let out = self.file.create()?;
+        let (file, half) = (&self.file, self.encoding.half);
+        let uncompressed = self.encoding.compression == ExrCompression::None;
+        let header = exr_header(camera, self.encoding, &self.extra);
+        let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
+        let (w, name) = (camera.width as usize, file.dest.clone());
+        let thread = std::thread::spawn(move || {
+            let exr_err = |e: exr::error::Error| ImageError::Exr { path: name.clone(), what: e.to_string() };
+            exr::block::write(std::io::BufWriter::new(out), smallvec::smallvec![header], true, |meta, chunks| {
+                let mut band = Band::default();
+                let blocks: Vec<(usize, BlockIndex)> =
+                    exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
+                // Blocks compress on a pool of their own and are written back in order,
+                // so the file's bytes do not depend on its size; uncompressed blocks
+                // go straight out.
+                let mut compressor = if uncompressed {
+                    Compressor::Sequential(exr::block::writer::SequentialBlocksCompressor::new(&meta, chunks))
+                } else {
+                    Compressor::Parallel(
+                        exr::block::writer::ParallelBlocksCompressor::new(&meta, chunks)
+                            .ok_or_else(|| exr::error::Error::Invalid("no thread pool for compression".into()))?,
+                    )
+                };
+                for (index, block) in blocks {
+                    let end = (block.pixel_position.y() + block.pixel_size.height()) as u32;
+                    while band.end(w) < end || band.rgba.is_empty() {
+                        let Ok(row) = rx.recv() else {
+                            return Err(exr::error::Error::Invalid(
+                                "the render ended before the image was complete".into(),
+                            ));
+                        };
+                        band.push(row, w);
+                    }
+                    let lines = block.pixel_size.height();
+                    let skip = block.pixel_position.y() - band.y0 as usize;
+                    let data = UncompressedBlock::from_lines(&meta.headers[0].channels, block, |line| {
+                        let at = (line.location.position.y() - block.pixel_position.y() + skip) * w;
+                        let r = at..at + w;
+                        let _ = match line.location.channel {
+                            c @ 0..=3 => {
+                                let k = [3, 2, 1, 0][c];
+                                if half {
+                                    line.write_samples(|x| f16::from_f32(band.rgba[r.start + x][k]))
+                                } else {
+                                    line.write_samples(|x| band.rgba[r.start + x][k])
+                                }
+                            }
+                            4 => line.write_samples(|x| far(band.scene_depth[r.start + x])),
+                            5 if half => line.write_samples(|x| f16::from_f32(band.hair_alpha[r.start + x])),
+                            5 => line.write_samples(|x| band.hair_alpha[r.start + x]),
+                            _ => line.write_samples(|x| far(band.hair_depth[r.start + x])),
+                        };
+                    });
+                    compressor.add(index, data)?;
+                    band.drop_lines(skip + lines, w);
+                }
+                Ok(())
+            })
+            .map_err(exr_err)
+        });
+        self.rows = Some(tx);
+        self.thread = Some(thread);
+        Ok(())
+    }
+
+    fn join(&mut self) -> Result<(), ImageError> {
+        self.rows.take();
+        match self.thread.take() {
+            Some(t) => t.join().unwrap_or_else(|_| {
+                Err(ImageError::Invalid { path: self.file.dest.clone(), what: "writer thread panicked".into() })
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Where finished blocks go: compressed on a pool, or written as they are.
+enum Compressor<'w, W> {
+    Parallel(exr::block::writer::ParallelBlocksCompressor<'w, W>),
+    Sequential(exr::block::writer::SequentialBlocksCompressor<'w, W>),
+}
+
+impl<'w, W: exr::block::writer::ChunksWriter> Compressor<'w, W> {
+    fn add(&mut self, index: usize, block: UncompressedBlock) -> exr::error::UnitResult {
+        match self {
+            Compressor::Parallel(c) => c.add_block_to_compression_queue(index, block),
+            Compressor::Sequential(c) => c.compress_block(index, block),
+        }
+    }
+}
+
+fn far(z: f32) -> f32 {
+    if z.is_finite() { z } else { FAR_DEPTH }
+}
+
+fn exr_header(camera: &Camera, encoding: ExrEncoding, extra: &[(String, String)]) -> Header {
+    let colour = if encoding.half { SampleType::F16 } else { SampleType::F32 };
+    let channels = CHANNELS
+        .iter()
+        .map(|&n| {
+            let t = if n == "Z" || n == "hair.Z" { SampleType::F32 } else { colour };
+            ChannelDescription::new(n, t, false)
+        })
+        .collect();
+    let mut header = Header::new(Text::from("hairblend"), (camera.width as usize, camera.height as usize), channels)
+        .with_encoding(encoding.compression.exr(), BlockDescription::ScanLines, LineOrder::Increasing);
+    let a = &mut header.own_attributes;
+    a.layer_name = None;
+    a.world_to_camera = Some(camera.camera_from_world().as_mat4().to_cols_array());
+    a.world_to_normalized_device = Some(camera.ndc_from_world().as_mat4().to_cols_array());
+    a.software_name = Some(Text::from(concat!("hairblend ", env!("CARGO_PKG_VERSION"))));
+    for (k, v) in extra {
+        a.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+    }
+    header
+}
+
+impl FrameSink for ExrStream {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        self.open(camera)
+    }
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        let sent = self.rows.as_ref().is_some_and(|tx| tx.send(row).is_ok());
+        if sent { Ok(()) } else { self.join() }
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        self.join()?;
+        self.file.commit()
+    }
+}
+
+/// Streams rows into an sRGB PNG preview: RGB, the frame over black, through a
+/// [`Preview`] (exposure and tone curve). The settings go into a `tEXt` chunk
+/// `hairblend.preview` (see [`Preview::describe`]), with any extra text chunks.
+pub struct PngStream {
+    writer: Option<png::StreamWriter<'static, std::io::BufWriter<std::fs::File>>>,
+    file: PendingFile,
+    preview: Preview,
+    extra: Vec<(String, String)>,
+}
+
+/// The PNG text chunk that names the preview's settings.
+pub const PNG_PREVIEW_KEY: &str = "hairblend.preview";
+
+impl PngStream {
+    /// A stream into `path` (written through a temporary name once started).
+    pub fn create(path: &Path, preview: Preview, extra: &[(String, String)]) -> PngStream {
+        PngStream { writer: None, file: PendingFile::new(path), preview, extra: extra.to_vec() }
+    }
+}
+
+impl FrameSink for PngStream {
+    fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
+        let out = self.file.create()?;
+        let file = &self.file;
+        let err = |e: png::EncodingError| ImageError::Exr { path: file.dest.clone(), what: e.to_string() };
+        let mut enc = png::Encoder::new(std::io::BufWriter::new(out), camera.width, camera.height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+        let text = std::iter::once((PNG_PREVIEW_KEY.to_string(), self.preview.describe())).chain(self.extra.clone());
+        for (key, value) in text {
+            enc.add_text_chunk(key, value).map_err(err)?;
+        }
+        self.writer = Some(enc.write_header().map_err(err)?.into_stream_writer().map_err(err)?);
+        Ok(())
+    }
+    fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+        let p = &self.preview;
+        let bytes: Vec<u8> = row.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
+        let w = self.writer.as_mut().expect("started before its first row");
+        std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.dest.clone(), source })
+    }
+    fn finish(&mut self) -> Result<(), ImageError> {
+        let w = self.writer.take().expect("started, and finished once");
+        w.finish().map_err(|e| ImageError::Exr { path: self.file.dest.clone(), what: e.to_string() })?;
+        self.file.commit()
+    }
+}

@@ -1,0 +1,276 @@
+//! Fingerprints: stable hashes of what a frame is made from.
+//!
+//! Input: a frame's resolved [`Scene`] and the options that change its pixels.
+//! Output: a 64-bit FNV-1a hash, written `fnv1a64:<16 hex digits>`, stored in the
+//! frame's EXR header (`hairblend.fingerprint`) so that `--resume` can tell a
+//! current frame from a stale one; and the *shadow key*, the hash of what the
+//! shadow buffers depend on, which decides when they are reused across frames.
+//!
+//! What goes in: the renderer's version; the camera, ambient, background, lights
+//! (with shadow settings), each hair layer's transform, material, flags and file
+//! identity, each object's transform, material and mesh data, the plate's bytes,
+//! and the compositing and half-float choices. What stays out: names, paths (a
+//! farm node may mount the same files elsewhere), thread count and tile size (the
+//! image does not depend on them).
+//!
+//! A hair file's identity is its header and chunk table and its length, not its
+//! payload: the table holds a CRC-32 of every chunk's payload and the header a
+//! CRC-32 of the table, so any change to the strands changes what is hashed
+//! (up to a CRC collision, 2⁻³² per changed chunk), while a multi-gigabyte file
+//! costs only its table (64 bytes a chunk) per frame. Meshes are hashed whole,
+//! once per mesh per run (memoized by the mesh's shared pointer, kept alive).
+//!
+//! Why FNV-1a: no dependency, a fixed published definition (the value never
+//! changes with a compiler or crate version, unlike `std`'s `DefaultHasher`, and
+//! farm nodes must agree), and 2⁻⁶⁴ odds that two different inputs collide —
+//! enough to detect stale frames; it is not meant to resist someone forging one.
+//! Floats are hashed by their bit patterns, so the hash is exact.
+
+use crate::render::blend::Compositing;
+use crate::camera::Camera;
+use crate::ingest::format::SegmentFile;
+use crate::ingest::mesh::Mesh;
+use crate::scene::{LightKind, Scene};
+use crate::shading::Material;
+use glam::{DMat4, DVec3, Vec3};
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// The EXR header attribute that carries the fingerprint.
+pub const ATTRIBUTE: &str = "hairblend.fingerprint";
+
+/// 64-bit FNV-1a.
+#[derive(Clone, Copy, Debug)]
+pub struct Fnv64(u64);
+
+impl Default for Fnv64 {
+    fn default() -> Self {
+        Fnv64::new()
+    }
+}
+
+impl Fnv64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+
+    pub const fn new() -> Fnv64 {
+        Fnv64(Self::OFFSET)
+    }
+
+    pub fn bytes(&mut self, bytes: &[u8]) -> &mut Self {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(Self::PRIME);
+        }
+        self
+    }
+
+    pub fn u64(&mut self, v: u64) -> &mut Self {
+        self.bytes(&v.to_le_bytes())
+    }
+
+    pub fn u32(&mut self, v: u32) -> &mut Self {
+        self.bytes(&v.to_le_bytes())
+    }
+
+    pub fn f64(&mut self, v: f64) -> &mut Self {
+        self.u64(v.to_bits())
+    }
+
+    pub fn f32(&mut self, v: f32) -> &mut Self {
+        self.u32(v.to_bits())
+    }
+
+    /// A length-prefixed string (so that `"ab" + "c"` and `"a" + "bc"` differ).
+    pub fn str(&mut self, s: &str) -> &mut Self {
+        self.u64(s.len() as u64).bytes(s.as_bytes())
+    }
+
+    pub fn dvec3(&mut self, v: DVec3) -> &mut Self {
+        self.f64(v.x).f64(v.y).f64(v.z)
+    }
+
+    pub fn vec3(&mut self, v: Vec3) -> &mut Self {
+        self.f32(v.x).f32(v.y).f32(v.z)
+    }
+
+    pub fn dmat4(&mut self, m: &DMat4) -> &mut Self {
+        for v in m.to_cols_array() {
+            self.f64(v);
+        }
+        self
+    }
+
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// The fingerprint as written into a header.
+pub fn to_text(hash: u64) -> String {
+    format!("fnv1a64:{hash:016x}")
+}
+
+/// What besides the scene changes a frame's pixels or file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameOptions {
+    pub compositing: Compositing,
+    pub half: bool,
+}
+
+/// Hashes scenes, remembering each mesh's hash for the run.
+#[derive(Default)]
+pub struct Fingerprinter {
+    /// Keyed by the mesh's address; the `Arc` is kept so the address cannot be reused.
+    meshes: HashMap<usize, (Arc<Mesh>, u64)>,
+}
+
+impl Fingerprinter {
+    /// The fingerprint of a frame: scene state, hair file identities, plate bytes
+    /// and options. `plate` is the plate actually composited onto, if any.
+    pub fn frame(&mut self, scene: &Scene, plate: Option<&Path>, options: &FrameOptions) -> std::io::Result<u64> {
+        let mut h = Fnv64::new();
+        h.str("hairblend frame").str(env!("CARGO_PKG_VERSION"));
+        camera(&mut h, &scene.camera);
+        h.vec3(scene.ambient);
+        for v in scene.background {
+            h.f32(v);
+        }
+        self.geometry(&mut h, scene, true);
+        match plate {
+            None => h.u32(0),
+            Some(p) => h.u32(1).bytes(&std::fs::read(p)?),
+        };
+        match options.compositing {
+            Compositing::Over => h.u32(0),
+            Compositing::Under { opaque_at } => h.u32(1).f32(opaque_at),
+        };
+        h.u32(options.half as u32);
+        Ok(h.finish())
+    }
+
+    /// The hash of what shadow buffers fitted to the scene (not the camera) depend
+    /// on: the lights' placement and shadow settings, and every caster and
+    /// receiver. Light colour, materials and the camera stay out.
+    pub fn shadow_key(&mut self, scene: &Scene) -> u64 {
+        let mut h = Fnv64::new();
+        h.str("hairblend shadows").str(env!("CARGO_PKG_VERSION"));
+        self.geometry(&mut h, scene, false);
+        h.finish()
+    }
+
+    /// Lights, hair and objects; `shading` adds what only shading reads.
+    fn geometry(&mut self, h: &mut Fnv64, scene: &Scene, shading: bool) {
+        h.u64(scene.lights.len() as u64);
+        for l in &scene.lights {
+            match l.kind {
+                LightKind::Directional { direction } => h.u32(0).dvec3(direction),
+                LightKind::Point { position } => h.u32(1).dvec3(position),
+                LightKind::Spot { position, direction, cone_deg, penumbra_deg } => {
+                    h.u32(2).dvec3(position).dvec3(direction).f64(cone_deg).f64(penumbra_deg)
+                }
+            };
+            let s = &l.shadow;
+            h.u32(s.enabled as u32).u32(s.resolution).f32(s.bias.unwrap_or(-1.0)).f32(s.bias_texels);
+            h.f32(s.filter_radius).u32(s.samples).u32(s.technique as u32).u32(s.layers).f32(s.layer_depth);
+            if shading {
+                h.vec3(l.intensity);
+            }
+        }
+        h.u64(scene.hair.len() as u64);
+        for layer in &scene.hair {
+            h.dmat4(&layer.world_from_hair).f32(layer.radius_scale);
+            h.u64(hair_file_identity(&layer.file));
+            if shading {
+                material(h, &layer.material);
+                h.u32(layer.use_file_colours as u32);
+            }
+        }
+        h.u64(scene.objects.len() as u64);
+        for o in &scene.objects {
+            h.dmat4(&o.world_from_object).u64(self.mesh(&o.mesh));
+            if shading {
+                material(h, &o.material);
+            }
+        }
+    }
+
+    fn mesh(&mut self, mesh: &Arc<Mesh>) -> u64 {
+        let key = Arc::as_ptr(mesh) as usize;
+        if let Some((_, hash)) = self.meshes.get(&key) {
+            return *hash;
+        }
+        let mut h = Fnv64::new();
+        h.u64(mesh.positions.len() as u64);
+        mesh.positions.iter().for_each(|p| {
+            h.vec3(*p);
+        });
+        mesh.normals.iter().for_each(|n| {
+            h.vec3(*n);
+        });
+        h.u64(mesh.triangles.len() as u64);
+        for t in &mesh.triangles {
+            h.u32(t[0]).u32(t[1]).u32(t[2]);
+        }
+        let hash = h.finish();
+        self.meshes.insert(key, (mesh.clone(), hash));
+        hash
+    }
+}
+
+fn camera(h: &mut Fnv64, c: &Camera) {
+    h.dvec3(c.origin).dvec3(c.target).dvec3(c.up).f64(c.fov_y_deg).u32(c.width).u32(c.height);
+}
+
+fn material(h: &mut Fnv64, m: &Material) {
+    h.vec3(m.colour).f32(m.kd).f32(m.ks).f32(m.exponent).f32(m.ka);
+}
+
+/// A segment file's identity: length, header and chunk table (see the module doc).
+pub fn hair_file_identity(file: &SegmentFile) -> u64 {
+    let bytes = file.bytes();
+    let header = &bytes[..crate::ingest::format::layout::HEADER_LEN.min(bytes.len())];
+    let table_at = (file.header().chunk_table_offset as usize).min(bytes.len());
+    let mut h = Fnv64::new();
+    h.u64(bytes.len() as u64).bytes(header).bytes(&bytes[table_at..]);
+    h.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fnv1a_matches_the_published_test_vectors() {
+        assert_eq!(Fnv64::new().finish(), 0xcbf29ce484222325);
+        assert_eq!(Fnv64::new().bytes(b"a").finish(), 0xaf63dc4c8601ec8c);
+        assert_eq!(Fnv64::new().bytes(b"foobar").finish(), 0x85944171f73967e8);
+        assert_eq!(to_text(0xab), "fnv1a64:00000000000000ab");
+    }
+
+    #[test]
+    fn a_change_anywhere_in_the_scene_changes_the_fingerprint_but_names_do_not() {
+        let scene = crate::scene::file::default_scene().unwrap();
+        let opts = FrameOptions { compositing: Compositing::Over, half: false };
+        let mut f = Fingerprinter::default();
+        let base = f.frame(&scene, None, &opts).unwrap();
+        assert_eq!(base, f.frame(&scene.clone(), None, &opts).unwrap());
+        let mut renamed = scene.clone();
+        renamed.hair[0].name = "other".into();
+        renamed.source = "elsewhere/scene.toml".into();
+        assert_eq!(base, f.frame(&renamed, None, &opts).unwrap());
+        let mut moved = scene.clone();
+        moved.camera.origin.x += 1e-12;
+        assert_ne!(base, f.frame(&moved, None, &opts).unwrap());
+        assert_eq!(f.shadow_key(&moved), f.shadow_key(&scene), "the camera does not move shadows");
+        let mut dimmer = scene.clone();
+        dimmer.lights[0].intensity *= 0.5;
+        assert_ne!(base, f.frame(&dimmer, None, &opts).unwrap());
+        assert_eq!(f.shadow_key(&dimmer), f.shadow_key(&scene));
+        let mut turned = scene.clone();
+        turned.objects[0].world_from_object.w_axis.x += 0.01;
+        assert_ne!(f.shadow_key(&turned), f.shadow_key(&scene));
+        let half = FrameOptions { half: true, ..opts };
+        assert_ne!(base, f.frame(&scene, None, &half).unwrap());
+    }
+}
