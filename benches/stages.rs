@@ -6,11 +6,13 @@
 //! throughput is in the stage's own items (segments, records, fragments).
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use hairblend::render::blend::{BlendMode, Compositing, TileBlender};
+use hairblend::render::blend::{BlendMode, TileBlender};
+use hairblend::render::{Compositing, Skips};
 use hairblend::render::cull::{TileDepths, classify, visible_bounds, visible_objects};
-use hairblend::render::project::{ProjectInput, Skips, Tiles, project};
+use hairblend::render::project::{ProjectInput, project};
+use hairblend::render::tiles::Tiles;
 use hairblend::render::record::{Record, key_tile};
-use hairblend::render::{RenderSettings, render};
+use hairblend::render::{RenderSettings, render_frame};
 use hairblend::scene::Scene;
 use hairblend::render::setup::FrameSetup;
 use hairblend::render::shadow::Receivers;
@@ -30,7 +32,8 @@ fn scene() -> Scene {
 fn bench(c: &mut Criterion) {
     let scene = scene();
     let setup = FrameSetup::new(&scene);
-    let tiles = Tiles::new(512, 512, 32);
+    let tiles = Tiles::new(512, 512, 32).expect("a small grid");
+    let cancel = hairblend::cancel::CancelToken::new();
     let bins = hairblend::render::plate::bins(&setup);
     let depth = hairblend::render::plate::depth(&setup, &bins);
     let depths = TileDepths::new(&depth, tiles);
@@ -57,6 +60,7 @@ fn bench(c: &mut Criterion) {
         tile_depths: Some(&depths),
         skips: Skips::ALL,
         lod: None,
+        cancel: &cancel,
     };
     let collect = || {
         let out = Mutex::new(Vec::new());
@@ -122,7 +126,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     g.throughput(Throughput::Elements(segments));
-    g.bench_function("end to end", |b| b.iter(|| black_box(render(&scene, &RenderSettings::default()).unwrap())));
+    g.bench_function("end to end", |b| b.iter(|| black_box(render_frame(&scene, &RenderSettings::default()).unwrap())));
     g.finish();
 }
 

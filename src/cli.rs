@@ -2,10 +2,10 @@
 //! settings: a still's [`RenderJob`] or a sequence's [`SequenceJob`].
 
 use hairblend::animation::{FramePattern, FrameRange};
-use hairblend::render::blend::Compositing;
+use hairblend::render::Compositing;
 use hairblend::files::destination::{self, DestinationError, Destinations, Extensions};
 use hairblend::image::preview::{Preview, Tone};
-use hairblend::render::project::Skips;
+use hairblend::render::Skips;
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
 use hairblend::scene::{AnimatedScene, Scene};
@@ -355,6 +355,7 @@ impl RenderArgs {
             reuse: !self.no_reuse,
             log: self.log.clone(),
             progress: if self.quiet { Progress::Quiet } else { Progress::Auto },
+            cancel: crate::cancel().clone(),
             scene,
         })
     }

@@ -10,7 +10,7 @@
 //!
 //! ```no_run
 //! let scene = hairblend::scene::file::default_scene()?;
-//! let (frame, stats) = hairblend::render::render(&scene, &Default::default())?;
+//! let (frame, stats) = hairblend::render::render_frame(&scene, &Default::default())?;
 //! hairblend::image::write_exr(&frame, "out.exr".as_ref(), Default::default(), &[])?;
 //! println!("{} fragments in {:.2} s", stats.fragments, stats.seconds.total);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -21,12 +21,14 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod animation;
+pub mod cancel;
 pub mod camera;
 pub mod console;
 pub mod error;
 pub mod files;
 pub mod fuzz;
 pub mod geom;
+pub mod hash;
 pub mod image;
 pub mod ingest;
 pub mod memory;
@@ -36,6 +38,6 @@ pub mod render;
 pub mod scene;
 pub mod sequence;
 pub mod shading;
-pub mod stop;
+
 
 pub use error::Place;

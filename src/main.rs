@@ -3,6 +3,7 @@
 mod cli;
 mod scene_info;
 
+use hairblend::cancel::CancelToken;
 use clap::{Parser, Subcommand};
 use cli::{RenderArgs, RenderJob};
 use hairblend::outln;
@@ -41,9 +42,10 @@ enum Command {
 /// by default), or the embedded default scene. A scene file's shadow buffers and
 /// generated hair are checked against `mem_budget` before any hair is generated.
 fn load_sequence(path: Option<&PathBuf>, mem_budget: u64) -> Result<AnimatedScene, String> {
+    let options = scene::LoadOptions { mem_budget, cancel: cancel().clone(), ..Default::default() };
     match path {
-        Some(p) if p.extension().is_some_and(|x| x == "toml") => scene::load_sequence_within(p, mem_budget),
-        Some(p) => scene::file::hair_file_sequence(p),
+        Some(p) if p.extension().is_some_and(|x| x == "toml") => scene::load_sequence_with(p, &options),
+        Some(p) => scene::file::hair_file_sequence(p, &options),
         None => scene::file::default_sequence(),
     }
     .map_err(|e| e.to_string())
@@ -149,7 +151,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     if let Some(png) = &job.png {
         sinks.push(Box::new(PngStream::create(png, job.preview, &[])));
     }
-    let stats = hairblend::render::render_to(&job.scene, &job.settings, &mut Tee(sinks)).map_err(|e| e.to_string())?;
+    let stats = hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel()).map_err(|e| e.to_string())?;
     if let Some(path) = &job.stats {
         write_json(path, &stats)?;
     }
@@ -177,11 +179,18 @@ fn info(path: Option<&PathBuf>, json: bool) -> Result<(), String> {
     Ok(())
 }
 
+/// The token Ctrl-C and SIGTERM cancel: the binary's own, made and connected to
+/// the signals first thing in `main` (the library keeps no process-wide state).
+fn cancel() -> &'static CancelToken {
+    static TOKEN: std::sync::OnceLock<CancelToken> = std::sync::OnceLock::new();
+    TOKEN.get_or_init(CancelToken::new)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the render at its next check; it then removes its
     // temporary files and spills before exiting with an error.
-    hairblend::stop::install_handler();
+    hairblend::cancel::cancel_on_signals(cancel());
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Info { scene, json } => info(scene.as_ref(), json).map(|_| true),

@@ -4,7 +4,7 @@
 mod common;
 
 use glam::{DQuat, DVec3};
-use hairblend::sequence::reuse::FrameCache;
+use hairblend::render::reuse::FrameCache;
 use hairblend::scene::{AnimatedScene, LightKind, parse_sequence};
 use std::path::Path;
 use std::sync::Arc;
@@ -235,9 +235,9 @@ size = 2.0
     let mut reused = 0;
     for f in 1..=6 {
         let scene = a.scene_at(f).unwrap();
-        let (x, sx) = hairblend::render::render_with_cache(&scene, &settings, &mut warm).unwrap();
-        let (y, sy) = hairblend::render::render_with_cache(&scene, &settings, &mut FrameCache::new(true)).unwrap();
-        let (z, _) = hairblend::render::render_with_cache(&scene, &settings, &mut FrameCache::new(false)).unwrap();
+        let (x, sx) = render_cached(&scene, &settings, &mut warm).unwrap();
+        let (y, sy) = render_cached(&scene, &settings, &mut FrameCache::new(true)).unwrap();
+        let (z, _) = render_cached(&scene, &settings, &mut FrameCache::new(false)).unwrap();
         assert_eq!(sy.shadow_maps_reused, 0);
         reused += sx.shadow_maps_reused;
         let bits = |fr: &hairblend::image::Frame| -> Vec<u32> {
@@ -255,4 +255,16 @@ size = 2.0
         assert!(sy.shadow.hair_segments > 0);
     }
     assert_eq!(reused, 5 * 3, "three buffers reused on frames 2-6");
+}
+
+/// One frame through the pipeline's entry point with a frame cache, into memory.
+fn render_cached(
+    scene: &hairblend::scene::Scene,
+    settings: &hairblend::render::RenderSettings,
+    cache: &mut FrameCache,
+) -> Result<(hairblend::image::Frame, hairblend::render::RenderStats), hairblend::render::RenderError> {
+    let mut sink = hairblend::render::write::FrameAssembler::default();
+    let cancel = hairblend::cancel::CancelToken::new();
+    let stats = hairblend::render::render(scene, settings, Some(cache), &mut sink, &cancel)?;
+    Ok((sink.into_frame().expect("a finished render started its sink"), stats))
 }

@@ -173,7 +173,7 @@ fn a_memory_budget_below_the_minimum_is_an_error_saying_the_minimum() {
     assert!(!out.exists());
     let settings = hairblend::render::RenderSettings { mem_budget: 1000, ..Default::default() };
     let scene = hairblend::scene::load(&scene).unwrap();
-    let e = hairblend::render::render(&scene, &settings).expect_err("refused").to_string();
+    let e = hairblend::render::render_frame(&scene, &settings).expect_err("refused").to_string();
     assert!(e.contains("minimum of 1 MiB"), "{e}");
 }
 

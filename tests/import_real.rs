@@ -153,7 +153,7 @@ fn export_round_trip(original: &[Strand], hsf: &SegmentFile, dir: &std::path::Pa
         ("out.obj", ExportFormat::Obj, HairFormat::Obj),
     ] {
         let out = dir.join(name);
-        export::export(hsf, &out, format).unwrap();
+        export::export(hsf, &out, format, &Default::default()).unwrap();
         assert_eq!(import::detect(&out).unwrap(), import_as);
         let (back, report) = read_all(&out, import_as);
         assert_eq!(report.strands, original.len() as u64, "{name}");
@@ -399,7 +399,7 @@ fn exported_usda_imports_back_with_the_same_counts_points_and_radii() {
         let hsf = SegmentFile::open(&hsf_path).unwrap();
         let (decoded, bound) = decode_all(&hsf);
         let out = dir.path().join("out.usda");
-        let report = export::export(&hsf, &out, ExportFormat::Usda).unwrap();
+        let report = export::export(&hsf, &out, ExportFormat::Usda, &Default::default()).unwrap();
         assert_eq!((report.strands, report.points), (hsf.header().strand_count, hsf.header().point_count));
         assert_eq!(import::detect(&out).unwrap(), HairFormat::Usd);
         let (back, r) = read_all(&out, HairFormat::Usd);
@@ -448,7 +448,7 @@ fn every_real_hair_file_renders_framed_and_lit_without_a_scene() {
     let dir = tempfile::tempdir().unwrap();
     let mut report = Vec::new();
     for rel in files {
-        let (file, converted) = hairblend::scene::hair_cache::open(&data(rel), dir.path()).unwrap();
+        let (file, converted) = hairblend::scene::hair_cache::open(&data(rel), dir.path(), &Default::default()).unwrap();
         let chosen = match converted {
             Some(hairblend::scene::Notice::Converted { radius, .. }) => radius,
             other => panic!("{rel}: converted into the cache: {other:?}"),

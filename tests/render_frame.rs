@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::render::blend::Compositing;
+use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
 
 const NO_SHADOW: &str = "shadow = { enabled = false }";
@@ -408,16 +408,16 @@ fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
     let path = dir.path().join("scene.toml");
     // 16384² texels × (12 + 4 layers × 8) bytes kept: 11.0 GiB.
     let kept = "line 8: light `huge`: shadow buffers (shadow.resolution = 16384, 4 opacity layers)";
-    let err = hairblend::scene::parse_sequence_within(&text(16384), &path, 1 << 30).err().expect("refused").to_string();
+    let err = hairblend::scene::parse_sequence_with(&text(16384), &path, &hairblend::scene::LoadOptions { mem_budget: 1 << 30, ..Default::default() }).err().expect("refused").to_string();
     assert!(err.starts_with(&format!("{}: the scene's settings need", path.display())), "{err}");
     assert!(err.contains(&format!("    11.0 GiB  {kept}")), "{err}");
     assert!(err.contains("more than the 3.0 GiB allowed (--mem-budget 1.0 GiB plus 2.0 GiB"), "{err}");
     // A budget that holds them loads the scene.
-    assert!(hairblend::scene::parse_sequence_within(&text(16384), &path, 40 << 30).is_ok());
+    assert!(hairblend::scene::parse_sequence_with(&text(16384), &path, &hairblend::scene::LoadOptions { mem_budget: 40 << 30, ..Default::default() }).is_ok());
 
     let mut loaded = scene(dir.path(), &text(64));
     loaded.lights[0].shadow.resolution = 16384;
-    let err = hairblend::render::render(&loaded, &Default::default()).expect_err("refused").to_string();
+    let err = hairblend::render::render_frame(&loaded, &Default::default()).expect_err("refused").to_string();
     assert!(err.contains(kept) && err.contains("refused before any work"), "{err}");
 }
 
@@ -474,11 +474,11 @@ fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
     let hair =
         write_hair(dir.path(), "h.hsf", &[(line(Vec3::new(-0.5, 0.0, -2.0), Vec3::new(0.5, 0.0, -2.0), 8), 0.01)]);
     let s = scene(dir.path(), &format!("{}[[hair]]\nfile = \"h.hsf\"\n", camera(32, 32, 60.0)));
-    assert!(hairblend::render::render(&s, &Default::default()).is_ok());
+    assert!(hairblend::render::render_frame(&s, &Default::default()).is_ok());
     let bytes = std::fs::read(&hair).unwrap();
     std::thread::sleep(std::time::Duration::from_millis(20));
     std::fs::write(&hair, &bytes).unwrap();
-    let e = hairblend::render::render(&s, &Default::default()).err().expect("a changed file fails the render");
+    let e = hairblend::render::render_frame(&s, &Default::default()).err().expect("a changed file fails the render");
     let text = e.to_string();
     assert!(text.contains("h.hsf") && text.contains("changed while it was being read"), "{text}");
 }

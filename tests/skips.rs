@@ -3,10 +3,10 @@
 
 mod common;
 
-use hairblend::render::blend::Compositing;
+use hairblend::render::Compositing;
 use hairblend::ingest::format::WriterOptions;
 use hairblend::ingest::hairgen::{HairParams, write_file};
-use hairblend::render::project::Skips;
+use hairblend::render::Skips;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::Path;

@@ -415,13 +415,13 @@ fn settings_that_size_more_than_memory_holds_are_refused_naming_them() {
     let mut scene =
         unlit_scene(dir.path(), &[(line(Vec3::new(-1.0, 0.0, -3.0), Vec3::new(1.0, 0.0, -3.0), 4), 0.01)], 32, 32);
     (scene.camera.width, scene.camera.height) = (65536, 65536);
-    let err = hairblend::render::render(&scene, &Default::default()).expect_err("refused").to_string();
+    let err = hairblend::render::render_frame(&scene, &Default::default()).expect_err("refused").to_string();
     // 65536² pixels × 20 bytes of plate, and as much again in memory for the frame.
     assert!(err.contains("80.0 GiB  plate (colour and depth) (65536×65536 pixels"), "{err}");
     assert!(err.contains("frame in memory") && err.contains("render a smaller image"), "{err}");
     (scene.camera.width, scene.camera.height) = (16384, 4096);
     let settings = hairblend::render::RenderSettings { threads: Some(1024), tile_size: 4096, ..Default::default() };
-    let err = hairblend::render::render(&scene, &settings).expect_err("refused").to_string();
+    let err = hairblend::render::render_frame(&scene, &settings).expect_err("refused").to_string();
     // (2 × 1024 + 4) rows of 16384 × 4096 pixels × 28 bytes, and the 16 lines of an EXR block.
     let rows = (2 * 1024 + 4) * 16384u64 * 4096 * 28 + 16 * 16384 * 28;
     let listed = format!(

@@ -20,6 +20,82 @@ use hairblend::{out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+/// `hairconv convert`'s flags, as clap parses them into the library's
+/// [`ConvertRequest`] (clap stays out of the library).
+#[derive(clap::Args)]
+struct ConvertArgs {
+    /// Input files; several are merged into one output. `{frame}` or `{frame:04}`
+    /// makes a sequence (every frame found, or those of --frames).
+    #[arg(required = true, value_name = "IN")]
+    inputs: Vec<PathBuf>,
+    /// The segment file to write, ending in .hsf (a `{frame}` pattern for a
+    /// sequence); its folder is made when missing.
+    #[arg(short, long, value_name = "OUT.hsf")]
+    output: PathBuf,
+    /// Input format: tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba,
+    /// usd or alembic [default: detected from the file's first bytes and extension].
+    #[arg(long, value_name = "FORMAT")]
+    format: Option<String>,
+    /// Uniform scale, applied first; non-zero [default: 1].
+    #[arg(long, allow_hyphen_values = true, value_name = "S")]
+    scale: Option<f32>,
+    /// Translation, applied last [default: 0,0,0].
+    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
+    translate: Option<String>,
+    /// Rotation by DEGREES about the axis through the origin, after the scale
+    /// [default: none].
+    #[arg(long, allow_hyphen_values = true, value_name = "AX,AY,AZ,DEGREES")]
+    rotate: Option<String>,
+    /// Radius of strands whose format has none: a length in output units, or with a
+    /// unit (`40um`, `0.04mm`; needs --units) [default: chosen from the hair's own
+    /// scale and printed: A/2ΣL within 1e-4..5e-3 of its box diagonal].
+    #[arg(long, allow_hyphen_values = true, value_name = "R")]
+    radius: Option<String>,
+    /// Give every strand this radius (output units, or with a unit as --radius),
+    /// ignoring the file's radii: for files whose thickness is a placeholder
+    /// [default: none].
+    #[arg(long, allow_hyphen_values = true, value_name = "R")]
+    force_radius: Option<String>,
+    /// The unit of the input's coordinates: m, cm or mm. The output is then in
+    /// metres [default: none; coordinates are kept as they are].
+    #[arg(long, value_name = "m|cm|mm")]
+    units: Option<String>,
+    /// Payload compression: raw (or none), zstd (level 3) or zstd:LEVEL (at most
+    /// 22) [default: raw].
+    #[arg(long, value_name = "CODEC")]
+    compress: Option<String>,
+    /// The most points per chunk, 2 to 4194304 (a longer strand gets a chunk of its
+    /// own) [default: 65536].
+    #[arg(long, value_name = "N")]
+    chunk_points: Option<u32>,
+    /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist
+    /// [default: every frame the first input pattern finds].
+    #[arg(long, value_name = "FRAMES")]
+    frames: Option<String>,
+}
+
+impl ConvertArgs {
+    /// The library's request, with `--strict` and the binary's cancel token.
+    fn request(self, strict: bool) -> ConvertRequest {
+        ConvertRequest {
+            inputs: self.inputs,
+            output: self.output,
+            format: self.format,
+            scale: self.scale,
+            translate: self.translate,
+            rotate: self.rotate,
+            radius: self.radius,
+            force_radius: self.force_radius,
+            units: self.units,
+            compress: self.compress,
+            chunk_points: self.chunk_points,
+            frames: self.frames,
+            strict,
+            cancel: cancel().clone(),
+        }
+    }
+}
+
 #[derive(Parser)]
 #[command(name = "hairconv", version, about = "Convert, inspect, verify and export hair segment files")]
 struct Cli {
@@ -33,7 +109,7 @@ enum Command {
     /// or a whole sequence: `hairconv convert 'sim/h.{frame:04}.obj' -o 'cache/h.{frame:04}.hsf'`.
     Convert {
         #[command(flatten)]
-        request: ConvertRequest,
+        request: ConvertArgs,
         /// Refuse, writing nothing, a conversion that writes no strand or drops
         /// strands (fewer than 2 points) [default: warn and write].
         #[arg(long)]
@@ -95,11 +171,18 @@ fn warn(output: &std::path::Path, report: &ConvertReport) {
     }
 }
 
+/// The token Ctrl-C and SIGTERM cancel, connected to the signals first thing in
+/// `main`.
+fn cancel() -> &'static hairblend::cancel::CancelToken {
+    static TOKEN: std::sync::OnceLock<hairblend::cancel::CancelToken> = std::sync::OnceLock::new();
+    TOKEN.get_or_init(hairblend::cancel::CancelToken::new)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop a conversion or export at its next strand or chunk;
     // the unfinished output's temporary file is removed and the exit is non-zero.
-    hairblend::stop::install_handler();
+    hairblend::cancel::cancel_on_signals(cancel());
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -111,7 +194,7 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
     match command {
-        Command::Convert { request, strict } => match ConvertPlan::from_request(&ConvertRequest { strict, ..request })?
+        Command::Convert { request, strict } => match ConvertPlan::from_request(&request.request(strict))?
         {
             ConvertPlan::Single(settings) => {
                 let report = convert::convert(&settings)?;
@@ -160,7 +243,7 @@ fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
                 .into());
             }
             let format = by_name;
-            let report = export::export(&SegmentFile::open(&file)?, &output, format)?;
+            let report = export::export(&SegmentFile::open(&file)?, &output, format, cancel())?;
             outln!(
                 "{}: {} strands, {} points, {} bytes",
                 output.display(),

@@ -120,11 +120,18 @@ fn preset_table() -> String {
     text
 }
 
+/// The token Ctrl-C and SIGTERM cancel, connected to the signals first thing in
+/// `main`.
+fn cancel() -> &'static hairblend::cancel::CancelToken {
+    static TOKEN: std::sync::OnceLock<hairblend::cancel::CancelToken> = std::sync::OnceLock::new();
+    TOKEN.get_or_init(hairblend::cancel::CancelToken::new)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the generation at its next strand; the unfinished
     // output's temporary file is removed and the exit is non-zero.
-    hairblend::stop::install_handler();
+    hairblend::cancel::cancel_on_signals(cancel());
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -192,7 +199,7 @@ fn params_from(cli: &Cli) -> Result<HairParams, String> {
 }
 
 fn options_from(cli: &Cli) -> Result<WriterOptions, String> {
-    let mut options = WriterOptions::default();
+    let mut options = WriterOptions { cancel: cancel().clone(), ..WriterOptions::default() };
     if let Some(codec) = cli.compress {
         options.codec = codec;
     }

@@ -46,8 +46,13 @@ def strip_comment(line):
 
 def lib_modules(src):
     """The top-level modules declared in lib.rs and the names lib.rs re-exports."""
+    return declared_modules(os.path.join(src, "lib.rs"))
+
+
+def declared_modules(path):
+    """The `mod` lines of a module file and the names its `pub use child::...` re-export."""
     modules, reexports = [], {}
-    with open(os.path.join(src, "lib.rs"), encoding="utf-8") as f:
+    with open(path, encoding="utf-8") as f:
         for line in f:
             line = strip_comment(line)
             m = MOD_RE.match(line)
@@ -61,16 +66,59 @@ def lib_modules(src):
     return modules, reexports
 
 
-def module_files(src, module):
+def node_files(src, node):
+    """The files of a node: `a` is src/a.rs or src/a/ (less its group children);
+    `g::c` is src/g/c.rs or src/g/c/."""
+    parts = node.split("::")
+    base = os.path.join(src, *parts)
     files = []
-    single = os.path.join(src, module + ".rs")
-    if os.path.isfile(single):
-        files.append(single)
-    folder = os.path.join(src, module)
-    if os.path.isdir(folder):
-        for root, _, names in os.walk(folder):
+    if os.path.isfile(base + ".rs"):
+        files.append(base + ".rs")
+    if os.path.isdir(base):
+        skip = set()
+        if len(parts) == 1 and node in GROUPS:
+            skip = {c for c in GROUP_CHILDREN[node]}
+        for root, dirs, names in os.walk(base):
+            if root == base:
+                dirs[:] = [d for d in dirs if d not in skip]
+                names = [n for n in names if n[:-3] not in skip]
             files.extend(os.path.join(root, n) for n in sorted(names) if n.endswith(".rs"))
     return sorted(files)
+
+
+# Folders whose child modules are nodes of their own (the frame's stages, the
+# ingest modules, ...); the folder's mod.rs is then the group's own node.
+GROUPS = ("render", "ingest", "files", "image")
+GROUP_CHILDREN = {}
+GROUP_REEXPORTS = {}
+
+# The declared data-flow order, lowest first. An import of a node later in this list
+# runs back up.
+ORDER = [
+    "error", "hash", "geom", "console", "cancel", "memory",
+    "files::mmap", "files::litter", "files::destination", "files::atomic", "files",
+    "animation", "camera", "shading", "image::preview", "image",
+    "ingest::format", "ingest::mesh", "ingest::import", "ingest::hairgen", "ingest::export",
+    "ingest::info", "ingest::convert", "ingest",
+    "scene",
+    "render::settings", "render::coverage", "render::tiles", "render::record", "render::spill",
+    "render::error", "render::raster", "render::setup", "render::frustum", "render::cull", "render::shadow",
+    "render::fingerprint", "render::reuse", "render::plate", "render::project", "render::sort",
+    "render::blend", "render::write", "render::footprint", "render",
+    "sequence", "reference", "metrics", "fuzz",
+]
+
+
+def resolve(first, rest, reexports):
+    """The node a path `crate::first::rest...` names."""
+    if first in GROUPS:
+        child = re.split(r"::|\s", rest.strip(), maxsplit=1)[0].strip("{} ") if rest else ""
+        if child in GROUP_CHILDREN[first]:
+            return f"{first}::{child}"
+        if child in GROUP_REEXPORTS[first]:
+            return f"{first}::{GROUP_REEXPORTS[first][child]}"
+        return first
+    return reexports.get(first, first)
 
 
 def top_level_items(tree):
@@ -95,7 +143,7 @@ def top_level_items(tree):
 
 
 INLINE_MOD_RE = re.compile(r"^\s*(?:pub(?:\([^)]*\))?\s+)?mod\s+\w+\s*\{")
-PATH_RE = re.compile(r"(?<![A-Za-z0-9_:])crate::([A-Za-z_][A-Za-z0-9_]*)")
+PATH_RE = re.compile(r"(?<![A-Za-z0-9_:])crate::([A-Za-z_][A-Za-z0-9_]*)((?:::[A-Za-z_][A-Za-z0-9_]*)*)")
 
 
 def code_lines(path, with_tests):
@@ -149,36 +197,64 @@ def use_statements(lines):
 names = defaultdict(set)
 
 
+def expand_items(body):
+    """`render::{cull::X, tiles::Tiles}` -> ['render::cull::X', 'render::tiles::Tiles']."""
+    out = []
+    for item in top_level_items(body):
+        head, sep, tail = item.partition("::")
+        if sep and tail.strip().startswith("{"):
+            out.extend(f"{head}::{t}" for t in top_level_items(tail.strip()))
+        else:
+            out.append(item)
+    return out
+
+
 def build_graph(src, with_tests, with_paths=False):
     modules, reexports = lib_modules(src)
+    for g in GROUPS:
+        mod = os.path.join(src, g, "mod.rs")
+        GROUP_CHILDREN[g], GROUP_REEXPORTS[g] = declared_modules(mod) if os.path.isfile(mod) else ([], {})
+    nodes = []
+    for m in modules:
+        nodes.append(m)
+        if m in GROUPS:
+            nodes.extend(f"{m}::{c}" for c in GROUP_CHILDREN[m])
     known = set(modules)
     edges = defaultdict(int)
     unresolved = []
     names.clear()
-    for m in modules:
-        for path in module_files(src, m):
+    for m in nodes:
+        group = m.split("::")[0] if "::" in m else None
+        for path in node_files(src, m):
             uses, rest = use_statements(code_lines(path, with_tests))
+            # `use super::x` in a file right under a group folder names the group.
+            direct = group and os.path.dirname(path) == os.path.join(src, group)
+            if direct:
+                for line in rest:
+                    sm = re.match(r"^\s*(?:pub(?:\([^)]*\))?\s+)?use\s+super::(.+);", line)
+                    if sm:
+                        uses.append(f"{group}::{sm.group(1)}")
             if with_paths:
                 for line in rest:
-                    for first in set(PATH_RE.findall(line)):
-                        t = first if first in known else reexports.get(first)
-                        if t and t != m:
-                            edges[(m, t)] += 1
+                    for first, tail in set(PATH_RE.findall(line)):
+                        if first in known or first in reexports:
+                            t = resolve(first, tail.lstrip(":"), reexports)
+                            if t != m:
+                                edges[(m, t)] += 1
             for body in uses:
                 targets = set()
-                for item in top_level_items(body):
-                    first = re.split(r"::|\s", item.strip(), maxsplit=1)[0]
-                    if first in known:
-                        targets.add(first)
-                    elif first in reexports:
-                        targets.add(reexports[first])
+                for item in expand_items(body):
+                    first, _, tail = item.strip().partition("::")
+                    first = first.strip()
+                    if first in known or first in reexports:
+                        targets.add(resolve(first, tail, reexports))
                     else:
                         unresolved.append((path, item))
                 for t in targets:
                     if t != m:
                         edges[(m, t)] += 1
                         names[(m, t)].add(body.strip())
-    return modules, edges, unresolved
+    return nodes, edges, unresolved
 
 
 def sccs(nodes, adj):
@@ -302,6 +378,14 @@ def main(argv):
     for path, item in unresolved:
         print(f"# unresolved: {path}: crate::{item}")
 
+    rank = {n: i for i, n in enumerate(ORDER)}
+    unranked = [m for m in modules if m not in rank]
+    if unranked:
+        print(f"# not in the declared order (tools/module_graph.py ORDER): {', '.join(unranked)}")
+    up = sorted((a, b) for (a, b) in edges if a in rank and b in rank and rank[b] > rank[a])
+    print(f"# imports running back up the declared data-flow order: {len(up)}")
+    for a, b in up:
+        print(f"#   {a} -> {b}: {'; '.join(sorted(names[(a, b)]))}")
     cycles, truncated = elementary_cycles(modules, adj)
     print(f"# strongly connected components with more than one module: {len(comps)}")
     for c in comps:

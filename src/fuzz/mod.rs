@@ -37,7 +37,7 @@ pub enum Target {
     Import(HairFormat),
     /// [`SegmentFile::from_bytes`], `verify` and every chunk's accessors.
     SegmentFile,
-    /// [`crate::scene::parse_sequence_with_cache`] in a [`SceneSandbox`].
+    /// [`crate::scene::parse_sequence_with`] in a [`SceneSandbox`].
     Scene,
     /// [`Mesh::read_obj`].
     MeshObj,

@@ -14,7 +14,6 @@
 pub mod preview;
 
 use crate::camera::Camera;
-use crate::render::plate::Plate;
 use exr::prelude::{
     AnyChannel, AnyChannels, Encoding, FlatSamples, Image, Layer, LayerAttributes, ReadChannels, ReadLayers,
     WritableImage, read,
@@ -37,6 +36,39 @@ pub struct Frame {
     pub hair_alpha: Vec<f32>,
     pub hair_depth: Vec<f32>,
     pub camera: Camera,
+}
+
+/// Replaces non-finite colour and alpha by 0 and returns how many there were: the
+/// last guard before pixels leave a renderer (counted in the stats; it should never
+/// fire, and a test fails if it does on the golden scenes).
+pub fn zero_nonfinite(rgba: &mut [[f32; 4]], alpha: &mut [f32]) -> u64 {
+    let mut count = 0;
+    for v in rgba.iter_mut().flatten().chain(alpha.iter_mut()) {
+        if !v.is_finite() {
+            *v = 0.0;
+            count += 1;
+        }
+    }
+    count
+}
+
+/// Colour and depth of the hairless scene.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plate {
+    pub width: u32,
+    pub height: u32,
+    /// Premultiplied RGBA, row-major from the top-left.
+    pub rgba: Vec<[f32; 4]>,
+    /// Camera depth; `f32::INFINITY` where nothing is.
+    pub depth: Vec<f32>,
+}
+
+impl Plate {
+    /// A plate of one colour at infinite depth.
+    pub fn uniform(width: u32, height: u32, rgba: [f32; 4]) -> Plate {
+        let n = width as usize * height as usize;
+        Plate { width, height, rgba: vec![rgba; n], depth: vec![f32::INFINITY; n] }
+    }
 }
 
 /// An error writing an image or reading a plate.

@@ -168,8 +168,6 @@ pub enum Kind {
     BlendTiles,
     /// The finished frame held in memory.
     FrameInMemory,
-    /// A frame held in memory handed to its file writers as one band.
-    FrameWrite,
 }
 
 impl Kind {
@@ -189,7 +187,6 @@ impl Kind {
             Kind::RowsInFlight => "tile rows in flight",
             Kind::BlendTiles => "blend workers' tiles",
             Kind::FrameInMemory => "frame in memory",
-            Kind::FrameWrite => "frame handed to its writers",
         }
     }
 
@@ -206,8 +203,7 @@ impl Kind {
             | Kind::PlateRead
             | Kind::SceneDepth
             | Kind::PlateShading
-            | Kind::FrameInMemory
-            | Kind::FrameWrite => {
+            | Kind::FrameInMemory => {
                 "render a smaller image (`[camera] width`/`height`, --width/--height, or a smaller --plate), or raise --mem-budget"
             }
             Kind::TileTables => "use a larger --tile-size, or raise --mem-budget",

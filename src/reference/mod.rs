@@ -212,22 +212,12 @@ fn render_on_pool(
         }
     }
     stats.primary_rays = n as u64 * (settings.spp as u64 + 1);
-    stats.nonfinite_values = sanitize(&mut frame);
+    stats.nonfinite_values = crate::image::zero_nonfinite(&mut frame.rgba, &mut frame.hair_alpha);
     stats.seconds.trace = trace_start.elapsed().as_secs_f64();
     stats.seconds.total = start.elapsed().as_secs_f64();
     Ok((frame, stats))
 }
 
-fn sanitize(frame: &mut Frame) -> u64 {
-    let mut count = 0;
-    for v in frame.rgba.iter_mut().flatten().chain(frame.hair_alpha.iter_mut()) {
-        if !v.is_finite() {
-            *v = 0.0;
-            count += 1;
-        }
-    }
-    count
-}
 
 impl World {
     fn build(setup: &FrameSetup<'_>, light_radius: f64) -> Result<World, ReferenceError> {
@@ -588,10 +578,7 @@ struct PixelOut {
 
 /// SplitMix64's finalizer over two words: a deterministic, well-mixed hash.
 pub fn hash(a: u64, b: u64) -> u64 {
-    let mut z = a.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ b.wrapping_add(0x632B_E59B_D9B4_E019);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    crate::hash::mix64(a.wrapping_mul(crate::hash::GOLDEN_GAMMA) ^ b.wrapping_add(0x632B_E59B_D9B4_E019))
 }
 
 /// A uniform number in [0, 1) from a hash.

@@ -13,18 +13,10 @@
 //! in parallel without sharing anything mutable. Cost: O(pixels touched) per record.
 
 use crate::render::coverage::{PixelRect, segment_coverage};
-use crate::render::plate::Plate;
+use crate::image::Plate;
+use crate::render::settings::Compositing;
 use crate::render::record::Record;
 use glam::Vec3;
-
-/// How records are composited.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Compositing {
-    /// Back to front with *over* (the paper).
-    Over,
-    /// Front to back with *under*, skipping a pixel once its alpha reaches `opaque_at`.
-    Under { opaque_at: f32 },
-}
 
 /// Depth written to the nearest-hair AOV where no hair is.
 pub const NO_HAIR: f32 = f32::INFINITY;

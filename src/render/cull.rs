@@ -10,12 +10,13 @@
 //! Both tests are exact: an outside chunk's segments would all be culled as off
 //! screen, a hidden chunk's fragments would all fail the depth test. So a chunk the
 //! camera does not need is never read, decoded or shaded by the project stage (the
-//! shadow pass decides separately, per light view, with [`chunk_reaches_view`]).
+//! shadow pass decides separately, per light view, with [`crate::render::frustum::chunk_reaches_view`]).
 //! Cost: eight corner transforms per chunk and a max over the tiles it covers.
 
 use crate::geom::Bounds;
-use crate::render::project::Tiles;
+use crate::render::tiles::Tiles;
 use crate::render::raster::{Projection, View};
+use crate::render::frustum::in_camera_view;
 use crate::render::setup::FrameSetup;
 use glam::Vec3;
 
@@ -106,7 +107,7 @@ pub fn visible_objects(setup: &FrameSetup<'_>, depths: Option<&TileDepths>) -> V
         .objects
         .iter()
         .map(|o| {
-            let b = if o.is_plane { crate::render::shadow::in_camera_view(setup, o) } else { o.bounds };
+            let b = if o.is_plane { in_camera_view(setup, o) } else { o.bounds };
             !b.is_empty() && chunk_state(&setup.view, &b, depths) == ChunkState::Visible
         })
         .collect()
@@ -159,23 +160,3 @@ fn chunk_state(view: &View, b: &Bounds, depths: Option<&TileDepths>) -> ChunkSta
     }
 }
 
-/// Whether a chunk can write a texel of a light view that matters: its box
-/// reaches the view's image, and it is not entirely farther from the light than
-/// every receiver (`receivers_far` is the farthest receiver depth in the view).
-pub fn chunk_reaches_view(view: &View, b: &Bounds, receivers_far: f32) -> bool {
-    let corners = b.corners().map(|c| view.view_from_render.transform_point3(c));
-    let nearest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
-    if nearest > receivers_far || corners.iter().all(|c| c.z < view.near) {
-        return false;
-    }
-    if corners.iter().any(|c| c.z < view.near) {
-        return true;
-    }
-    let (mut lo, mut hi) = (glam::Vec2::splat(f32::INFINITY), glam::Vec2::splat(f32::NEG_INFINITY));
-    for c in corners {
-        let s = view.to_screen(c).truncate();
-        lo = lo.min(s);
-        hi = hi.max(s);
-    }
-    !(hi.x < -1.0 || hi.y < -1.0 || lo.x > view.width as f32 + 1.0 || lo.y > view.height as f32 + 1.0)
-}

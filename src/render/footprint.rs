@@ -36,8 +36,8 @@ pub enum FrameUse {
     Streamed,
     /// Assembled into a [`crate::image::Frame`] in memory ([`super::render`]).
     InMemory,
-    /// Assembled in memory, then written from there while the shadow buffers stay
-    /// for the next frame (a sequence).
+    /// Streamed into files as they come while the shadow buffers stay for the next
+    /// frame (a sequence: rendered with a [`super::FrameCache`]).
     Sequence,
 }
 
@@ -143,12 +143,8 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     items.push(Item::new(Kind::RowsInFlight, Stages::of(&[Stage::Blend]), rows, &setting));
     let tile = size.min(w) * size.min(h) * TILE_BYTES;
     items.push(Item::new(Kind::BlendTiles, Stages::of(&[Stage::Blend]), t * tile, &setting));
-    if frame_use != FrameUse::Streamed {
+    if frame_use == FrameUse::InMemory {
         items.push(Item::new(Kind::FrameInMemory, Stages::from_to(Stage::Blend, last), pixels * ROW_BYTES, &image));
-    }
-    if frame_use == FrameUse::Sequence {
-        // `output::write_exr` and `write_png` hand the frame to the writers as one band, a copy.
-        items.push(Item::new(Kind::FrameWrite, Stages::of(&[Stage::Write]), pixels * ROW_BYTES, &image));
     }
     Footprint::new(&scene.source, items)
 }
@@ -180,7 +176,7 @@ mod tests {
             light.shadow.resolution = resolution;
         }
         let settings = RenderSettings { threads: Some(2), tile_size: 16, ..Default::default() };
-        let (_, stats) = crate::render::render(&scene, &settings).unwrap();
+        let (_, stats) = crate::render::render_frame(&scene, &settings).unwrap();
         let plan = stats.plan.as_ref().expect("the render keeps its plan");
         let sum = |kind: Kind| plan.items.iter().filter(|i| i.kind == kind).map(|i| i.bytes).sum::<u64>();
         // A spot light and two directional lights: one view each, as planned.
@@ -201,7 +197,8 @@ mod tests {
         let settings = RenderSettings::default();
         let kinds = |u: FrameUse| footprint(&scene, &settings, 4, u).items.iter().map(|i| i.kind).collect::<Vec<_>>();
         assert!(!kinds(FrameUse::Streamed).contains(&Kind::FrameInMemory));
-        assert!(kinds(FrameUse::Sequence).contains(&Kind::FrameWrite));
+        assert!(kinds(FrameUse::InMemory).contains(&Kind::FrameInMemory));
+        assert!(!kinds(FrameUse::Sequence).contains(&Kind::FrameInMemory), "a sequence's frames stream");
         let seq = footprint(&scene, &settings, 4, FrameUse::Sequence);
         let shadows = seq.items.iter().find(|i| i.kind == Kind::ShadowBuffers).unwrap();
         assert!(shadows.stages.contains(Stage::Write), "the cache keeps them for the next frame");

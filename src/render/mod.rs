@@ -21,114 +21,47 @@
 //! stages write disjoint outputs or merge order-independently, and fragments
 //! compose in the total order of [`crate::render::record::Record::order`].
 
-pub mod blend;
+// The modules in data-flow order: shared homes first, then the stages.
+pub mod settings;
 pub mod coverage;
+pub mod tiles;
+pub mod record;
+pub mod spill;
+pub mod error;
+pub mod raster;
+pub mod setup;
+pub mod frustum;
 pub mod cull;
-mod footprint;
+pub mod shadow;
+pub mod fingerprint;
+pub mod reuse;
 pub mod plate;
 pub mod project;
-pub mod raster;
-pub mod record;
-pub mod setup;
-pub mod shadow;
 pub mod sort;
-pub mod spill;
+pub mod blend;
 pub mod write;
+mod footprint;
 
+pub use error::RenderError;
 pub use footprint::{FrameUse, footprint};
+pub use reuse::FrameCache;
+pub use settings::{Compositing, RenderSettings, Skips};
 
-use crate::render::blend::{BlendMode, Compositing, TileBlender};
+use crate::cancel::CancelToken;
+use crate::image::{Frame, ImageError, Plate};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
-use crate::image::{Frame, ImageError};
-use crate::render::plate::Plate;
-use crate::render::project::{ProjectStats, Skips, Tiles};
+use crate::render::blend::{BlendMode, TileBlender};
+use crate::render::error::check;
+use crate::render::project::ProjectStats;
 use crate::render::record::{Record, key_tile};
-use crate::scene::Scene;
 use crate::render::setup::FrameSetup;
 use crate::render::shadow::ShadowStats;
 use crate::render::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
-use crate::render::spill::SpillError;
+use crate::render::tiles::Tiles;
 use crate::render::write::{FrameAssembler, FrameSink, TileRow};
-use std::path::PathBuf;
+use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;
-
-/// How to render (everything that is not the scene).
-#[derive(Clone, Debug, PartialEq)]
-pub struct RenderSettings {
-    /// Worker threads; `None` uses every core.
-    pub threads: Option<usize>,
-    /// Side of a square tile in pixels.
-    pub tile_size: u32,
-    pub compositing: Compositing,
-    /// Composite onto this EXR instead of rendering the scene's objects.
-    pub plate: Option<PathBuf>,
-    /// Write each light's composite shadow buffer into this folder.
-    pub shadow_maps: Option<PathBuf>,
-    /// Bytes for everything that grows with the hair (see [`MemoryBudget`]).
-    pub mem_budget: u64,
-    /// Where sort spills go (default: the system temporary folder).
-    pub tmp_dir: Option<PathBuf>,
-    /// The most bytes the sort may spill.
-    pub spill_limit: Option<u64>,
-    /// The exact skips (all on by default).
-    pub skips: Skips,
-    /// Level of detail: keep about this many layers of hair coverage per pixel.
-    pub lod: Option<f32>,
-    /// Verify each hair chunk's CRC-32 the first time the process reads it (see
-    /// [`crate::ingest::format::SegmentFile::chunk_checked`]); a mismatch fails the render
-    /// before anything is written. Off for files checked elsewhere.
-    pub verify_checksums: bool,
-}
-
-impl Default for RenderSettings {
-    fn default() -> Self {
-        RenderSettings {
-            threads: None,
-            tile_size: 32,
-            compositing: Compositing::Over,
-            plate: None,
-            shadow_maps: None,
-            mem_budget: crate::memory::default_budget(),
-            tmp_dir: None,
-            spill_limit: None,
-            skips: Skips::ALL,
-            lod: None,
-            verify_checksums: true,
-        }
-    }
-}
-
-/// An error rendering a frame.
-#[derive(Debug, thiserror::Error)]
-pub enum RenderError {
-    #[error(transparent)]
-    Hair(#[from] crate::ingest::format::FormatError),
-    #[error(transparent)]
-    Image(#[from] ImageError),
-    #[error("sort spill: {0}")]
-    Spill(#[from] SpillError),
-    #[error("{0}")]
-    Settings(String),
-    #[error("interrupted")]
-    Interrupted,
-    /// What the scene and the settings would allocate exceeds the budget plus its
-    /// allowance (checked before any work; the error lists the largest items).
-    #[error(transparent)]
-    Memory(#[from] Box<crate::memory::plan::OverBudget>),
-}
-
-/// Asks every render in this process to stop at the next check (for Ctrl-C
-/// handlers; see [`crate::stop`]): it returns [`RenderError::Interrupted`] after
-/// removing its temporary files.
-pub fn request_stop() {
-    crate::stop::request();
-}
-
-/// `Err(Interrupted)` once [`request_stop`] was called.
-pub fn check_stop() -> Result<(), RenderError> {
-    if crate::stop::requested() { Err(RenderError::Interrupted) } else { Ok(()) }
-}
 
 /// Seconds spent in each stage.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
@@ -186,19 +119,59 @@ pub struct RenderStats {
     pub shadow_maps_reused: u32,
 }
 
-/// Renders one frame of `scene` into memory.
-pub fn render(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, RenderStats), RenderError> {
-    render_in_memory(scene, settings, None)
-}
-
-fn render_in_memory(
+/// Renders one frame of `scene` with `settings`, streaming finished rows into
+/// `sink`: the one way into the pipeline (sequences, stills, benchmarks and tests all
+/// come through here). With a `cache`, what the previous frame of a sequence left
+/// there is reused (shadow buffers while lights and geometry are unchanged, see
+/// [`reuse`]); the image depends only on the scene and the settings, not on what is
+/// cached, but its shadow buffers are fitted to the whole scene rather than to the
+/// camera, so it can differ from an uncached still in shadow sharpness. Once
+/// `cancel` is cancelled the render stops at its next check with
+/// [`RenderError::Interrupted`], and the sink's temporaries are removed.
+pub fn render(
     scene: &Scene,
     settings: &RenderSettings,
-    cache: Option<&mut crate::sequence::reuse::FrameCache>,
-) -> Result<(Frame, RenderStats), RenderError> {
+    cache: Option<&mut FrameCache>,
+    sink: &mut dyn FrameSink,
+    cancel: &CancelToken,
+) -> Result<RenderStats, RenderError> {
+    let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    // Settings are checked before any work, even before the workers are started.
+    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
+    let frame_use = match (&cache, sink.holds_frame()) {
+        (Some(_), _) => FrameUse::Sequence,
+        (None, true) => FrameUse::InMemory,
+        (None, false) => FrameUse::Streamed,
+    };
+    let plan = footprint(scene, settings, threads, frame_use);
+    plan.check(settings.mem_budget)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
+    let sampler = MemorySampler::start();
+    let job = Job { scene, settings, threads, budget, cancel };
+    let mut stats = pool.install(|| render_on_pool(&job, cache, sink))?;
+    stats.plan = Some(plan);
+    stats.memory = sampler.finish();
+    Ok(stats)
+}
+
+/// [`render`] into a [`Frame`] in memory, uncached and not cancellable: a
+/// convenience for tests, benchmarks and library users who want pixels, not files.
+pub fn render_frame(scene: &Scene, settings: &RenderSettings) -> Result<(Frame, RenderStats), RenderError> {
     let mut sink = FrameAssembler::default();
-    let stats = render_to_cached(scene, settings, cache, &mut sink)?;
+    let stats = render(scene, settings, None, &mut sink, &CancelToken::new())?;
     Ok((sink.into_frame().expect("a finished render started its sink"), stats))
+}
+
+/// What every step of one render reads.
+struct Job<'a> {
+    scene: &'a Scene,
+    settings: &'a RenderSettings,
+    threads: usize,
+    budget: MemoryBudget,
+    cancel: &'a CancelToken,
 }
 
 /// The camera the frame is rendered with (a plate may bring its own) and the loaded plate.
@@ -220,64 +193,8 @@ fn output_camera(
     Ok((camera, plate))
 }
 
-/// Renders one frame of a sequence into memory, reusing from `cache` what the
-/// previous frame left there (shadow buffers, while lights and geometry are
-/// unchanged; see [`crate::sequence::reuse`]). The image depends only on the scene and the
-/// settings, not on what is cached; its shadow buffers are fitted to the whole
-/// scene rather than to the camera, so it can differ from [`render`]'s still in
-/// shadow sharpness.
-pub fn render_with_cache(
-    scene: &Scene,
-    settings: &RenderSettings,
-    cache: &mut crate::sequence::reuse::FrameCache,
-) -> Result<(Frame, RenderStats), RenderError> {
-    render_in_memory(scene, settings, Some(cache))
-}
-
-/// Renders one frame of `scene`, streaming finished rows into `sink`.
-pub fn render_to(
-    scene: &Scene,
-    settings: &RenderSettings,
-    sink: &mut dyn FrameSink,
-) -> Result<RenderStats, RenderError> {
-    render_to_cached(scene, settings, None, sink)
-}
-
-fn render_to_cached(
-    scene: &Scene,
-    settings: &RenderSettings,
-    cache: Option<&mut crate::sequence::reuse::FrameCache>,
-    sink: &mut dyn FrameSink,
-) -> Result<RenderStats, RenderError> {
-    let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
-    // Settings are checked before any work, even before the workers are started.
-    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
-    let frame_use = match (&cache, sink.holds_frame()) {
-        (Some(_), _) => FrameUse::Sequence,
-        (None, true) => FrameUse::InMemory,
-        (None, false) => FrameUse::Streamed,
-    };
-    let plan = footprint(scene, settings, threads, frame_use);
-    plan.check(settings.mem_budget)?;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
-    let sampler = MemorySampler::start();
-    let mut stats = pool.install(|| render_on_pool(scene, settings, threads, budget, cache, sink))?;
-    stats.plan = Some(plan);
-    stats.memory = sampler.finish();
-    Ok(stats)
-}
-
-fn render_on_pool(
-    scene: &Scene,
-    settings: &RenderSettings,
-    threads: usize,
-    budget: MemoryBudget,
-    cache: Option<&mut crate::sequence::reuse::FrameCache>,
-    sink: &mut dyn FrameSink,
-) -> Result<RenderStats, RenderError> {
+fn render_on_pool(job: &Job<'_>, cache: Option<&mut FrameCache>, sink: &mut dyn FrameSink) -> Result<RenderStats, RenderError> {
+    let Job { scene, settings, threads, budget, cancel } = *job;
     let start = Instant::now();
     let mut stats = RenderStats { threads, ..Default::default() };
     let mut clock = Instant::now();
@@ -294,7 +211,7 @@ fn render_on_pool(
     (stats.width, stats.height) = (w, h);
     lap(&mut stats.seconds.setup);
 
-    let tiles = Tiles::new(w, h, settings.tile_size);
+    let tiles = Tiles::new(w, h, settings.tile_size)?;
     // Binned once for the depth-only pass here and the shaded scene pass below.
     let bins = crate::render::plate::bins(&setup);
     // A plate from elsewhere brings its depth; rendered objects get a depth-only pass.
@@ -334,7 +251,7 @@ fn render_on_pool(
     }
     stats.fixed.shadow_buffers = stats.shadow.bytes;
     lap(&mut stats.seconds.shadow);
-    check_stop()?;
+    check(cancel)?;
 
     let plate = match loaded_plate {
         Some(p) => p,
@@ -342,7 +259,7 @@ fn render_on_pool(
     };
     stats.fixed.plate = plate.rgba.len() as u64 * 20;
     lap(&mut stats.seconds.scene);
-    check_stop()?;
+    check(cancel)?;
 
     stats.budget = Some(budget);
     let back_to_front = settings.compositing == Compositing::Over;
@@ -359,6 +276,7 @@ fn render_on_pool(
         tile_depths: tile_depths.as_ref(),
         skips: settings.skips,
         lod: settings.lod,
+        cancel,
     };
     let (sorter, project_stats) = project_and_collect(&input, budget, spill)?;
     stats.project = project_stats;
@@ -376,7 +294,8 @@ fn render_on_pool(
     let window = 2 * threads + 2;
     stats.fixed.rows_in_flight = (window as u64) * (w as u64) * (tiles.size as u64) * 28;
     let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
-    let blended = blend_rows(&sorted, &plate, tiles, mode, threads, window, budget, sink)?;
+    let rows = RowJob { sorted: &sorted, plate: &plate, tiles, mode, cancel };
+    let blended = blend_rows(&rows, threads, window, budget, sink)?;
     stats.tiles = tiles.count();
     stats.tiles_with_hair = blended.tiles_with_hair;
     stats.fragments = blended.fragments;
@@ -401,7 +320,7 @@ fn project_and_collect(
         let consumer = scope.spawn(move || -> Result<Sorter, RenderError> {
             for batch in rx {
                 sorter.push(&batch)?;
-                check_stop()?;
+                check(input.cancel)?;
             }
             Ok(sorter)
         });
@@ -416,17 +335,14 @@ fn project_and_collect(
 }
 
 /// Blends every tile row on `threads` workers and hands rows to `sink` in order.
-#[allow(clippy::too_many_arguments)]
 fn blend_rows(
-    sorted: &SortedRecords,
-    plate: &Plate,
-    tiles: Tiles,
-    mode: BlendMode,
+    job: &RowJob<'_>,
     threads: usize,
     window: usize,
     budget: MemoryBudget,
     sink: &mut dyn FrameSink,
 ) -> Result<RowCounts, RenderError> {
+    let (sorted, tiles) = (job.sorted, job.tiles);
     let buffer = (budget.merge_buffers / ((sorted.runs().max(1) * window) as u64)).clamp(16 << 10, 1 << 20) as usize;
     let (tokens_tx, tokens_rx) = crossbeam::channel::bounded::<()>(window);
     for _ in 0..window {
@@ -444,7 +360,7 @@ fn blend_rows(
                     if row >= tiles.rows {
                         break;
                     }
-                    let result = check_stop().and_then(|_| blend_row(row, sorted, plate, tiles, mode, buffer));
+                    let result = check(job.cancel).and_then(|_| blend_row(row, job, buffer));
                     if result.is_err() {
                         failed.store(true, Ordering::Relaxed);
                     }
@@ -463,6 +379,15 @@ fn blend_rows(
         }
         written
     })
+}
+
+/// What the blend workers read.
+struct RowJob<'a> {
+    sorted: &'a SortedRecords,
+    plate: &'a Plate,
+    tiles: Tiles,
+    mode: BlendMode,
+    cancel: &'a CancelToken,
 }
 
 #[derive(Clone, Copy, Default)]
@@ -504,14 +429,8 @@ fn write_in_order(
 }
 
 /// Blends the tiles of one tile row from the merged record stream.
-fn blend_row(
-    row: u32,
-    sorted: &SortedRecords,
-    plate: &Plate,
-    tiles: Tiles,
-    mode: BlendMode,
-    buffer: usize,
-) -> Result<(TileRow, RowCounts), RenderError> {
+fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowCounts), RenderError> {
+    let RowJob { sorted, plate, tiles, mode, .. } = *job;
     let (t0, t1) = (row * tiles.columns, (row + 1) * tiles.columns);
     let y0 = row * tiles.size;
     let y1 = (y0 + tiles.size).min(tiles.height);
@@ -550,21 +469,10 @@ fn blend_row(
             out.hair_depth[dst..dst + tw].copy_from_slice(&tile.hair_depth[src]);
         }
     }
-    counts.nonfinite = sanitize(&mut out);
+    counts.nonfinite = crate::image::zero_nonfinite(&mut out.rgba, &mut out.hair_alpha);
     Ok((out, counts))
 }
 
-/// Replaces non-finite colour and alpha by 0 (a last guard; counted, should never fire).
-fn sanitize(row: &mut TileRow) -> u64 {
-    let mut count = 0;
-    for v in row.rgba.iter_mut().flatten().chain(row.hair_alpha.iter_mut()) {
-        if !v.is_finite() {
-            *v = 0.0;
-            count += 1;
-        }
-    }
-    count
-}
 
 /// Writes every composite shadow buffer as `<dir>/<light>[.<face>].exr`.
 fn write_shadow_maps(

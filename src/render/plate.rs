@@ -1,6 +1,7 @@
 //! The scene pass: the hairless image and its depth, the plate the hair is blended onto.
 //!
-//! Input: the [`FrameSetup`] and the lights' shadows. Output: a [`Plate`], premultiplied
+//! Input: the [`FrameSetup`] and the lights' shadows. Output: a [`Plate`] (an image
+//! type, [`crate::image`]), premultiplied
 //! RGBA and camera depth per pixel. Objects are rasterized into a visibility buffer
 //! (depth, object, triangle, barycentrics), then each visible pixel is shaded once —
 //! Lambert + Blinn–Phong + ambient, with the composite shadow buffers, so hair
@@ -10,30 +11,12 @@
 //! One sample per pixel: object edges are aliased, as in the paper, whose subject is
 //! the hair. Cost: O(triangles × bands) rasterization plus one shading per pixel.
 
+use crate::image::Plate;
 use crate::render::raster::BinnedTriangles;
 use crate::render::setup::FrameSetup;
 use crate::render::shadow::{LightShadow, Receiver};
 use glam::Vec3;
 use rayon::prelude::*;
-
-/// Colour and depth of the hairless scene.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Plate {
-    pub width: u32,
-    pub height: u32,
-    /// Premultiplied RGBA, row-major from the top-left.
-    pub rgba: Vec<[f32; 4]>,
-    /// Camera depth; `f32::INFINITY` where nothing is.
-    pub depth: Vec<f32>,
-}
-
-impl Plate {
-    /// A plate of one colour at infinite depth.
-    pub fn uniform(width: u32, height: u32, rgba: [f32; 4]) -> Plate {
-        let n = width as usize * height as usize;
-        Plate { width, height, rgba: vec![rgba; n], depth: vec![f32::INFINITY; n] }
-    }
-}
 
 #[derive(Clone, Copy)]
 struct Visible {

@@ -16,47 +16,16 @@
 //! Cost: one shading per point (lights × filter samples lookups), O(tiles touched)
 //! per segment.
 
-use crate::render::coverage::PixelRect;
 use crate::render::cull::{ChunkState, TileDepths};
 use crate::render::record::{Record, segment_id, sort_key, tie_break};
-use crate::render::RenderError;
+use crate::render::error::RenderError;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::shading::shade_hair;
 use crate::render::shadow::{LightShadow, Receiver};
+use crate::render::settings::Skips;
+use crate::render::tiles::Tiles;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-
-/// The tile grid of an image.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Tiles {
-    pub size: u32,
-    pub width: u32,
-    pub height: u32,
-    pub columns: u32,
-    pub rows: u32,
-}
-
-impl Tiles {
-    pub fn new(width: u32, height: u32, size: u32) -> Tiles {
-        let size = size.max(1);
-        Tiles { size, width, height, columns: width.div_ceil(size), rows: height.div_ceil(size) }
-    }
-
-    pub fn count(&self) -> u32 {
-        self.columns * self.rows
-    }
-
-    /// The pixels of tile `index`.
-    pub fn rect(&self, index: u32) -> PixelRect {
-        let (tx, ty) = (index % self.columns, index / self.columns);
-        PixelRect {
-            x0: tx * self.size,
-            y0: ty * self.size,
-            x1: ((tx + 1) * self.size).min(self.width),
-            y1: ((ty + 1) * self.size).min(self.height),
-        }
-    }
-}
 
 /// Counts of the project stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -111,31 +80,6 @@ struct Worker {
 /// Records per batch handed to the sorter.
 pub const BATCH_RECORDS: usize = 8192;
 
-/// Which exact skips are on (all by default; `hairblend render --no-skip` turns
-/// them off, and the image stays bit-identical).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Skips {
-    /// Chunks outside the camera frustum or hidden behind the scene are not read.
-    pub chunks: bool,
-    /// Per light, chunks that cannot write a texel any receiver looks at are not drawn.
-    pub shadow_casters: bool,
-    /// Records wholly behind the scene's farthest depth in their tile are dropped.
-    pub behind_scene: bool,
-    /// With *under*, a tile whose pixels are all opaque skips its remaining records.
-    pub opaque_tiles: bool,
-}
-
-impl Skips {
-    pub const ALL: Skips = Skips { chunks: true, shadow_casters: true, behind_scene: true, opaque_tiles: true };
-    pub const NONE: Skips = Skips { chunks: false, shadow_casters: false, behind_scene: false, opaque_tiles: false };
-}
-
-impl Default for Skips {
-    fn default() -> Self {
-        Skips::ALL
-    }
-}
-
 /// Everything the project stage reads.
 pub struct ProjectInput<'a> {
     pub setup: &'a FrameSetup<'a>,
@@ -148,6 +92,8 @@ pub struct ProjectInput<'a> {
     pub skips: Skips,
     /// Level of detail: keep about this many layers of coverage per pixel (None: all strands).
     pub lod: Option<f32>,
+    /// Checked before each chunk.
+    pub cancel: &'a crate::cancel::CancelToken,
 }
 
 /// Projects every hair layer into records, handing them to `emit` in batches of at
@@ -174,7 +120,7 @@ pub fn project(
                     drawable: Vec::new(),
                 },
                 |w, &c| -> Result<ProjectStats, RenderError> {
-                    crate::render::check_stop()?;
+                    crate::render::error::check(input.cancel)?;
                     let mut st = ProjectStats::default();
                     let Worker { scratch, points, batch, tangents, drawable } = w;
                     let keep = match input.lod {
@@ -251,10 +197,7 @@ fn lod_fraction(
 /// Whether level of detail keeps the strand whose first point has this index: a
 /// hash of the index against the kept fraction, the same in every frame and run.
 fn lod_keeps(first_point: u64, keep: f32) -> bool {
-    let mut x = first_point.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    x ^= x >> 31;
+    let x = crate::hash::mix64(first_point.wrapping_add(crate::hash::GOLDEN_GAMMA));
     ((x >> 40) as f32) < keep * (1u64 << 24) as f32
 }
 

@@ -312,16 +312,15 @@ impl AnimatedScene {
     }
 }
 
-/// Reads and validates an animated (or still) scene file, with the default memory
-/// budget ([`load_sequence_within`]).
+/// Reads and validates an animated (or still) scene file, with the default
+/// [`LoadOptions`](super::LoadOptions).
 pub fn load_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
-    load_sequence_within(path, crate::memory::default_budget())
+    load_sequence_with(path, &super::LoadOptions::default())
 }
 
-/// Reads and validates an animated (or still) scene file; what its settings
-/// allocate is checked against `mem_budget` before any hair is generated
-/// ([`super::file::parse_sequence_within`]).
-pub fn load_sequence_within(path: &Path, mem_budget: u64) -> Result<AnimatedScene, SceneError> {
+/// Reads and validates an animated (or still) scene file with `options`
+/// ([`super::file::parse_sequence_with`]).
+pub fn load_sequence_with(path: &Path, options: &super::LoadOptions) -> Result<AnimatedScene, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
-    super::file::parse_sequence_within(&text, path, mem_budget)
+    super::file::parse_sequence_with(&text, path, options)
 }

@@ -6,6 +6,8 @@
 //! line of their table. Paths are relative to the scene file's folder. The README
 //! holds a full example; `default_scene.toml` beside this file is another.
 
+use super::LoadOptions;
+use crate::cancel::CancelToken;
 use super::animated::{AnimatedScene, HairAnim, ObjectAnim, object_matrix};
 use super::framing::{self, SceneBox};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
@@ -229,36 +231,21 @@ pub fn parse(text: &str, path: &Path) -> Result<Scene, SceneError> {
 
 pub use super::animated::load_sequence;
 
-/// Parses a scene file with its animation; checks every frame of its
-/// `[animation]` range (values and per-frame files) before returning. What the
-/// file's settings allocate is checked against the default memory budget
-/// ([`parse_sequence_within`]).
+/// Parses a scene file with its animation, with the default [`LoadOptions`];
+/// checks every frame of its `[animation]` range (values and per-frame files)
+/// before returning.
 pub fn parse_sequence(text: &str, path: &Path) -> Result<AnimatedScene, SceneError> {
-    parse_sequence_within(text, path, crate::memory::default_budget())
+    parse_sequence_with(text, path, &LoadOptions::default())
 }
 
-/// [`parse_sequence`] with the memory budget `mem_budget` (`--mem-budget`): before
-/// any hair is generated, the shadow buffers of every light and the hair of every
-/// `generate` table must fit it plus [`crate::memory::plan::FIXED_ALLOWANCE`]
-/// ([`SceneError::Memory`] names the largest, with their lines).
-pub fn parse_sequence_within(text: &str, path: &Path, mem_budget: u64) -> Result<AnimatedScene, SceneError> {
-    parse_sequence_with(text, path, mem_budget, &super::hair_cache::cache_dir())
-}
-
-/// Like [`parse_sequence`], converting hair files in other formats into
-/// `cache_dir` instead of the [`cache_dir`](super::hair_cache::cache_dir) the
-/// environment names (for callers that must not touch the user's cache, such as
-/// the fuzz harness of [`crate::fuzz`]).
-pub fn parse_sequence_with_cache(text: &str, path: &Path, cache_dir: &Path) -> Result<AnimatedScene, SceneError> {
-    parse_sequence_with(text, path, crate::memory::default_budget(), cache_dir)
-}
-
-fn parse_sequence_with(
-    text: &str,
-    path: &Path,
-    mem_budget: u64,
-    cache_dir: &Path,
-) -> Result<AnimatedScene, SceneError> {
+/// [`parse_sequence`] with `options`: before any hair is generated, the shadow
+/// buffers of every light and the hair of every `generate` table must fit
+/// `options.mem_budget` plus [`crate::memory::plan::FIXED_ALLOWANCE`]
+/// ([`SceneError::Memory`] names the largest, with their lines); hair files in
+/// other formats are converted into `options.cache_dir`; `options.cancel` stops
+/// generating or converting hair.
+pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Result<AnimatedScene, SceneError> {
+    let mem_budget = options.mem_budget;
     let doc: SceneToml =
         toml::from_str(text).map_err(|e| SceneError::Syntax { path: path.into(), message: e.to_string() })?;
     let mut ctx = Ctx {
@@ -267,7 +254,8 @@ fn parse_sequence_with(
         dir: path.parent().unwrap_or(Path::new(".")),
         first_frame: None,
         units: doc.units.unwrap_or(Unit::M),
-        cache_dir: cache_dir.to_path_buf(),
+        cache_dir: options.cache_dir.clone(),
+        cancel: options.cancel.clone(),
     };
     let animation = doc.animation.as_ref().map(|a| ctx.animation(a)).transpose()?;
     ctx.first_frame = animation.map(|a| a.start);
@@ -408,13 +396,13 @@ fn parse_sequence_with(
 /// format hairconv reads, converted through the cache) in its own units, framed
 /// by the rule of [`framing`], lit by the default rig, over the default scene's
 /// dark grey background. Errors name the hair file.
-pub fn hair_file_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
+pub fn hair_file_sequence(path: &Path, options: &LoadOptions) -> Result<AnimatedScene, SceneError> {
     let name =
         path.file_name().map_or_else(|| path.to_string_lossy().into_owned(), |n| n.to_string_lossy().into_owned());
     let stem = path.file_stem().map_or("hair".into(), |n| n.to_string_lossy().into_owned());
     let quoted = |s: String| toml::Value::String(s).to_string();
     let text = format!("background = [0.09, 0.1, 0.12]\n[[hair]]\nname = {}\nfile = {}\n", quoted(stem), quoted(name));
-    parse_sequence(&text, path)
+    parse_sequence_with(&text, path, options)
 }
 
 /// The embedded default scene.
@@ -444,6 +432,7 @@ pub(super) struct Ctx<'a> {
     units: Unit,
     /// Where hair files in other formats are converted to.
     cache_dir: PathBuf,
+    cancel: CancelToken,
 }
 
 impl Ctx<'_> {
@@ -690,7 +679,7 @@ impl Ctx<'_> {
                         pattern: p,
                     });
                 }
-                let (file, converted) = super::hair_cache::open(&path, &self.cache_dir).map_err(|e| {
+                let (file, converted) = super::hair_cache::open(&path, &self.cache_dir, &self.cancel).map_err(|e| {
                     let (line, key) = (self.line(h.span()), format!("{key}.file"));
                     match e {
                         ConvertError::Output(source) => {
@@ -752,7 +741,7 @@ impl Ctx<'_> {
     /// Generates a hair layer into memory.
     fn generate(&self, key: &str, params: &crate::ingest::hairgen::HairParams) -> Result<SegmentFile, SceneError> {
         let name = format!("{}: {key} (generated)", self.path.display());
-        let bytes = crate::ingest::hairgen::write_memory(params, &name, WriterOptions::default())?;
+        let bytes = crate::ingest::hairgen::write_memory(params, &name, WriterOptions { cancel: self.cancel.clone(), ..WriterOptions::default() })?;
         Ok(SegmentFile::from_bytes(bytes, &name)?)
     }
 

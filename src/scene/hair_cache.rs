@@ -22,9 +22,10 @@
 //! copies of one file would each convert, and a file rewritten within the clock's
 //! resolution would not).
 
+use crate::cancel::CancelToken;
 use super::Notice;
 use crate::ingest::convert::{self, ConvertError, ConvertSettings, Transform};
-use crate::sequence::fingerprint::Fnv64;
+use crate::hash::Fnv64;
 use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
 use crate::ingest::import;
 use std::io::Read;
@@ -50,7 +51,7 @@ fn is_segment_file(path: &Path) -> Result<bool, FormatError> {
 }
 
 /// The cache key of `path`'s bytes.
-fn key(path: &Path) -> Result<u64, FormatError> {
+fn key(path: &Path, cancel: &CancelToken) -> Result<u64, FormatError> {
     let io = |source| FormatError::Io { path: path.into(), source };
     let mut file = crate::files::mmap::open_regular(path).map_err(io)?;
     let mut hash = Fnv64::new();
@@ -65,7 +66,7 @@ fn key(path: &Path) -> Result<u64, FormatError> {
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(e) => return Err(io(e)),
         }
-        if crate::stop::requested() {
+        if cancel.is_cancelled() {
             return Err(FormatError::Interrupted { path: path.into() });
         }
     }
@@ -73,14 +74,15 @@ fn key(path: &Path) -> Result<u64, FormatError> {
 }
 
 /// Opens the hair file at `path`: a segment file directly, any other format
-/// through the cache in `dir` (see the module doc).
-pub fn open(path: &Path, dir: &Path) -> Result<(SegmentFile, Option<Notice>), ConvertError> {
+/// through the cache in `dir` (see the module doc). Once `cancel` is cancelled,
+/// hashing or converting stops with an "interrupted" error.
+pub fn open(path: &Path, dir: &Path, cancel: &CancelToken) -> Result<(SegmentFile, Option<Notice>), ConvertError> {
     if path.extension().is_some_and(|x| x == "hsf") || is_segment_file(path)? {
         return Ok((SegmentFile::open(path)?, None));
     }
     let format = import::detect(path)?;
     let stem = path.file_stem().map_or("hair".into(), |s| s.to_string_lossy().into_owned());
-    let cached = dir.join(format!("{stem}-{:016x}.hsf", key(path)?));
+    let cached = dir.join(format!("{stem}-{:016x}.hsf", key(path, cancel)?));
     if cached.is_file()
         && let Ok(file) = SegmentFile::open(&cached)
     {
@@ -94,7 +96,7 @@ pub fn open(path: &Path, dir: &Path) -> Result<(SegmentFile, Option<Notice>), Co
         transform: Transform::IDENTITY,
         default_radius: None,
         forced_radius: None,
-        writer: WriterOptions::default(),
+        writer: WriterOptions { cancel: cancel.clone(), ..WriterOptions::default() },
         strict: false,
     };
     let report = convert::convert(&settings)?;
@@ -117,15 +119,15 @@ mod tests {
         let cache = dir.path().join("cache");
         let obj = dir.path().join("h.obj");
         std::fs::write(&obj, "v 0 0 0\nv 0 1 0\nv 0 2 0\nl 1 2 3\n").unwrap();
-        let (file, notice) = open(&obj, &cache).unwrap();
+        let (file, notice) = open(&obj, &cache, &CancelToken::new()).unwrap();
         assert_eq!(file.header().strand_count, 1);
         assert!(matches!(notice, Some(Notice::Converted { strands: 1, radius: Some(_), .. })), "{notice:?}");
         let entries = || std::fs::read_dir(&cache).unwrap().count();
         assert_eq!(entries(), 1);
-        let (_, again) = open(&obj, &cache).unwrap();
+        let (_, again) = open(&obj, &cache, &CancelToken::new()).unwrap();
         assert!(again.is_none(), "read from the cache");
         std::fs::write(&obj, "v 0 0 0\nv 0 1 0\nv 1 1 0\nv 1 2 0\nl 1 2\nl 3 4\n").unwrap();
-        let (file, notice) = open(&obj, &cache).unwrap();
+        let (file, notice) = open(&obj, &cache, &CancelToken::new()).unwrap();
         assert_eq!(file.header().strand_count, 2);
         assert!(notice.is_some());
         assert_eq!(entries(), 2, "a new key for new bytes");
@@ -136,7 +138,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let obj = dir.path().join("h.obj");
         std::fs::write(&obj, "v 0 0 0\nv 0 1 0\nl 1 2\n").unwrap();
-        let (_, _) = open(&obj, dir.path()).unwrap();
+        let (_, _) = open(&obj, dir.path(), &CancelToken::new()).unwrap();
         let hsf = std::fs::read_dir(dir.path())
             .unwrap()
             .map(|e| e.unwrap().path())
@@ -144,7 +146,7 @@ mod tests {
             .unwrap();
         let renamed = dir.path().join("hair.bin");
         std::fs::copy(&hsf, &renamed).unwrap();
-        let (file, notice) = open(&renamed, &dir.path().join("never")).unwrap();
+        let (file, notice) = open(&renamed, &dir.path().join("never"), &CancelToken::new()).unwrap();
         assert_eq!(file.header().strand_count, 1);
         assert!(notice.is_none() && !dir.path().join("never").exists());
     }

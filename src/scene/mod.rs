@@ -25,8 +25,31 @@ use glam::{DMat4, DQuat, DVec3, Vec3};
 use std::path::PathBuf;
 use std::sync::Arc;
 
-pub use animated::{AnimatedScene, load_sequence, load_sequence_within};
-pub use file::{SceneError, load, parse, parse_sequence, parse_sequence_with_cache, parse_sequence_within};
+pub use animated::{AnimatedScene, load_sequence, load_sequence_with};
+pub use file::{SceneError, load, parse, parse_sequence, parse_sequence_with};
+
+/// How a scene file is loaded.
+#[derive(Clone, Debug)]
+pub struct LoadOptions {
+    /// What the file's own settings may allocate (shadow buffers, generated hair),
+    /// plus [`crate::memory::plan::FIXED_ALLOWANCE`]: `--mem-budget`.
+    pub mem_budget: u64,
+    /// Where hair files in other formats are converted to
+    /// ([`hair_cache::cache_dir`] by default; the fuzz harness uses a sandbox).
+    pub cache_dir: std::path::PathBuf,
+    /// Stops generating or converting hair (the binaries cancel it on Ctrl-C).
+    pub cancel: crate::cancel::CancelToken,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        LoadOptions {
+            mem_budget: crate::memory::default_budget(),
+            cache_dir: hair_cache::cache_dir(),
+            cancel: crate::cancel::CancelToken::new(),
+        }
+    }
+}
 pub use keys::Animation;
 
 /// What loading a scene chose for the user, or found suspicious: printed on

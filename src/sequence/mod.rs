@@ -23,7 +23,7 @@
 //! Invariants:
 //! - *Frames are independent.* A frame's pixels depend on the scene file, the
 //!   files it names and the frame number, never on the frames rendered before it
-//!   (shadow reuse gives bit-identical buffers, see [`crate::sequence::reuse`]), so ranges
+//!   (shadow reuse gives bit-identical buffers, see [`crate::render::reuse`]), so ranges
 //!   split across machines give the same files, byte for byte, as one run.
 //! - *Files appear whole.* Each file is written under a temporary name and renamed
 //!   when complete; the PNG is written before the EXR, so an EXR under its final
@@ -32,7 +32,7 @@
 //!   still empty when the run fails is removed again.
 //! - *Resume trusts only what it checks.* A frame is skipped only if its EXR reads
 //!   back whole, carries the fingerprint of this frame's inputs
-//!   ([`crate::sequence::fingerprint`]), and its PNG (when asked for) decodes and carries the
+//!   ([`crate::render::fingerprint`]), and its PNG (when asked for) decodes and carries the
 //!   same fingerprint and preview settings (exposure, tone curve) in text chunks.
 //! - The EXR header carries exactly one extra attribute: the exr crate writes
 //!   extra attributes in hash-map order, so two would make the bytes differ from
@@ -41,14 +41,15 @@
 //! Cost: per frame, the render, plus a fingerprint (hair headers and chunk tables)
 //! and, on resume, one read of the existing EXR.
 
-pub mod fingerprint;
-pub mod reuse;
+
+
 
 use crate::animation::FramePattern;
 use crate::files::destination::{DestinationError, Destinations};
-use fingerprint::{Fingerprinter, FrameOptions};
+use crate::render::fingerprint::{self, Fingerprinter, FrameOptions};
+use crate::render::write::{ExrStream, FrameSink, PngStream, Tee};
 use crate::render::{RenderSettings, RenderStats};
-use reuse::FrameCache;
+use crate::render::FrameCache;
 use crate::scene::{AnimatedScene, Scene, SceneError};
 use std::collections::BTreeSet;
 use std::io::Write;
@@ -93,6 +94,9 @@ pub struct SequenceJob {
     /// Append one JSON object per frame here (and a summary), each with the run's id.
     pub log: Option<PathBuf>,
     pub progress: Progress,
+    /// Cancelled: the frame being rendered stops, the frames not yet begun are not
+    /// attempted (the binary cancels it on Ctrl-C and SIGTERM).
+    pub cancel: crate::cancel::CancelToken,
 }
 
 /// What a run did.
@@ -102,7 +106,7 @@ pub struct SequenceReport {
     pub skipped: Vec<u32>,
     pub failed: Vec<(u32, String)>,
     /// Frames not started: an earlier one failed (without `keep_going`), or a stop
-    /// was requested ([`crate::stop`], e.g. Ctrl-C).
+    /// was requested ([`crate::cancel`], e.g. Ctrl-C).
     pub not_attempted: Vec<u32>,
     /// Whether a stop was requested (Ctrl-C): the run ended early, or its last frame was cut short.
     pub interrupted: bool,
@@ -161,7 +165,7 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
     for (index, &frame) in job.frames.iter().enumerate() {
         // Checked before each frame: after Ctrl-C the frames not yet begun are not
         // attempted, even with --keep-going (each would only fail "interrupted").
-        if crate::stop::requested() {
+        if job.cancel.is_cancelled() {
             report.not_attempted = job.frames[index..].to_vec();
             break;
         }
@@ -213,7 +217,7 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
         }
     }
     // Also when the stop cut a frame short and, without `keep_going`, ended the run.
-    report.interrupted = crate::stop::requested();
+    report.interrupted = job.cancel.is_cancelled();
     report.seconds = start.elapsed().as_secs_f64();
     display.finish(&report);
     if let Some(log) = &mut log {
@@ -361,21 +365,25 @@ fn render_frame(
     }
     stage("rendering");
     let t = Instant::now();
-    let (image, mut stats) = crate::render::render_with_cache(&scene, &settings, cache).map_err(|e| e.to_string())?;
-    stage("writing");
-    let w = Instant::now();
-    let tag = [(fingerprint::ATTRIBUTE, fingerprint.clone())];
+    // Rows stream into the files as they are blended, as a still's do: the PNG
+    // first, so that the EXR, renamed into place last, marks a finished frame.
+    let tag = [(fingerprint::ATTRIBUTE.to_string(), fingerprint.clone())];
+    let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
     if let Some(png) = &png {
-        crate::image::write_png(&image, png, job.preview, &tag).map_err(|e| e.to_string())?;
+        sinks.push(Box::new(PngStream::create(png, job.preview, &tag)));
     }
-    if let Err(e) = crate::image::write_exr(&image, &exr, job.exr, &tag) {
-        // A frame is its EXR: without it, its PNG is no finished output either.
-        if let Some(png) = &png {
-            let _ = std::fs::remove_file(png);
+    sinks.push(Box::new(ExrStream::create(&exr, job.exr, &tag)));
+    let rendered = crate::render::render(&scene, &settings, Some(cache), &mut Tee(sinks), &job.cancel);
+    let stats = match rendered {
+        Ok(stats) => stats,
+        Err(e) => {
+            // A frame is its EXR: without it, its PNG is no finished output either.
+            if let Some(png) = &png {
+                let _ = std::fs::remove_file(png);
+            }
+            return Err(e.to_string());
         }
-        return Err(e.to_string());
-    }
-    stats.seconds.write = w.elapsed().as_secs_f64();
+    };
     Ok(Outcome::Rendered { stats: Box::new(stats), seconds: t.elapsed().as_secs_f64(), fingerprint })
 }
 

@@ -106,8 +106,10 @@ fn an_image_too_large_for_memory_is_refused_naming_its_size_and_a_sequence_befor
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "{err}");
-    // The frame in memory and its copy for the writers, 25.1 GiB each.
-    assert!(err.contains("the scene's settings need") && err.contains("frame in memory"), "{err}");
+    // A sequence's frames stream into their files like a still's, so the plate is the
+    // largest item (no frame in memory, no copy for the writers).
+    assert!(err.contains("the scene's settings need") && err.contains("16.8 GiB  plate"), "{err}");
+    assert!(!err.contains("frame in memory"), "{err}");
     let left = files_in(dir.path());
     assert!(left.iter().all(|f| f == "s.toml" || f == "run.jsonl"), "no frame begun: {left:?}");
 }

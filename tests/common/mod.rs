@@ -38,7 +38,7 @@ pub fn render(scene: &Scene) -> (Frame, RenderStats) {
 }
 
 pub fn render_with(scene: &Scene, settings: &RenderSettings) -> (Frame, RenderStats) {
-    hairblend::render::render(scene, settings).unwrap_or_else(|e| panic!("{e}"))
+    hairblend::render::render_frame(scene, settings).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// A camera at the origin looking down −z.

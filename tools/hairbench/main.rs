@@ -178,10 +178,17 @@ fn fuzz(args: FuzzArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// The token Ctrl-C and SIGTERM cancel, connected to the signals first thing in
+/// `main`.
+pub(crate) fn cancel() -> &'static hairblend::cancel::CancelToken {
+    static TOKEN: std::sync::OnceLock<hairblend::cancel::CancelToken> = std::sync::OnceLock::new();
+    TOKEN.get_or_init(hairblend::cancel::CancelToken::new)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the render in progress, which removes its temporaries.
-    hairblend::stop::install_handler();
+    hairblend::cancel::cancel_on_signals(cancel());
     let result = match cli.command {
         Command::Compare(args) => compare(args),
         Command::Tradeoff(args) => crate::bench::tradeoff::run(&args),

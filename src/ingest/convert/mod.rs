@@ -171,60 +171,49 @@ pub const HSF_NAME: Extensions = Extensions {
 };
 
 /// Raw conversion options as the user typed them.
-#[derive(Clone, Debug, Default, clap::Args)]
+#[derive(Clone, Debug, Default)]
 pub struct ConvertRequest {
     /// Input files; several are merged into one output. `{frame}` or `{frame:04}`
     /// makes a sequence (every frame found, or those of --frames).
-    #[arg(required = true, value_name = "IN")]
     pub inputs: Vec<PathBuf>,
     /// The segment file to write, ending in .hsf (a `{frame}` pattern for a
     /// sequence); its folder is made when missing.
-    #[arg(short, long, value_name = "OUT.hsf")]
     pub output: PathBuf,
     /// Input format: tressfx-ascii, tressfx3, tressfx4, hair, usc, obj, pbrt, mitsuba,
     /// usd or alembic [default: detected from the file's first bytes and extension].
-    #[arg(long, value_name = "FORMAT")]
     pub format: Option<String>,
     /// Uniform scale, applied first; non-zero [default: 1].
-    #[arg(long, allow_hyphen_values = true, value_name = "S")]
     pub scale: Option<f32>,
     /// Translation, applied last [default: 0,0,0].
-    #[arg(long, allow_hyphen_values = true, value_name = "X,Y,Z")]
     pub translate: Option<String>,
     /// Rotation by DEGREES about the axis through the origin, after the scale
     /// [default: none].
-    #[arg(long, allow_hyphen_values = true, value_name = "AX,AY,AZ,DEGREES")]
     pub rotate: Option<String>,
     /// Radius of strands whose format has none: a length in output units, or with a
     /// unit (`40um`, `0.04mm`; needs --units) [default: chosen from the hair's own
     /// scale and printed: A/2ΣL within 1e-4..5e-3 of its box diagonal].
-    #[arg(long, allow_hyphen_values = true, value_name = "R")]
     pub radius: Option<String>,
     /// Give every strand this radius (output units, or with a unit as --radius),
     /// ignoring the file's radii: for files whose thickness is a placeholder
     /// [default: none].
-    #[arg(long, allow_hyphen_values = true, value_name = "R")]
     pub force_radius: Option<String>,
     /// The unit of the input's coordinates: m, cm or mm. The output is then in
     /// metres [default: none; coordinates are kept as they are].
-    #[arg(long, value_name = "m|cm|mm")]
     pub units: Option<String>,
     /// Payload compression: raw (or none), zstd (level 3) or zstd:LEVEL (at most
     /// 22) [default: raw].
-    #[arg(long, value_name = "CODEC")]
     pub compress: Option<String>,
     /// The most points per chunk, 2 to 4194304 (a longer strand gets a chunk of its
     /// own) [default: 65536].
-    #[arg(long, value_name = "N")]
     pub chunk_points: Option<u32>,
     /// Frames of a sequence: N, A-B or A-B:STEP (inclusive); each input must exist
     /// [default: every frame the first input pattern finds].
-    #[arg(long, value_name = "FRAMES")]
     pub frames: Option<String>,
     /// Refuse, writing nothing, a conversion that writes no strand or drops strands
-    /// (the `hairconv convert --strict` flag, which the binary sets).
-    #[arg(skip)]
+    /// (`hairconv convert --strict`).
     pub strict: bool,
+    /// Stops the conversion between strands (the binary cancels it on Ctrl-C).
+    pub cancel: crate::cancel::CancelToken,
 }
 
 /// A similarity transform applied to every point.
@@ -420,7 +409,7 @@ impl ConvertSettings {
         };
         let default_radius = length("--radius", &req.radius)?;
         let forced_radius = length("--force-radius", &req.force_radius)?;
-        let mut writer = WriterOptions::default();
+        let mut writer = WriterOptions { cancel: req.cancel.clone(), ..WriterOptions::default() };
         if let Some(c) = &req.compress {
             writer.codec = parse_codec(c)?;
         }

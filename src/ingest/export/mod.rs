@@ -18,9 +18,10 @@
 //! made when missing), written to `<out>.tmp-<pid>` and renamed when complete; any
 //! error (the rename included) removes the temporary file and a folder the export
 //! made, so no partial output appears and errors name `out`, never the temporary. That
-//! includes a stop requested by Ctrl-C or SIGTERM ([`crate::stop`], checked before
+//! includes a stop requested by Ctrl-C or SIGTERM ([`crate::cancel`], checked before
 //! each chunk) and a chunk whose checksum does not match (checked on its read).
 
+use crate::cancel::CancelToken;
 use crate::files::destination::Destinations;
 use crate::error::Place;
 use crate::ingest::format::{ChunkData, FormatError, SegmentFile, temporary_name};
@@ -121,21 +122,27 @@ impl Drop for TempFile {
 
 /// Writes `file` to `out` in `format`. `out` is checked first ([`Destinations`]: not
 /// a folder, its folder made if missing and writable); a failed export leaves
-/// neither the file nor a folder it made.
-pub fn export(file: &SegmentFile, out: &Path, format: ExportFormat) -> Result<ExportReport, FormatError> {
+/// neither the file nor a folder it made. Once `cancel` is cancelled the export
+/// stops before its next chunk with [`FormatError::Interrupted`].
+pub fn export(
+    file: &SegmentFile,
+    out: &Path,
+    format: ExportFormat,
+    cancel: &CancelToken,
+) -> Result<ExportReport, FormatError> {
     let mut outputs = Destinations::new();
     outputs.file("-o", out)?;
     let mut tmp = TempFile::create(out)?;
     match format {
-        ExportFormat::Mitsuba => for_each_chunk(file, |_, c| write_mitsuba(&mut tmp, c))?,
+        ExportFormat::Mitsuba => for_each_chunk(file, cancel, |_, c| write_mitsuba(&mut tmp, c))?,
         ExportFormat::Obj => {
             let mut next_vertex = 1u64;
             writeln!(tmp.writer(), "# hairblend export: {} strands", file.header().strand_count)
                 .map_err(|e| tmp.io(e))?;
-            for_each_chunk(file, |_, c| write_obj(&mut tmp, c, &mut next_vertex))?;
+            for_each_chunk(file, cancel, |_, c| write_obj(&mut tmp, c, &mut next_vertex))?;
         }
-        ExportFormat::Hair => write_hair(file, &mut tmp)?,
-        ExportFormat::Usda => usda::write(file, &mut tmp)?,
+        ExportFormat::Hair => write_hair(file, &mut tmp, cancel)?,
+        ExportFormat::Usda => usda::write(file, &mut tmp, cancel)?,
     }
     let bytes = tmp.commit()?;
     outputs.keep();
@@ -145,11 +152,12 @@ pub fn export(file: &SegmentFile, out: &Path, format: ExportFormat) -> Result<Ex
 /// Decodes each chunk in turn and hands it to `f`.
 fn for_each_chunk(
     file: &SegmentFile,
+    cancel: &CancelToken,
     mut f: impl FnMut(u32, &ChunkData<'_>) -> Result<(), FormatError>,
 ) -> Result<(), FormatError> {
     let mut scratch = Vec::new();
     for index in 0..file.chunks().len() {
-        if crate::stop::requested() {
+        if cancel.is_cancelled() {
             return Err(FormatError::Interrupted { path: file.path().to_path_buf() });
         }
         let chunk = file.chunk_checked(index, &mut scratch)?;
@@ -201,7 +209,7 @@ struct HairLayout {
     colours: Option<u64>,
 }
 
-fn write_hair(file: &SegmentFile, tmp: &mut TempFile) -> Result<(), FormatError> {
+fn write_hair(file: &SegmentFile, tmp: &mut TempFile, cancel: &CancelToken) -> Result<(), FormatError> {
     let h = file.header();
     let too_big = |what: &str| FormatError::Unsupported {
         path: file.path().to_path_buf(),
@@ -222,7 +230,7 @@ fn write_hair(file: &SegmentFile, tmp: &mut TempFile) -> Result<(), FormatError>
     tmp.writer().write_all(&header).map_err(|e| tmp.io(e))?;
     let default_colour = h.default_colour;
     let mut bufs = HairChunk::default();
-    for_each_chunk(file, |index, chunk| {
+    for_each_chunk(file, cancel, |index, chunk| {
         bufs.fill(file, index, chunk, default_colour)?;
         let (fs, fp) = (chunk.entry.first_strand, chunk.entry.first_point);
         let w = tmp.writer();

@@ -14,6 +14,7 @@
 //! by chunk, one pass over the chunks per array (memory is one decoded chunk), 8
 //! values to a line.
 
+use crate::cancel::CancelToken;
 use super::{TempFile, for_each_chunk};
 use crate::ingest::format::{ChunkData, FormatError, SegmentFile};
 use crate::geom::Bounds;
@@ -42,7 +43,7 @@ impl Items {
 
 /// Writes one array attribute: `decl = [` items `]` (and `suffix`, e.g. metadata).
 fn array(
-    file: &SegmentFile,
+    (file, cancel): (&SegmentFile, &CancelToken),
     tmp: &mut TempFile,
     decl: &str,
     suffix: &str,
@@ -53,7 +54,7 @@ fn array(
 ) -> Result<(), FormatError> {
     write!(tmp.writer(), "    {decl} = [").map_err(|e| tmp.io(e))?;
     let mut items = Items { n: 0 };
-    for_each_chunk(file, |_, chunk| {
+    for_each_chunk(file, cancel, |_, chunk| {
         let w = tmp.writer();
         let mut push = |a: std::fmt::Arguments<'_>| items.push(w, a);
         item(&mut push, chunk).map_err(|e| tmp.io(e))
@@ -72,7 +73,7 @@ fn vec3(v: [f32; 3]) -> impl Debug {
 }
 
 /// Writes `file` as usda to `tmp`.
-pub(super) fn write(file: &SegmentFile, tmp: &mut TempFile) -> Result<(), FormatError> {
+pub(super) fn write(file: &SegmentFile, tmp: &mut TempFile, cancel: &CancelToken) -> Result<(), FormatError> {
     let h = file.header();
     let name = file.path().file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let doc = format!("hairblend export of {name}: {} strands, {} points", h.strand_count, h.point_count);
@@ -81,23 +82,23 @@ pub(super) fn write(file: &SegmentFile, tmp: &mut TempFile) -> Result<(), Format
          def BasisCurves \"hair\"\n{{\n    uniform token type = \"linear\"\n    uniform token wrap = \"nonperiodic\"\n"
     );
     tmp.writer().write_all(head.as_bytes()).map_err(|e| tmp.io(e))?;
-    array(file, tmp, "int[] curveVertexCounts", "", |push, chunk| {
+    array((file, cancel), tmp, "int[] curveVertexCounts", "", |push, chunk| {
         chunk.strands().try_for_each(|s| push(format_args!("{}", s.count)))
     })?;
     let mut extent = Bounds::EMPTY;
-    array(file, tmp, "point3f[] points", "", |push, chunk| {
+    array((file, cancel), tmp, "point3f[] points", "", |push, chunk| {
         (0..chunk.point_count()).try_for_each(|i| {
             let p = chunk.point(i);
             extent.extend(p);
             push(format_args!("{:?}", vec3(p.to_array())))
         })
     })?;
-    array(file, tmp, "float[] widths", " (\n        interpolation = \"vertex\"\n    )", |push, chunk| {
+    array((file, cancel), tmp, "float[] widths", " (\n        interpolation = \"vertex\"\n    )", |push, chunk| {
         (0..chunk.point_count()).try_for_each(|i| push(format_args!("{:?}", 2.0 * chunk.radius(i))))
     })?;
     if h.flags & crate::ingest::format::layout::FLAG_COLOUR_PER_STRAND != 0 {
         let suffix = " (\n        interpolation = \"uniform\"\n    )";
-        array(file, tmp, "color3f[] primvars:displayColor", suffix, |push, chunk| {
+        array((file, cancel), tmp, "color3f[] primvars:displayColor", suffix, |push, chunk| {
             chunk
                 .strands()
                 .try_for_each(|s| push(format_args!("{:?}", vec3(chunk.colour(s.index).unwrap_or(h.default_colour)))))

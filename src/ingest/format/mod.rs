@@ -55,7 +55,7 @@ pub enum FormatError {
     /// The file changed (rewritten, truncated or replaced) while it was read.
     #[error("{}: the file changed while it was being read (rewritten or replaced by another program); stopped", path.display())]
     Changed { path: PathBuf },
-    /// Stopped by [`crate::stop`] (Ctrl-C, SIGTERM); the unfinished output was removed.
+    /// Stopped by [`crate::cancel`] (Ctrl-C, SIGTERM); the unfinished output was removed.
     #[error("{}: interrupted", path.display())]
     Interrupted { path: PathBuf },
     /// The output path cannot be written (checked before any work).

@@ -15,7 +15,7 @@
 //!
 //! The output goes to `<name>.tmp-<pid>` and is renamed when complete, so a file
 //! under its final name is always whole. Dropping an unfinished writer removes the
-//! temporary file. Every push and every chunk written checks [`crate::stop`]: once
+//! temporary file. Every push and every chunk written checks [`crate::cancel`]: once
 //! a stop is requested (Ctrl-C, SIGTERM) the writer returns
 //! [`FormatError::Interrupted`], and the caller's `?` drops it, which removes the
 //! temporary file.
@@ -46,6 +46,9 @@ pub struct WriterOptions {
     pub preserve_order: bool,
     /// The colour stored for strands without one in a chunk where others have one.
     pub default_colour: [f32; 3],
+    /// Checked between strands and chunks: once cancelled, the writer stops with
+    /// [`FormatError::Interrupted`] and removes its temporary.
+    pub cancel: crate::cancel::CancelToken,
 }
 
 impl Default for WriterOptions {
@@ -56,6 +59,7 @@ impl Default for WriterOptions {
             window_points: 1 << 22,
             preserve_order: false,
             default_colour: [0.5, 0.5, 0.5],
+            cancel: crate::cancel::CancelToken::new(),
         }
     }
 }
@@ -305,7 +309,7 @@ impl SegmentFileWriter {
     }
 
     fn check_stop(&self) -> Result<(), FormatError> {
-        if crate::stop::requested() { Err(FormatError::Interrupted { path: self.name.clone() }) } else { Ok(()) }
+        if self.options.cancel.is_cancelled() { Err(FormatError::Interrupted { path: self.name.clone() }) } else { Ok(()) }
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), FormatError> {

@@ -22,7 +22,7 @@
 //! - Bounds: at most [`MAX_POINTS`] points ([`HairParams::validate`]), and
 //!   [`write_file`] refuses, before writing, strands whose file cannot fit the free
 //!   space of the output's file system; the writer stops on Ctrl-C or SIGTERM
-//!   ([`crate::stop`]) and removes its temporary file.
+//!   ([`crate::cancel`]) and removes its temporary file.
 //!
 //! Cost: O(points) time, a few square roots and one sine per point; O(longest
 //! strand) memory. [`generate_parallel`] gives the same strands in the same order,

@@ -11,15 +11,7 @@
 //! so strands can be generated independently (in any order, on any thread) and
 //! still come out bit for bit the same.
 
-/// Golden-ratio increment of SplitMix64 (2^64 / phi, odd).
-const GAMMA: u64 = 0x9e37_79b9_7f4a_7c15;
-
-/// SplitMix64's finalizer: a bijective 64-bit mix with full avalanche.
-pub(crate) fn mix64(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+use crate::hash::{GOLDEN_GAMMA as GAMMA, mix64};
 
 /// A SplitMix64 stream.
 #[derive(Clone, Debug)]

@@ -27,7 +27,7 @@
 mod hair;
 pub mod opacity;
 
-use crate::render::cull::chunk_reaches_view;
+use crate::render::frustum::{chunk_reaches_view, in_camera_view};
 use crate::geom::{Bounds, floor_i64};
 use crate::render::raster::{BinnedTriangles, Projection, View};
 use crate::scene::ShadowSettings;
@@ -121,7 +121,7 @@ pub enum Receivers<'a> {
     Visible { hair: &'a Bounds, objects: &'a [bool] },
     /// Whole receivers, whatever the camera sees: the buffers do not depend on the
     /// camera, so a sequence can reuse them while the camera moves
-    /// ([`crate::sequence::reuse`]).
+    /// ([`crate::render::reuse`]).
     Scene,
 }
 
@@ -289,57 +289,6 @@ fn receivers_far(view: &View, receivers: &Bounds, bias: DepthBias) -> f32 {
     b.max.z + bias.at(view, b.max.z) + 0.02 * (b.max.z - b.min.z).abs() + 4.0 * view.texel_size(b.max.z)
 }
 
-/// The box of the part of an object's triangles inside the camera frustum.
-pub fn in_camera_view(setup: &FrameSetup<'_>, o: &crate::render::setup::RenderObject) -> Bounds {
-    let mut b = Bounds::EMPTY;
-    for t in &o.triangles.triangles {
-        let poly: Vec<Vec3> = t.iter().map(|&i| o.positions[i as usize]).collect();
-        for p in clip_to_camera(setup, poly) {
-            b.extend(p);
-        }
-    }
-    b
-}
-
-/// The part of a render-space polygon inside the camera frustum.
-fn clip_to_camera(setup: &FrameSetup<'_>, poly: Vec<Vec3>) -> Vec<Vec3> {
-    let view = &setup.view;
-    let Projection::Perspective { focal, .. } = view.projection else {
-        return poly;
-    };
-    let tx = view.width as f32 * 0.5 / focal;
-    let ty = view.height as f32 * 0.5 / focal;
-    let mut v: Vec<Vec3> = poly.iter().map(|p| view.view_from_render.transform_point3(*p)).collect();
-    for plane in [
-        Vec4::new(0.0, 0.0, 1.0, -view.near),
-        Vec4::new(-1.0, 0.0, tx, 0.0),
-        Vec4::new(1.0, 0.0, tx, 0.0),
-        Vec4::new(0.0, -1.0, ty, 0.0),
-        Vec4::new(0.0, 1.0, ty, 0.0),
-    ] {
-        v = clip_polygon(&v, plane);
-    }
-    let render_from_view = view.view_from_render.inverse();
-    v.into_iter().map(|p| render_from_view.transform_point3(p)).collect()
-}
-
-/// Sutherland–Hodgman: keeps the part of `poly` where `plane·(p, 1) ≥ 0`.
-pub fn clip_polygon(poly: &[Vec3], plane: Vec4) -> Vec<Vec3> {
-    let side = |p: Vec3| plane.truncate().dot(p) + plane.w;
-    let mut out = Vec::with_capacity(poly.len() + 2);
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        let (da, db) = (side(a), side(b));
-        if da >= 0.0 {
-            out.push(a);
-        }
-        if (da >= 0.0) != (db >= 0.0) {
-            out.push(a.lerp(b, da / (da - db)));
-        }
-    }
-    out
-}
-
 /// A rotation whose +z is `forward`, placed at `eye`.
 fn look_along(eye: Vec3, forward: Vec3) -> Mat4 {
     let f = forward.normalize();
@@ -495,7 +444,7 @@ mod tests {
             Vec3::new(1.0, 1.0, 0.0),
             Vec3::new(-1.0, 1.0, 0.0),
         ];
-        let half = clip_polygon(&square, Vec4::new(1.0, 0.0, 0.0, 0.0));
+        let half = crate::render::frustum::clip_polygon(&square, Vec4::new(1.0, 0.0, 0.0, 0.0));
         let max_x = half.iter().map(|p| p.x).fold(f32::MIN, f32::max);
         let min_x = half.iter().map(|p| p.x).fold(f32::MAX, f32::min);
         assert_eq!((min_x, max_x), (0.0, 1.0));

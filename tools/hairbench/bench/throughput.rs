@@ -19,6 +19,7 @@ use hairblend::scene::Scene;
 use hairblend::render::write::ExrStream;
 use std::path::PathBuf;
 use std::time::Instant;
+use crate::cancel;
 
 /// Arguments of `hairbench throughput`.
 #[derive(clap::Args, Clone, Debug)]
@@ -98,7 +99,7 @@ pub fn measure(
         scene.hair.iter().for_each(|h| h.file.forget_checked());
         let encoding = hairblend::render::write::ExrEncoding { half: false, compression };
         let mut sink = ExrStream::create(&out, encoding, &[]);
-        match hairblend::render::render_to(scene, settings, &mut sink) {
+        match hairblend::render::render(scene, settings, None, &mut sink, cancel()) {
             Ok(stats) => {
                 all.push(stats);
                 checksums.push(
@@ -237,7 +238,7 @@ pub fn run(args: &ThroughputArgs) -> Result<(), String> {
     let mut settings =
         RenderSettings { threads: args.frame.threads, verify_checksums: !args.no_verify, ..Default::default() };
     if args.no_skip {
-        settings.skips = hairblend::render::project::Skips::NONE;
+        settings.skips = hairblend::render::Skips::NONE;
     }
     let t = measure(&scene, &settings, args.runs, args.exr_compression)?;
     if args.json {

@@ -30,12 +30,12 @@
 //! Cost: the reference (minutes, once), then `runs` renders and one FLIP per setting.
 
 use super::plot::{Point, pareto_front, svg};
-use hairblend::render::blend::Compositing;
+use hairblend::render::Compositing;
 use hairblend::files::destination::Destinations;
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
 use hairblend::metrics::{self, Image, Mask};
 use hairblend::image::Frame;
-use hairblend::render::project::Skips;
+use hairblend::render::Skips;
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
 use hairblend::scene::{Scene, ShadowSettings, ShadowTechnique};
@@ -477,7 +477,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let base = &subdivisions[&setting.subdivide];
         let render_settings = setting.render_settings(args.frame.threads);
         if let Entry::Vacant(e) = unshadowed.entry(setting.image_key()) {
-            let (f, _) = hairblend::render::render(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
+            let (f, _) = hairblend::render::render_frame(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
             e.insert(Image::from(&f));
         }
         let s = setting.apply(base, auto_depth);
@@ -485,7 +485,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let mut frame: Option<Frame> = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            let (f, _) = hairblend::render::render(&s, &render_settings).map_err(|e| e.to_string())?;
+            let (f, _) = hairblend::render::render_frame(&s, &render_settings).map_err(|e| e.to_string())?;
             times.push(t.elapsed().as_secs_f64());
             frame = Some(f);
         }

@@ -26,85 +26,19 @@
 //! enough to detect stale frames; it is not meant to resist someone forging one.
 //! Floats are hashed by their bit patterns, so the hash is exact.
 
-use crate::render::blend::Compositing;
+use crate::render::settings::Compositing;
 use crate::camera::Camera;
 use crate::ingest::format::SegmentFile;
 use crate::ingest::mesh::Mesh;
 use crate::scene::{LightKind, Scene};
 use crate::shading::Material;
-use glam::{DMat4, DVec3, Vec3};
+use crate::hash::Fnv64;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 
 /// The EXR header attribute that carries the fingerprint.
 pub const ATTRIBUTE: &str = "hairblend.fingerprint";
-
-/// 64-bit FNV-1a.
-#[derive(Clone, Copy, Debug)]
-pub struct Fnv64(u64);
-
-impl Default for Fnv64 {
-    fn default() -> Self {
-        Fnv64::new()
-    }
-}
-
-impl Fnv64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-
-    pub const fn new() -> Fnv64 {
-        Fnv64(Self::OFFSET)
-    }
-
-    pub fn bytes(&mut self, bytes: &[u8]) -> &mut Self {
-        for &b in bytes {
-            self.0 = (self.0 ^ b as u64).wrapping_mul(Self::PRIME);
-        }
-        self
-    }
-
-    pub fn u64(&mut self, v: u64) -> &mut Self {
-        self.bytes(&v.to_le_bytes())
-    }
-
-    pub fn u32(&mut self, v: u32) -> &mut Self {
-        self.bytes(&v.to_le_bytes())
-    }
-
-    pub fn f64(&mut self, v: f64) -> &mut Self {
-        self.u64(v.to_bits())
-    }
-
-    pub fn f32(&mut self, v: f32) -> &mut Self {
-        self.u32(v.to_bits())
-    }
-
-    /// A length-prefixed string (so that `"ab" + "c"` and `"a" + "bc"` differ).
-    pub fn str(&mut self, s: &str) -> &mut Self {
-        self.u64(s.len() as u64).bytes(s.as_bytes())
-    }
-
-    pub fn dvec3(&mut self, v: DVec3) -> &mut Self {
-        self.f64(v.x).f64(v.y).f64(v.z)
-    }
-
-    pub fn vec3(&mut self, v: Vec3) -> &mut Self {
-        self.f32(v.x).f32(v.y).f32(v.z)
-    }
-
-    pub fn dmat4(&mut self, m: &DMat4) -> &mut Self {
-        for v in m.to_cols_array() {
-            self.f64(v);
-        }
-        self
-    }
-
-    pub fn finish(&self) -> u64 {
-        self.0
-    }
-}
 
 /// The fingerprint as written into a header.
 pub fn to_text(hash: u64) -> String {
@@ -242,9 +176,6 @@ mod tests {
 
     #[test]
     fn fnv1a_matches_the_published_test_vectors() {
-        assert_eq!(Fnv64::new().finish(), 0xcbf29ce484222325);
-        assert_eq!(Fnv64::new().bytes(b"a").finish(), 0xaf63dc4c8601ec8c);
-        assert_eq!(Fnv64::new().bytes(b"foobar").finish(), 0x85944171f73967e8);
         assert_eq!(to_text(0xab), "fnv1a64:00000000000000ab");
     }
 

@@ -20,7 +20,7 @@
 //! give for that frame (the build reads nothing of the camera), so a frame's
 //! image does not depend on which frame ran before it — split ranges on a farm
 //! give the same files as one run. The reuse key is
-//! [`crate::sequence::fingerprint::Fingerprinter::shadow_key`] (lights' placement and
+//! [`crate::render::fingerprint::Fingerprinter::shadow_key`] (lights' placement and
 //! shadow settings, transforms and identities of every hair file and mesh); the
 //! anchor is a function of the same state.
 //!
@@ -29,7 +29,7 @@
 //! reuse costs a matrix per shadow view. Memory: one frame's shadow buffers,
 //! kept between frames.
 
-use crate::sequence::fingerprint::Fingerprinter;
+use crate::render::fingerprint::Fingerprinter;
 use crate::ingest::format::FormatError;
 use crate::scene::{Scene, ShadowSettings};
 use crate::render::setup::FrameSetup;

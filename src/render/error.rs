@@ -1,0 +1,60 @@
+//! How a render fails, by cause ([`RenderError`]), and the cancellation check the
+//! stages make between chunks and rows ([`check`]).
+//!
+//! A shared home below the stages: `project` and the orchestrator both return these
+//! errors, so the type cannot live in the orchestrator without a stage importing it.
+
+use crate::cancel::CancelToken;
+use crate::image::ImageError;
+use crate::render::spill::SpillError;
+use crate::render::tiles::TooManyTiles;
+
+/// An error rendering a frame.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Hair(#[from] crate::ingest::format::FormatError),
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    #[error("sort spill: {0}")]
+    Spill(#[from] SpillError),
+    #[error("{0}")]
+    Settings(String),
+    #[error("interrupted")]
+    Interrupted,
+    #[error(transparent)]
+    Tiles(#[from] TooManyTiles),
+    /// What the scene and the settings would allocate exceeds the budget plus its
+    /// allowance (checked before any work; the error lists the largest items).
+    #[error(transparent)]
+    Memory(#[from] Box<crate::memory::plan::OverBudget>),
+}
+
+/// `Err(Interrupted)` once `cancel` is cancelled.
+#[inline]
+pub fn check(cancel: &CancelToken) -> Result<(), RenderError> {
+    if cancel.is_cancelled() { Err(RenderError::Interrupted) } else { Ok(()) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::write::FrameAssembler;
+    use crate::render::{RenderSettings, render, render_frame};
+
+    #[test]
+    fn a_cancelled_render_stops_and_the_next_render_in_the_process_runs() {
+        let text = "[[hair]]\ngenerate = { preset = \"tiny\" }\n";
+        let scene = crate::scene::parse(text, std::path::Path::new("tiny.toml")).unwrap();
+        let settings = RenderSettings { threads: Some(1), ..Default::default() };
+        let cancelled = CancelToken::new();
+        cancelled.cancel();
+        let mut sink = FrameAssembler::default();
+        let err = render(&scene, &settings, None, &mut sink, &cancelled).unwrap_err();
+        assert!(matches!(err, RenderError::Interrupted), "{err}");
+        assert!(sink.into_frame().is_none_or(|f| f.hair_alpha.iter().all(|&a| a == 0.0)));
+        // The token was this render's own: the next one, with a fresh token, runs.
+        let (frame, stats) = render_frame(&scene, &settings).unwrap();
+        assert!(stats.fragments > 0 && frame.hair_alpha.iter().any(|&a| a > 0.0));
+    }
+}

@@ -1,0 +1,82 @@
+//! The tile grid of an image: the unit of binning, sorting and blending.
+//!
+//! Input: the image size and the tile side. Output: tile indices in row-major
+//! order and the pixel rectangle of each. Invariant: every index fits the 32 bits
+//! the sort key gives it ([`crate::render::record::sort_key`]), so a grid of more
+//! than `u32::MAX` tiles is refused when it is made, not wrapped. Cost: O(1).
+
+use crate::render::coverage::PixelRect;
+
+/// The tile grid of an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tiles {
+    pub size: u32,
+    pub width: u32,
+    pub height: u32,
+    pub columns: u32,
+    pub rows: u32,
+}
+
+/// A grid with more tiles than a sort key can index.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{width}x{height} pixels in tiles of {size} make {count} tiles, more than the {} a frame can have; use a larger --tile-size",
+    u32::MAX
+)]
+pub struct TooManyTiles {
+    pub width: u32,
+    pub height: u32,
+    pub size: u32,
+    pub count: u64,
+}
+
+impl Tiles {
+    /// The grid of a `width` × `height` image in tiles of side `size` (at least 1).
+    pub fn new(width: u32, height: u32, size: u32) -> Result<Tiles, TooManyTiles> {
+        let size = size.max(1);
+        let (columns, rows) = (width.div_ceil(size), height.div_ceil(size));
+        let count = columns as u64 * rows as u64;
+        if count > u32::MAX as u64 {
+            return Err(TooManyTiles { width, height, size, count });
+        }
+        Ok(Tiles { size, width, height, columns, rows })
+    }
+
+    pub fn count(&self) -> u32 {
+        // Cannot overflow: `new` refused grids of more than u32::MAX tiles.
+        self.columns * self.rows
+    }
+
+    /// The pixels of tile `index`.
+    pub fn rect(&self, index: u32) -> PixelRect {
+        let (tx, ty) = (index % self.columns, index / self.columns);
+        PixelRect {
+            x0: tx * self.size,
+            y0: ty * self.size,
+            x1: ((tx + 1) * self.size).min(self.width),
+            y1: ((ty + 1) * self.size).min(self.height),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edge_tiles_are_clipped_to_the_image() {
+        let t = Tiles::new(70, 40, 32).unwrap();
+        assert_eq!((t.columns, t.rows, t.count()), (3, 2, 6));
+        assert_eq!(t.rect(0), PixelRect { x0: 0, y0: 0, x1: 32, y1: 32 });
+        assert_eq!(t.rect(2), PixelRect { x0: 64, y0: 0, x1: 70, y1: 32 });
+        assert_eq!(t.rect(5), PixelRect { x0: 64, y0: 32, x1: 70, y1: 40 });
+    }
+
+    #[test]
+    fn a_grid_of_more_than_u32_max_tiles_is_refused_not_wrapped() {
+        let err = Tiles::new(65536, 65536, 1).unwrap_err();
+        assert_eq!(err.count, 1u64 << 32);
+        assert!(Tiles::new(65536, 65535, 1).is_ok());
+        assert_eq!(Tiles::new(65536, 65536, 2).unwrap().count(), 1 << 30);
+    }
+}
