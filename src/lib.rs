@@ -19,6 +19,9 @@
 // NaN-safe range checks are written `!(x >= lo && x <= hi)` on purpose: a NaN
 // fails them, where the suggested `partial_cmp` rewrites would be easy to get wrong.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
+// `unsafe` is refused everywhere but in `files::mmap`, which allows it for its
+// memory maps and their SIGBUS guard, each block with a `// SAFETY:` comment.
+#![deny(unsafe_code)]
 
 pub mod animation;
 pub mod cancel;

@@ -26,6 +26,9 @@
 //! chunk and a second buffer for compressed ones, in every reader), and a guarded
 //! copy of the whole file (memory proportional to the file).
 
+// The crate's one exception to `#![deny(unsafe_code)]` (lib.rs).
+#![allow(unsafe_code)]
+
 use std::fs::File;
 use std::io;
 use std::path::{Path, PathBuf};

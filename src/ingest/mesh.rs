@@ -102,7 +102,7 @@ impl Mesh {
                 }
                 Some("f") => {
                     let corners: Vec<u32> =
-                        words.map(|w| resolve_index(w, mesh.positions.len())).collect::<Option<_>>().ok_or_else(
+                        words.map(|w| obj_index(w, mesh.positions.len()).ok().map(|i| i as u32)).collect::<Option<_>>().ok_or_else(
                             || bad(format!("face index out of range (have {} vertices)", mesh.positions.len())),
                         )?;
                     if corners.len() < 3 {
@@ -132,11 +132,26 @@ fn parse_vec3<'a>(words: &mut impl Iterator<Item = &'a str>) -> Option<Vec3> {
     p.is_finite().then_some(p)
 }
 
-/// A 1-based or negative (relative) OBJ index `i`, `i/t` or `i/t/n`, as 0-based.
-fn resolve_index(word: &str, count: usize) -> Option<u32> {
-    let i: i64 = word.split('/').next()?.parse().ok()?;
-    let k = if i > 0 { i - 1 } else { count as i64 + i };
-    (0..count as i64).contains(&k).then_some(k as u32)
+/// A bad OBJ vertex index.
+#[derive(Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ObjIndexError {
+    #[error("vertex index `{0}` is not an integer")]
+    NotAnInteger(String),
+    #[error("vertex index {index} does not refer to one of the {count} vertices defined so far")]
+    OutOfRange { index: i64, count: usize },
+}
+
+/// The 0-based vertex of an OBJ index token (`7`, `-1` relative to the end, `7/3`,
+/// `7/3/2`) given `count` vertices so far: the one copy, for meshes and for the
+/// hair importer's `l` lines.
+pub fn obj_index(token: &str, count: usize) -> Result<usize, ObjIndexError> {
+    let number = token.split('/').next().unwrap_or(token);
+    let index: i64 = number.parse().map_err(|_| ObjIndexError::NotAnInteger(token.to_string()))?;
+    let resolved = if index > 0 { index - 1 } else { count as i64 + index };
+    if index == 0 || resolved < 0 || resolved >= count as i64 {
+        return Err(ObjIndexError::OutOfRange { index, count });
+    }
+    Ok(resolved as usize)
 }
 
 /// Area-weighted vertex normals (unit, or +Y for isolated vertices).

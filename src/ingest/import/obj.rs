@@ -18,6 +18,7 @@
 //! Cost: the vertex list stays in memory (12 bytes per vertex) because an index
 //! may refer to any earlier vertex; one strand besides.
 
+use crate::ingest::mesh::obj_index;
 use super::text::{self, Lines};
 use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
 use glam::Vec3;
@@ -87,7 +88,7 @@ fn read_line(
 ) -> Result<(), ImportError> {
     let mut resolved = Vec::with_capacity(indices.len());
     for token in indices {
-        resolved.push(resolve(token, st.vertices.len()).map_err(|e| lines.invalid(e))?);
+        resolved.push(obj_index(token, st.vertices.len()).map_err(|e| lines.invalid(e.to_string()))?);
     }
     let Some(&first) = resolved.first() else {
         return Err(lines.invalid("`l` without vertex indices"));
@@ -106,20 +107,10 @@ fn read_line(
     Ok(())
 }
 
-/// The 0-based vertex of an index token (`7`, `-1`, `7/3`) given `count` vertices so far.
-fn resolve(token: &str, count: usize) -> Result<usize, String> {
-    let number = token.split('/').next().unwrap_or(token);
-    let i: i64 = number.parse().map_err(|_| format!("vertex index `{token}` is not an integer"))?;
-    let resolved = if i > 0 { i - 1 } else { count as i64 + i };
-    if i == 0 || resolved < 0 || resolved >= count as i64 {
-        return Err(format!("vertex index {i} does not refer to one of the {count} vertices defined so far"));
-    }
-    Ok(resolved as usize)
-}
 
 #[cfg(test)]
 mod tests {
-    use super::resolve;
+    use crate::ingest::mesh::obj_index as resolve;
     use crate::ingest::import::{HairFormat, ImportError, Strand, import_bytes};
     use std::path::Path;
 
