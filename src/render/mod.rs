@@ -115,7 +115,7 @@ pub struct RenderStats {
     /// Output values that were not finite and were replaced (should stay 0).
     pub nonfinite_values: u64,
     /// Shadow buffers taken from the previous frame instead of built
-    /// ([`render_with_cache`]).
+    /// (a render given a [`FrameCache`]).
     pub shadow_maps_reused: u32,
 }
 

@@ -324,7 +324,7 @@ fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, 
         (true, true) => Some((a, b, false)),
         (false, false) => None,
         (ain, _) => {
-            let t = (near - a.p.z) / (b.p.z - a.p.z);
+            let t = crate::render::raster::near_crossing(a.p.z, b.p.z, near);
             let cut = CameraPoint {
                 p: a.p.lerp(b.p, t),
                 colour: a.colour.lerp(b.colour, t),

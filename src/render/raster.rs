@@ -68,6 +68,14 @@ struct ClipVertex {
 }
 
 /// Clips a view-space triangle at `z = near`; returns up to four vertices.
+/// Where an edge from depth `za` to depth `zb` (one on each side) crosses the near
+/// plane at depth `near`, as the fraction of the way from `a` to `b`: the one near
+/// cut, shared by triangles here and hair segments in the project stage.
+#[inline]
+pub fn near_crossing(za: f32, zb: f32, near: f32) -> f32 {
+    (near - za) / (zb - za)
+}
+
 fn clip_near(tri: [Vec3; 3], near: f32, out: &mut [ClipVertex; 4]) -> usize {
     let bary = [Vec3::X, Vec3::Y, Vec3::Z];
     let mut n = 0;
@@ -79,7 +87,7 @@ fn clip_near(tri: [Vec3; 3], near: f32, out: &mut [ClipVertex; 4]) -> usize {
             n += 1;
         }
         if ia != ib {
-            let t = (near - a.z) / (b.z - a.z);
+            let t = near_crossing(a.z, b.z, near);
             out[n] = ClipVertex { view: a.lerp(b, t), bary: bary[i].lerp(bary[(i + 1) % 3], t) };
             n += 1;
         }

@@ -2,7 +2,7 @@
 //! hold still, whatever the camera does.
 //!
 //! Input: each frame's [`Scene`], in any order. Output: the frame's shadows for
-//! [`crate::render::render_with_cache`], built or taken from the previous frame,
+//! [`crate::render::render`] with a cache, built or taken from the previous frame,
 //! and how many buffers were reused.
 //!
 //! Two things would tie a shadow buffer to the camera, and both are removed here:
