@@ -3,9 +3,12 @@
 //! Every error the crate reports about a file names the file and a [`Place`] in
 //! it, so a user can open the file at that spot. Each boundary (segment file,
 //! importers, scene, render) has its own error enum, split by cause as exrs does:
-//! invalid data, unsupported feature, I/O.
+//! invalid data, unsupported feature, I/O. An I/O failure has one shape
+//! everywhere: [`IoError`], the path it concerns (the output the user named, never
+//! a temporary) and the system's error.
 
 use std::fmt;
+use std::path::{Path, PathBuf};
 
 /// A position inside an input file.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -34,5 +37,27 @@ impl fmt::Display for Place {
             Place::ChunkByte(c, b) => write!(f, "chunk {c}, payload byte {b}"),
             Place::Object(path) => write!(f, "{path}"),
         }
+    }
+}
+
+/// A failed file-system operation on `path`: the one I/O shape every error enum
+/// wraps (`#[error(transparent)] Io(#[from] IoError)`), so each says "which file,
+/// and what the system said" the same way.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct IoError {
+    pub path: PathBuf,
+    #[source]
+    pub source: std::io::Error,
+}
+
+impl IoError {
+    pub fn new(path: impl Into<PathBuf>, source: std::io::Error) -> IoError {
+        IoError { path: path.into(), source }
+    }
+
+    /// The mapping `map_err` takes: `.map_err(IoError::at(path))?`.
+    pub fn at(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
+        move |source| IoError { path: path.to_path_buf(), source }
     }
 }

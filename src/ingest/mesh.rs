@@ -21,8 +21,8 @@ pub struct Mesh {
 /// An error reading an OBJ mesh.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
     #[error("{}: {place}: {what}", path.display())]
     Invalid { path: PathBuf, place: Place, what: String },
 }
@@ -75,7 +75,7 @@ impl Mesh {
     /// other statements are ignored). Vertex normals are averaged face normals,
     /// weighted by area, when the file gives none.
     pub fn load_obj(path: &Path) -> Result<Mesh, MeshError> {
-        let file = crate::files::mmap::open_regular(path).map_err(|source| MeshError::Io { path: path.into(), source })?;
+        let file = crate::files::mmap::open_regular(path).map_err(crate::error::IoError::at(path))?;
         Mesh::read_obj(path, &mut std::io::BufReader::new(file))
     }
 
@@ -89,7 +89,7 @@ impl Mesh {
             number += 1;
             let n = std::io::Read::take(&mut *reader, 1 << 20)
                 .read_until(b'\n', &mut line)
-                .map_err(|source| MeshError::Io { path: path.into(), source })?;
+                .map_err(crate::error::IoError::at(path))?;
             if n == 0 {
                 break;
             }

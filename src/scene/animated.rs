@@ -322,6 +322,6 @@ pub fn load_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
 /// allocate is checked against `mem_budget` before any hair is generated
 /// ([`super::file::parse_sequence_within`]).
 pub fn load_sequence_within(path: &Path, mem_budget: u64) -> Result<AnimatedScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(crate::error::IoError::at(path))?;
     super::file::parse_sequence_within(&text, path, mem_budget)
 }

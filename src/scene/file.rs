@@ -27,8 +27,8 @@ pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");
 /// An error loading a scene.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
     #[error("{}: {message}", path.display())]
     Syntax { path: PathBuf, message: String },
     #[error("{}: line {line}: `{key}`: {what}", path.display())]
@@ -216,7 +216,7 @@ struct ObjectToml {
 /// Reads and validates the scene file at `path`: a still, or an animated
 /// scene's first frame.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(crate::error::IoError::at(path))?;
     parse(&text, path)
 }
 

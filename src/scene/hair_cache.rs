@@ -23,6 +23,7 @@
 //! resolution would not).
 
 use super::Notice;
+use crate::error::IoError;
 use crate::ingest::convert::{self, ConvertError, ConvertSettings, Transform};
 use crate::sequence::fingerprint::Fnv64;
 use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
@@ -45,13 +46,13 @@ pub fn cache_dir() -> PathBuf {
 /// Whether `path` starts with a segment file's magic bytes.
 fn is_segment_file(path: &Path) -> Result<bool, FormatError> {
     let mut head = [0u8; 8];
-    let n = crate::files::mmap::read_head(path, &mut head).map_err(|source| FormatError::Io { path: path.into(), source })?;
+    let n = crate::files::mmap::read_head(path, &mut head).map_err(IoError::at(path))?;
     Ok(n == head.len() && head == crate::ingest::format::layout::MAGIC)
 }
 
 /// The cache key of `path`'s bytes.
 fn key(path: &Path) -> Result<u64, FormatError> {
-    let io = |source| FormatError::Io { path: path.into(), source };
+    let io = |source| FormatError::Io(IoError::new(path, source));
     let mut file = crate::files::mmap::open_regular(path).map_err(io)?;
     let mut hash = Fnv64::new();
     hash.str(CACHE_VERSION);
@@ -87,7 +88,7 @@ pub fn open(path: &Path, dir: &Path) -> Result<(SegmentFile, Option<Notice>), Co
         return Ok((file, None));
     }
     std::fs::create_dir_all(dir)
-        .map_err(|source| ConvertError::Output(FormatError::Io { path: dir.into(), source }))?;
+        .map_err(|source| ConvertError::Output(FormatError::Io(IoError::new(dir, source))))?;
     let settings = ConvertSettings {
         inputs: vec![(path.to_path_buf(), format)],
         output: cached.clone(),

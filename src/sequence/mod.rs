@@ -45,6 +45,7 @@ pub mod fingerprint;
 pub mod reuse;
 
 use crate::animation::FramePattern;
+use crate::error::IoError;
 use crate::files::destination::{DestinationError, Destinations};
 use fingerprint::{Fingerprinter, FrameOptions};
 use crate::render::{RenderSettings, RenderStats};
@@ -123,8 +124,8 @@ pub enum SequenceError {
     Scene(#[from] SceneError),
     #[error("{0}")]
     Job(String),
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] IoError),
     #[error(transparent)]
     Destination(#[from] DestinationError),
     /// What the settings size cannot fit the memory budget plus its allowance.
@@ -466,7 +467,7 @@ fn open_log(path: &Path) -> Result<std::fs::File, SequenceError> {
         .create(true)
         .append(true)
         .open(path)
-        .map_err(|source| SequenceError::Io { path: path.into(), source })
+        .map_err(|source| SequenceError::Io(IoError::new(path, source)))
 }
 
 /// Appends one line, whole, so a killed run leaves complete lines behind.
@@ -474,7 +475,7 @@ fn write_log(log: &mut std::fs::File, job: &SequenceJob, value: &serde_json::Val
     let mut line = value.to_string();
     line.push('\n');
     log.write_all(line.as_bytes())
-        .map_err(|source| SequenceError::Io { path: job.log.clone().unwrap_or_default(), source })
+        .map_err(|source| SequenceError::Io(IoError::new(job.log.clone().unwrap_or_default(), source)))
 }
 
 /// The terminal side: a bar, lines, or silence.

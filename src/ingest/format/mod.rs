@@ -44,8 +44,8 @@ use std::path::PathBuf;
 /// An error reading or writing a segment file.
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
     #[error("{}: {place}: invalid segment file: {what}", path.display())]
     Invalid { path: PathBuf, place: Place, what: String },
     #[error("{}: {place}: unsupported: {what}", path.display())]
@@ -68,7 +68,7 @@ impl FormatError {
         FormatError::Invalid { path: path.to_path_buf(), place, what: what.into() }
     }
     pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> FormatError {
-        FormatError::Io { path: path.to_path_buf(), source }
+        FormatError::Io(crate::error::IoError::new(path, source))
     }
 }
 

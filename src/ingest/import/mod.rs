@@ -173,8 +173,8 @@ impl ImportReport {
 /// An error reading a hair file.
 #[derive(Debug, thiserror::Error)]
 pub enum ImportError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
     #[error("{}: {place}: {what}", path.display())]
     Invalid { path: PathBuf, place: Place, what: String },
     #[error("{}: {place}: unsupported: {what}", path.display())]
@@ -191,7 +191,7 @@ impl ImportError {
         ImportError::Invalid { path: path.to_path_buf(), place, what: what.into() }
     }
     pub fn io(path: &Path, source: std::io::Error) -> ImportError {
-        ImportError::Io { path: path.to_path_buf(), source }
+        ImportError::Io(crate::error::IoError::new(path, source))
     }
     pub fn unsupported(path: &Path, place: Place, what: impl Into<String>) -> ImportError {
         ImportError::Unsupported { path: path.to_path_buf(), place, what: what.into() }
