@@ -6,7 +6,8 @@
 //! never a live job's:
 //! - every writer holds an exclusive advisory lock (`flock`) on its temporary file
 //!   from just after creating it until after the rename ([`Held`]); a spill folder
-//!   holds one on its `lock` file for its lifetime. The kernel drops the lock when
+//!   holds one on its `lock` file for its lifetime. Both are made, named and locked
+//!   in one place, [`crate::files::atomic`]. The kernel drops the lock when
 //!   the process dies, however it dies.
 //! - [`clean_folder`] (called for every output folder when it is checked) and
 //!   [`clean_spills`] (called when a spill folder is made) remove an entry of
@@ -31,6 +32,9 @@ use std::time::Duration;
 
 /// A temporary without its lock is kept while younger than this (see the module doc).
 pub const STALE_AFTER: Duration = Duration::from_secs(60);
+
+/// The file in a spill folder whose lock marks the folder as a live run's.
+pub const FOLDER_LOCK: &str = "lock";
 
 /// The lock a writer holds on its temporary file (or a spill folder on its lock
 /// file); released when dropped or when the process ends.
@@ -119,7 +123,7 @@ pub fn clean_folder(dir: &Path) -> usize {
 /// Removes the litter spill folders in `dir`; how many.
 pub fn clean_spills(dir: &Path) -> usize {
     let litter = |e: &std::fs::DirEntry, pid| {
-        let lock = e.path().join("lock");
+        let lock = e.path().join(FOLDER_LOCK);
         // A folder from before spill folders had locks: its PID alone decides.
         let litter = if lock.exists() { is_litter(&lock, pid) } else { !alive(pid) };
         e.file_type().is_ok_and(|t| t.is_dir()) && litter
