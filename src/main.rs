@@ -161,10 +161,7 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
 
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
     let json = serde_json::to_string_pretty(value).expect("stats serialize");
-    hairblend::image::write_atomically(path, |tmp| {
-        std::fs::write(tmp, json).map_err(|source| hairblend::image::ImageError::Io { path: path.into(), source })
-    })
-    .map_err(|e| e.to_string())
+    hairblend::files::atomic::write(path, json.as_bytes()).map_err(|e| e.to_string())
 }
 
 fn info(path: Option<&PathBuf>, json: bool) -> Result<(), String> {

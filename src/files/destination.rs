@@ -11,7 +11,7 @@
 //!   way.
 //!
 //! Then the run. Writers put every file under a temporary name in its folder and
-//! rename it when whole (see [`crate::image::write_atomically`]), so no output is
+//! rename it when whole (see [`crate::files::atomic`]), so no output is
 //! ever half-written. If the run then fails — the [`Destinations`] is dropped
 //! without [`keep`](Destinations::keep) — each *watched* output this run wrote is
 //! removed (so a still's EXR goes when its PNG or its stats fail), and each folder

@@ -8,8 +8,9 @@
 //! channels are always float. Empty depth (nothing there) is written as
 //! [`FAR_DEPTH`], so no infinity reaches a file.
 //!
-//! Every file is written under a temporary name in its folder and renamed when
-//! complete: a file under its final name is always whole.
+//! Every file is written under a temporary name in its folder, synced and renamed
+//! when complete ([`crate::files::atomic`]): a file under its final name is always
+//! whole.
 
 pub mod preview;
 
@@ -42,16 +43,20 @@ pub struct Frame {
 /// An error writing an image or reading a plate.
 #[derive(Debug, thiserror::Error)]
 pub enum ImageError {
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
+    /// The exr crate could not read or write the file (its I/O errors included).
     #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("{}: {what}", path.display())]
-    Exr { path: PathBuf, what: String },
+    Exr { path: PathBuf, source: exr::error::Error },
+    /// The png crate could not encode the file (its I/O errors included).
+    #[error("{}: {source}", path.display())]
+    Png { path: PathBuf, source: png::EncodingError },
+    /// The file reads, but lacks what is needed of it (channels).
     #[error("{}: {what}", path.display())]
     Invalid { path: PathBuf, what: String },
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
-    move |source| ImageError::Io { path: path.into(), source }
+    /// The thread streaming the file panicked.
+    #[error("{}: writer thread panicked", path.display())]
+    WriterPanicked { path: PathBuf },
 }
 
 /// Extra header text attributes (e.g. an input fingerprint).
@@ -92,19 +97,6 @@ fn from_imath(m: &[f32; 16]) -> DMat4 {
     glam::Mat4::from_cols_array(m).as_dmat4()
 }
 
-/// Runs `write(tmp)` and renames `tmp` to `path`; removes `tmp` on failure. `tmp`
-/// exists (empty, locked as this live writer's, see `litter`) when `write` starts.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), ImageError>) -> Result<(), ImageError> {
-    let tmp = crate::ingest::format::temporary_name(path);
-    std::fs::File::create(&tmp).map_err(io(path))?;
-    let lock = crate::files::litter::hold(&tmp).map_err(io(path));
-    let result = lock.and_then(|_lock| write(&tmp).and_then(|_| std::fs::rename(&tmp, path).map_err(io(path))));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
-
 /// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over
 /// black) through `preview`'s exposure and tone curve, with extra text chunks.
 pub fn write_png(
@@ -141,7 +133,7 @@ pub fn read_layer(path: &Path) -> Result<ExrLayer, ImageError> {
         .first_valid_layer()
         .all_attributes()
         .from_file(path)
-        .map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })?;
+        .map_err(|source| ImageError::Exr { path: path.into(), source })?;
     Ok(image.layer_data)
 }
 
@@ -200,7 +192,10 @@ pub fn write_depth_map(
         AnyChannels::sort(smallvec::smallvec![AnyChannel::new("Z", z)]),
     );
     let image = Image::from_layer(layer);
-    write_atomically(path, |tmp| {
-        image.write().to_file(tmp).map_err(|e| ImageError::Exr { path: path.into(), what: e.to_string() })
-    })
+    let mut file = std::io::BufWriter::new(crate::files::atomic::AtomicFile::create(path)?);
+    let exr = |source| ImageError::Exr { path: path.into(), source };
+    image.write().to_buffered(&mut file).map_err(exr)?;
+    let file = file.into_inner().map_err(|e| crate::error::IoError::new(path, e.into_error()))?;
+    file.commit()?;
+    Ok(())
 }

@@ -182,7 +182,7 @@ pub fn flip_map(reference: &Image, test: &Image) -> Vec<f32> {
 
 /// Reads the `R G B A` (and `hair.A`, if present) channels of an EXR.
 pub fn read_exr(path: &Path) -> Result<Image, CompareError> {
-    let bad = |what: String| ImageError::Exr { path: path.into(), what };
+    let bad = |what: String| ImageError::Invalid { path: path.into(), what };
     let layer = &crate::image::read_layer(path)?;
     let (w, h) = (layer.size.0, layer.size.1);
     let channel = |name: &str| -> Option<Vec<f32>> {

@@ -572,7 +572,7 @@ fn write_shadow_maps(
     scene: &Scene,
     shadows: &[Option<crate::render::shadow::LightShadow>],
 ) -> Result<(), RenderError> {
-    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io { path: dir.into(), source })?;
+    std::fs::create_dir_all(dir).map_err(crate::error::IoError::at(dir)).map_err(ImageError::from)?;
     let render_from_world = crate::render::setup::render_from_world(scene.camera.origin);
     for (light, shadow) in scene.lights.iter().zip(shadows) {
         let Some(shadow) = shadow else { continue };

@@ -6,14 +6,16 @@
 //! row by row (exposure and tone curve from [`crate::image::preview`]; the EXR is never
 //! toned), or a [`Frame`] in memory. A file streamer holds at most one block of
 //! lines beyond the band in hand, so a 16K × 16K frame never has to be in memory
-//! whole. Files go to a temporary name and are renamed by [`FrameSink::finish`]; a
-//! sink dropped without finishing removes its temporary file.
+//! whole. Files go to a temporary name and are synced and renamed by
+//! [`FrameSink::finish`] ([`crate::files::atomic`]); a sink dropped without
+//! finishing removes its temporary file (the EXR's after its thread has stopped).
 //!
 //! Channels (sorted, as OpenEXR stores them): `A B G R` (half or float), `Z`
 //! (scene depth, float), `hair.A` (half or float), `hair.Z` (float). Depth with
 //! nothing there is written as [`crate::image::FAR_DEPTH`].
 
 use crate::camera::Camera;
+use crate::files::atomic::{AtomicFile, Output};
 use crate::image::{FAR_DEPTH, Frame, ImageError};
 use crate::image::preview::Preview;
 use exr::block::{BlockIndex, UncompressedBlock};
@@ -120,39 +122,29 @@ impl FrameSink for Tee {
     }
 }
 
-/// A file written under a temporary name, renamed on success, removed otherwise.
+/// A file sink's output: its path, and once started the temporary being written.
 struct PendingFile {
-    tmp: PathBuf,
     dest: PathBuf,
-    done: bool,
-    /// Marks `tmp` as this live writer's from its creation until the rename (`litter`).
-    lock: Option<crate::files::litter::Held>,
+    file: Option<AtomicFile>,
 }
 
 impl PendingFile {
     fn new(dest: &Path) -> PendingFile {
-        PendingFile { tmp: crate::ingest::format::temporary_name(dest), dest: dest.to_path_buf(), done: false, lock: None }
+        PendingFile { dest: dest.to_path_buf(), file: None }
     }
 
-    /// Creates the temporary file and takes its lock.
-    fn create(&mut self) -> Result<std::fs::File, ImageError> {
-        let io = |source| ImageError::Io { path: self.dest.clone(), source };
-        let file = std::fs::File::create(&self.tmp).map_err(io)?;
-        self.lock = Some(crate::files::litter::hold(&self.tmp).map_err(io)?);
-        Ok(file)
+    /// Creates the temporary file; the handle the encoder writes through.
+    fn create(&mut self) -> Result<Output, ImageError> {
+        let file = AtomicFile::create(&self.dest)?;
+        let out = file.output()?;
+        self.file = Some(file);
+        Ok(out)
     }
+
+    /// Puts the file in place; the encoder's handle must be dropped by then.
     fn commit(&mut self) -> Result<(), ImageError> {
-        std::fs::rename(&self.tmp, &self.dest).map_err(|source| ImageError::Io { path: self.dest.clone(), source })?;
-        self.done = true;
+        self.file.take().expect("created before it is committed").commit()?;
         Ok(())
-    }
-}
-
-impl Drop for PendingFile {
-    fn drop(&mut self) {
-        if !self.done {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
     }
 }
 
@@ -278,7 +270,7 @@ impl ExrStream {
         let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
         let (w, name) = (camera.width as usize, file.dest.clone());
         let thread = std::thread::spawn(move || {
-            let exr_err = |e: exr::error::Error| ImageError::Exr { path: name.clone(), what: e.to_string() };
+            let exr_err = |source| ImageError::Exr { path: name.clone(), source };
             exr::block::write(std::io::BufWriter::new(out), smallvec::smallvec![header], true, |meta, chunks| {
                 let mut band = Band::default();
                 let blocks: Vec<(usize, BlockIndex)> =
@@ -340,7 +332,7 @@ impl ExrStream {
         self.rows.take();
         match self.thread.take() {
             Some(t) => t.join().unwrap_or_else(|_| {
-                Err(ImageError::Invalid { path: self.file.dest.clone(), what: "writer thread panicked".into() })
+                Err(ImageError::WriterPanicked { path: self.file.dest.clone() })
             }),
             None => Ok(()),
         }
@@ -402,11 +394,19 @@ impl FrameSink for ExrStream {
     }
 }
 
+impl Drop for ExrStream {
+    /// Stops the writer thread before the temporary is removed: a detached thread
+    /// could still be writing to it, or outlive the process's exit and leave it.
+    fn drop(&mut self) {
+        let _ = self.join();
+    }
+}
+
 /// Streams rows into an sRGB PNG preview: RGB, the frame over black, through a
 /// [`Preview`] (exposure and tone curve). The settings go into a `tEXt` chunk
 /// `hairblend.preview` (see [`Preview::describe`]), with any extra text chunks.
 pub struct PngStream {
-    writer: Option<png::StreamWriter<'static, std::io::BufWriter<std::fs::File>>>,
+    writer: Option<png::StreamWriter<'static, std::io::BufWriter<Output>>>,
     file: PendingFile,
     preview: Preview,
     extra: Vec<(String, String)>,
@@ -426,7 +426,7 @@ impl FrameSink for PngStream {
     fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
         let out = self.file.create()?;
         let file = &self.file;
-        let err = |e: png::EncodingError| ImageError::Exr { path: file.dest.clone(), what: e.to_string() };
+        let err = |source| ImageError::Png { path: file.dest.clone(), source };
         let mut enc = png::Encoder::new(std::io::BufWriter::new(out), camera.width, camera.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
@@ -442,11 +442,13 @@ impl FrameSink for PngStream {
         let p = &self.preview;
         let bytes: Vec<u8> = row.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
         let w = self.writer.as_mut().expect("started before its first row");
-        std::io::Write::write_all(w, &bytes).map_err(|source| ImageError::Io { path: self.file.dest.clone(), source })
+        std::io::Write::write_all(w, &bytes).map_err(|source| crate::error::IoError::new(&self.file.dest, source).into())
     }
     fn finish(&mut self) -> Result<(), ImageError> {
         let w = self.writer.take().expect("started, and finished once");
-        w.finish().map_err(|e| ImageError::Exr { path: self.file.dest.clone(), what: e.to_string() })?;
+        // The end chunk and the last flush happen as `w` drops, which discards
+        // their errors: the temporary's handle keeps them for the commit.
+        w.finish().map_err(|source| ImageError::Png { path: self.file.dest.clone(), source })?;
         self.file.commit()
     }
 }

@@ -186,10 +186,7 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
     }
     let json = args.dir.join("scale.json");
     let text = serde_json::to_string_pretty(&rows).expect("serialize");
-    hairblend::image::write_atomically(&json, |tmp| {
-        std::fs::write(tmp, text).map_err(|source| hairblend::image::ImageError::Io { path: json.clone(), source })
-    })
-    .map_err(|e| e.to_string())?;
+    hairblend::files::atomic::write(&json, text.as_bytes()).map_err(|e| e.to_string())?;
     outputs.keep();
     Ok(())
 }

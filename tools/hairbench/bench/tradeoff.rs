@@ -366,10 +366,7 @@ fn cached_reference(
 }
 
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
-    hairblend::image::write_atomically(path, |tmp| {
-        std::fs::write(tmp, text).map_err(|source| hairblend::image::ImageError::Io { path: path.into(), source })
-    })
-    .map_err(|e| e.to_string())
+    hairblend::files::atomic::write(path, text.as_bytes()).map_err(|e| e.to_string())
 }
 
 /// The scene with each segment of every hair layer cut into `n` equal parts.
