@@ -15,19 +15,19 @@
 //! written at its computed offset (the counts are known from the header).
 //!
 //! Invariant: the output is checked first ([`Destinations`]: not a folder, its folder
-//! made when missing), written to `<out>.tmp-<pid>` and renamed when complete; any
-//! error (the rename included) removes the temporary file and a folder the export
-//! made, so no partial output appears and errors name `out`, never the temporary. That
+//! made when missing), written to `<out>.tmp-<pid>`, synced and renamed when
+//! complete ([`crate::files::atomic`]); any error (the rename included) removes the
+//! temporary file and a folder the export made, so no partial output appears and errors name `out`, never the temporary. That
 //! includes a stop requested by Ctrl-C or SIGTERM ([`crate::stop`], checked before
 //! each chunk) and a chunk whose checksum does not match (checked on its read).
 
 use crate::files::destination::Destinations;
 use crate::error::Place;
-use crate::ingest::format::{ChunkData, FormatError, SegmentFile, temporary_name};
+use crate::files::atomic::AtomicFile;
+use crate::ingest::format::{ChunkData, FormatError, SegmentFile};
 use glam::Vec3;
-use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 mod usda;
 
@@ -66,56 +66,29 @@ pub struct ExportReport {
     pub bytes: u64,
 }
 
-/// A file written under a temporary name, renamed by [`commit`](Self::commit) and
-/// removed if dropped before.
-struct TempFile {
-    out: Option<BufWriter<File>>,
-    tmp: PathBuf,
-    dest: PathBuf,
-    /// Marks `tmp` as this live writer's (`litter`); dropped after the rename.
-    _lock: crate::files::litter::Held,
-}
+/// The output, buffered, written under a temporary name until
+/// [`commit`](Self::commit); dropped before, it removes the temporary.
+struct TempFile(BufWriter<AtomicFile>);
 
 impl TempFile {
     fn create(dest: &Path) -> Result<TempFile, FormatError> {
-        let tmp = temporary_name(dest);
-        // Errors name the output, never the temporary name the user did not type.
-        let file = File::create(&tmp).map_err(|e| FormatError::io(dest, e))?;
-        let _lock = crate::files::litter::hold(&tmp).map_err(|e| FormatError::io(dest, e))?;
-        Ok(TempFile { out: Some(BufWriter::with_capacity(1 << 20, file)), tmp, dest: dest.to_path_buf(), _lock })
+        Ok(TempFile(BufWriter::with_capacity(1 << 20, AtomicFile::create(dest)?)))
     }
 
-    fn writer(&mut self) -> &mut BufWriter<File> {
-        self.out.as_mut().expect("present until commit")
+    fn writer(&mut self) -> &mut BufWriter<AtomicFile> {
+        &mut self.0
     }
 
+    /// An error naming the output, never the temporary the user did not type.
     fn io(&self, e: std::io::Error) -> FormatError {
-        FormatError::io(&self.dest, e)
+        FormatError::io(self.0.get_ref().dest(), e)
     }
 
-    fn commit(mut self) -> Result<u64, FormatError> {
-        let out = self.out.take().expect("present until commit");
-        // `out` is taken, so `Drop` no longer removes the temporary file: a
-        // failure here removes it itself.
-        let done = out.into_inner().map_err(|e| e.into_error()).and_then(|file| {
-            file.sync_all()?;
-            let bytes = file.metadata()?.len();
-            drop(file);
-            std::fs::rename(&self.tmp, &self.dest)?;
-            Ok(bytes)
-        });
-        done.map_err(|e| {
-            let _ = std::fs::remove_file(&self.tmp);
-            FormatError::io(&self.dest, e)
-        })
-    }
-}
-
-impl Drop for TempFile {
-    fn drop(&mut self) {
-        if self.out.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
+    /// The bytes written.
+    fn commit(self) -> Result<u64, FormatError> {
+        let dest = self.0.get_ref().dest().to_path_buf();
+        let file = self.0.into_inner().map_err(|e| FormatError::io(&dest, e.into_error()))?;
+        Ok(file.commit()?)
     }
 }
 

@@ -36,7 +36,7 @@ mod writer;
 
 pub use layout::{ChunkEntry, Codec, Header};
 pub use reader::{ChunkData, SegmentFile, StrandView, VerifyReport};
-pub use writer::{RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions, temporary_name};
+pub use writer::{RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
 
 use crate::error::Place;
 use std::path::PathBuf;

@@ -13,12 +13,12 @@
 //! first chunk can be written; inputs are usually already spatially coherent in
 //! stretches (scalp order, simulation order), which a window keeps.
 //!
-//! The output goes to `<name>.tmp-<pid>` and is renamed when complete, so a file
-//! under its final name is always whole. Dropping an unfinished writer removes the
-//! temporary file. Every push and every chunk written checks [`crate::stop`]: once
-//! a stop is requested (Ctrl-C, SIGTERM) the writer returns
-//! [`FormatError::Interrupted`], and the caller's `?` drops it, which removes the
-//! temporary file.
+//! The output goes through [`crate::files::atomic`]: to `<name>.tmp-<pid>`, synced
+//! and renamed when complete, so a file under its final name is always whole.
+//! Dropping an unfinished writer removes the temporary file. Every push and every
+//! chunk written checks [`crate::stop`]: once a stop is requested (Ctrl-C,
+//! SIGTERM) the writer returns [`FormatError::Interrupted`], and the caller's `?`
+//! drops it, which removes the temporary file.
 
 use super::FormatError;
 use super::layout::{
@@ -26,10 +26,10 @@ use super::layout::{
     MAX_STRAND_POINTS, PayloadLayout,
 };
 use super::quantize;
+use crate::files::atomic::AtomicFile;
 use crate::geom::Bounds;
 use glam::Vec3;
 use rayon::prelude::*;
-use std::fs::File;
 use std::io::{BufWriter, Cursor, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
@@ -87,20 +87,15 @@ struct PendingStrand {
 }
 
 enum Sink {
-    /// `lock` marks `tmp` as this live writer's until after the rename (`litter`).
-    File {
-        out: BufWriter<File>,
-        tmp: PathBuf,
-        dest: PathBuf,
-        lock: crate::files::litter::Held,
-    },
+    /// Dropped unfinished, the temporary file goes with it.
+    File(BufWriter<AtomicFile>),
     Memory(Cursor<Vec<u8>>),
 }
 
 impl Sink {
     fn writer(&mut self) -> &mut dyn WriteSeek {
         match self {
-            Sink::File { out, .. } => out,
+            Sink::File(out) => out,
             Sink::Memory(c) => c,
         }
     }
@@ -128,12 +123,8 @@ pub struct SegmentFileWriter {
 impl SegmentFileWriter {
     /// Starts writing to `path` (through a temporary name).
     pub fn create(path: &Path, options: WriterOptions) -> Result<SegmentFileWriter, FormatError> {
-        let tmp = temporary_name(path);
-        // Errors name the output, never the temporary name the user did not type.
-        let file = File::create(&tmp).map_err(|e| FormatError::io(path, e))?;
-        let lock = crate::files::litter::hold(&tmp).map_err(|e| FormatError::io(path, e))?;
-        let sink = Sink::File { out: BufWriter::with_capacity(1 << 20, file), tmp, dest: path.to_path_buf(), lock };
-        Self::start(sink, path, options)
+        let file = AtomicFile::create(path)?;
+        Self::start(Sink::File(BufWriter::with_capacity(1 << 20, file)), path, options)
     }
 
     /// Writes into memory; [`finish_to_memory`](Self::finish_to_memory) returns the bytes.
@@ -220,23 +211,14 @@ impl SegmentFileWriter {
         self.dropped
     }
 
-    /// Completes the file and renames it to its final name.
+    /// Completes the file, syncs it and renames it to its final name.
     pub fn finish(mut self) -> Result<WriteSummary, FormatError> {
         let summary = self.write_tail()?;
         match self.sink.take() {
-            Some(Sink::File { out, tmp, dest, lock }) => {
-                // The sink is out of `self` now, so `Drop` no longer removes the
-                // temporary file: every failure from here removes it itself.
-                let done = out
-                    .into_inner()
-                    .map_err(|e| e.into_error())
-                    .and_then(|file| file.sync_all())
-                    .and_then(|()| std::fs::rename(&tmp, &dest));
-                if let Err(e) = done {
-                    let _ = std::fs::remove_file(&tmp);
-                    return Err(FormatError::io(&dest, e));
-                }
-                drop(lock);
+            // A failure drops the file, which removes the temporary.
+            Some(Sink::File(out)) => {
+                let file = out.into_inner().map_err(|e| FormatError::io(&self.name, e.into_error()))?;
+                file.commit()?;
             }
             Some(Sink::Memory(_)) => unreachable!("in-memory writers finish with finish_to_memory"),
             None => {}
@@ -367,21 +349,6 @@ impl SegmentFileWriter {
         order.sort_by_key(|&i| (codes[i as usize], i));
         order
     }
-}
-
-impl Drop for SegmentFileWriter {
-    fn drop(&mut self) {
-        if let Some(Sink::File { tmp, .. }) = self.sink.take() {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-}
-
-/// The temporary name a file is written under before it is renamed to `path`.
-pub fn temporary_name(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(format!(".tmp-{}", std::process::id()));
-    path.with_file_name(name)
 }
 
 /// Spreads the low 21 bits of `v` to every third bit.
