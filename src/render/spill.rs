@@ -1,12 +1,14 @@
 //! Spill files: where sorted runs of records go when they outgrow the budget.
 //!
 //! Input: sorted runs of [`Record`]s and the per-tile offsets of each run. Output:
-//! files in a private folder under `--tmp-dir`, and readers that stream a tile
-//! row's records back from any run. The folder is removed when the [`SpillDir`] is
-//! dropped — on success, on error, and on Ctrl-C (the render checks the
+//! files in a private folder under `--tmp-dir` (a [`TempFolder`], locked as a live
+//! run's), and readers that stream a tile row's records back from any run. The
+//! folder is removed when the [`SpillDir`] is dropped — on success, on error, and on Ctrl-C (the render checks the
 //! interruption flag and unwinds normally). An I/O error or a full disk ends the
 //! render with a message naming the file; an optional quota caps the bytes spilled.
 
+use crate::error::IoError;
+use crate::files::atomic::TempFolder;
 use crate::render::record::{RECORD_BYTES, Record};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
@@ -16,25 +18,23 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// An error spilling records to disk or reading them back.
 #[derive(Debug, thiserror::Error)]
 pub enum SpillError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
     #[error("spilling would exceed the spill limit of {limit} bytes (in {})", dir.display())]
     Quota { dir: PathBuf, limit: u64 },
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SpillError + '_ {
-    move |source| SpillError::Io { path: path.to_path_buf(), source }
+    move |source| SpillError::Io(IoError::new(path, source))
 }
 
 /// A private folder for one render's spill files, removed on drop.
 pub struct SpillDir {
-    path: PathBuf,
+    /// Locked while it lives, so that a later run can tell it from a killed run's.
+    folder: TempFolder,
     limit: Option<u64>,
     spilled: AtomicU64,
     runs: AtomicU64,
-    /// Held on `<path>/lock` while the folder lives, so that a later run can tell
-    /// this folder from a killed run's (`litter`).
-    _lock: crate::files::litter::Held,
 }
 
 static NEXT: AtomicU64 = AtomicU64::new(0);
@@ -45,15 +45,12 @@ impl SpillDir {
     pub fn create(parent: &Path, limit: Option<u64>) -> Result<SpillDir, SpillError> {
         crate::files::litter::clean_spills(parent);
         let name = format!("hairblend-{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::Relaxed));
-        let path = parent.join(name);
-        std::fs::create_dir(&path).map_err(io(&path))?;
-        let lock = path.join("lock");
-        let _lock = std::fs::File::create(&lock).and_then(|_| crate::files::litter::hold(&lock)).map_err(io(&lock))?;
-        Ok(SpillDir { path, limit, spilled: AtomicU64::new(0), runs: AtomicU64::new(0), _lock })
+        let folder = TempFolder::create(parent.join(name))?;
+        Ok(SpillDir { folder, limit, spilled: AtomicU64::new(0), runs: AtomicU64::new(0) })
     }
 
     pub fn path(&self) -> &Path {
-        &self.path
+        self.folder.path()
     }
 
     pub fn bytes_spilled(&self) -> u64 {
@@ -68,10 +65,10 @@ impl SpillDir {
         if let Some(limit) = self.limit
             && before + bytes > limit
         {
-            return Err(SpillError::Quota { dir: self.path.clone(), limit });
+            return Err(SpillError::Quota { dir: self.path().to_path_buf(), limit });
         }
         let n = self.runs.fetch_add(1, Ordering::Relaxed);
-        let path = self.path.join(format!("run{n:05}.rec"));
+        let path = self.path().join(format!("run{n:05}.rec"));
         let file = File::create(&path).map_err(io(&path))?;
         let mut out = BufWriter::with_capacity(1 << 20, file);
         let mut buf = [0u8; RECORD_BYTES];
@@ -79,14 +76,8 @@ impl SpillDir {
             r.encode(&mut buf);
             out.write_all(&buf).map_err(io(&path))?;
         }
-        out.into_inner().map_err(|e| SpillError::Io { path: path.clone(), source: e.into_error() })?;
+        out.into_inner().map_err(|e| IoError::new(&path, e.into_error()))?;
         Ok(Run { path, tile_starts })
-    }
-}
-
-impl Drop for SpillDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.path);
     }
 }
 
