@@ -13,24 +13,36 @@ pub mod plan;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
+/// Why a size does not parse.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SizeError {
+    #[error("`{text}` is not a size (e.g. 256MiB)")]
+    NotANumber { text: String },
+    #[error("`{text}`: unknown unit `{unit}` (use k, M, G or T)")]
+    UnknownUnit { text: String, unit: String },
+    /// Below one byte, or beyond 10^18 bytes.
+    #[error("`{text}` is not a usable size")]
+    OutOfRange { text: String },
+}
+
 /// Parses a size: a number with an optional unit (`k`, `M`, `G`, `T`, with or
 /// without `i`/`B`; all powers of 1024).
-pub fn parse_size(text: &str) -> Result<u64, String> {
+pub fn parse_size(text: &str) -> Result<u64, SizeError> {
     let t = text.trim();
     let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
     let (number, unit) = t.split_at(split);
-    let value: f64 = number.parse().map_err(|_| format!("`{text}` is not a size (e.g. 256MiB)"))?;
+    let value: f64 = number.parse().map_err(|_| SizeError::NotANumber { text: text.into() })?;
     let scale: f64 = match unit.trim().to_ascii_lowercase().trim_end_matches('b').trim_end_matches('i') {
         "" => 1.0,
         "k" => 1024.0,
         "m" => 1024.0 * 1024.0,
         "g" => 1024.0 * 1024.0 * 1024.0,
         "t" => 1024.0 * 1024.0 * 1024.0 * 1024.0,
-        _ => return Err(format!("`{text}`: unknown unit `{unit}` (use k, M, G or T)")),
+        _ => return Err(SizeError::UnknownUnit { text: text.into(), unit: unit.into() }),
     };
     let bytes = value * scale;
     if !(bytes.is_finite() && bytes >= 1.0 && bytes < 1e18) {
-        return Err(format!("`{text}` is not a usable size"));
+        return Err(SizeError::OutOfRange { text: text.into() });
     }
     Ok(bytes as u64)
 }
@@ -61,12 +73,19 @@ fn physical_memory() -> Option<u64> {
 /// The smallest budget a render accepts (1 MiB): the sort needs room for a batch.
 pub const MIN_BUDGET: u64 = 1 << 20;
 
+/// A memory budget below [`MIN_BUDGET`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("memory budget of {total} bytes is below the minimum of 1 MiB ({MIN_BUDGET} bytes)")]
+pub struct BudgetTooSmall {
+    pub total: u64,
+}
+
 impl MemoryBudget {
     /// [`MemoryBudget::new`], refusing a total below [`MIN_BUDGET`] with a message
     /// that says the minimum.
-    pub fn checked(total: u64) -> Result<MemoryBudget, String> {
+    pub fn checked(total: u64) -> Result<MemoryBudget, BudgetTooSmall> {
         if total < MIN_BUDGET {
-            return Err(format!("memory budget of {total} bytes is below the minimum of 1 MiB ({MIN_BUDGET} bytes)"));
+            return Err(BudgetTooSmall { total });
         }
         Ok(MemoryBudget::new(total))
     }
@@ -155,9 +174,9 @@ mod tests {
         assert_eq!(parse_size("512k"), Ok(512 << 10));
         assert_eq!(parse_size("1.5M"), Ok(3 << 19));
         assert_eq!(parse_size("4096"), Ok(4096));
-        assert!(parse_size("lots").is_err());
-        assert!(parse_size("12Q").is_err());
-        assert!(parse_size("0").is_err());
+        assert_eq!(parse_size("lots"), Err(SizeError::NotANumber { text: "lots".into() }));
+        assert_eq!(parse_size("12Q").unwrap_err().to_string(), "`12Q`: unknown unit `Q` (use k, M, G or T)");
+        assert_eq!(parse_size("0"), Err(SizeError::OutOfRange { text: "0".into() }));
     }
 
     #[test]

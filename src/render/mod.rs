@@ -108,8 +108,17 @@ pub enum RenderError {
     Image(#[from] ImageError),
     #[error("sort spill: {0}")]
     Spill(#[from] SpillError),
-    #[error("{0}")]
-    Settings(String),
+    #[error(transparent)]
+    Budget(#[from] crate::memory::BudgetTooSmall),
+    /// The render's worker pool could not be started.
+    #[error("cannot start {threads} threads: {source}")]
+    ThreadPool { threads: usize, source: rayon::ThreadPoolBuildError },
+    /// A stage's own thread panicked (`stage` names it: "sorter").
+    #[error("the {stage} thread panicked")]
+    WorkerPanicked { stage: &'static str },
+    /// The blend workers ended before every row was blended.
+    #[error("blend workers stopped early")]
+    BlendStopped,
     #[error("interrupted")]
     Interrupted,
     /// What the scene and the settings would allocate exceeds the budget plus its
@@ -251,7 +260,7 @@ fn render_to_cached(
 ) -> Result<RenderStats, RenderError> {
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
     // Settings are checked before any work, even before the workers are started.
-    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
+    let budget = MemoryBudget::checked(settings.mem_budget)?;
     let frame_use = match (&cache, sink.holds_frame()) {
         (Some(_), _) => FrameUse::Sequence,
         (None, true) => FrameUse::InMemory,
@@ -262,7 +271,7 @@ fn render_to_cached(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
+        .map_err(|source| RenderError::ThreadPool { threads, source })?;
     let sampler = MemorySampler::start();
     let mut stats = pool.install(|| render_on_pool(scene, settings, threads, budget, cache, sink))?;
     stats.plan = Some(plan);
@@ -408,7 +417,7 @@ fn project_and_collect(
         let emit = |batch: Vec<Record>| tx.send(batch).map_err(|_| RenderError::Interrupted);
         let projected = crate::render::project::project(input, &emit);
         drop(tx);
-        let sorter = consumer.join().map_err(|_| RenderError::Settings("the sorter thread panicked".into()))?;
+        let sorter = consumer.join().map_err(|_| RenderError::WorkerPanicked { stage: "sorter" })?;
         // The sorter's own error explains a failed hand-over, so it comes first.
         let sorter = sorter?;
         Ok((sorter, projected?))
@@ -485,7 +494,7 @@ fn write_in_order(
     let mut counts = RowCounts::default();
     while next < total {
         let Ok(received) = rows.recv() else {
-            return Err(RenderError::Settings("blend workers stopped early".into()));
+            return Err(RenderError::BlendStopped);
         };
         let (index, row, c) = received?;
         waiting.insert(index, row);
