@@ -91,8 +91,13 @@ pub struct ReferenceStats {
 pub enum ReferenceError {
     #[error(transparent)]
     Hair(#[from] crate::ingest::format::FormatError),
-    #[error("{0}")]
-    Settings(String),
+    #[error("spp {spp}: must be 1..=65536")]
+    Spp { spp: u32 },
+    #[error("light radius {radius}: must be finite and non-negative")]
+    LightRadius { radius: f64 },
+    /// The worker pool could not be started.
+    #[error("cannot start {threads} threads: {source}")]
+    ThreadPool { threads: usize, source: rayon::ThreadPoolBuildError },
 }
 
 /// One hair segment as a round cone, in render space.
@@ -146,19 +151,16 @@ struct World {
 /// Renders the reference image of `scene`.
 pub fn render(scene: &Scene, settings: &ReferenceSettings) -> Result<(Frame, ReferenceStats), ReferenceError> {
     if !(1..=65536).contains(&settings.spp) {
-        return Err(ReferenceError::Settings(format!("spp {}: must be 1..=65536", settings.spp)));
+        return Err(ReferenceError::Spp { spp: settings.spp });
     }
     if !(settings.light_radius.is_finite() && settings.light_radius >= 0.0) {
-        return Err(ReferenceError::Settings(format!(
-            "light radius {}: must be finite and non-negative",
-            settings.light_radius
-        )));
+        return Err(ReferenceError::LightRadius { radius: settings.light_radius });
     }
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| ReferenceError::Settings(format!("cannot start {threads} threads: {e}")))?;
+        .map_err(|source| ReferenceError::ThreadPool { threads, source })?;
     pool.install(|| render_on_pool(scene, settings, threads))
 }
 
