@@ -31,6 +31,22 @@ const NEAR_FRACTION: f64 = 1e-4;
 /// by a degree or more.
 pub const MIN_UP_ANGLE_DEG: f64 = 1.0;
 
+/// Why a camera cannot be used.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum CameraError {
+    #[error("origin, target and up must be finite, with target ≠ origin and up not along the view")]
+    NoBasis,
+    /// `up` nearly along the view leaves the roll to rounding; `off` is its angle.
+    #[error(
+        "up is {off:.3}° from the view direction; it must be at least {MIN_UP_ANGLE_DEG}° away (the roll is undefined along the view)"
+    )]
+    UpAlongView { off: f64 },
+    #[error("fov_y_deg {fov} must lie in (0, 179)")]
+    FieldOfView { fov: f64 },
+    #[error("image size {width}×{height} must be 1..=65536 on each side")]
+    ImageSize { width: u32, height: u32 },
+}
+
 impl Camera {
     /// The right, up and forward unit vectors.
     pub fn basis(&self) -> (DVec3, DVec3, DVec3) {
@@ -41,24 +57,22 @@ impl Camera {
     }
 
     /// Checks that the camera defines a basis and an image.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), CameraError> {
         let (r, u, f) = self.basis();
         if !(r.is_finite() && u.is_finite() && f.is_finite()) {
-            return Err("origin, target and up must be finite, with target ≠ origin and up not along the view".into());
+            return Err(CameraError::NoBasis);
         }
         // Nearly along the view, `up` leaves the roll to rounding: refused, with its angle.
         let angle = f.angle_between(self.up.normalize()).to_degrees();
         let off = angle.min(180.0 - angle);
         if !(off >= MIN_UP_ANGLE_DEG) {
-            return Err(format!(
-                "up is {off:.3}° from the view direction; it must be at least {MIN_UP_ANGLE_DEG}° away (the roll is undefined along the view)"
-            ));
+            return Err(CameraError::UpAlongView { off });
         }
         if !(self.fov_y_deg > 0.0 && self.fov_y_deg < 179.0) {
-            return Err(format!("fov_y_deg {} must lie in (0, 179)", self.fov_y_deg));
+            return Err(CameraError::FieldOfView { fov: self.fov_y_deg });
         }
         if self.width == 0 || self.height == 0 || self.width > 1 << 16 || self.height > 1 << 16 {
-            return Err(format!("image size {}×{} must be 1..=65536 on each side", self.width, self.height));
+            return Err(CameraError::ImageSize { width: self.width, height: self.height });
         }
         Ok(())
     }
@@ -231,7 +245,7 @@ mod tests {
         };
         // 0.3° from straight down (looking down, up = +y tilted by 0.3°).
         let near = DVec3::new(0.3f64.to_radians().sin(), 0.3f64.to_radians().cos(), 0.0);
-        let e = camera(near).validate().unwrap_err();
+        let e = camera(near).validate().unwrap_err().to_string();
         assert!(e.contains("0.300°") && e.contains("at least 1°"), "{e}");
         assert!(camera(DVec3::Y).validate().is_err());
         assert!(camera(DVec3::Z).validate().is_ok());

@@ -481,7 +481,7 @@ impl Ctx<'_> {
             (None, None) => {
                 // Checked on a stand-in view: the framed one is checked when made.
                 let probe = Camera { origin: DVec3::Z, target: DVec3::ZERO, up: DVec3::Y, fov_y_deg, width, height };
-                probe.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
+                probe.validate().map_err(|e| self.invalid(c.span(), "camera", e.to_string()))?;
                 if !(up.is_finite() && up.length() > 0.0) {
                     return Err(self.invalid(c.span(), "camera.up", "must be a finite, non-zero vector"));
                 }
@@ -496,7 +496,7 @@ impl Ctx<'_> {
                 ));
             }
         };
-        camera.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
+        camera.validate().map_err(|e| self.invalid(c.span(), "camera", e.to_string()))?;
         Ok(CameraChoice::Given(camera))
     }
 
