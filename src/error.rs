@@ -61,3 +61,13 @@ impl IoError {
         move |source| IoError { path: path.to_path_buf(), source }
     }
 }
+
+/// A name that is none of a setting's choices (`--tone aces`).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} '{given}' (one of {})", choices.join(", "))]
+pub struct UnknownName {
+    /// What was being named ("tone curve").
+    pub what: &'static str,
+    pub given: String,
+    pub choices: &'static [&'static str],
+}

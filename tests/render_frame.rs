@@ -214,7 +214,7 @@ fn every_exr_compression_reads_back_the_same_pixels() {
         assert!(samples == pixels, "{name} reads back other pixels than none");
         assert!(size < stored, "{name}: {size} bytes, uncompressed {stored}");
     }
-    assert!("lzw".parse::<ExrCompression>().unwrap_err().contains("one of none, rle, zips, zip, piz"));
+    assert!("lzw".parse::<ExrCompression>().unwrap_err().to_string().contains("one of none, rle, zips, zip, piz"));
 }
 
 #[test]

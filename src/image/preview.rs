@@ -83,10 +83,11 @@ impl Tone {
 }
 
 impl std::str::FromStr for Tone {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         let at = Self::NAMES.iter().position(|n| n.eq_ignore_ascii_case(s));
-        at.map(|i| Self::ALL[i]).ok_or_else(|| format!("unknown tone curve '{s}' (one of {})", Self::NAMES.join(", ")))
+        let unknown = || crate::error::UnknownName { what: "tone curve", given: s.into(), choices: &Self::NAMES };
+        at.map(|i| Self::ALL[i]).ok_or_else(unknown)
     }
 }
 
@@ -264,7 +265,7 @@ mod tests {
         assert!(e.contains("30") && e.contains("-20") && e.contains("20"), "{e}");
         assert_eq!("Filmic".parse::<Tone>(), Ok(Tone::Filmic));
         assert_eq!("clip".parse::<Tone>(), Ok(Tone::Clip));
-        let e = "aces".parse::<Tone>().unwrap_err();
+        let e = "aces".parse::<Tone>().unwrap_err().to_string();
         assert!(e.contains("'aces'") && e.contains("clip, filmic"), "{e}");
         assert_eq!(Preview::default().describe(), "tone=filmic exposure=0");
         assert_eq!(Preview::new(-1.5, Tone::Clip).unwrap().describe(), "tone=clip exposure=-1.5");

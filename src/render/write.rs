@@ -245,11 +245,11 @@ impl ExrCompression {
 }
 
 impl std::str::FromStr for ExrCompression {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::error::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         let at = Self::NAMES.iter().position(|n| n.eq_ignore_ascii_case(s));
-        at.map(|i| Self::ALL[i])
-            .ok_or_else(|| format!("unknown EXR compression '{s}' (one of {})", Self::NAMES.join(", ")))
+        let unknown = || crate::error::UnknownName { what: "EXR compression", given: s.into(), choices: &Self::NAMES };
+        at.map(|i| Self::ALL[i]).ok_or_else(unknown)
     }
 }
 
