@@ -75,8 +75,11 @@ pub struct Comparison {
 pub enum CompareError {
     #[error(transparent)]
     Image(#[from] ImageError),
-    #[error("{0}")]
-    Mismatch(String),
+    #[error("sizes differ: {}×{} and {}×{}", reference.0, reference.1, test.0, test.1)]
+    Sizes { reference: (u32, u32), test: (u32, u32) },
+    /// `--mask hair` compares where either image has hair, so both need its alpha.
+    #[error("--mask hair needs a hair.A channel in both images")]
+    NoHairAlpha,
 }
 
 /// Accumulates squared and absolute errors in f64.
@@ -115,7 +118,7 @@ fn mask_of(a: &Image, b: &Image, mask: Mask) -> Result<Vec<bool>, CompareError> 
         Mask::All => Ok(vec![true; n]),
         Mask::Hair => {
             let (Some(ha), Some(hb)) = (&a.hair_alpha, &b.hair_alpha) else {
-                return Err(CompareError::Mismatch("--mask hair needs a hair.A channel in both images".into()));
+                return Err(CompareError::NoHairAlpha);
             };
             Ok(ha.iter().zip(hb).map(|(x, y)| *x > 0.0 || *y > 0.0).collect())
         }
@@ -125,10 +128,8 @@ fn mask_of(a: &Image, b: &Image, mask: Mask) -> Result<Vec<bool>, CompareError> 
 /// Compares `test` against `reference`.
 pub fn compare(reference: &Image, test: &Image, mask: Mask, with_flip: bool) -> Result<Comparison, CompareError> {
     if (reference.width, reference.height) != (test.width, test.height) {
-        return Err(CompareError::Mismatch(format!(
-            "sizes differ: {}×{} and {}×{}",
-            reference.width, reference.height, test.width, test.height
-        )));
+        let (reference, test) = ((reference.width, reference.height), (test.width, test.height));
+        return Err(CompareError::Sizes { reference, test });
     }
     let m = mask_of(reference, test, mask)?;
     let (mut rgb, mut alpha) = (Acc::default(), Acc::default());
