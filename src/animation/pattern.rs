@@ -221,10 +221,10 @@ pub fn expand_sequence(
     input: &FramePattern,
     output: &FramePattern,
     frames: impl IntoIterator<Item = u32>,
-) -> Result<Vec<SequenceItem>, SequenceError> {
+) -> Result<Vec<SequenceItem>, ExpandError> {
     let frames: Vec<u32> = frames.into_iter().collect();
     if frames.len() > 1 && !output.has_frame() {
-        return Err(SequenceError::OneOutput { pattern: output.to_string(), frames: frames.len() });
+        return Err(ExpandError::OneOutput { pattern: output.to_string(), frames: frames.len() });
     }
     // Each frame's input is checked as it is expanded, so a range of millions of
     // frames whose first is missing fails at once.
@@ -232,16 +232,17 @@ pub fn expand_sequence(
     for frame in frames {
         let path = input.path(frame);
         if !path.is_file() {
-            return Err(SequenceError::Missing(MissingFrame { frame, path, pattern: input.to_string() }));
+            return Err(ExpandError::Missing(MissingFrame { frame, path, pattern: input.to_string() }));
         }
         items.push(SequenceItem { frame, input: path, output: output.path(frame) });
     }
     Ok(items)
 }
 
-/// Why a sequence cannot be expanded.
+/// Why a file-to-file sequence cannot be expanded ([`expand_sequence`]); not to be
+/// confused with [`crate::sequence::SequenceError`], a render sequence's.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-pub enum SequenceError {
+pub enum ExpandError {
     #[error(transparent)]
     Missing(MissingFrame),
     #[error("`{pattern}` names one file for {frames} frames: put `{{frame}}` (e.g. `{{frame:04}}`) in it")]
@@ -405,7 +406,7 @@ mod tests {
         let e = expand_sequence(&input, &output, 1..=4).unwrap_err();
         assert!(e.to_string().contains("frame 4") && e.to_string().contains("in.4.hair"), "{e}");
         let one = FramePattern::parse("out.hsf").unwrap();
-        assert!(matches!(expand_sequence(&input, &one, 1..=3), Err(SequenceError::OneOutput { frames: 3, .. })));
+        assert!(matches!(expand_sequence(&input, &one, 1..=3), Err(ExpandError::OneOutput { frames: 3, .. })));
     }
 
     #[test]

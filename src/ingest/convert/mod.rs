@@ -281,7 +281,7 @@ pub enum ConvertError {
     #[error(transparent)]
     Output(#[from] FormatError),
     #[error(transparent)]
-    Sequence(#[from] crate::animation::pattern::SequenceError),
+    Sequence(#[from] crate::animation::pattern::ExpandError),
     #[error("frame {frame}: {source}")]
     Frame { frame: u32, source: Box<ConvertError> },
     #[error(transparent)]
