@@ -117,13 +117,23 @@ impl SequenceReport {
     }
 }
 
-/// A problem found before any frame was rendered.
+/// A problem found before any frame was rendered (or writing the log).
 #[derive(Debug, thiserror::Error)]
 pub enum SequenceError {
     #[error(transparent)]
     Scene(#[from] SceneError),
-    #[error("{0}")]
-    Job(String),
+    #[error("no frames to render")]
+    NoFrames,
+    /// An output pattern without `{frame}` for several frames (`flag` names it).
+    #[error("{flag} `{pattern}` names one file for {frames} frames: put `{{frame}}` (e.g. `{{frame:04}}`) in it")]
+    OneOutput { flag: &'static str, pattern: String, frames: usize },
+    #[error("a frame is listed twice")]
+    FrameTwice,
+    #[error("--plate: {0}")]
+    MissingPlate(crate::animation::pattern::MissingFrame),
+    /// The scene's camera with `--width`/`--height` applied.
+    #[error("--width/--height: {0}")]
+    Camera(#[from] crate::camera::CameraError),
     #[error(transparent)]
     Io(#[from] IoError),
     #[error(transparent)]
@@ -131,6 +141,43 @@ pub enum SequenceError {
     /// What the settings size cannot fit the memory budget plus its allowance.
     #[error(transparent)]
     Memory(#[from] Box<crate::memory::plan::OverBudget>),
+}
+
+/// Why one frame failed (the report and the log keep its text).
+#[derive(Debug, thiserror::Error)]
+enum FrameError {
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The plate could not be read for the fingerprint.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+    #[error(transparent)]
+    Image(#[from] crate::image::ImageError),
+}
+
+/// Why a frame on disk is not current ([`is_current`]): resume renders it again.
+#[derive(Debug, thiserror::Error)]
+pub enum NotCurrent {
+    #[error("no file")]
+    NoFile,
+    /// The EXR does not read back whole.
+    #[error("{}: {source}", path.display())]
+    Exr { path: PathBuf, source: exr::error::Error },
+    /// The PNG does not decode.
+    #[error("{}: {source}", path.display())]
+    Png { path: PathBuf, source: png::DecodingError },
+    #[error("{}: PNG too large", path.display())]
+    PngTooLarge { path: PathBuf },
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// Made from other inputs (or by a version that wrote no fingerprint).
+    #[error("{}: fingerprint {found:?} is not {wanted}", path.display())]
+    Fingerprint { path: PathBuf, found: Option<String>, wanted: String },
+    /// A PNG made with other preview settings (exposure, tone curve).
+    #[error("{}: preview {made:?} is not {wanted}", path.display())]
+    Preview { path: PathBuf, made: Option<String>, wanted: String },
 }
 
 /// How one frame ended.
@@ -199,6 +246,7 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
                 report.skipped.push(frame);
             }
             Err(e) => {
+                let e = e.to_string();
                 display.failed(index, frame, &e);
                 line["status"] = "failed".into();
                 line["error"] = e.clone().into();
@@ -264,7 +312,7 @@ fn static_layers(scene: &AnimatedScene) -> usize {
 /// Everything that can be known before the first frame.
 fn check(job: &SequenceJob) -> Result<(), SequenceError> {
     if job.frames.is_empty() {
-        return Err(SequenceError::Job("no frames to render".into()));
+        return Err(SequenceError::NoFrames);
     }
     let several = job.frames.len() > 1;
     for (flag, p) in
@@ -274,31 +322,26 @@ fn check(job: &SequenceJob) -> Result<(), SequenceError> {
             && several
             && !p.has_frame()
         {
-            return Err(SequenceError::Job(format!(
-                "{flag} `{p}` names one file for {} frames: put `{{frame}}` (e.g. `{{frame:04}}`) in it",
-                job.frames.len()
-            )));
+            return Err(SequenceError::OneOutput { flag, pattern: p.to_string(), frames: job.frames.len() });
         }
     }
     let distinct: BTreeSet<&u32> = job.frames.iter().collect();
     if distinct.len() != job.frames.len() {
-        return Err(SequenceError::Job("a frame is listed twice".into()));
+        return Err(SequenceError::FrameTwice);
     }
     job.scene.check_frames(job.frames.iter().copied())?;
     if let Some(p) = &job.plate {
         for &f in &job.frames {
             if !p.path(f).is_file() {
-                return Err(SequenceError::Job(format!(
-                    "--plate: frame {f}: no file {} (from the pattern `{p}`)",
-                    p.path(f).display()
-                )));
+                let missing = crate::animation::pattern::MissingFrame { frame: f, path: p.path(f), pattern: p.to_string() };
+                return Err(SequenceError::MissingPlate(missing));
             }
         }
     }
     let mut camera = job.scene.base().camera.clone();
     camera.width = job.width.unwrap_or(camera.width);
     camera.height = job.height.unwrap_or(camera.height);
-    camera.validate().map_err(|e| SequenceError::Job(format!("--width/--height: {e}")))?;
+    camera.validate()?;
     // The memory plan of the first frame: lights, shadow settings, the image size
     // and the generated hair hold for every frame, so a run that cannot fit is
     // refused before any frame is begun (each frame's render checks its own again).
@@ -338,9 +381,9 @@ fn render_frame(
     cache: &mut FrameCache,
     fingerprints: &mut Fingerprinter,
     stage: &mut dyn FnMut(&str),
-) -> Result<Outcome, String> {
+) -> Result<Outcome, FrameError> {
     stage("loading");
-    let mut scene: Scene = job.scene.scene_at(frame).map_err(|e| e.to_string())?;
+    let mut scene: Scene = job.scene.scene_at(frame)?;
     scene.camera.width = job.width.unwrap_or(scene.camera.width);
     scene.camera.height = job.height.unwrap_or(scene.camera.height);
     let mut settings = job.settings.clone();
@@ -350,7 +393,7 @@ fn render_frame(
     let options = FrameOptions { compositing: settings.compositing, half: job.exr.half };
     let fingerprint = fingerprints
         .frame(&scene, plate.as_deref(), &options)
-        .map_err(|e| format!("{}: {e}", plate.as_deref().unwrap_or(Path::new("?")).display()))?;
+        .map_err(IoError::at(plate.as_deref().unwrap_or(Path::new("?"))))?;
     let fingerprint = fingerprint::to_text(fingerprint);
     let exr = job.output.path(frame);
     let png = job.png.as_ref().map(|p| p.path(frame));
@@ -362,19 +405,19 @@ fn render_frame(
     }
     stage("rendering");
     let t = Instant::now();
-    let (image, mut stats) = crate::render::render_with_cache(&scene, &settings, cache).map_err(|e| e.to_string())?;
+    let (image, mut stats) = crate::render::render_with_cache(&scene, &settings, cache)?;
     stage("writing");
     let w = Instant::now();
     let tag = [(fingerprint::ATTRIBUTE, fingerprint.clone())];
     if let Some(png) = &png {
-        crate::image::write_png(&image, png, job.preview, &tag).map_err(|e| e.to_string())?;
+        crate::image::write_png(&image, png, job.preview, &tag)?;
     }
     if let Err(e) = crate::image::write_exr(&image, &exr, job.exr, &tag) {
         // A frame is its EXR: without it, its PNG is no finished output either.
         if let Some(png) = &png {
             let _ = std::fs::remove_file(png);
         }
-        return Err(e.to_string());
+        return Err(e.into());
     }
     stats.seconds.write = w.elapsed().as_secs_f64();
     Ok(Outcome::Rendered { stats: Box::new(stats), seconds: t.elapsed().as_secs_f64(), fingerprint })
@@ -383,11 +426,16 @@ fn render_frame(
 /// Whether the frame on disk is whole and made from the same inputs; with a PNG,
 /// that it decodes and carries the same fingerprint and preview settings. The
 /// error says why not.
-pub fn is_current(exr: &Path, png: Option<(&Path, &crate::image::preview::Preview)>, fingerprint: &str) -> Result<(), String> {
+pub fn is_current(
+    exr: &Path,
+    png: Option<(&Path, &crate::image::preview::Preview)>,
+    fingerprint: &str,
+) -> Result<(), NotCurrent> {
     if !exr.is_file() {
-        return Err("no file".into());
+        return Err(NotCurrent::NoFile);
     }
-    let meta = exr::meta::MetaData::read_from_file(exr, false).map_err(|e| e.to_string())?;
+    let unreadable = |source| NotCurrent::Exr { path: exr.into(), source };
+    let meta = exr::meta::MetaData::read_from_file(exr, false).map_err(unreadable)?;
     let found = meta
         .headers
         .first()
@@ -397,7 +445,7 @@ pub fn is_current(exr: &Path, png: Option<(&Path, &crate::image::preview::Previe
             _ => None,
         });
     if found.as_deref() != Some(fingerprint) {
-        return Err(format!("fingerprint {found:?} is not {fingerprint}"));
+        return Err(NotCurrent::Fingerprint { path: exr.into(), found, wanted: fingerprint.into() });
     }
     use exr::prelude::{ReadChannels, ReadLayers};
     exr::prelude::read()
@@ -407,10 +455,11 @@ pub fn is_current(exr: &Path, png: Option<(&Path, &crate::image::preview::Previe
         .all_layers()
         .all_attributes()
         .from_file(exr)
-        .map_err(|e| e.to_string())?;
+        .map_err(unreadable)?;
     if let Some((png, preview)) = png {
-        let file = std::fs::File::open(png).map_err(|e| e.to_string())?;
-        let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(|e| e.to_string())?;
+        let file = std::fs::File::open(png).map_err(IoError::at(png))?;
+        let undecodable = |source| NotCurrent::Png { path: png.into(), source };
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().map_err(undecodable)?;
         let text = |key: &str| {
             let chunks = &reader.info().uncompressed_latin1_text;
             chunks.iter().find(|c| c.keyword == key).map(|c| c.text.clone())
@@ -419,14 +468,14 @@ pub fn is_current(exr: &Path, png: Option<(&Path, &crate::image::preview::Previe
         // whether it was made with these (and from this frame's inputs).
         let (made, wanted) = (text(crate::render::write::PNG_PREVIEW_KEY), preview.describe());
         if made.as_deref() != Some(wanted.as_str()) {
-            return Err(format!("{}: preview {made:?} is not {wanted}", png.display()));
+            return Err(NotCurrent::Preview { path: png.into(), made, wanted });
         }
         let found = text(fingerprint::ATTRIBUTE);
         if found.as_deref() != Some(fingerprint) {
-            return Err(format!("{}: fingerprint {found:?} is not {fingerprint}", png.display()));
+            return Err(NotCurrent::Fingerprint { path: png.into(), found, wanted: fingerprint.into() });
         }
-        let mut buf = vec![0; reader.output_buffer_size().ok_or("PNG too large")?];
-        reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
+        let size = reader.output_buffer_size().ok_or_else(|| NotCurrent::PngTooLarge { path: png.into() })?;
+        reader.next_frame(&mut vec![0; size]).map_err(undecodable)?;
     }
     Ok(())
 }
