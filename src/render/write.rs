@@ -331,9 +331,7 @@ impl ExrStream {
     fn join(&mut self) -> Result<(), ImageError> {
         self.rows.take();
         match self.thread.take() {
-            Some(t) => t.join().unwrap_or_else(|_| {
-                Err(ImageError::WriterPanicked { path: self.file.dest.clone() })
-            }),
+            Some(t) => t.join().unwrap_or_else(|_| Err(ImageError::WriterPanicked { path: self.file.dest.clone() })),
             None => Ok(()),
         }
     }
@@ -442,7 +440,8 @@ impl FrameSink for PngStream {
         let p = &self.preview;
         let bytes: Vec<u8> = row.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
         let w = self.writer.as_mut().expect("started before its first row");
-        std::io::Write::write_all(w, &bytes).map_err(|source| crate::error::IoError::new(&self.file.dest, source).into())
+        std::io::Write::write_all(w, &bytes)
+            .map_err(|source| crate::error::IoError::new(&self.file.dest, source).into())
     }
     fn finish(&mut self) -> Result<(), ImageError> {
         let w = self.writer.take().expect("started, and finished once");

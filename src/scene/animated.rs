@@ -229,7 +229,8 @@ impl AnimatedScene {
             if let Some(t) = &c.fov_y_deg {
                 cam.fov_y_deg = t.at(frame);
             }
-            cam.validate().map_err(|e| self.frame_error(c.line().unwrap_or(0), "camera.animate", frame, e.to_string()))?;
+            cam.validate()
+                .map_err(|e| self.frame_error(c.line().unwrap_or(0), "camera.animate", frame, e.to_string()))?;
         }
         for (light, tracks) in scene.lights.iter_mut().zip(&self.lights) {
             if tracks.is_empty() {

@@ -87,8 +87,7 @@ pub fn open(path: &Path, dir: &Path) -> Result<(SegmentFile, Option<Notice>), Co
     {
         return Ok((file, None));
     }
-    std::fs::create_dir_all(dir)
-        .map_err(|source| ConvertError::Output(FormatError::Io(IoError::new(dir, source))))?;
+    std::fs::create_dir_all(dir).map_err(|source| ConvertError::Output(FormatError::Io(IoError::new(dir, source))))?;
     let settings = ConvertSettings {
         inputs: vec![(path.to_path_buf(), format)],
         output: cached.clone(),

@@ -333,7 +333,8 @@ fn check(job: &SequenceJob) -> Result<(), SequenceError> {
     if let Some(p) = &job.plate {
         for &f in &job.frames {
             if !p.path(f).is_file() {
-                let missing = crate::animation::pattern::MissingFrame { frame: f, path: p.path(f), pattern: p.to_string() };
+                let missing =
+                    crate::animation::pattern::MissingFrame { frame: f, path: p.path(f), pattern: p.to_string() };
                 return Err(SequenceError::MissingPlate(missing));
             }
         }
