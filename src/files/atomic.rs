@@ -2,7 +2,7 @@
 //!
 //! Input: a destination path, and bytes written through an [`AtomicFile`] (`Write`
 //! and `Seek` on a temporary beside the destination, plus extra [`Output`]
-//! handles for a writer on another thread) or given whole to [`write`]. Output:
+//! handles for a writer on another thread) or given whole to [`write()`]. Output:
 //! the destination replaced whole by [`AtomicFile::commit`], or left as it was.
 //! Also [`TempFolder`]: a private folder (the sort's spill) with its lock file,
 //! removed when dropped.
