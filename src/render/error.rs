@@ -18,8 +18,17 @@ pub enum RenderError {
     Image(#[from] ImageError),
     #[error("sort spill: {0}")]
     Spill(#[from] SpillError),
-    #[error("{0}")]
-    Settings(String),
+    #[error(transparent)]
+    Budget(#[from] crate::memory::BudgetTooSmall),
+    /// The render's worker pool could not be started.
+    #[error("cannot start {threads} threads: {source}")]
+    ThreadPool { threads: usize, source: rayon::ThreadPoolBuildError },
+    /// A stage's own thread panicked (`stage` names it: "sorter").
+    #[error("the {stage} thread panicked")]
+    WorkerPanicked { stage: &'static str },
+    /// The blend workers ended before every row was blended.
+    #[error("blend workers stopped early")]
+    BlendStopped,
     #[error("interrupted")]
     Interrupted,
     #[error(transparent)]

@@ -137,7 +137,7 @@ pub fn render(
 ) -> Result<RenderStats, RenderError> {
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
     // Settings are checked before any work, even before the workers are started.
-    let budget = MemoryBudget::checked(settings.mem_budget).map_err(RenderError::Settings)?;
+    let budget = MemoryBudget::checked(settings.mem_budget)?;
     let frame_use = match (&cache, sink.holds_frame()) {
         (Some(_), _) => FrameUse::Sequence,
         (None, true) => FrameUse::InMemory,
@@ -148,7 +148,7 @@ pub fn render(
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| RenderError::Settings(format!("cannot start {threads} threads: {e}")))?;
+        .map_err(|source| RenderError::ThreadPool { threads, source })?;
     let sampler = MemorySampler::start();
     let job = Job { scene, settings, threads, budget, cancel };
     let mut stats = pool.install(|| render_on_pool(&job, cache, sink))?;
@@ -327,7 +327,7 @@ fn project_and_collect(
         let emit = |batch: Vec<Record>| tx.send(batch).map_err(|_| RenderError::Interrupted);
         let projected = crate::render::project::project(input, &emit);
         drop(tx);
-        let sorter = consumer.join().map_err(|_| RenderError::Settings("the sorter thread panicked".into()))?;
+        let sorter = consumer.join().map_err(|_| RenderError::WorkerPanicked { stage: "sorter" })?;
         // The sorter's own error explains a failed hand-over, so it comes first.
         let sorter = sorter?;
         Ok((sorter, projected?))
@@ -410,7 +410,7 @@ fn write_in_order(
     let mut counts = RowCounts::default();
     while next < total {
         let Ok(received) = rows.recv() else {
-            return Err(RenderError::Settings("blend workers stopped early".into()));
+            return Err(RenderError::BlendStopped);
         };
         let (index, row, c) = received?;
         waiting.insert(index, row);
@@ -480,7 +480,7 @@ fn write_shadow_maps(
     scene: &Scene,
     shadows: &[Option<crate::render::shadow::LightShadow>],
 ) -> Result<(), RenderError> {
-    std::fs::create_dir_all(dir).map_err(|source| ImageError::Io { path: dir.into(), source })?;
+    std::fs::create_dir_all(dir).map_err(crate::error::IoError::at(dir)).map_err(ImageError::from)?;
     let render_from_world = crate::render::setup::render_from_world(scene.camera.origin);
     for (light, shadow) in scene.lights.iter().zip(shadows) {
         let Some(shadow) = shadow else { continue };

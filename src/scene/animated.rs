@@ -229,7 +229,8 @@ impl AnimatedScene {
             if let Some(t) = &c.fov_y_deg {
                 cam.fov_y_deg = t.at(frame);
             }
-            cam.validate().map_err(|e| self.frame_error(c.line().unwrap_or(0), "camera.animate", frame, e))?;
+            cam.validate()
+                .map_err(|e| self.frame_error(c.line().unwrap_or(0), "camera.animate", frame, e.to_string()))?;
         }
         for (light, tracks) in scene.lights.iter_mut().zip(&self.lights) {
             if tracks.is_empty() {
@@ -321,6 +322,6 @@ pub fn load_sequence(path: &Path) -> Result<AnimatedScene, SceneError> {
 /// Reads and validates an animated (or still) scene file with `options`
 /// ([`super::file::parse_sequence_with`]).
 pub fn load_sequence_with(path: &Path, options: &super::LoadOptions) -> Result<AnimatedScene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(crate::error::IoError::at(path))?;
     super::file::parse_sequence_with(&text, path, options)
 }

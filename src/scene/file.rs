@@ -29,8 +29,8 @@ pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");
 /// An error loading a scene.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Io(#[from] crate::error::IoError),
     #[error("{}: {message}", path.display())]
     Syntax { path: PathBuf, message: String },
     #[error("{}: line {line}: `{key}`: {what}", path.display())]
@@ -218,7 +218,7 @@ struct ObjectToml {
 /// Reads and validates the scene file at `path`: a still, or an animated
 /// scene's first frame.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { path: path.into(), source })?;
+    let text = std::fs::read_to_string(path).map_err(crate::error::IoError::at(path))?;
     parse(&text, path)
 }
 
@@ -470,7 +470,7 @@ impl Ctx<'_> {
             (None, None) => {
                 // Checked on a stand-in view: the framed one is checked when made.
                 let probe = Camera { origin: DVec3::Z, target: DVec3::ZERO, up: DVec3::Y, fov_y_deg, width, height };
-                probe.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
+                probe.validate().map_err(|e| self.invalid(c.span(), "camera", e.to_string()))?;
                 if !(up.is_finite() && up.length() > 0.0) {
                     return Err(self.invalid(c.span(), "camera.up", "must be a finite, non-zero vector"));
                 }
@@ -485,7 +485,7 @@ impl Ctx<'_> {
                 ));
             }
         };
-        camera.validate().map_err(|e| self.invalid(c.span(), "camera", e))?;
+        camera.validate().map_err(|e| self.invalid(c.span(), "camera", e.to_string()))?;
         Ok(CameraChoice::Given(camera))
     }
 
