@@ -10,7 +10,7 @@ use hairblend::reference::ReferenceSettings;
 use hairblend::render::RenderSettings;
 use hairblend::scene::{AnimatedScene, Scene};
 use hairblend::sequence::{Progress, SequenceJob};
-use hairblend::render::write::{ExrCompression, ExrEncoding};
+use hairblend::image::sink::{ExrCompression, ExrEncoding};
 use std::path::PathBuf;
 
 /// `-o` of a render: an OpenEXR, named so.

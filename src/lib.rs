@@ -11,7 +11,7 @@
 //! ```no_run
 //! let scene = hairblend::scene::file::default_scene()?;
 //! let (frame, stats) = hairblend::render::render_frame(&scene, &Default::default())?;
-//! hairblend::image::write_exr(&frame, "out.exr".as_ref(), Default::default(), &[])?;
+//! hairblend::image::sink::write_exr(&frame, "out.exr".as_ref(), Default::default(), &[])?;
 //! println!("{} fragments in {:.2} s", stats.fragments, stats.seconds.total);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```

@@ -9,7 +9,7 @@ use cli::{RenderArgs, RenderJob};
 use hairblend::outln;
 use hairblend::render::RenderStats;
 use hairblend::scene::{self, AnimatedScene};
-use hairblend::render::write::{ExrStream, FrameSink, PngStream, Tee};
+use hairblend::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -133,9 +133,9 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
         let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
-        hairblend::image::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
+        hairblend::image::sink::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
         if let Some(png) = &job.png {
-            hairblend::image::write_png(&frame, png, job.preview, &[]).map_err(|e| e.to_string())?;
+            hairblend::image::sink::write_png(&frame, png, job.preview, &[]).map_err(|e| e.to_string())?;
         }
         stats.seconds.total += t.elapsed().as_secs_f64();
         if let Some(path) = &job.stats {

@@ -263,7 +263,7 @@ fn render_cached(
     settings: &hairblend::render::RenderSettings,
     cache: &mut FrameCache,
 ) -> Result<(hairblend::image::Frame, hairblend::render::RenderStats), hairblend::render::RenderError> {
-    let mut sink = hairblend::render::write::FrameAssembler::default();
+    let mut sink = hairblend::image::sink::FrameAssembler::default();
     let cancel = hairblend::cancel::CancelToken::new();
     let stats = hairblend::render::render(scene, settings, Some(cache), &mut sink, &cancel)?;
     Ok((sink.into_frame().expect("a finished render started its sink"), stats))

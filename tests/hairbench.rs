@@ -70,12 +70,12 @@ fn tradeoff_writes_its_table_plot_and_cache_and_compare_reads_exrs() {
     let s = hairblend::scene::load(&scene).unwrap();
     let (fast, _) = render(&s);
     let fast_path = dir.path().join("fast.exr");
-    hairblend::image::write_exr(&fast, &fast_path, Default::default(), &[]).unwrap();
+    hairblend::image::sink::write_exr(&fast, &fast_path, Default::default(), &[]).unwrap();
     let (refr, _) =
         hairblend::reference::render(&s, &hairblend::reference::ReferenceSettings { spp: 4, ..Default::default() })
             .unwrap();
     let ref_path = dir.path().join("ref.exr");
-    hairblend::image::write_exr(&refr, &ref_path, Default::default(), &[]).unwrap();
+    hairblend::image::sink::write_exr(&refr, &ref_path, Default::default(), &[]).unwrap();
     let same = hairbench().arg("compare").arg(&fast_path).arg(&fast_path).arg("--json").output().unwrap();
     assert!(same.status.success());
     let c: serde_json::Value = serde_json::from_slice(&same.stdout).unwrap();

@@ -196,7 +196,7 @@ fn hair_shadows_the_head_beneath_it() {
 
 #[test]
 fn every_exr_compression_reads_back_the_same_pixels() {
-    use hairblend::render::write::{ExrCompression, ExrEncoding};
+    use hairblend::image::sink::{ExrCompression, ExrEncoding};
     let dir = tempfile::tempdir().unwrap();
     let (frame, _) = render(&head_scene(dir.path(), true));
     let mut files = Vec::new();
@@ -204,7 +204,7 @@ fn every_exr_compression_reads_back_the_same_pixels() {
         let compression: ExrCompression = name.parse().unwrap();
         assert_eq!(compression.name(), name);
         let path = dir.path().join(format!("{name}.exr"));
-        hairblend::image::write_exr(&frame, &path, ExrEncoding { half: false, compression }, &[]).unwrap();
+        hairblend::image::sink::write_exr(&frame, &path, ExrEncoding { half: false, compression }, &[]).unwrap();
         let layer = hairblend::image::read_layer(&path).unwrap();
         let samples: Vec<_> = layer.channel_data.list.iter().map(|c| c.sample_data.clone()).collect();
         files.push((name, std::fs::metadata(&path).unwrap().len(), samples));
@@ -261,7 +261,7 @@ fn hair_composited_on_a_saved_plate_matches_the_direct_render() {
     bare.hair.clear();
     let (plate, _) = render(&bare);
     let plate_path = dir.path().join("plate.exr");
-    hairblend::image::write_exr(&plate, &plate_path, Default::default(), &[]).unwrap();
+    hairblend::image::sink::write_exr(&plate, &plate_path, Default::default(), &[]).unwrap();
     let mut hair_only = s.clone();
     hair_only.objects.clear();
     let settings = RenderSettings { plate: Some(plate_path), ..Default::default() };

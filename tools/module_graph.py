@@ -97,14 +97,14 @@ GROUP_REEXPORTS = {}
 ORDER = [
     "error", "hash", "geom", "console", "cancel", "memory",
     "files::mmap", "files::litter", "files::destination", "files::atomic", "files",
-    "animation", "camera", "shading", "image::preview", "image",
+    "animation", "camera", "shading", "image::preview", "image", "image::sink",
     "ingest::format", "ingest::mesh", "ingest::import", "ingest::hairgen", "ingest::export",
     "ingest::info", "ingest::convert", "ingest",
     "scene",
     "render::settings", "render::coverage", "render::tiles", "render::record", "render::spill",
     "render::error", "render::raster", "render::setup", "render::frustum", "render::cull", "render::shadow",
     "render::fingerprint", "render::reuse", "render::plate", "render::project", "render::sort",
-    "render::blend", "render::write", "render::footprint", "render",
+    "render::blend", "render::footprint", "render",
     "sequence", "reference", "metrics", "fuzz",
 ]
 
@@ -227,11 +227,12 @@ def build_graph(src, with_tests, with_paths=False):
         group = m.split("::")[0] if "::" in m else None
         for path in node_files(src, m):
             uses, rest = use_statements(code_lines(path, with_tests))
-            # `use super::x` in a file right under a group folder names the group.
+            # `use super::x` in a file right under a group folder names the group (at
+            # the file's top level: inside an inline `mod tests`, `super` is the file).
             direct = group and os.path.dirname(path) == os.path.join(src, group)
             if direct:
                 for line in rest:
-                    sm = re.match(r"^\s*(?:pub(?:\([^)]*\))?\s+)?use\s+super::(.+);", line)
+                    sm = re.match(r"^(?:pub(?:\([^)]*\))?\s+)?use\s+super::(.+);", line)
                     if sm:
                         uses.append(f"{group}::{sm.group(1)}")
             if with_paths:

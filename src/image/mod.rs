@@ -13,6 +13,7 @@
 //! whole.
 
 pub mod preview;
+pub mod sink;
 
 use crate::camera::Camera;
 use exr::prelude::{
@@ -91,35 +92,6 @@ pub enum ImageError {
     WriterPanicked { path: PathBuf },
 }
 
-/// Extra header text attributes (e.g. an input fingerprint).
-pub type ExtraAttributes<'a> = &'a [(&'a str, String)];
-
-/// Writes `frame` to `path` as OpenEXR, through a temporary name.
-pub fn write_exr(
-    frame: &Frame,
-    path: &Path,
-    encoding: crate::render::write::ExrEncoding,
-    extra: ExtraAttributes<'_>,
-) -> Result<(), ImageError> {
-    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let mut sink = crate::render::write::ExrStream::create(path, encoding, &extra);
-    write_frame(frame, &mut sink)
-}
-
-/// Sends a whole frame to a sink as one band.
-fn write_frame(frame: &Frame, sink: &mut dyn crate::render::write::FrameSink) -> Result<(), ImageError> {
-    sink.start(&frame.camera)?;
-    sink.row(crate::render::write::TileRow {
-        y0: 0,
-        y1: frame.height,
-        rgba: frame.rgba.clone(),
-        hair_alpha: frame.hair_alpha.clone(),
-        hair_depth: frame.hair_depth.clone(),
-        scene_depth: frame.scene_depth.clone(),
-    })?;
-    sink.finish()
-}
-
 /// A glam (column-vector) transform as an Imath row-vector matrix, row-major.
 fn imath_matrix(m: &DMat4) -> [f32; 16] {
     m.as_mat4().to_cols_array()
@@ -127,19 +99,6 @@ fn imath_matrix(m: &DMat4) -> [f32; 16] {
 
 fn from_imath(m: &[f32; 16]) -> DMat4 {
     glam::Mat4::from_cols_array(m).as_dmat4()
-}
-
-/// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over
-/// black) through `preview`'s exposure and tone curve, with extra text chunks.
-pub fn write_png(
-    frame: &Frame,
-    path: &Path,
-    preview: crate::image::preview::Preview,
-    extra: ExtraAttributes<'_>,
-) -> Result<(), ImageError> {
-    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-    let mut sink = crate::render::write::PngStream::create(path, preview, &extra);
-    write_frame(frame, &mut sink)
 }
 
 /// A plate read from an EXR, and the camera its header names, if any.

@@ -48,7 +48,7 @@ pub fn check(cancel: &CancelToken) -> Result<(), RenderError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::write::FrameAssembler;
+    use crate::image::sink::FrameAssembler;
     use crate::render::{RenderSettings, render, render_frame};
 
     #[test]

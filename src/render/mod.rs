@@ -39,7 +39,6 @@ pub mod plate;
 pub mod project;
 pub mod sort;
 pub mod blend;
-pub mod write;
 mod footprint;
 
 pub use error::RenderError;
@@ -58,7 +57,7 @@ use crate::render::setup::FrameSetup;
 use crate::render::shadow::ShadowStats;
 use crate::render::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
 use crate::render::tiles::Tiles;
-use crate::render::write::{FrameAssembler, FrameSink, TileRow};
+use crate::image::sink::{FrameAssembler, FrameSink, TileRow};
 use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;

@@ -48,7 +48,7 @@ use crate::animation::FramePattern;
 use crate::error::IoError;
 use crate::files::destination::{DestinationError, Destinations};
 use crate::render::fingerprint::{self, Fingerprinter, FrameOptions};
-use crate::render::write::{ExrStream, FrameSink, PngStream, Tee};
+use crate::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use crate::render::{RenderSettings, RenderStats};
 use crate::render::FrameCache;
 use crate::scene::{AnimatedScene, Scene, SceneError};
@@ -84,7 +84,7 @@ pub struct SequenceJob {
     pub width: Option<u32>,
     pub height: Option<u32>,
     /// How the frames' EXRs are stored.
-    pub exr: crate::render::write::ExrEncoding,
+    pub exr: crate::image::sink::ExrEncoding,
     /// How the PNGs (with `png`) are made from the linear frames; the EXRs do not
     /// depend on it.
     pub preview: crate::image::preview::Preview,
@@ -475,7 +475,7 @@ pub fn is_current(
         };
         // The EXR does not depend on the preview settings, so only the PNG can say
         // whether it was made with these (and from this frame's inputs).
-        let (made, wanted) = (text(crate::render::write::PNG_PREVIEW_KEY), preview.describe());
+        let (made, wanted) = (text(crate::image::sink::PNG_PREVIEW_KEY), preview.describe());
         if made.as_deref() != Some(wanted.as_str()) {
             return Err(NotCurrent::Preview { path: png.into(), made, wanted });
         }

@@ -69,7 +69,7 @@ pub fn write_diff(a: &Frame, b: &Frame, name: &str, gain: f32) -> PathBuf {
         d[3] = 1.0;
     }
     // Clipped: a difference image shows |a − b| × gain as it is.
-    hairblend::image::write_png(&diff, &path, hairblend::image::preview::Preview::CLIP, &[]).unwrap();
+    hairblend::image::sink::write_png(&diff, &path, hairblend::image::preview::Preview::CLIP, &[]).unwrap();
     path
 }
 

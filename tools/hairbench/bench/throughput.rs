@@ -16,7 +16,7 @@
 
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
-use hairblend::render::write::ExrStream;
+use hairblend::image::sink::ExrStream;
 use std::path::PathBuf;
 use std::time::Instant;
 use crate::cancel;
@@ -43,7 +43,7 @@ pub struct ThroughputArgs {
     pub json: bool,
     /// EXR compression of the streamed frame: none, rle, zips, zip or piz.
     #[arg(long, default_value = "zip", value_name = "METHOD")]
-    pub exr_compression: hairblend::render::write::ExrCompression,
+    pub exr_compression: hairblend::image::sink::ExrCompression,
 }
 
 /// One stage's figures.
@@ -88,7 +88,7 @@ pub fn measure(
     scene: &Scene,
     settings: &RenderSettings,
     runs: usize,
-    compression: hairblend::render::write::ExrCompression,
+    compression: hairblend::image::sink::ExrCompression,
 ) -> Result<Throughput, String> {
     let dir = tempfile_dir()?;
     let out = dir.join("throughput.exr");
@@ -97,7 +97,7 @@ pub fn measure(
     for _ in 0..runs.max(1) {
         // Each run pays the checksums a fresh process pays, not only the first.
         scene.hair.iter().for_each(|h| h.file.forget_checked());
-        let encoding = hairblend::render::write::ExrEncoding { half: false, compression };
+        let encoding = hairblend::image::sink::ExrEncoding { half: false, compression };
         let mut sink = ExrStream::create(&out, encoding, &[]);
         match hairblend::render::render(scene, settings, None, &mut sink, cancel()) {
             Ok(stats) => {

@@ -359,7 +359,7 @@ fn cached_reference(
     let (frame, stats) = hairblend::reference::render(scene, settings).map_err(|e| e.to_string())?;
     eprintln!("reference: {:.1} s", stats.seconds.total);
     std::fs::create_dir_all(cache).map_err(|e| format!("{}: {e}", cache.display()))?;
-    hairblend::image::write_exr(&frame, &exr, Default::default(), &[]).map_err(|e| e.to_string())?;
+    hairblend::image::sink::write_exr(&frame, &exr, Default::default(), &[]).map_err(|e| e.to_string())?;
     let value = serde_json::to_value(&stats).expect("serialize");
     write_text(&json, &serde_json::to_string_pretty(&value).expect("serialize"))?;
     Ok((Image::from(&frame), value))
@@ -489,7 +489,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let frame = frame.expect("at least one run");
         if i == 0 {
             // Clipped, not filmic: the previews show what ꟻLIP compared.
-            hairblend::image::write_png(&frame, &args.out.join("default.png"), hairblend::image::preview::Preview::CLIP, &[])
+            hairblend::image::sink::write_png(&frame, &args.out.join("default.png"), hairblend::image::preview::Preview::CLIP, &[])
                 .map_err(|e| e.to_string())?;
         }
         let img = Image::from(&frame);
@@ -545,7 +545,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         hair_depth: vec![f32::INFINITY; ref_img.rgba.len()],
         camera: scene.camera.clone(),
     };
-    hairblend::image::write_png(&preview, &args.out.join("reference.png"), hairblend::image::preview::Preview::CLIP, &[])
+    hairblend::image::sink::write_png(&preview, &args.out.join("reference.png"), hairblend::image::preview::Preview::CLIP, &[])
         .map_err(|e| e.to_string())?;
     outputs.keep();
     Ok(())

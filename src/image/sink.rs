@@ -451,3 +451,45 @@ impl FrameSink for PngStream {
         self.file.commit()
     }
 }
+
+/// Extra header text attributes (e.g. an input fingerprint).
+pub type ExtraAttributes<'a> = &'a [(&'a str, String)];
+
+/// Writes `frame` to `path` as OpenEXR, through a temporary name.
+pub fn write_exr(
+    frame: &Frame,
+    path: &Path,
+    encoding: ExrEncoding,
+    extra: ExtraAttributes<'_>,
+) -> Result<(), ImageError> {
+    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut sink = ExrStream::create(path, encoding, &extra);
+    write_frame(frame, &mut sink)
+}
+
+/// Sends a whole frame to a sink as one band.
+fn write_frame(frame: &Frame, sink: &mut dyn FrameSink) -> Result<(), ImageError> {
+    sink.start(&frame.camera)?;
+    sink.row(TileRow {
+        y0: 0,
+        y1: frame.height,
+        rgba: frame.rgba.clone(),
+        hair_alpha: frame.hair_alpha.clone(),
+        hair_depth: frame.hair_depth.clone(),
+        scene_depth: frame.scene_depth.clone(),
+    })?;
+    sink.finish()
+}
+
+/// Writes an sRGB PNG preview of the frame's colour (premultiplied, i.e. over
+/// black) through `preview`'s exposure and tone curve, with extra text chunks.
+pub fn write_png(
+    frame: &Frame,
+    path: &Path,
+    preview: crate::image::preview::Preview,
+    extra: ExtraAttributes<'_>,
+) -> Result<(), ImageError> {
+    let extra: Vec<(String, String)> = extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let mut sink = PngStream::create(path, preview, &extra);
+    write_frame(frame, &mut sink)
+}
