@@ -1,6 +1,6 @@
 //! Deep opacity maps against the reference renderer and the binary buffer.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;

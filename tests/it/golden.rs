@@ -3,7 +3,7 @@
 //! One generated scene (the default) and one of real data (harolongo, converted by
 //! the importer), so the whole path from a file people have to pixels is pinned.
 
-mod common;
+use crate::common;
 
 use hairblend::image::{Frame, read_plate, write_exr};
 use hairblend::render::RenderSettings;

@@ -1,7 +1,7 @@
 //! Every exact skip leaves the image bit-identical to the render without it, and
 //! every skip counter moves when its case is present.
 
-mod common;
+use crate::common;
 
 use hairblend::render::blend::Compositing;
 use hairblend::ingest::format::WriterOptions;

@@ -2,6 +2,8 @@
 //! the real data files, and matching strands order-independently.
 #![allow(dead_code)]
 
+pub mod sequence_logs;
+
 use glam::Vec3;
 use hairblend::ingest::convert::{self, ConvertRequest, ConvertSettings};
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions, quantize};
@@ -11,6 +13,20 @@ use hairblend::image::Frame;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The `hairblend` command as built for these tests.
+pub fn hairblend() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hairblend"))
+}
+
+/// The names in `dir`, sorted (to check that no temporary or partial file is left).
+pub fn files_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    names
+}
 
 /// Writes strands (points, constant radius) to `dir/name`.
 pub fn write_hair(dir: &Path, name: &str, strands: &[(Vec<Vec3>, f32)]) -> PathBuf {

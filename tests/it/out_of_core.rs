@@ -1,15 +1,11 @@
 //! Bounded memory: the same bits whatever the threads, budget or spills; clean
 //! failures; no half-written outputs.
 
-mod common;
+use crate::common::{self, hairblend};
 
 use hairblend::render::RenderSettings;
 use std::path::Path;
 use std::process::Command;
-
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
 
 fn render_file(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
     let out = dir.join(name);

@@ -1,7 +1,7 @@
 //! The frame renderer against analytic answers: coverage, shading, shadows,
 //! visibility, compositing order and plates.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;

@@ -5,6 +5,8 @@ use hairblend::ingest::format::{Codec, SegmentFile, WriterOptions};
 use hairblend::ingest::hairgen::{self, GenError, HairParams, PAPER_SEGMENTS, PAPER_STRANDS, Style};
 use std::process::Command;
 
+use crate::common::files_in as names;
+
 fn tiny() -> HairParams {
     HairParams::preset("tiny").unwrap()
 }
@@ -260,14 +262,6 @@ fn hairgen_refuses_strands_whose_file_cannot_fit_the_free_disk() {
     assert!(err.contains("fewer --strands"), "{err}");
     assert!(start.elapsed().as_secs() < 60, "refused before any work");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written");
-}
-
-/// The names in `dir`, sorted.
-fn names(dir: &std::path::Path) -> Vec<String> {
-    let mut v: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    v.sort();
-    v
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The `hairbench` command as a user runs it: compare and tradeoff.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{files_in, hairblend};
+use crate::common::{files_in, hairblend};
 
 /// A light at `resolution` on a small generated head, as a scene file line by line.
 fn light(name: &str, resolution: u32) -> String {

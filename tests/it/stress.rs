@@ -2,7 +2,7 @@
 //! image sizes, each against an analytic or float64 answer, with every output
 //! value finite.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::{DVec3, Vec3};

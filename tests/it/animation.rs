@@ -1,7 +1,7 @@
 //! Animated scene files: tracks in TOML, per-frame caches, strict errors, and
 //! shadow reuse that changes no pixel.
 
-mod common;
+use crate::common;
 
 use glam::{DQuat, DVec3};
 use hairblend::sequence::reuse::FrameCache;

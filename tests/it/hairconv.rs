@@ -1,9 +1,10 @@
 //! The `hairconv` binary end to end: convert, info, verify, export, and its errors
 //! (message naming the file and place, non-zero exit, no partial output).
 
-mod common;
+use crate::common;
 
 use common::data;
+use common::files_in as names;
 use hairblend::ingest::format::SegmentFile;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -23,14 +24,6 @@ fn assert_fails(o: &Output, words: &[&str]) {
     for w in words {
         assert!(err.contains(w), "stderr lacks `{w}`: {err}");
     }
-}
-
-/// The names in `dir` (to check no temporary or partial file is left).
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    v.sort();
-    v
 }
 
 fn p(path: &Path) -> &str {

@@ -1,5 +1,5 @@
-//! Reading a sequence's `--log` and comparing frame files: shared by the test
-//! binaries that run sequences (`sequence`, and `cli`'s farm recipes).
+//! Reading a sequence's `--log` and comparing frame files: shared by the modules
+//! that run sequences (`sequence`, and `cli::farm`'s recipes).
 
 use std::path::Path;
 

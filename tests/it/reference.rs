@@ -1,6 +1,6 @@
 //! The reference renderer against analytic answers and against the fast path.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;

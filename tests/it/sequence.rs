@@ -3,14 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-#[path = "common/sequence_logs.rs"]
-mod sequence_logs;
-use sequence_logs::{assert_same_files, log_lines, statuses};
-use std::process::{Command, Stdio};
-
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
+use crate::common::{files_in, hairblend};
+use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
+use std::process::Stdio;
 
 /// A 24-frame orbit of a tiny head of hair, with shadows at 128². The hair turns
 /// between frames 12 and 16 (so shadows are rebuilt there and reused elsewhere)
@@ -98,13 +93,6 @@ fn render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
         .args(extra)
         .output()
         .unwrap()
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
 }
 
 fn exr_names(frames: impl IntoIterator<Item = u32>) -> Vec<String> {

@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use super::hairblend;
-use super::sequence_logs::{assert_same_files, log_lines, statuses};
+use crate::common::{files_in, hairblend};
+use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -35,13 +35,6 @@ fn bin_dir(dir: &Path) -> PathBuf {
 
 fn path_with(bin: &Path) -> String {
     format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default())
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
 }
 
 /// A 240-frame shot small enough to render whole in a test: 8×8 pixels, a

@@ -2,7 +2,7 @@
 //! bounds from its README, round trips through the segment file and through every export
 //! format, and raw against zstd payloads.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;

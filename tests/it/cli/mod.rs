@@ -2,25 +2,12 @@
 
 use std::process::Command;
 
-#[path = "cli/farm.rs"]
 mod farm;
-#[path = "cli/memory.rs"]
 mod memory;
-#[path = "cli/preview.rs"]
 mod preview;
-#[path = "common/sequence_logs.rs"]
-mod sequence_logs;
 
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
-
-fn files_in(dir: &std::path::Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
-}
+use crate::common::data as hairblend_data;
+use crate::common::{files_in, hairblend};
 
 #[test]
 fn renders_the_default_scene_with_preview_and_stats() {
@@ -394,10 +381,6 @@ fn no_hair_in_view_warns_and_strict_refuses_with_nothing_written() {
     assert!(out.exists());
 }
 
-fn hairblend_data(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(rel)
-}
-
 /// Runs a tool with stdout into a pipe whose reader is already closed.
 fn into_closed_pipe(cmd: &mut Command) -> std::process::Output {
     let (reader, writer) = std::io::pipe().unwrap();
@@ -464,8 +447,13 @@ fn a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("victim.hsf");
     std::fs::write(&path, vec![7u8; 3 << 16]).unwrap();
+    // This test's name as the harness knows it: its module path without the crate's.
+    let name = format!(
+        "{}::a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus",
+        module_path!().split_once("::").unwrap().1
+    );
     let o = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus", "--nocapture"])
+        .args(["--exact", &name, "--nocapture"])
         .env(CHILD, &path)
         .output()
         .unwrap();

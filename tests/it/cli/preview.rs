@@ -4,7 +4,7 @@
 use hairblend::image::preview::{Preview, Tone};
 use std::path::{Path, PathBuf};
 
-use super::{files_in, hairblend};
+use crate::common::{files_in, hairblend};
 
 /// A small head of hair under a key light bright enough that its highlights and
 /// the lit sphere go well above 1, where clip and filmic part.

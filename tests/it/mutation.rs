@@ -10,7 +10,7 @@
 //! inputs every time; and the inputs the long `cargo fuzz` runs found, as
 //! regression tests (`fuzz/README.md`).
 
-mod common;
+use crate::common;
 
 use common::data;
 use glam::Vec3;
@@ -252,16 +252,16 @@ fn cargo_fuzz_findings_stay_fixed() {
     let found: [(Target, &[u8]); 4] = [
         (
             Target::Import(HairFormat::TressFx3),
-            include_bytes!("fuzz_regressions/import_tressfx3-timeout-strands-of-no-points"),
+            include_bytes!("../fuzz_regressions/import_tressfx3-timeout-strands-of-no-points"),
         ),
         (
             Target::Import(HairFormat::TressFx4),
-            include_bytes!("fuzz_regressions/import_tressfx4-timeout-strands-of-no-points"),
+            include_bytes!("../fuzz_regressions/import_tressfx4-timeout-strands-of-no-points"),
         ),
-        (Target::Import(HairFormat::Usd), include_bytes!("fuzz_regressions/import_usd-crash-usdz-offset-overflow")),
+        (Target::Import(HairFormat::Usd), include_bytes!("../fuzz_regressions/import_usd-crash-usdz-offset-overflow")),
         (
             Target::Import(HairFormat::Usd),
-            include_bytes!("fuzz_regressions/import_usd-timeout-malformed-xform-op-name"),
+            include_bytes!("../fuzz_regressions/import_usd-timeout-malformed-xform-op-name"),
         ),
     ];
     for (target, input) in found {
