@@ -49,7 +49,7 @@ fn check_golden(frame: &Frame, name: &str) {
 
 #[test]
 fn default_scene_matches_its_golden_image() {
-    let mut scene = hairblend::scene::file::default_scene().unwrap();
+    let mut scene = common::default_scene();
     scene.camera.width = 128;
     scene.camera.height = 128;
     let (frame, stats) = common::render_with(&scene, &RenderSettings::default());

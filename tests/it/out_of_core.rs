@@ -43,7 +43,7 @@ fn threads_budgets_and_spills_give_bit_identical_files() {
 
 #[test]
 fn a_tiny_budget_really_spills_and_a_large_one_does_not() {
-    let mut scene = hairblend::scene::file::default_scene().unwrap();
+    let mut scene = common::default_scene();
     scene.camera.width = 96;
     scene.camera.height = 96;
     let dir = tempfile::tempdir().unwrap();

@@ -249,8 +249,7 @@ fn a_failing_frame_is_reported_and_keep_going_renders_the_others() {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
     std::fs::create_dir(&cache).unwrap();
-    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
+    let bytes = crate::common::tiny_hair();
     for f in 1..=4 {
         std::fs::write(cache.join(format!("hair.{f:04}.hsf")), &bytes).unwrap();
     }
@@ -284,8 +283,7 @@ fn bad_sequences_fail_before_any_frame_naming_the_line_or_the_file() {
     let text = orbit_scene(16);
     let cache_scene = text.replace("generate = { preset = \"tiny\" }", "file = \"cache/hair.{frame:04}.hsf\"");
     std::fs::create_dir(dir.path().join("cache")).unwrap();
-    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
+    let bytes = crate::common::tiny_hair();
     for f in (1..=24).filter(|&f| f != 17) {
         std::fs::write(dir.path().join(format!("cache/hair.{f:04}.hsf")), &bytes).unwrap();
     }

@@ -10,11 +10,16 @@ use hairblend::render::project::Skips;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::Path;
+use std::sync::OnceLock;
 
-/// A head of 3,000 generated strands in small chunks, so culling has chunks to skip.
+/// A head of 3,000 generated strands in small chunks, so culling has chunks to
+/// skip (generated once per test binary).
 fn hair_file(dir: &Path) {
-    let params = HairParams { strands: 3000, ..HairParams::preset("default").unwrap() };
-    write_file(&params, &dir.join("hair.hsf"), WriterOptions { chunk_points: 512, ..Default::default() }).unwrap();
+    static HAIR: OnceLock<Vec<u8>> = OnceLock::new();
+    common::write_cached(&HAIR, dir, "hair.hsf", |path| {
+        let params = HairParams { strands: 3000, ..HairParams::preset("default").unwrap() };
+        write_file(&params, path, WriterOptions { chunk_points: 512, ..Default::default() }).unwrap();
+    });
 }
 
 fn head_scene(dir: &Path, camera: &str, extra: &str) -> Scene {

@@ -255,10 +255,9 @@ fn the_readmes_sequence_commands_and_xargs_recipe_run_as_written_and_agree() {
 fn scene_with_a_broken_frame(dir: &Path, frames: u32, broken: u32) -> PathBuf {
     let cache = dir.join("cache");
     std::fs::create_dir_all(&cache).unwrap();
-    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
+    let bytes = crate::common::tiny_hair();
     for f in 1..=frames {
-        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), if f == broken { &b"not hair"[..] } else { &bytes })
+        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), if f == broken { &b"not hair"[..] } else { bytes })
             .unwrap();
     }
     let text = tiny_shot(8, frames).replace("generate = { preset = \"tiny\" }", "file = \"cache/hair.{frame:04}.hsf\"");

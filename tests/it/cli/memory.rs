@@ -126,9 +126,18 @@ fn info_shows_the_plan_and_stats_carry_it() {
         "{text}"
     );
     let dir = tempfile::tempdir().unwrap();
+    // The default scene with the tiny preset's hair: the plan and the buffers it
+    // sizes are the lights', whatever the hair.
+    let default = hairblend::scene::file::DEFAULT_SCENE;
+    let text = default.replace("generate = { preset = \"default\" }", "generate = { preset = \"tiny\" }");
+    assert_ne!(text, default, "the default scene generates its hair");
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
     let stats = dir.path().join("s.json");
     let o = hairblend()
-        .args(["render", "--width", "32", "--height", "24", "-o"])
+        .arg("render")
+        .arg(&scene)
+        .args(["--width", "32", "--height", "24", "-o"])
         .arg(dir.path().join("x.exr"))
         .arg("--stats")
         .arg(&stats)

@@ -92,13 +92,15 @@ fn info_describes_the_scene_without_rendering() {
 }
 
 /// A small scene beside a tiny generated hair file of several chunks; returns the
-/// scene's path and the hair file's.
+/// scene's path and the hair file's (the hair is generated once per test binary).
 fn small_hair_scene(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
     use hairblend::ingest::format::WriterOptions;
     use hairblend::ingest::hairgen::{self, HairParams};
-    let hair = dir.join("tiny.hsf");
-    let params = HairParams::preset("tiny").unwrap();
-    hairgen::write_file(&params, &hair, WriterOptions { chunk_points: 200, ..Default::default() }).unwrap();
+    static TINY: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let hair = crate::common::write_cached(&TINY, dir, "tiny.hsf", |path| {
+        let params = HairParams::preset("tiny").unwrap();
+        hairgen::write_file(&params, path, WriterOptions { chunk_points: 200, ..Default::default() }).unwrap();
+    });
     let scene = dir.join("scene.toml");
     let text = "[camera]\norigin = [0.28, 0.1, 0.72]\ntarget = [0.0, -0.06, 0.0]\nfov_y_deg = 38\nwidth = 48\nheight = 48\n\
         [[light]]\nname = \"key\"\ntype = \"directional\"\ndirection = [-0.5, -0.6, -0.6]\nintensity = [1, 1, 1]\n\

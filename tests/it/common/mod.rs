@@ -7,6 +7,7 @@ pub mod sequence_logs;
 use glam::Vec3;
 use hairblend::ingest::convert::{self, ConvertRequest, ConvertSettings};
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions, quantize};
+use hairblend::ingest::hairgen::{self, HairParams};
 use hairblend::geom::Bounds;
 use hairblend::ingest::import::{self, HairFormat, ImportReport, Strand};
 use hairblend::image::Frame;
@@ -14,6 +15,7 @@ use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::{LazyLock, OnceLock};
 
 /// The `hairblend` command as built for these tests.
 pub fn hairblend() -> Command {
@@ -26,6 +28,40 @@ pub fn files_in(dir: &Path) -> Vec<String> {
         std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
     names
+}
+
+/// The embedded default scene (what `hairblend render` renders without a scene
+/// file: 30,000 generated strands), generated once per test binary; each call
+/// returns a copy to change (the generated hair in it is shared, read-only).
+pub fn default_scene() -> Scene {
+    static DEFAULT: LazyLock<Scene> =
+        LazyLock::new(|| hairblend::scene::file::default_scene().unwrap_or_else(|e| panic!("{e}")));
+    DEFAULT.clone()
+}
+
+/// The segment file of the `tiny` preset with the default writer options (what
+/// `hairgen --preset tiny` writes), generated once per test binary.
+pub fn tiny_hair() -> &'static [u8] {
+    static TINY: OnceLock<Vec<u8>> = OnceLock::new();
+    TINY.get_or_init(|| {
+        let params = HairParams::preset("tiny").unwrap();
+        hairgen::write_memory(&params, "tiny", WriterOptions::default()).unwrap()
+    })
+}
+
+/// Writes `dir/name` with the bytes `make` writes to a file of that name in a
+/// scratch folder; `make` runs once per test binary (`cell` keeps its bytes): for
+/// hair files that several tests generate or convert the same way.
+pub fn write_cached(cell: &OnceLock<Vec<u8>>, dir: &Path, name: &str, make: impl FnOnce(&Path)) -> PathBuf {
+    let bytes = cell.get_or_init(|| {
+        let scratch = tempfile::tempdir().unwrap();
+        let path = scratch.path().join(name);
+        make(&path);
+        std::fs::read(&path).unwrap()
+    });
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
 }
 
 /// Writes strands (points, constant radius) to `dir/name`.
@@ -190,18 +226,21 @@ pub fn match_strands(want: &[Strand], got: &[Strand], tol: Vec3) -> Vec<usize> {
 /// USC-HairSalon's harolongo (7,905 strands) converted into `dir` in metres (scale
 /// 0.01, radius 40 µm), on a head sphere fitted to its roots over a ground plane,
 /// with a key spot and a rim light, both shadowed: `bench/scenes/harolongo.toml`
-/// framed closer, at `size`×`size`, with `shadow_resolution`-texel buffers.
+/// framed closer, at `size`×`size`, with `shadow_resolution`-texel buffers. The
+/// conversion runs once per test binary.
 pub fn harolongo_scene(dir: &Path, size: u32, shadow_resolution: u32) -> Scene {
-    let hsf = dir.join("harolongo.hsf");
-    let req = ConvertRequest {
-        inputs: vec![data("usc/harolongo.data")],
-        output: hsf.clone(),
-        scale: Some(0.01),
-        radius: Some("4e-5".into()),
-        ..Default::default()
-    };
-    let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
-    convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"));
+    static HSF: OnceLock<Vec<u8>> = OnceLock::new();
+    write_cached(&HSF, dir, "harolongo.hsf", |hsf| {
+        let req = ConvertRequest {
+            inputs: vec![data("usc/harolongo.data")],
+            output: hsf.to_path_buf(),
+            scale: Some(0.01),
+            radius: Some("4e-5".into()),
+            ..Default::default()
+        };
+        let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
+        convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"));
+    });
     let shadow = format!("{{ resolution = {shadow_resolution}, bias = 0.002, filter_radius = 1.5, samples = 16 }}");
     let text = format!(
         r#"
