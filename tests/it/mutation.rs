@@ -265,10 +265,13 @@ fn cargo_fuzz_findings_stay_fixed() {
         ),
     ];
     for (target, input) in found {
-        let start = std::time::Instant::now();
+        // CPU time, which load does not stretch; and a generous bound on the wall
+        // clock for work that blocks or runs elsewhere.
+        let (start, cpu) = (std::time::Instant::now(), common::thread_cpu_seconds());
         target.run(input);
-        let seconds = start.elapsed().as_secs_f64();
+        let seconds = common::thread_cpu_seconds() - cpu;
         assert!(seconds < 1.0, "{}: {seconds:.1} s", target.name());
+        assert!(start.elapsed().as_secs() < common::DEADLINE_SECONDS, "{}", target.name());
     }
 }
 
@@ -286,7 +289,7 @@ fn tressfx_strands_of_no_points_are_counted_not_looped_over() {
             b[8..12].copy_from_slice(&per_strand.to_le_bytes());
             b[offset_at..offset_at + 4].copy_from_slice(&(header_len as u32).to_le_bytes());
             b.extend(vec![0u8; 12 * per_strand as usize]);
-            let start = std::time::Instant::now();
+            let start = common::thread_cpu_seconds();
             let r = import::import_bytes(Path::new("t.tfx"), &b, format, &mut |_: &Strand| Ok(()));
             if per_strand == 0 {
                 let r = r.unwrap_or_else(|e| panic!("{format:?}: {e}"));
@@ -295,7 +298,7 @@ fn tressfx_strands_of_no_points_are_counted_not_looped_over() {
                 // One point a strand: the points array runs past the end.
                 assert!(r.is_err(), "{format:?}");
             }
-            assert!(start.elapsed().as_secs_f64() < 1.0, "{format:?}");
+            assert!(common::thread_cpu_seconds() - start < 1.0, "{format:?}");
         }
     }
 }

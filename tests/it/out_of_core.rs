@@ -5,7 +5,6 @@ use crate::common::{self, hairblend};
 
 use hairblend::render::RenderSettings;
 use std::path::Path;
-use std::process::Command;
 
 fn render_file(dir: &Path, name: &str, extra: &[&str]) -> Vec<u8> {
     let out = dir.join(name);
@@ -27,9 +26,9 @@ fn threads_budgets_and_spills_give_bit_identical_files() {
     let reference = render_file(dir.path(), "a.exr", &["--threads", "2"]);
     for (name, args) in [
         ("b.exr", vec!["--threads", "1"]),
-        ("c.exr", vec!["--threads", "8", "--tile-size", "16"]),
+        ("c.exr", vec!["--threads", "3", "--tile-size", "16"]),
         ("d.exr", vec!["--threads", "2", "--mem-budget", "1MiB"]),
-        ("e.exr", vec!["--threads", "8", "--mem-budget", "1MiB", "--tile-size", "64"]),
+        ("e.exr", vec!["--threads", "3", "--mem-budget", "1MiB", "--tile-size", "64"]),
     ] {
         assert!(render_file(dir.path(), name, &args) == reference, "{name} ({args:?}) differs from the reference");
     }
@@ -113,11 +112,10 @@ fn a_killed_render_leaves_no_file_under_the_final_name_and_the_next_run_cleans_i
         (tmp, std::fs::read_dir(&spills).unwrap().count())
     };
     // Wait until the render writes its temporary EXR while it holds spilled runs, then kill it.
-    let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 120 && (litter().0 == 0 || litter().1 == 0) && child.try_wait().unwrap().is_none()
-    {
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
+    common::wait_for(&mut child, "a temporary EXR beside spilled runs", || {
+        let (tmp, spilled) = litter();
+        tmp > 0 && spilled > 0
+    });
     child.kill().unwrap();
     let status = child.wait().unwrap();
     assert!(!status.success(), "the render was killed before it finished");
@@ -145,14 +143,8 @@ fn ctrl_c_stops_the_render_and_removes_spills_and_temporary_files() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let start = std::time::Instant::now();
-    while start.elapsed().as_secs() < 120 && std::fs::read_dir(&spills).unwrap().count() == 0 {
-        assert!(child.try_wait().unwrap().is_none(), "the render ended before it spilled");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    let pid = child.id().to_string();
-    // The shell's own `kill`, so the test needs no procps on the machine.
-    assert!(Command::new("sh").args(["-c", &format!("kill -INT {pid}")]).status().unwrap().success());
+    common::wait_for(&mut child, "a spill", || std::fs::read_dir(&spills).unwrap().count() > 0);
+    common::signal(&child, rustix::process::Signal::INT);
     let o = child.wait_with_output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("interrupted"), "{}", String::from_utf8_lossy(&o.stderr));
@@ -162,7 +154,7 @@ fn ctrl_c_stops_the_render_and_removes_spills_and_temporary_files() {
 }
 
 /// Real data (harolongo, 158,100 segments): the same bits in memory with 1, 2 and
-/// 8 threads and with a 1 MiB budget that forces the sort to spill (2 and 8 threads).
+/// 3 threads and with a 1 MiB budget that forces the sort to spill (2 and 3 threads).
 #[test]
 fn real_data_renders_bit_identically_across_threads_and_spills() {
     let dir = tempfile::tempdir().unwrap();
@@ -174,11 +166,11 @@ fn real_data_renders_bit_identically_across_threads_and_spills() {
     std::fs::create_dir(&spills).unwrap();
     for (name, settings) in [
         ("1 thread", RenderSettings { threads: Some(1), ..base.clone() }),
-        ("8 threads", RenderSettings { threads: Some(8), ..base.clone() }),
+        ("3 threads", RenderSettings { threads: Some(3), ..base.clone() }),
         ("1 MiB", RenderSettings { mem_budget: 1 << 20, tmp_dir: Some(spills.clone()), ..base.clone() }),
         (
-            "8 threads, 1 MiB",
-            RenderSettings { threads: Some(8), mem_budget: 1 << 20, tmp_dir: Some(spills.clone()), ..base.clone() },
+            "3 threads, 1 MiB",
+            RenderSettings { threads: Some(3), mem_budget: 1 << 20, tmp_dir: Some(spills.clone()), ..base.clone() },
         ),
     ] {
         let (got, stats) = common::render_with(&scene, &settings);

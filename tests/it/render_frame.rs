@@ -476,8 +476,14 @@ fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
     let s = scene(dir.path(), &format!("{}[[hair]]\nfile = \"h.hsf\"\n", camera(32, 32, 60.0)));
     assert!(hairblend::render::render(&s, &Default::default()).is_ok());
     let bytes = std::fs::read(&hair).unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(20));
-    std::fs::write(&hair, &bytes).unwrap();
+    // Rewritten until its modification time moves (which file systems keep in
+    // steps of a few milliseconds, some of seconds).
+    let (before, start) = (std::fs::metadata(&hair).unwrap().modified().unwrap(), std::time::Instant::now());
+    while std::fs::metadata(&hair).unwrap().modified().unwrap() == before {
+        assert!(start.elapsed().as_secs() < DEADLINE_SECONDS, "the modification time never moved");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::fs::write(&hair, &bytes).unwrap();
+    }
     let e = hairblend::render::render(&s, &Default::default()).err().expect("a changed file fails the render");
     let text = e.to_string();
     assert!(text.contains("h.hsf") && text.contains("changed while it was being read"), "{text}");

@@ -153,11 +153,9 @@ fn a_killed_run_resumes_to_the_same_frames_and_leaves_no_temporaries() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    // Killed once the first frame is written, however long that takes.
     let first = killed.join("frame.0001.exr");
-    let t = std::time::Instant::now();
-    while !first.exists() && t.elapsed().as_secs() < 120 {
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
+    crate::common::wait_for(&mut child, "the first frame", || first.exists());
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let done = files_in(&killed).iter().filter(|n| n.ends_with(".exr")).count();

@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use crate::common::{files_in, hairblend};
+use crate::common::{files_in, hairblend, signal, wait_for};
 use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
@@ -309,7 +309,7 @@ fn ctrl_c_ends_even_a_keep_going_run_and_logs_the_frames_not_begun_as_not_attemp
     // Bigger frames, so that the signal lands mid-sequence.
     std::fs::write(&scene, tiny_shot(160, 48).replace("resolution = 16", "resolution = 256")).unwrap();
     let (out, log) = (dir.path().join("out"), dir.path().join("run.jsonl"));
-    let child = hairblend()
+    let mut child = hairblend()
         .arg("render")
         .arg(&scene)
         .arg("-o")
@@ -320,13 +320,10 @@ fn ctrl_c_ends_even_a_keep_going_run_and_logs_the_frames_not_begun_as_not_attemp
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    // Signalled once the first frame is written, however long that takes.
     let first = out.join("shot.0001.exr");
-    let t = std::time::Instant::now();
-    while !first.exists() && t.elapsed().as_secs() < 120 {
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    let kill = Command::new("sh").arg("-c").arg(format!("kill -INT {}", child.id())).status().unwrap();
-    assert!(kill.success());
+    wait_for(&mut child, "the first frame", || first.exists());
+    signal(&child, rustix::process::Signal::INT);
     let o = child.wait_with_output().unwrap();
     assert!(!o.status.success(), "an interrupted run fails");
     let lines = log_lines(&log);

@@ -14,12 +14,44 @@ use hairblend::image::Frame;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command};
 use std::sync::{LazyLock, OnceLock};
 
 /// The `hairblend` command as built for these tests.
 pub fn hairblend() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hairblend"))
+}
+
+/// How long [`wait_for`] waits: far longer than anything it waits for takes, so
+/// that a loaded machine slows a test down instead of failing it.
+pub const DEADLINE_SECONDS: u64 = 600;
+
+/// Polls `done` every few milliseconds until it holds. Panics naming `what` when
+/// `child` ends first, or after [`DEADLINE_SECONDS`].
+pub fn wait_for(child: &mut Child, what: &str, mut done: impl FnMut() -> bool) {
+    let start = std::time::Instant::now();
+    while !done() {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the child ended ({status}) before {what}");
+        }
+        assert!(start.elapsed().as_secs() < DEADLINE_SECONDS, "no {what} within {DEADLINE_SECONDS} s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+/// Sends `signal` to `child` with one system call (no shell to start between the
+/// moment waited for and the signal, and no procps needed).
+pub fn signal(child: &Child, signal: rustix::process::Signal) {
+    rustix::process::kill_process(rustix::process::Pid::from_child(child), signal).unwrap();
+}
+
+/// The CPU time this thread has used, in seconds: a bound on work that a loaded
+/// machine does not stretch the way it stretches wall-clock time.
+pub fn thread_cpu_seconds() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `t` is a valid timespec for the call to fill.
+    assert_eq!(unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) }, 0);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
 }
 
 /// The names in `dir`, sorted (to check that no temporary or partial file is left).
