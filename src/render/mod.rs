@@ -595,3 +595,168 @@ fn write_shadow_maps(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::record::sort_key;
+    use glam::Vec2;
+
+    fn row_of(y0: u32, y1: u32, width: usize) -> TileRow {
+        let n = width * (y1 - y0) as usize;
+        TileRow {
+            y0,
+            y1,
+            rgba: vec![[0.0; 4]; n],
+            hair_alpha: vec![0.0; n],
+            hair_depth: vec![f32::INFINITY; n],
+            scene_depth: vec![f32::INFINITY; n],
+        }
+    }
+
+    #[test]
+    fn sanitize_zeroes_and_counts_only_non_finite_colour_and_alpha() {
+        let mut row = row_of(0, 1, 3);
+        row.rgba = vec![[0.5, f32::NAN, 1.0, 1.0], [f32::INFINITY, 0.25, f32::NEG_INFINITY, 0.5], [0.1, 0.2, 0.3, 0.4]];
+        row.hair_alpha = vec![0.5, f32::NAN, 1.0];
+        row.hair_depth = vec![f32::INFINITY, 2.0, f32::INFINITY];
+        assert_eq!(sanitize(&mut row), 4);
+        assert_eq!(row.rgba, vec![[0.5, 0.0, 1.0, 1.0], [0.0, 0.25, 0.0, 0.5], [0.1, 0.2, 0.3, 0.4]]);
+        assert_eq!(row.hair_alpha, vec![0.5, 0.0, 1.0]);
+        assert_eq!(row.hair_depth, vec![f32::INFINITY, 2.0, f32::INFINITY], "no hair stays at infinite depth");
+    }
+
+    /// A sink that records the rows it gets.
+    #[derive(Default)]
+    struct Rows {
+        y0s: Vec<u32>,
+        finished: u32,
+    }
+
+    impl FrameSink for Rows {
+        fn start(&mut self, _: &crate::camera::Camera) -> Result<(), ImageError> {
+            Ok(())
+        }
+        fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
+            assert_eq!(self.finished, 0, "a row after the finish");
+            self.y0s.push(row.y0);
+            Ok(())
+        }
+        fn finish(&mut self) -> Result<(), ImageError> {
+            self.finished += 1;
+            Ok(())
+        }
+    }
+
+    fn counts(k: u32) -> RowCounts {
+        RowCounts {
+            tiles_with_hair: k,
+            fragments: 10 * k as u64,
+            nonfinite: 100 * k as u64,
+            records_skipped: 1000 * k as u64,
+        }
+    }
+
+    #[test]
+    fn rows_arriving_out_of_order_reach_the_sink_in_order_with_their_counts_summed() {
+        let (tx, rx) = crossbeam::channel::unbounded();
+        let (tokens_tx, tokens_rx) = crossbeam::channel::bounded(8);
+        for i in [2u32, 0, 3, 1] {
+            tx.send(Ok((i, row_of(4 * i, 4 * i + 4, 2), counts(i + 1)))).unwrap();
+        }
+        let mut sink = Rows::default();
+        let c = write_in_order(rx, 4, &tokens_tx, &mut sink).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(sink.y0s, [0, 4, 8, 12]);
+        assert_eq!(sink.finished, 1);
+        assert_eq!((c.tiles_with_hair, c.fragments, c.nonfinite, c.records_skipped), (10, 100, 1000, 10_000));
+        assert_eq!(tokens_rx.try_iter().count(), 4, "a token back for every row written");
+    }
+
+    #[test]
+    fn a_failed_row_ends_the_writing_before_the_rows_after_it_and_the_finish() {
+        let (tx, rx) = crossbeam::channel::unbounded();
+        let (tokens_tx, tokens_rx) = crossbeam::channel::bounded(8);
+        tx.send(Ok((1, row_of(4, 8, 2), counts(1)))).unwrap();
+        tx.send(Err(RenderError::Settings("row 0 failed".into()))).unwrap();
+        tx.send(Ok((0, row_of(0, 4, 2), counts(1)))).unwrap();
+        let mut sink = Rows::default();
+        let e = write_in_order(rx, 2, &tokens_tx, &mut sink).err().expect("the row's error comes through");
+        assert_eq!(e.to_string(), "row 0 failed");
+        assert_eq!((sink.y0s.len(), sink.finished, tokens_rx.try_iter().count()), (0, 0, 0));
+    }
+
+    #[test]
+    fn workers_that_stop_before_the_last_row_are_an_error_not_a_short_frame() {
+        let (tx, rx) = crossbeam::channel::unbounded();
+        let (tokens_tx, _tokens_rx) = crossbeam::channel::bounded(8);
+        tx.send(Ok((0, row_of(0, 4, 2), counts(1)))).unwrap();
+        drop(tx);
+        let mut sink = Rows::default();
+        let e = write_in_order(rx, 2, &tokens_tx, &mut sink).err().expect("a row is missing");
+        assert!(e.to_string().contains("stopped early"), "{e}");
+        assert_eq!((sink.y0s, sink.finished), (vec![0], 0));
+    }
+
+    /// A thin horizontal record across `tile` on line `y`, at `depth`.
+    fn record(tiles: Tiles, tile: u32, y: f32, depth: f32, colour: [f32; 3], id: u64) -> Record {
+        let r = tiles.rect(tile);
+        Record {
+            key: sort_key(tile, depth, true),
+            id,
+            p0: Vec2::new(r.x0 as f32 + 0.5, y),
+            p1: Vec2::new(r.x1 as f32 - 0.5, y),
+            inv_z0: 1.0 / depth,
+            inv_z1: 1.0 / depth,
+            h0: 0.25,
+            h1: 0.25,
+            c0: colour,
+            c1: colour,
+        }
+    }
+
+    #[test]
+    fn a_blended_row_is_its_tiles_blended_one_by_one_and_put_in_place() {
+        // 20×12 pixels in tiles of 8: three columns (the last 4 wide), two rows (the last 4 high).
+        let tiles = Tiles::new(20, 12, 8);
+        let mut plate = Plate::uniform(20, 12, [0.1, 0.2, 0.3, 1.0]);
+        for (i, d) in plate.depth.iter_mut().enumerate() {
+            *d = 10.0 + i as f32;
+        }
+        let records = [
+            record(tiles, 3, 9.5, 2.0, [1.0, 0.0, 0.0], 0),
+            record(tiles, 3, 9.5, 1.0, [0.0, 0.0, 1.0], 1),
+            record(tiles, 5, 10.5, 1.5, [0.0, 1.0, 0.0], 2),
+            record(tiles, 0, 2.5, 1.0, [1.0, 1.0, 1.0], 3),
+        ];
+        let spill = SpillSettings { dir: std::env::temp_dir(), limit: None };
+        let mut sorter = Sorter::new(tiles.count(), 1 << 20, spill);
+        sorter.push(&records).unwrap();
+        let sorted = sorter.finish();
+        let mode = BlendMode { compositing: Compositing::Over, skip_opaque_tiles: true };
+        let (row, counts) = blend_row(1, &sorted, &plate, tiles, mode, 1 << 16).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((row.y0, row.y1, row.rgba.len()), (8, 12, 20 * 4));
+        assert_eq!(row.scene_depth, plate.depth[8 * 20..12 * 20]);
+        assert_eq!(counts.tiles_with_hair, 2, "tiles 3 and 5; tile 0's record is the other row's");
+        // Each tile as a blender makes it alone from its records, far to near.
+        let mut fragments = 0;
+        for (t, own) in [(3, &records[..2]), (4, &records[..0]), (5, &records[2..3])] {
+            let mut blender = TileBlender::new(tiles.rect(t), &plate, mode);
+            for r in own {
+                blender.push(r);
+            }
+            let tile = blender.finish();
+            fragments += tile.fragments;
+            for y in tile.rect.y0..tile.rect.y1 {
+                for x in tile.rect.x0..tile.rect.x1 {
+                    let i = ((y - 8) * 20 + x) as usize;
+                    let k = ((y - tile.rect.y0) * tile.width() + x - tile.rect.x0) as usize;
+                    assert_eq!(row.rgba[i], tile.rgba[k], "pixel ({x}, {y})");
+                    assert_eq!((row.hair_alpha[i], row.hair_depth[i]), (tile.hair_alpha[k], tile.hair_depth[k]));
+                }
+            }
+        }
+        assert_eq!(counts.fragments, fragments);
+        assert!(row.hair_alpha[(10 - 8) * 20 + 18] > 0.0 && row.hair_alpha[20 + 4] > 0.0, "both records drew");
+        assert_eq!(row.hair_alpha[20 + 12], 0.0, "tile 4 has none");
+    }
+}
