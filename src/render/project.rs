@@ -552,3 +552,169 @@ impl ScreenSegment {
         dist <= size * std::f32::consts::FRAC_1_SQRT_2 + g
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tiles_cover_the_image_once_and_the_last_ones_are_cut_to_it() {
+        let t = Tiles::new(100, 70, 32);
+        assert_eq!((t.columns, t.rows, t.count()), (4, 3, 12));
+        assert_eq!(t.rect(0), PixelRect { x0: 0, y0: 0, x1: 32, y1: 32 });
+        assert_eq!(t.rect(3), PixelRect { x0: 96, y0: 0, x1: 100, y1: 32 });
+        assert_eq!(t.rect(6), PixelRect { x0: 64, y0: 32, x1: 96, y1: 64 });
+        assert_eq!(t.rect(11), PixelRect { x0: 96, y0: 64, x1: 100, y1: 70 });
+        let mut hits = vec![0u32; 100 * 70];
+        for i in 0..t.count() {
+            let r = t.rect(i);
+            for y in r.y0..r.y1 {
+                for x in r.x0..r.x1 {
+                    hits[(y * 100 + x) as usize] += 1;
+                }
+            }
+        }
+        assert!(hits.iter().all(|&h| h == 1), "every pixel in exactly one tile");
+        assert_eq!(Tiles::new(64, 64, 32).count(), 4, "an exact fit has no partial tiles");
+        assert_eq!(Tiles::new(3, 2, 0).size, 1, "a size of 0 is taken as 1");
+    }
+
+    #[test]
+    fn project_stats_add_every_count() {
+        let a = ProjectStats {
+            points_shaded: 1,
+            segments_read: 2,
+            segments_clipped: 3,
+            segments_culled: 4,
+            segments_drawn: 5,
+            records: 6,
+            chunks_skipped: 7,
+            records_behind_scene: 8,
+            lod_strands_dropped: 9,
+        };
+        let b = ProjectStats {
+            points_shaded: 10,
+            segments_read: 20,
+            segments_clipped: 30,
+            segments_culled: 40,
+            segments_drawn: 50,
+            records: 60,
+            chunks_skipped: 70,
+            records_behind_scene: 80,
+            lod_strands_dropped: 90,
+        };
+        let want = ProjectStats {
+            points_shaded: 11,
+            segments_read: 22,
+            segments_clipped: 33,
+            segments_culled: 44,
+            segments_drawn: 55,
+            records: 66,
+            chunks_skipped: 77,
+            records_behind_scene: 88,
+            lod_strands_dropped: 99,
+        };
+        assert_eq!(a.add(b), want);
+    }
+
+    #[test]
+    fn level_of_detail_keeps_the_fraction_asked_for_and_a_subset_of_a_larger_one() {
+        // First points of 100,000 strands of 16 points.
+        let kept = |keep: f32| (0..100_000u64).map(|i| 16 * i).filter(|&p| lod_keeps(p, keep)).collect::<Vec<_>>();
+        assert_eq!(kept(1.0).len(), 100_000);
+        assert!(kept(0.0).is_empty());
+        for keep in [0.1f32, 0.25, 0.5] {
+            let fraction = kept(keep).len() as f64 / 100_000.0;
+            assert!((fraction - keep as f64).abs() < 0.01, "asked {keep}, kept {fraction}");
+        }
+        let (quarter, half) = (kept(0.25), kept(0.5));
+        assert!(quarter.iter().all(|p| half.binary_search(p).is_ok()), "a strand kept at 0.25 is kept at 0.5");
+    }
+
+    #[test]
+    fn tangents_average_the_directions_to_the_nearest_distinct_neighbours() {
+        let mut t = Vec::new();
+        // An L: along +x, then along +y.
+        let corner = Vec3::new(1.0, 1.0, 0.0);
+        tangents(&[Vec3::ZERO, Vec3::X, corner], &mut t);
+        let want = [Vec3::X, corner.normalize(), Vec3::Y];
+        assert_eq!(t.len(), 3);
+        for (k, (g, w)) in t.iter().zip(want).enumerate() {
+            assert!((*g - w).length() < 1e-6, "point {k}: {g} vs {w}");
+        }
+        // Repeated points take the tangent the strand has there without them.
+        tangents(&[Vec3::ZERO, Vec3::ZERO, Vec3::X, Vec3::X, Vec3::X, corner], &mut t);
+        let want = [want[0], want[0], want[1], want[1], want[1], want[2]];
+        assert_eq!(t.len(), 6, "the buffer is cleared first");
+        for (k, (g, w)) in t.iter().zip(want).enumerate() {
+            assert!((*g - w).length() < 1e-6, "point {k}: {g} vs {w}");
+        }
+        // A strand that is one point has no direction.
+        tangents(&[Vec3::ONE; 3], &mut t);
+        assert_eq!(t, vec![Vec3::ZERO; 3]);
+    }
+
+    fn camera_point(z: f32, colour: f32, radius: f32) -> CameraPoint {
+        CameraPoint { p: Vec3::new(1.0, 2.0, z), colour: Vec3::splat(colour), radius }
+    }
+
+    #[test]
+    fn the_near_plane_cuts_a_crossing_segment_where_it_crosses() {
+        let near = 0.1;
+        // From 0.9 behind the camera to 1.1 in front: it crosses z = 0.1 halfway.
+        let (a, b) = (camera_point(-0.9, 0.0, 1.0), camera_point(1.1, 1.0, 3.0));
+        let (c, d, cut) = clip_near(a, b, near).expect("half of it is in front");
+        assert!(cut);
+        assert_eq!((c.p.x, c.p.y, c.p.z), (1.0, 2.0, near));
+        assert!((c.colour - Vec3::splat(0.5)).length() < 1e-6 && (c.radius - 2.0).abs() < 1e-6, "{}", c.radius);
+        assert_eq!(d.p, b.p);
+        // The other way round the kept part keeps its direction.
+        let (c, d, _) = clip_near(b, a, near).unwrap();
+        assert_eq!((c.p, d.p.z), (b.p, near));
+        let (c, d, cut) = clip_near(camera_point(0.5, 0.0, 1.0), b, near).unwrap();
+        assert!(!cut && c.p.z == 0.5 && d.p == b.p, "wholly in front: unchanged");
+        assert!(clip_near(camera_point(-1.0, 0.0, 1.0), camera_point(0.05, 0.0, 1.0), near).is_none());
+    }
+
+    fn screen(p0: Vec2, p1: Vec2, h: f32) -> ScreenSegment {
+        ScreenSegment { p0, p1, inv_z0: 1.0, inv_z1: 0.5, h0: h, h1: h, c0: Vec3::ZERO, c1: Vec3::ONE }
+    }
+
+    #[test]
+    fn segments_are_clipped_to_the_guard_band_with_depth_and_colour_interpolated() {
+        // A 100×50 image and a half-width of 1: the band reaches 3 px past the image.
+        let inside = screen(Vec2::new(10.0, 10.0), Vec2::new(90.0, 40.0), 1.0);
+        let s = inside.clip_to_guard(100.0, 50.0).unwrap();
+        assert_eq!((s.p0, s.p1, s.inv_z0, s.inv_z1), (inside.p0, inside.p1, 1.0, 0.5));
+        // From x = −197 to 203: kept from t = 0.485 (x = −3) to t = 0.75 (x = 103).
+        let long = screen(Vec2::new(-197.0, 25.0), Vec2::new(203.0, 25.0), 1.0);
+        let s = long.clip_to_guard(100.0, 50.0).unwrap();
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-3;
+        assert!(close(s.p0.x, -3.0) && close(s.p1.x, 103.0) && s.p0.y == 25.0, "{} {}", s.p0, s.p1);
+        assert!(close(s.inv_z0, 1.0 - 0.5 * 0.485) && close(s.inv_z1, 1.0 - 0.5 * 0.75), "{} {}", s.inv_z0, s.inv_z1);
+        assert!(close(s.c0.x, 0.485) && close(s.c1.y, 0.75) && s.h0 == 1.0 && s.h1 == 1.0);
+        // Misses: a row above the band, a diagonal past its corner, a point at infinity.
+        assert!(screen(Vec2::new(0.0, -10.0), Vec2::new(50.0, -10.0), 1.0).clip_to_guard(100.0, 50.0).is_none());
+        assert!(screen(Vec2::new(-50.0, 20.0), Vec2::new(20.0, -50.0), 1.0).clip_to_guard(100.0, 50.0).is_none());
+        let infinite = screen(Vec2::new(10.0, 10.0), Vec2::new(f32::INFINITY, 10.0), 1.0);
+        assert!(infinite.clip_to_guard(100.0, 50.0).is_none());
+    }
+
+    #[test]
+    fn a_segment_is_binned_into_the_tiles_its_footprint_reaches_and_no_others() {
+        let tiles = Tiles::new(128, 128, 32);
+        let bins = |s: ScreenSegment| {
+            let mut v = Vec::new();
+            s.bin(tiles, |t| v.push(t));
+            v
+        };
+        assert_eq!(bins(screen(Vec2::new(40.0, 40.0), Vec2::new(50.0, 45.0), 0.5)), [5]);
+        assert_eq!(bins(screen(Vec2::new(10.0, 48.0), Vec2::new(90.0, 48.0), 0.5)), [4, 5, 6]);
+        // Half a pixel from a tile's edge, a width of 2 reaches into the next row.
+        assert_eq!(bins(screen(Vec2::new(40.0, 63.5), Vec2::new(50.0, 63.5), 1.0)), [5, 9]);
+        // The diagonal: its own tiles and those whose corners it passes, not the far ones.
+        let want: Vec<u32> = (0..16u32).filter(|t| (t % 4).abs_diff(t / 4) <= 1).collect();
+        assert_eq!(bins(screen(Vec2::new(0.0, 0.0), Vec2::new(128.0, 128.0), 0.25)), want);
+        assert!(bins(screen(Vec2::new(-20.0, 10.0), Vec2::new(-5.0, 60.0), 1.0)).is_empty(), "left of the image");
+    }
+}
