@@ -169,3 +169,122 @@ impl<'p> TileBlender<'p> {
         self.tile
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    const PLATE: [f32; 4] = [0.2, 0.4, 0.6, 1.0];
+    const ALL: PixelRect = PixelRect { x0: 0, y0: 0, x1: 4, y1: 3 };
+
+    /// A record along line `y` across the whole 4×3 tile, of half-width `h`, at `depth`.
+    fn record(y: f32, h: f32, depth: f32, colour: [f32; 3]) -> Record {
+        Record {
+            key: 0,
+            id: 0,
+            p0: Vec2::new(-8.0, y),
+            p1: Vec2::new(12.0, y),
+            inv_z0: 1.0 / depth,
+            inv_z1: 1.0 / depth,
+            h0: h,
+            h1: h,
+            c0: colour,
+            c1: colour,
+        }
+    }
+
+    fn blend(plate: &Plate, compositing: Compositing, skip: bool, records: &[Record]) -> TileImage {
+        let mut b = TileBlender::new(ALL, plate, BlendMode { compositing, skip_opaque_tiles: skip });
+        for r in records {
+            b.push(r);
+        }
+        b.finish()
+    }
+
+    fn close(a: [f32; 4], b: [f32; 4]) -> bool {
+        a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6)
+    }
+
+    // Half a pixel wide (alpha 0.5 in each pixel of line 1), red, at depth 2; a
+    // quarter pixel wide (alpha 0.25), blue, at depth 1.
+    fn far() -> Record {
+        record(1.5, 0.25, 2.0, [1.0, 0.0, 0.0])
+    }
+    fn near() -> Record {
+        record(1.5, 0.125, 1.0, [0.0, 0.0, 1.0])
+    }
+
+    #[test]
+    fn over_composites_back_to_front_onto_the_plate() {
+        let plate = Plate::uniform(4, 3, PLATE);
+        let tile = blend(&plate, Compositing::Over, true, &[far(), near()]);
+        // (1 − 0.5)·plate + 0.5·red, then (1 − 0.25)·that + 0.25·blue.
+        let want = [0.45, 0.15, 0.475, 1.0];
+        for x in 0..4 {
+            let i = 4 + x;
+            assert!(close(tile.rgba[i], want), "pixel ({x}, 1): {:?}", tile.rgba[i]);
+            assert!((tile.hair_alpha[i] - 0.625).abs() < 1e-6, "{}", tile.hair_alpha[i]);
+            assert_eq!(tile.hair_depth[i], 1.0, "the nearest hair");
+        }
+        for i in (0..4).chain(8..12) {
+            assert_eq!((tile.rgba[i], tile.hair_alpha[i], tile.hair_depth[i]), (PLATE, 0.0, NO_HAIR));
+        }
+        assert_eq!((tile.fragments, tile.records_skipped), (8, 0));
+    }
+
+    #[test]
+    fn under_front_to_back_equals_over_back_to_front() {
+        let plate = Plate::uniform(4, 3, PLATE);
+        let over = blend(&plate, Compositing::Over, true, &[far(), near()]);
+        let under = blend(&plate, Compositing::Under { opaque_at: 1.0 }, true, &[near(), far()]);
+        assert!(over.rgba.iter().zip(&under.rgba).all(|(a, b)| close(*a, *b)), "{:?} vs {:?}", over.rgba, under.rgba);
+        assert!(over.hair_alpha.iter().zip(&under.hair_alpha).all(|(a, b)| (a - b).abs() < 1e-6));
+        assert_eq!((over.hair_depth, over.fragments), (under.hair_depth, under.fragments));
+    }
+
+    #[test]
+    fn hair_behind_the_plate_is_discarded_and_hair_at_its_depth_is_kept() {
+        let mut plate = Plate::uniform(4, 3, PLATE);
+        plate.depth.fill(1.5);
+        let tile = blend(&plate, Compositing::Over, true, &[far(), near()]);
+        assert!(close(tile.rgba[5], [0.15, 0.3, 0.7, 1.0]), "only the near record: {:?}", tile.rgba[5]);
+        assert!((tile.hair_alpha[5] - 0.25).abs() < 1e-6 && tile.fragments == 4, "{}", tile.hair_alpha[5]);
+        plate.depth.fill(1.0);
+        assert_eq!(
+            blend(&plate, Compositing::Over, true, &[near()]).fragments,
+            4,
+            "at the plate's depth is not behind it"
+        );
+    }
+
+    #[test]
+    fn an_opaque_tile_skips_its_remaining_records_only_under_under_with_the_skip_on() {
+        let plate = Plate::uniform(4, 3, PLATE);
+        // Ten pixels wide: every pixel of the tile covered whole.
+        let wall = record(1.5, 5.0, 1.0, [0.5, 0.5, 0.5]);
+        let under = Compositing::Under { opaque_at: 1.0 };
+        let skipped = blend(&plate, under, true, &[wall, far(), near()]);
+        assert_eq!((skipped.records_skipped, skipped.fragments), (2, 12));
+        assert!(skipped.rgba.iter().all(|p| close(*p, [0.5, 0.5, 0.5, 1.0])), "{:?}", skipped.rgba);
+        let kept = blend(&plate, under, false, &[wall, far(), near()]);
+        assert_eq!((kept.records_skipped, kept.fragments), (0, 12), "opaque pixels take no fragment either way");
+        assert_eq!(kept.rgba, skipped.rgba);
+        assert_eq!(blend(&plate, Compositing::Over, true, &[wall, far()]).records_skipped, 0, "over never skips");
+    }
+
+    #[test]
+    fn a_tile_starts_as_its_part_of_the_plate() {
+        let mut plate = Plate::uniform(6, 4, PLATE);
+        for (i, p) in plate.rgba.iter_mut().enumerate() {
+            *p = [i as f32, 0.0, 0.0, 1.0];
+        }
+        let rect = PixelRect { x0: 2, y0: 1, x1: 5, y1: 3 };
+        for compositing in [Compositing::Over, Compositing::Under { opaque_at: 1.0 }] {
+            let tile = TileBlender::new(rect, &plate, BlendMode { compositing, skip_opaque_tiles: true }).finish();
+            let red: Vec<f32> = tile.rgba.iter().map(|p| p[0]).collect();
+            assert_eq!(red, [8.0, 9.0, 10.0, 14.0, 15.0, 16.0], "{compositing:?}");
+            assert_eq!((tile.width(), tile.hair_alpha, tile.hair_depth), (3, vec![0.0; 6], vec![NO_HAIR; 6]));
+        }
+    }
+}
