@@ -179,3 +179,84 @@ pub fn chunk_reaches_view(view: &View, b: &Bounds, receivers_far: f32) -> bool {
     }
     !(hi.x < -1.0 || hi.y < -1.0 || lo.x > view.width as f32 + 1.0 || lo.y > view.height as f32 + 1.0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Mat4, Vec2};
+
+    /// A 5×3 depth image in tiles of 2: its depths are the pixel indices, but for
+    /// an empty pixel in the last tile.
+    fn depths() -> TileDepths {
+        let mut d: Vec<f32> = (0..15).map(|i| i as f32).collect();
+        d[14] = f32::INFINITY;
+        TileDepths::new(&d, Tiles::new(5, 3, 2))
+    }
+
+    #[test]
+    fn a_tiles_depth_is_its_farthest_pixel_and_infinite_where_one_is_empty() {
+        assert_eq!(depths().max, [6.0, 8.0, 9.0, 11.0, 13.0, f32::INFINITY]);
+    }
+
+    #[test]
+    fn the_depth_over_a_box_is_the_farthest_of_the_tiles_it_touches() {
+        let d = depths();
+        assert_eq!(d.max_over(0.0, 0.0, 1.0, 1.0), 6.0);
+        assert_eq!(d.max_over(2.5, 0.0, 3.9, 1.0), 8.0);
+        assert_eq!(d.max_over(2.0, 2.0, 3.0, 3.0), 13.0);
+        assert_eq!(d.max_over(1.9, 1.9, 2.1, 2.1), 13.0, "four tiles meet there");
+        assert_eq!(d.max_over(-10.0, -10.0, 1.0, 1.0), 6.0, "clamped to the image");
+        assert_eq!(d.max_over(0.0, 0.0, 100.0, 100.0), f32::INFINITY);
+    }
+
+    /// A 100×100 camera at the origin looking down +z, 50 px per unit at depth 1.
+    fn view() -> View {
+        View {
+            view_from_render: Mat4::IDENTITY,
+            projection: Projection::Perspective { focal: 50.0, center: Vec2::new(50.0, 50.0) },
+            width: 100,
+            height: 100,
+            near: 0.01,
+        }
+    }
+
+    fn boxed(min: [f32; 3], max: [f32; 3]) -> Bounds {
+        Bounds::new(Vec3::from(min), Vec3::from(max))
+    }
+
+    #[test]
+    fn chunks_outside_the_frustum_or_behind_the_scene_are_not_needed() {
+        let v = view();
+        let ahead = boxed([-0.1, -0.1, 4.0], [0.1, 0.1, 5.0]);
+        assert_eq!(chunk_state(&v, &ahead, None), ChunkState::Visible);
+        assert_eq!(chunk_state(&v, &boxed([-0.1, -0.1, -3.0], [0.1, 0.1, -2.0]), None), ChunkState::Outside);
+        assert_eq!(chunk_state(&v, &boxed([10.0, -0.1, 4.0], [11.0, 0.1, 5.0]), None), ChunkState::Outside);
+        assert_eq!(chunk_state(&v, &boxed([-0.1, -9.0, 4.0], [0.1, -8.0, 5.0]), None), ChunkState::Outside);
+        // At depth 5 the image ends at x = 5 and the 2 px guard band at 5.2.
+        assert_eq!(chunk_state(&v, &boxed([5.1, -0.1, 5.0], [6.0, 0.1, 5.0]), None), ChunkState::Visible);
+        assert_eq!(chunk_state(&v, &boxed([5.3, -0.1, 5.0], [6.0, 0.1, 5.0]), None), ChunkState::Outside);
+        // A wall at depth 1 hides it, unless a tile it projects to is empty.
+        let tiles = Tiles::new(100, 100, 10);
+        let mut wall = vec![1.0; 100 * 100];
+        let hidden = TileDepths::new(&wall, tiles);
+        assert_eq!(chunk_state(&v, &ahead, Some(&hidden)), ChunkState::Hidden);
+        for y in 50..60 {
+            wall[y * 100 + 50..y * 100 + 60].fill(f32::INFINITY);
+        }
+        assert_eq!(chunk_state(&v, &ahead, Some(&TileDepths::new(&wall, tiles))), ChunkState::Visible);
+        // Reaching behind the near plane it cannot be judged by its projection.
+        let through = boxed([-0.1, -0.1, -1.0], [0.1, 0.1, 5.0]);
+        assert_eq!(chunk_state(&v, &through, Some(&hidden)), ChunkState::Visible);
+    }
+
+    #[test]
+    fn a_chunk_reaches_a_light_view_only_in_its_image_and_in_front_of_its_receivers() {
+        let v = view();
+        let ahead = boxed([-0.1, -0.1, 4.0], [0.1, 0.1, 5.0]);
+        assert!(chunk_reaches_view(&v, &ahead, 10.0));
+        assert!(!chunk_reaches_view(&v, &ahead, 3.0), "wholly beyond the farthest receiver");
+        assert!(!chunk_reaches_view(&v, &boxed([10.0, -0.1, 4.0], [11.0, 0.1, 5.0]), 10.0), "beside the image");
+        assert!(!chunk_reaches_view(&v, &boxed([-0.1, -0.1, -3.0], [0.1, 0.1, -2.0]), 10.0), "behind the light");
+        assert!(chunk_reaches_view(&v, &boxed([-0.1, -0.1, -1.0], [0.1, 0.1, 1.0]), 10.0), "through its near plane");
+    }
+}
