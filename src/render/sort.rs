@@ -324,3 +324,102 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
     }
 }
+
+#[cfg(test)]
+mod partition_and_merge_tests {
+    use super::*;
+    use crate::render::record::{sort_key, tie_break};
+    use glam::Vec2;
+
+    fn rec(tile: u32, depth: f32, id: u64, back_to_front: bool) -> Record {
+        Record {
+            key: sort_key(tile, depth, back_to_front),
+            id: tie_break(id, back_to_front),
+            p0: Vec2::ZERO,
+            p1: Vec2::ONE,
+            inv_z0: 1.0 / depth,
+            inv_z1: 1.0 / depth,
+            h0: 0.1,
+            h1: 0.1,
+            c0: [0.0; 3],
+            c1: [0.0; 3],
+        }
+    }
+
+    /// `n` records in tiles 0, 2 and 6 of 7 (the others empty), in a scrambled order.
+    fn scrambled(n: u64) -> Vec<Record> {
+        (0..n).map(|i| rec([0, 2, 6][(i * 7 % 3) as usize], ((i * 37) % 11) as f32 + 1.0, i, true)).collect()
+    }
+
+    #[test]
+    fn partitioning_makes_each_tiles_records_contiguous_and_keeps_every_record() {
+        let mut r = scrambled(1000);
+        let want_counts = [0u32, 2, 6].map(|t| r.iter().filter(|x| key_tile(x.key) == t).count() as u64);
+        let starts = partition_by_tile(&mut r, 7);
+        let (n0, n2, n6) = (want_counts[0], want_counts[1], want_counts[2]);
+        assert_eq!(starts, [0, n0, n0, n0 + n2, n0 + n2, n0 + n2, n0 + n2, n0 + n2 + n6]);
+        for t in 0..7 {
+            let part = &r[starts[t] as usize..starts[t + 1] as usize];
+            assert!(part.iter().all(|x| key_tile(x.key) == t as u32), "tile {t}");
+        }
+        let mut ids: Vec<u64> = r.iter().map(|x| x.id).collect();
+        ids.sort_unstable();
+        assert_eq!(ids, (0..1000).collect::<Vec<_>>(), "a permutation");
+    }
+
+    #[test]
+    fn front_to_back_keys_sort_near_first_and_equal_depths_in_reverse() {
+        let depths_ids = [(2.0, 5), (1.0, 1), (2.0, 3), (1.0, 4), (3.0, 2)];
+        let order = |back_to_front: bool| {
+            let mut r: Vec<Record> = depths_ids.iter().map(|&(d, i)| rec(0, d, i, back_to_front)).collect();
+            sort_in_place(&mut r, 1);
+            r.iter().map(|x| (1.0 / x.inv_z0, tie_break(x.id, back_to_front))).collect::<Vec<_>>()
+        };
+        let back = order(true);
+        assert_eq!(back, [(3.0, 2), (2.0, 3), (2.0, 5), (1.0, 1), (1.0, 4)]);
+        let mut front = order(false);
+        front.reverse();
+        assert_eq!(front, back, "front to back is exactly back to front reversed");
+    }
+
+    #[test]
+    fn a_full_buffer_spills_and_the_last_part_stays_in_memory() {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = SpillSettings { dir: dir.path().to_path_buf(), limit: None };
+        // A budget under 1024 records still holds 1024.
+        let mut sorter = Sorter::new(7, 0, settings.clone());
+        assert_eq!(sorter.stats.buffer_records, 1024);
+        sorter.push(&scrambled(1023)).unwrap();
+        assert_eq!(sorter.stats.runs_spilled, 0);
+        sorter.push(&scrambled(1)).unwrap();
+        assert_eq!((sorter.stats.runs_spilled, sorter.buffer.len()), (1, 0), "exactly full spills");
+        sorter.push(&scrambled(1500)).unwrap();
+        let sorted = sorter.finish();
+        assert_eq!((sorted.runs(), sorted.memory.len(), sorted.count(0..7)), (2, 1500 - 1024, 2524));
+    }
+
+    #[test]
+    fn a_merge_over_some_tiles_reads_just_their_records_from_every_run_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = SpillSettings { dir: dir.path().to_path_buf(), limit: None };
+        let input = scrambled(5000);
+        let mut sorter = Sorter::new(7, 0, settings);
+        for batch in input.chunks(333) {
+            sorter.push(batch).unwrap();
+        }
+        let sorted = sorter.finish();
+        assert!(sorted.runs() >= 4, "{} runs", sorted.runs());
+        for tiles in [1..3, 2..7, 3..6, 0..7] {
+            let mut want: Vec<Record> = input.iter().filter(|r| tiles.contains(&key_tile(r.key))).copied().collect();
+            want.sort_by_key(Record::order);
+            let mut merge = sorted.merge(tiles.clone(), 4096).unwrap();
+            let mut got = Vec::new();
+            while let Some(r) = merge.next_record().unwrap() {
+                got.push(r);
+            }
+            assert_eq!(sorted.count(tiles.clone()), want.len() as u64, "{tiles:?}");
+            assert!(got == want, "{tiles:?}: {} records, want {}", got.len(), want.len());
+        }
+        assert_eq!(sorted.count(3..6), 0, "tiles 3 to 5 are empty");
+    }
+}
