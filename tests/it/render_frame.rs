@@ -5,8 +5,8 @@ use crate::common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::render::blend::Compositing;
 use hairblend::render::RenderSettings;
+use hairblend::render::blend::Compositing;
 
 const NO_SHADOW: &str = "shadow = { enabled = false }";
 
@@ -314,9 +314,8 @@ fn the_default_image_does_not_depend_on_the_scenes_units() {
     let (unit, _) = render(&scaled_head_scene(dir.path(), 1.0));
     let lit_hair = unit.hair_alpha.iter().filter(|a| **a > 0.5).count();
     assert!(lit_hair > 300, "{lit_hair} hair pixels");
-    let luminance = |f: &hairblend::image::Frame| {
-        f.rgba.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f32>()
-    };
+    let luminance =
+        |f: &hairblend::image::Frame| f.rgba.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f32>();
     // A power of two scales every float exactly: nothing may depend on the units,
     // so the image is the same to the bit.
     for s in [1.0 / 1024.0, 1024.0] {

@@ -3,8 +3,8 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::common::{files_in, hairblend};
 use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
+use crate::common::{files_in, hairblend};
 use std::process::Stdio;
 
 /// A 24-frame orbit of a tiny head of hair, with shadows at 128². The hair turns

@@ -3,9 +3,9 @@
 
 use crate::common;
 
-use hairblend::render::blend::Compositing;
 use hairblend::ingest::format::WriterOptions;
 use hairblend::ingest::hairgen::{HairParams, write_file};
+use hairblend::render::blend::Compositing;
 use hairblend::render::project::Skips;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;

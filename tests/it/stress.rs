@@ -6,8 +6,8 @@ use crate::common;
 
 use common::*;
 use glam::{DVec3, Vec3};
-use hairblend::ingest::format::{RadiusSpec, SegmentFileWriter, WriterOptions};
 use hairblend::image::Frame;
+use hairblend::ingest::format::{RadiusSpec, SegmentFileWriter, WriterOptions};
 use hairblend::scene::Scene;
 
 /// Every colour and alpha finite, no depth NaN.

@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use crate::common::{files_in, hairblend, signal, wait_for};
 use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
+use crate::common::{files_in, hairblend, signal, wait_for};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 

@@ -5,12 +5,12 @@
 pub mod sequence_logs;
 
 use glam::Vec3;
+use hairblend::geom::Bounds;
+use hairblend::image::Frame;
 use hairblend::ingest::convert::{self, ConvertRequest, ConvertSettings};
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions, quantize};
 use hairblend::ingest::hairgen::{self, HairParams};
-use hairblend::geom::Bounds;
 use hairblend::ingest::import::{self, HairFormat, ImportReport, Strand};
-use hairblend::image::Frame;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::{Path, PathBuf};
