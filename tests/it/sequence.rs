@@ -249,7 +249,7 @@ fn a_failing_frame_is_reported_and_keep_going_renders_the_others() {
     std::fs::create_dir(&cache).unwrap();
     let bytes = crate::common::tiny_hair();
     for f in 1..=4 {
-        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), &bytes).unwrap();
+        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), bytes).unwrap();
     }
     // Frame 3's cache exists but is not a segment file: only reading it can tell.
     std::fs::write(cache.join("hair.0003.hsf"), b"not hair").unwrap();
@@ -283,7 +283,7 @@ fn bad_sequences_fail_before_any_frame_naming_the_line_or_the_file() {
     std::fs::create_dir(dir.path().join("cache")).unwrap();
     let bytes = crate::common::tiny_hair();
     for f in (1..=24).filter(|&f| f != 17) {
-        std::fs::write(dir.path().join(format!("cache/hair.{f:04}.hsf")), &bytes).unwrap();
+        std::fs::write(dir.path().join(format!("cache/hair.{f:04}.hsf")), bytes).unwrap();
     }
     let cases: Vec<(String, Vec<&str>, Vec<&str>)> = vec![
         (cache_scene, vec![], vec!["line 44", "hair[0].file", "frame 17", "hair.0017.hsf"]),
