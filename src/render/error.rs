@@ -44,26 +44,3 @@ pub enum RenderError {
 pub fn check(cancel: &CancelToken) -> Result<(), RenderError> {
     if cancel.is_cancelled() { Err(RenderError::Interrupted) } else { Ok(()) }
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::image::sink::FrameAssembler;
-    use crate::render::{RenderSettings, render, render_frame};
-
-    #[test]
-    fn a_cancelled_render_stops_and_the_next_render_in_the_process_runs() {
-        let text = "[[hair]]\ngenerate = { preset = \"tiny\" }\n";
-        let scene = crate::scene::parse(text, std::path::Path::new("tiny.toml")).unwrap();
-        let settings = RenderSettings { threads: Some(1), ..Default::default() };
-        let cancelled = CancelToken::new();
-        cancelled.cancel();
-        let mut sink = FrameAssembler::default();
-        let err = render(&scene, &settings, None, &mut sink, &cancelled).unwrap_err();
-        assert!(matches!(err, RenderError::Interrupted), "{err}");
-        assert!(sink.into_frame().is_none_or(|f| f.hair_alpha.iter().all(|&a| a == 0.0)));
-        // The token was this render's own: the next one, with a fresh token, runs.
-        let (frame, stats) = render_frame(&scene, &settings).unwrap();
-        assert!(stats.fragments > 0 && frame.hair_alpha.iter().any(|&a| a > 0.0));
-    }
-}

@@ -64,12 +64,25 @@ mod tests {
     use super::*;
 
     #[test]
-    fn edge_tiles_are_clipped_to_the_image() {
-        let t = Tiles::new(70, 40, 32).unwrap();
-        assert_eq!((t.columns, t.rows, t.count()), (3, 2, 6));
+    fn tiles_cover_the_image_once_and_the_last_ones_are_cut_to_it() {
+        let t = Tiles::new(100, 70, 32).unwrap();
+        assert_eq!((t.columns, t.rows, t.count()), (4, 3, 12));
         assert_eq!(t.rect(0), PixelRect { x0: 0, y0: 0, x1: 32, y1: 32 });
-        assert_eq!(t.rect(2), PixelRect { x0: 64, y0: 0, x1: 70, y1: 32 });
-        assert_eq!(t.rect(5), PixelRect { x0: 64, y0: 32, x1: 70, y1: 40 });
+        assert_eq!(t.rect(3), PixelRect { x0: 96, y0: 0, x1: 100, y1: 32 });
+        assert_eq!(t.rect(6), PixelRect { x0: 64, y0: 32, x1: 96, y1: 64 });
+        assert_eq!(t.rect(11), PixelRect { x0: 96, y0: 64, x1: 100, y1: 70 });
+        let mut hits = vec![0u32; 100 * 70];
+        for i in 0..t.count() {
+            let r = t.rect(i);
+            for y in r.y0..r.y1 {
+                for x in r.x0..r.x1 {
+                    hits[(y * 100 + x) as usize] += 1;
+                }
+            }
+        }
+        assert!(hits.iter().all(|&h| h == 1), "every pixel in exactly one tile");
+        assert_eq!(Tiles::new(64, 64, 32).unwrap().count(), 4, "an exact fit has no partial tiles");
+        assert_eq!(Tiles::new(3, 2, 0).unwrap().size, 1, "a size of 0 is taken as 1");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 //! One generated scene (the default) and one of real data (harolongo, converted by
 //! the importer), so the whole path from a file people have to pixels is pinned.
 
-mod common;
+use crate::common;
 
 use hairblend::image::sink::write_exr;
 use hairblend::image::{Frame, read_plate};
@@ -19,7 +19,8 @@ fn golden_path(name: &str) -> PathBuf {
 fn check_golden(frame: &Frame, name: &str) {
     let path = golden_path(name);
     if std::env::var_os("HAIRBLEND_BLESS").is_some() {
-        write_exr(frame, &path, hairblend::image::sink::ExrEncoding { half: true, ..Default::default() }, &[]).unwrap();
+        write_exr(frame, &path, hairblend::image::sink::ExrEncoding { half: true, ..Default::default() }, &[])
+            .unwrap();
         return;
     }
     let golden = read_plate(&path).unwrap_or_else(|e| panic!("{e} (run with HAIRBLEND_BLESS=1 to create it)")).plate;
@@ -50,7 +51,7 @@ fn check_golden(frame: &Frame, name: &str) {
 
 #[test]
 fn default_scene_matches_its_golden_image() {
-    let mut scene = hairblend::scene::file::default_scene().unwrap();
+    let mut scene = common::default_scene();
     scene.camera.width = 128;
     scene.camera.height = 128;
     let (frame, stats) = common::render_with(&scene, &RenderSettings::default());

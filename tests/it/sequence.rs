@@ -3,14 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-#[path = "common/sequence_logs.rs"]
-mod sequence_logs;
-use sequence_logs::{assert_same_files, log_lines, statuses};
-use std::process::{Command, Stdio};
-
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
+use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
+use crate::common::{files_in, hairblend};
+use std::process::Stdio;
 
 /// A 24-frame orbit of a tiny head of hair, with shadows at 128². The hair turns
 /// between frames 12 and 16 (so shadows are rebuilt there and reused elsewhere)
@@ -100,13 +95,6 @@ fn render(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
-}
-
 fn exr_names(frames: impl IntoIterator<Item = u32>) -> Vec<String> {
     frames.into_iter().map(|f| format!("frame.{f:04}.exr")).collect()
 }
@@ -165,11 +153,9 @@ fn a_killed_run_resumes_to_the_same_frames_and_leaves_no_temporaries() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    // Killed once the first frame is written, however long that takes.
     let first = killed.join("frame.0001.exr");
-    let t = std::time::Instant::now();
-    while !first.exists() && t.elapsed().as_secs() < 120 {
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
+    crate::common::wait_for(&mut child, "the first frame", || first.exists());
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let done = files_in(&killed).iter().filter(|n| n.ends_with(".exr")).count();
@@ -261,10 +247,9 @@ fn a_failing_frame_is_reported_and_keep_going_renders_the_others() {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache");
     std::fs::create_dir(&cache).unwrap();
-    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
+    let bytes = crate::common::tiny_hair();
     for f in 1..=4 {
-        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), &bytes).unwrap();
+        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), bytes).unwrap();
     }
     // Frame 3's cache exists but is not a segment file: only reading it can tell.
     std::fs::write(cache.join("hair.0003.hsf"), b"not hair").unwrap();
@@ -296,10 +281,9 @@ fn bad_sequences_fail_before_any_frame_naming_the_line_or_the_file() {
     let text = orbit_scene(16);
     let cache_scene = text.replace("generate = { preset = \"tiny\" }", "file = \"cache/hair.{frame:04}.hsf\"");
     std::fs::create_dir(dir.path().join("cache")).unwrap();
-    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
+    let bytes = crate::common::tiny_hair();
     for f in (1..=24).filter(|&f| f != 17) {
-        std::fs::write(dir.path().join(format!("cache/hair.{f:04}.hsf")), &bytes).unwrap();
+        std::fs::write(dir.path().join(format!("cache/hair.{f:04}.hsf")), bytes).unwrap();
     }
     let cases: Vec<(String, Vec<&str>, Vec<&str>)> = vec![
         (cache_scene, vec![], vec!["line 44", "hair[0].file", "frame 17", "hair.0017.hsf"]),

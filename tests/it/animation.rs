@@ -1,11 +1,11 @@
 //! Animated scene files: tracks in TOML, per-frame caches, strict errors, and
 //! shadow reuse that changes no pixel.
 
-mod common;
+use crate::common;
 
 use glam::{DQuat, DVec3};
-use hairblend::render::reuse::FrameCache;
 use hairblend::scene::{AnimatedScene, LightKind, parse_sequence};
+use hairblend::render::reuse::FrameCache;
 use std::path::Path;
 use std::sync::Arc;
 

@@ -2,25 +2,12 @@
 
 use std::process::Command;
 
-#[path = "cli/farm.rs"]
 mod farm;
-#[path = "cli/memory.rs"]
 mod memory;
-#[path = "cli/preview.rs"]
 mod preview;
-#[path = "common/sequence_logs.rs"]
-mod sequence_logs;
 
-fn hairblend() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hairblend"))
-}
-
-fn files_in(dir: &std::path::Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
-}
+use crate::common::data as hairblend_data;
+use crate::common::{files_in, hairblend};
 
 #[test]
 fn renders_the_default_scene_with_preview_and_stats() {
@@ -105,13 +92,15 @@ fn info_describes_the_scene_without_rendering() {
 }
 
 /// A small scene beside a tiny generated hair file of several chunks; returns the
-/// scene's path and the hair file's.
+/// scene's path and the hair file's (the hair is generated once per test binary).
 fn small_hair_scene(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf) {
     use hairblend::ingest::format::WriterOptions;
     use hairblend::ingest::hairgen::{self, HairParams};
-    let hair = dir.join("tiny.hsf");
-    let params = HairParams::preset("tiny").unwrap();
-    hairgen::write_file(&params, &hair, WriterOptions { chunk_points: 200, ..Default::default() }).unwrap();
+    static TINY: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let hair = crate::common::write_cached(&TINY, dir, "tiny.hsf", |path| {
+        let params = HairParams::preset("tiny").unwrap();
+        hairgen::write_file(&params, path, WriterOptions { chunk_points: 200, ..Default::default() }).unwrap();
+    });
     let scene = dir.join("scene.toml");
     let text = "[camera]\norigin = [0.28, 0.1, 0.72]\ntarget = [0.0, -0.06, 0.0]\nfov_y_deg = 38\nwidth = 48\nheight = 48\n\
         [[light]]\nname = \"key\"\ntype = \"directional\"\ndirection = [-0.5, -0.6, -0.6]\nintensity = [1, 1, 1]\n\
@@ -394,10 +383,6 @@ fn no_hair_in_view_warns_and_strict_refuses_with_nothing_written() {
     assert!(out.exists());
 }
 
-fn hairblend_data(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("data").join(rel)
-}
-
 /// Runs a tool with stdout into a pipe whose reader is already closed.
 fn into_closed_pipe(cmd: &mut Command) -> std::process::Output {
     let (reader, writer) = std::io::pipe().unwrap();
@@ -464,8 +449,13 @@ fn a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("victim.hsf");
     std::fs::write(&path, vec![7u8; 3 << 16]).unwrap();
+    // This test's name as the harness knows it: its module path without the crate's.
+    let name = format!(
+        "{}::a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus",
+        module_path!().split_once("::").unwrap().1
+    );
     let o = Command::new(std::env::current_exe().unwrap())
-        .args(["--exact", "a_file_truncated_under_its_map_is_an_error_naming_it_not_a_sigbus", "--nocapture"])
+        .args(["--exact", &name, "--nocapture"])
         .env(CHILD, &path)
         .output()
         .unwrap();

@@ -1,12 +1,12 @@
 //! The frame renderer against analytic answers: coverage, shading, shadows,
 //! visibility, compositing order and plates.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
+use hairblend::render::Compositing;
 
 const NO_SHADOW: &str = "shadow = { enabled = false }";
 
@@ -314,9 +314,8 @@ fn the_default_image_does_not_depend_on_the_scenes_units() {
     let (unit, _) = render(&scaled_head_scene(dir.path(), 1.0));
     let lit_hair = unit.hair_alpha.iter().filter(|a| **a > 0.5).count();
     assert!(lit_hair > 300, "{lit_hair} hair pixels");
-    let luminance = |f: &hairblend::image::Frame| {
-        f.rgba.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f32>()
-    };
+    let luminance =
+        |f: &hairblend::image::Frame| f.rgba.iter().map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]).sum::<f32>();
     // A power of two scales every float exactly: nothing may depend on the units,
     // so the image is the same to the bit.
     for s in [1.0 / 1024.0, 1024.0] {
@@ -476,8 +475,14 @@ fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
     let s = scene(dir.path(), &format!("{}[[hair]]\nfile = \"h.hsf\"\n", camera(32, 32, 60.0)));
     assert!(hairblend::render::render_frame(&s, &Default::default()).is_ok());
     let bytes = std::fs::read(&hair).unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(20));
-    std::fs::write(&hair, &bytes).unwrap();
+    // Rewritten until its modification time moves (which file systems keep in
+    // steps of a few milliseconds, some of seconds).
+    let (before, start) = (std::fs::metadata(&hair).unwrap().modified().unwrap(), std::time::Instant::now());
+    while std::fs::metadata(&hair).unwrap().modified().unwrap() == before {
+        assert!(start.elapsed().as_secs() < DEADLINE_SECONDS, "the modification time never moved");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::fs::write(&hair, &bytes).unwrap();
+    }
     let e = hairblend::render::render_frame(&s, &Default::default()).err().expect("a changed file fails the render");
     let text = e.to_string();
     assert!(text.contains("h.hsf") && text.contains("changed while it was being read"), "{text}");

@@ -2,15 +2,99 @@
 //! the real data files, and matching strands order-independently.
 #![allow(dead_code)]
 
+pub mod sequence_logs;
+
 use glam::Vec3;
+use hairblend::geom::Bounds;
+use hairblend::image::Frame;
 use hairblend::ingest::convert::{self, ConvertRequest, ConvertSettings};
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions, quantize};
-use hairblend::geom::Bounds;
+use hairblend::ingest::hairgen::{self, HairParams};
 use hairblend::ingest::import::{self, HairFormat, ImportReport, Strand};
-use hairblend::image::Frame;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
 use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::sync::{LazyLock, OnceLock};
+
+/// The `hairblend` command as built for these tests.
+pub fn hairblend() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hairblend"))
+}
+
+/// How long [`wait_for`] waits: far longer than anything it waits for takes, so
+/// that a loaded machine slows a test down instead of failing it.
+pub const DEADLINE_SECONDS: u64 = 600;
+
+/// Polls `done` every few milliseconds until it holds. Panics naming `what` when
+/// `child` ends first, or after [`DEADLINE_SECONDS`].
+pub fn wait_for(child: &mut Child, what: &str, mut done: impl FnMut() -> bool) {
+    let start = std::time::Instant::now();
+    while !done() {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("the child ended ({status}) before {what}");
+        }
+        assert!(start.elapsed().as_secs() < DEADLINE_SECONDS, "no {what} within {DEADLINE_SECONDS} s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+}
+
+/// Sends `signal` to `child` with one system call (no shell to start between the
+/// moment waited for and the signal, and no procps needed).
+pub fn signal(child: &Child, signal: rustix::process::Signal) {
+    rustix::process::kill_process(rustix::process::Pid::from_child(child), signal).unwrap();
+}
+
+/// The CPU time this thread has used, in seconds: a bound on work that a loaded
+/// machine does not stretch the way it stretches wall-clock time.
+pub fn thread_cpu_seconds() -> f64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `t` is a valid timespec for the call to fill.
+    assert_eq!(unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut t) }, 0);
+    t.tv_sec as f64 + t.tv_nsec as f64 * 1e-9
+}
+
+/// The names in `dir`, sorted (to check that no temporary or partial file is left).
+pub fn files_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> =
+        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    names
+}
+
+/// The embedded default scene (what `hairblend render` renders without a scene
+/// file: 30,000 generated strands), generated once per test binary; each call
+/// returns a copy to change (the generated hair in it is shared, read-only).
+pub fn default_scene() -> Scene {
+    static DEFAULT: LazyLock<Scene> =
+        LazyLock::new(|| hairblend::scene::file::default_scene().unwrap_or_else(|e| panic!("{e}")));
+    DEFAULT.clone()
+}
+
+/// The segment file of the `tiny` preset with the default writer options (what
+/// `hairgen --preset tiny` writes), generated once per test binary.
+pub fn tiny_hair() -> &'static [u8] {
+    static TINY: OnceLock<Vec<u8>> = OnceLock::new();
+    TINY.get_or_init(|| {
+        let params = HairParams::preset("tiny").unwrap();
+        hairgen::write_memory(&params, "tiny", WriterOptions::default()).unwrap()
+    })
+}
+
+/// Writes `dir/name` with the bytes `make` writes to a file of that name in a
+/// scratch folder; `make` runs once per test binary (`cell` keeps its bytes): for
+/// hair files that several tests generate or convert the same way.
+pub fn write_cached(cell: &OnceLock<Vec<u8>>, dir: &Path, name: &str, make: impl FnOnce(&Path)) -> PathBuf {
+    let bytes = cell.get_or_init(|| {
+        let scratch = tempfile::tempdir().unwrap();
+        let path = scratch.path().join(name);
+        make(&path);
+        std::fs::read(&path).unwrap()
+    });
+    let path = dir.join(name);
+    std::fs::write(&path, bytes).unwrap();
+    path
+}
 
 /// Writes strands (points, constant radius) to `dir/name`.
 pub fn write_hair(dir: &Path, name: &str, strands: &[(Vec<Vec3>, f32)]) -> PathBuf {
@@ -174,18 +258,21 @@ pub fn match_strands(want: &[Strand], got: &[Strand], tol: Vec3) -> Vec<usize> {
 /// USC-HairSalon's harolongo (7,905 strands) converted into `dir` in metres (scale
 /// 0.01, radius 40 µm), on a head sphere fitted to its roots over a ground plane,
 /// with a key spot and a rim light, both shadowed: `bench/scenes/harolongo.toml`
-/// framed closer, at `size`×`size`, with `shadow_resolution`-texel buffers.
+/// framed closer, at `size`×`size`, with `shadow_resolution`-texel buffers. The
+/// conversion runs once per test binary.
 pub fn harolongo_scene(dir: &Path, size: u32, shadow_resolution: u32) -> Scene {
-    let hsf = dir.join("harolongo.hsf");
-    let req = ConvertRequest {
-        inputs: vec![data("usc/harolongo.data")],
-        output: hsf.clone(),
-        scale: Some(0.01),
-        radius: Some("4e-5".into()),
-        ..Default::default()
-    };
-    let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
-    convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"));
+    static HSF: OnceLock<Vec<u8>> = OnceLock::new();
+    write_cached(&HSF, dir, "harolongo.hsf", |hsf| {
+        let req = ConvertRequest {
+            inputs: vec![data("usc/harolongo.data")],
+            output: hsf.to_path_buf(),
+            scale: Some(0.01),
+            radius: Some("4e-5".into()),
+            ..Default::default()
+        };
+        let settings = ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
+        convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"));
+    });
     let shadow = format!("{{ resolution = {shadow_resolution}, bias = 0.002, filter_radius = 1.5, samples = 16 }}");
     let text = format!(
         r#"

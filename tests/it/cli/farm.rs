@@ -7,8 +7,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use super::hairblend;
-use super::sequence_logs::{assert_same_files, log_lines, statuses};
+use crate::common::sequence_logs::{assert_same_files, log_lines, statuses};
+use crate::common::{files_in, hairblend, signal, wait_for};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
@@ -35,13 +35,6 @@ fn bin_dir(dir: &Path) -> PathBuf {
 
 fn path_with(bin: &Path) -> String {
     format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default())
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut names: Vec<String> =
-        std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
-    names.sort();
-    names
 }
 
 /// A 240-frame shot small enough to render whole in a test: 8×8 pixels, a
@@ -262,10 +255,9 @@ fn the_readmes_sequence_commands_and_xargs_recipe_run_as_written_and_agree() {
 fn scene_with_a_broken_frame(dir: &Path, frames: u32, broken: u32) -> PathBuf {
     let cache = dir.join("cache");
     std::fs::create_dir_all(&cache).unwrap();
-    let params = hairblend::ingest::hairgen::HairParams::preset("tiny").unwrap();
-    let bytes = hairblend::ingest::hairgen::write_memory(&params, "tiny", hairblend::ingest::format::WriterOptions::default()).unwrap();
+    let bytes = crate::common::tiny_hair();
     for f in 1..=frames {
-        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), if f == broken { &b"not hair"[..] } else { &bytes })
+        std::fs::write(cache.join(format!("hair.{f:04}.hsf")), if f == broken { &b"not hair"[..] } else { bytes })
             .unwrap();
     }
     let text = tiny_shot(8, frames).replace("generate = { preset = \"tiny\" }", "file = \"cache/hair.{frame:04}.hsf\"");
@@ -317,7 +309,7 @@ fn ctrl_c_ends_even_a_keep_going_run_and_logs_the_frames_not_begun_as_not_attemp
     // Bigger frames, so that the signal lands mid-sequence.
     std::fs::write(&scene, tiny_shot(160, 48).replace("resolution = 16", "resolution = 256")).unwrap();
     let (out, log) = (dir.path().join("out"), dir.path().join("run.jsonl"));
-    let child = hairblend()
+    let mut child = hairblend()
         .arg("render")
         .arg(&scene)
         .arg("-o")
@@ -328,13 +320,10 @@ fn ctrl_c_ends_even_a_keep_going_run_and_logs_the_frames_not_begun_as_not_attemp
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
+    // Signalled once the first frame is written, however long that takes.
     let first = out.join("shot.0001.exr");
-    let t = std::time::Instant::now();
-    while !first.exists() && t.elapsed().as_secs() < 120 {
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    let kill = Command::new("sh").arg("-c").arg(format!("kill -INT {}", child.id())).status().unwrap();
-    assert!(kill.success());
+    wait_for(&mut child, "the first frame", || first.exists());
+    signal(&child, rustix::process::Signal::INT);
     let o = child.wait_with_output().unwrap();
     assert!(!o.status.success(), "an interrupted run fails");
     let lines = log_lines(&log);

@@ -2,12 +2,12 @@
 //! image sizes, each against an analytic or float64 answer, with every output
 //! value finite.
 
-mod common;
+use crate::common;
 
 use common::*;
 use glam::{DVec3, Vec3};
-use hairblend::ingest::format::{RadiusSpec, SegmentFileWriter, WriterOptions};
 use hairblend::image::Frame;
+use hairblend::ingest::format::{RadiusSpec, SegmentFileWriter, WriterOptions};
 use hairblend::scene::Scene;
 
 /// Every colour and alpha finite, no depth NaN.
