@@ -358,11 +358,20 @@ def main(argv):
     if mermaid:
         comp_of = {m: i for i, c in enumerate(comps) for m in c}
         only_scc = "--scc" in argv
+        ident = lambda n: n.replace("::", "_")
         print("```mermaid")
-        print("graph LR")
+        print("graph TD")
+        for g in GROUPS:
+            members = [m for m in modules if m == g or m.startswith(g + "::")]
+            if members:
+                print(f"    subgraph {g}_folder[\"{g}/\"]")
+                for m in members:
+                    label = m.split("::", 1)[1] if "::" in m else "mod.rs"
+                    print(f"        {ident(m)}[\"{label}\"]")
+                print("    end")
         for (a, b) in sorted(edges):
             if not only_scc or (a in comp_of and comp_of.get(a) == comp_of.get(b)):
-                print(f"    {a} --> {b}")
+                print(f"    {ident(a)} --> {ident(b)}")
         print("```")
     else:
         width = max(len(m) for m in modules)

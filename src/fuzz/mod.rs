@@ -1,5 +1,5 @@
 //! Fuzz harnesses: one entry point per input parser, shared by the `cargo fuzz`
-//! targets in `fuzz/` and the seeded in-tree fuzz test (`tests/mutation.rs`).
+//! targets in `fuzz/` and the seeded in-tree fuzz test (`tests/it/mutation.rs`).
 //!
 //! The rule they check is the project's: no input makes a parser panic, abort,
 //! hang or allocate memory sized by a number it did not check — every input is

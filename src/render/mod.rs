@@ -21,23 +21,43 @@
 //! stages write disjoint outputs or merge order-independently, and fragments
 //! compose in the total order of [`crate::render::record::Record::order`].
 
-// The modules in data-flow order: shared homes first, then the stages.
+// The modules in data-flow order: shared homes first, then the stages. They are
+// public for the stage benches (benches/stages.rs), the tests and the fuzz crate,
+// and hidden from the documentation: the API is what this module re-exports and
+// defines (`render`, `render_frame`, the settings, stats and errors).
+#[doc(hidden)]
 pub mod settings;
+#[doc(hidden)]
 pub mod coverage;
+#[doc(hidden)]
 pub mod tiles;
+#[doc(hidden)]
 pub mod record;
+#[doc(hidden)]
 pub mod spill;
+#[doc(hidden)]
 pub mod error;
+#[doc(hidden)]
 pub mod raster;
+#[doc(hidden)]
 pub mod setup;
+#[doc(hidden)]
 pub mod frustum;
+#[doc(hidden)]
 pub mod cull;
+#[doc(hidden)]
 pub mod shadow;
+#[doc(hidden)]
 pub mod fingerprint;
+#[doc(hidden)]
 pub mod reuse;
+#[doc(hidden)]
 pub mod plate;
+#[doc(hidden)]
 pub mod project;
+#[doc(hidden)]
 pub mod sort;
+#[doc(hidden)]
 pub mod blend;
 mod footprint;
 
