@@ -40,6 +40,58 @@ pub struct Frame {
     pub camera: Camera,
 }
 
+/// The four planes of finished pixels, row-major, one value per pixel each: what a
+/// tile row carries and what a file streamer holds between blocks. One type, so the
+/// appending and dropping of lines is written once ([`Planes::append`],
+/// [`Planes::drop_front`]); a [`Frame`] is the same planes with its size and camera.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Planes {
+    /// Premultiplied RGBA.
+    pub rgba: Vec<[f32; 4]>,
+    pub hair_alpha: Vec<f32>,
+    /// Depth of the nearest hair; infinite where none is.
+    pub hair_depth: Vec<f32>,
+    /// Camera depth of the hairless scene.
+    pub scene_depth: Vec<f32>,
+}
+
+impl Planes {
+    /// Room for `pixels` pixels, empty.
+    pub fn with_capacity(pixels: usize) -> Planes {
+        Planes {
+            rgba: Vec::with_capacity(pixels),
+            hair_alpha: Vec::with_capacity(pixels),
+            hair_depth: Vec::with_capacity(pixels),
+            scene_depth: Vec::with_capacity(pixels),
+        }
+    }
+
+    /// Pixels held.
+    pub fn len(&self) -> usize {
+        self.rgba.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rgba.is_empty()
+    }
+
+    /// Appends `other`'s pixels after these.
+    pub fn append(&mut self, other: &Planes) {
+        self.rgba.extend_from_slice(&other.rgba);
+        self.hair_alpha.extend_from_slice(&other.hair_alpha);
+        self.hair_depth.extend_from_slice(&other.hair_depth);
+        self.scene_depth.extend_from_slice(&other.scene_depth);
+    }
+
+    /// Drops the first `pixels` pixels.
+    pub fn drop_front(&mut self, pixels: usize) {
+        self.rgba.drain(..pixels);
+        self.hair_alpha.drain(..pixels);
+        self.hair_depth.drain(..pixels);
+        self.scene_depth.drain(..pixels);
+    }
+}
+
 /// Replaces non-finite colour and alpha by 0 and returns how many there were: the
 /// last guard before pixels leave a renderer (counted in the stats; it should never
 /// fire, and a test fails if it does on the golden scenes).

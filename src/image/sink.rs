@@ -16,7 +16,7 @@
 
 use crate::camera::Camera;
 use crate::files::atomic::{AtomicFile, Output};
-use crate::image::{FAR_DEPTH, Frame, ImageError};
+use crate::image::{FAR_DEPTH, Frame, ImageError, Planes};
 use crate::image::preview::Preview;
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::BlockDescription;
@@ -30,10 +30,7 @@ use std::path::{Path, PathBuf};
 pub struct TileRow {
     pub y0: u32,
     pub y1: u32,
-    pub rgba: Vec<[f32; 4]>,
-    pub hair_alpha: Vec<f32>,
-    pub hair_depth: Vec<f32>,
-    pub scene_depth: Vec<f32>,
+    pub planes: Planes,
 }
 
 /// Where finished rows go. The renderer calls [`start`](Self::start) once it knows
@@ -54,40 +51,35 @@ pub trait FrameSink: Send {
 /// Assembles rows into a [`Frame`] in memory.
 #[derive(Default)]
 pub struct FrameAssembler {
-    frame: Option<Frame>,
+    /// The camera and the rows so far, once started.
+    started: Option<(Camera, Planes)>,
 }
 
 impl FrameAssembler {
     /// The assembled frame (`None` before the render started).
     pub fn into_frame(self) -> Option<Frame> {
-        self.frame
-    }
-
-    fn frame(&mut self) -> &mut Frame {
-        self.frame.as_mut().expect("the renderer starts a sink before its first row")
+        let (camera, p) = self.started?;
+        Some(Frame {
+            width: camera.width,
+            height: camera.height,
+            rgba: p.rgba,
+            scene_depth: p.scene_depth,
+            hair_alpha: p.hair_alpha,
+            hair_depth: p.hair_depth,
+            camera,
+        })
     }
 }
 
 impl FrameSink for FrameAssembler {
     fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
         let n = camera.width as usize * camera.height as usize;
-        self.frame = Some(Frame {
-            width: camera.width,
-            height: camera.height,
-            rgba: Vec::with_capacity(n),
-            scene_depth: Vec::with_capacity(n),
-            hair_alpha: Vec::with_capacity(n),
-            hair_depth: Vec::with_capacity(n),
-            camera: camera.clone(),
-        });
+        self.started = Some((camera.clone(), Planes::with_capacity(n)));
         Ok(())
     }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
-        let frame = self.frame();
-        frame.rgba.extend_from_slice(&row.rgba);
-        frame.hair_alpha.extend_from_slice(&row.hair_alpha);
-        frame.hair_depth.extend_from_slice(&row.hair_depth);
-        frame.scene_depth.extend_from_slice(&row.scene_depth);
+        let (_, planes) = self.started.as_mut().expect("the renderer starts a sink before its first row");
+        planes.append(&row.planes);
         Ok(())
     }
     fn finish(&mut self) -> Result<(), ImageError> {
@@ -148,36 +140,26 @@ impl PendingFile {
     }
 }
 
-/// Lines received but not yet written, per channel, full width.
+/// Lines received but not yet written, full width.
 #[derive(Default)]
 struct Band {
     y0: u32,
-    rgba: Vec<[f32; 4]>,
-    hair_alpha: Vec<f32>,
-    hair_depth: Vec<f32>,
-    scene_depth: Vec<f32>,
+    planes: Planes,
 }
 
 impl Band {
     fn push(&mut self, row: TileRow, width: usize) {
-        if self.rgba.is_empty() {
+        if self.planes.is_empty() {
             self.y0 = row.y0;
         }
-        debug_assert_eq!(self.y0 as usize + self.rgba.len() / width, row.y0 as usize);
-        self.rgba.extend_from_slice(&row.rgba);
-        self.hair_alpha.extend_from_slice(&row.hair_alpha);
-        self.hair_depth.extend_from_slice(&row.hair_depth);
-        self.scene_depth.extend_from_slice(&row.scene_depth);
+        debug_assert_eq!(self.y0 as usize + self.planes.len() / width, row.y0 as usize);
+        self.planes.append(&row.planes);
     }
     fn end(&self, width: usize) -> u32 {
-        self.y0 + (self.rgba.len() / width) as u32
+        self.y0 + (self.planes.len() / width) as u32
     }
     fn drop_lines(&mut self, lines: usize, width: usize) {
-        let n = lines * width;
-        self.rgba.drain(..n);
-        self.hair_alpha.drain(..n);
-        self.hair_depth.drain(..n);
-        self.scene_depth.drain(..n);
+        self.planes.drop_front(lines * width);
         self.y0 += lines as u32;
     }
 }
@@ -288,7 +270,7 @@ impl ExrStream {
                 };
                 for (index, block) in blocks {
                     let end = (block.pixel_position.y() + block.pixel_size.height()) as u32;
-                    while band.end(w) < end || band.rgba.is_empty() {
+                    while band.end(w) < end || band.planes.rgba.is_empty() {
                         let Ok(row) = rx.recv() else {
                             return Err(exr::error::Error::Invalid(
                                 "the render ended before the image was complete".into(),
@@ -305,15 +287,15 @@ impl ExrStream {
                             c @ 0..=3 => {
                                 let k = [3, 2, 1, 0][c];
                                 if half {
-                                    line.write_samples(|x| f16::from_f32(band.rgba[r.start + x][k]))
+                                    line.write_samples(|x| f16::from_f32(band.planes.rgba[r.start + x][k]))
                                 } else {
-                                    line.write_samples(|x| band.rgba[r.start + x][k])
+                                    line.write_samples(|x| band.planes.rgba[r.start + x][k])
                                 }
                             }
-                            4 => line.write_samples(|x| far(band.scene_depth[r.start + x])),
-                            5 if half => line.write_samples(|x| f16::from_f32(band.hair_alpha[r.start + x])),
-                            5 => line.write_samples(|x| band.hair_alpha[r.start + x]),
-                            _ => line.write_samples(|x| far(band.hair_depth[r.start + x])),
+                            4 => line.write_samples(|x| far(band.planes.scene_depth[r.start + x])),
+                            5 if half => line.write_samples(|x| f16::from_f32(band.planes.hair_alpha[r.start + x])),
+                            5 => line.write_samples(|x| band.planes.hair_alpha[r.start + x]),
+                            _ => line.write_samples(|x| far(band.planes.hair_depth[r.start + x])),
                         };
                     });
                     compressor.add(index, data)?;
@@ -438,7 +420,7 @@ impl FrameSink for PngStream {
     }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         let p = &self.preview;
-        let bytes: Vec<u8> = row.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
+        let bytes: Vec<u8> = row.planes.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
         let w = self.writer.as_mut().expect("started before its first row");
         std::io::Write::write_all(w, &bytes)
             .map_err(|source| crate::error::IoError::new(&self.file.dest, source).into())
@@ -473,10 +455,12 @@ fn write_frame(frame: &Frame, sink: &mut dyn FrameSink) -> Result<(), ImageError
     sink.row(TileRow {
         y0: 0,
         y1: frame.height,
-        rgba: frame.rgba.clone(),
-        hair_alpha: frame.hair_alpha.clone(),
-        hair_depth: frame.hair_depth.clone(),
-        scene_depth: frame.scene_depth.clone(),
+        planes: Planes {
+            rgba: frame.rgba.clone(),
+            hair_alpha: frame.hair_alpha.clone(),
+            hair_depth: frame.hair_depth.clone(),
+            scene_depth: frame.scene_depth.clone(),
+        },
     })?;
     sink.finish()
 }

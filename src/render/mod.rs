@@ -67,7 +67,7 @@ pub use reuse::FrameCache;
 pub use settings::{Compositing, RenderSettings, Skips};
 
 use crate::cancel::CancelToken;
-use crate::image::{Frame, ImageError, Plate};
+use crate::image::{Frame, ImageError, Planes, Plate};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
 use crate::render::blend::{BlendMode, TileBlender};
 use crate::render::error::check;
@@ -459,10 +459,12 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
     let mut out = TileRow {
         y0,
         y1,
-        rgba: vec![[0.0; 4]; n],
-        hair_alpha: vec![0.0; n],
-        hair_depth: vec![f32::INFINITY; n],
-        scene_depth: plate.depth[at..at + n].to_vec(),
+        planes: Planes {
+            rgba: vec![[0.0; 4]; n],
+            hair_alpha: vec![0.0; n],
+            hair_depth: vec![f32::INFINITY; n],
+            scene_depth: plate.depth[at..at + n].to_vec(),
+        },
     };
     let mut counts = RowCounts::default();
     let mut merge = sorted.merge(t0..t1, buffer)?;
@@ -483,12 +485,12 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
         for (k, y) in (tile.rect.y0..tile.rect.y1).enumerate() {
             let dst = (y - y0) as usize * w + tile.rect.x0 as usize;
             let src = k * tw..(k + 1) * tw;
-            out.rgba[dst..dst + tw].copy_from_slice(&tile.rgba[src.clone()]);
-            out.hair_alpha[dst..dst + tw].copy_from_slice(&tile.hair_alpha[src.clone()]);
-            out.hair_depth[dst..dst + tw].copy_from_slice(&tile.hair_depth[src]);
+            out.planes.rgba[dst..dst + tw].copy_from_slice(&tile.rgba[src.clone()]);
+            out.planes.hair_alpha[dst..dst + tw].copy_from_slice(&tile.hair_alpha[src.clone()]);
+            out.planes.hair_depth[dst..dst + tw].copy_from_slice(&tile.hair_depth[src]);
         }
     }
-    counts.nonfinite = crate::image::zero_nonfinite(&mut out.rgba, &mut out.hair_alpha);
+    counts.nonfinite = crate::image::zero_nonfinite(&mut out.planes.rgba, &mut out.planes.hair_alpha);
     Ok((out, counts))
 }
 
@@ -534,23 +536,25 @@ mod tests {
         TileRow {
             y0,
             y1,
-            rgba: vec![[0.0; 4]; n],
-            hair_alpha: vec![0.0; n],
-            hair_depth: vec![f32::INFINITY; n],
-            scene_depth: vec![f32::INFINITY; n],
+            planes: Planes {
+                rgba: vec![[0.0; 4]; n],
+                hair_alpha: vec![0.0; n],
+                hair_depth: vec![f32::INFINITY; n],
+                scene_depth: vec![f32::INFINITY; n],
+            },
         }
     }
 
     #[test]
     fn sanitize_zeroes_and_counts_only_non_finite_colour_and_alpha() {
         let mut row = row_of(0, 1, 3);
-        row.rgba = vec![[0.5, f32::NAN, 1.0, 1.0], [f32::INFINITY, 0.25, f32::NEG_INFINITY, 0.5], [0.1, 0.2, 0.3, 0.4]];
-        row.hair_alpha = vec![0.5, f32::NAN, 1.0];
-        row.hair_depth = vec![f32::INFINITY, 2.0, f32::INFINITY];
-        assert_eq!(crate::image::zero_nonfinite(&mut row.rgba, &mut row.hair_alpha), 4);
-        assert_eq!(row.rgba, vec![[0.5, 0.0, 1.0, 1.0], [0.0, 0.25, 0.0, 0.5], [0.1, 0.2, 0.3, 0.4]]);
-        assert_eq!(row.hair_alpha, vec![0.5, 0.0, 1.0]);
-        assert_eq!(row.hair_depth, vec![f32::INFINITY, 2.0, f32::INFINITY], "no hair stays at infinite depth");
+        row.planes.rgba = vec![[0.5, f32::NAN, 1.0, 1.0], [f32::INFINITY, 0.25, f32::NEG_INFINITY, 0.5], [0.1, 0.2, 0.3, 0.4]];
+        row.planes.hair_alpha = vec![0.5, f32::NAN, 1.0];
+        row.planes.hair_depth = vec![f32::INFINITY, 2.0, f32::INFINITY];
+        assert_eq!(crate::image::zero_nonfinite(&mut row.planes.rgba, &mut row.planes.hair_alpha), 4);
+        assert_eq!(row.planes.rgba, vec![[0.5, 0.0, 1.0, 1.0], [0.0, 0.25, 0.0, 0.5], [0.1, 0.2, 0.3, 0.4]]);
+        assert_eq!(row.planes.hair_alpha, vec![0.5, 0.0, 1.0]);
+        assert_eq!(row.planes.hair_depth, vec![f32::INFINITY, 2.0, f32::INFINITY], "no hair stays at infinite depth");
     }
 
     /// A sink that records the rows it gets.
@@ -663,8 +667,8 @@ mod tests {
         let cancel = CancelToken::new();
         let job = RowJob { sorted: &sorted, plate: &plate, tiles, mode, cancel: &cancel };
         let (row, counts) = blend_row(1, &job, 1 << 16).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!((row.y0, row.y1, row.rgba.len()), (8, 12, 20 * 4));
-        assert_eq!(row.scene_depth, plate.depth[8 * 20..12 * 20]);
+        assert_eq!((row.y0, row.y1, row.planes.rgba.len()), (8, 12, 20 * 4));
+        assert_eq!(row.planes.scene_depth, plate.depth[8 * 20..12 * 20]);
         assert_eq!(counts.tiles_with_hair, 2, "tiles 3 and 5; tile 0's record is the other row's");
         // Each tile as a blender makes it alone from its records, far to near.
         let mut fragments = 0;
@@ -679,14 +683,14 @@ mod tests {
                 for x in tile.rect.x0..tile.rect.x1 {
                     let i = ((y - 8) * 20 + x) as usize;
                     let k = ((y - tile.rect.y0) * tile.width() + x - tile.rect.x0) as usize;
-                    assert_eq!(row.rgba[i], tile.rgba[k], "pixel ({x}, {y})");
-                    assert_eq!((row.hair_alpha[i], row.hair_depth[i]), (tile.hair_alpha[k], tile.hair_depth[k]));
+                    assert_eq!(row.planes.rgba[i], tile.rgba[k], "pixel ({x}, {y})");
+                    assert_eq!((row.planes.hair_alpha[i], row.planes.hair_depth[i]), (tile.hair_alpha[k], tile.hair_depth[k]));
                 }
             }
         }
         assert_eq!(counts.fragments, fragments);
-        assert!(row.hair_alpha[(10 - 8) * 20 + 18] > 0.0 && row.hair_alpha[20 + 4] > 0.0, "both records drew");
-        assert_eq!(row.hair_alpha[20 + 12], 0.0, "tile 4 has none");
+        assert!(row.planes.hair_alpha[(10 - 8) * 20 + 18] > 0.0 && row.planes.hair_alpha[20 + 4] > 0.0, "both records drew");
+        assert_eq!(row.planes.hair_alpha[20 + 12], 0.0, "tile 4 has none");
     }
 
     #[test]
