@@ -43,7 +43,7 @@ pub enum SceneError {
     OutOfRange { path: PathBuf, line: usize, frame: u32, start: u32, end: u32 },
     /// A hair file a line names cannot be read.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
-    HairFile { path: PathBuf, line: usize, key: String, source: FormatError },
+    HairFile { path: PathBuf, line: usize, key: String, source: Box<FormatError> },
     /// A hair file in another format could not be converted into the cache.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
     HairConvert { path: PathBuf, line: usize, key: String, source: Box<ConvertError> },
@@ -52,7 +52,7 @@ pub enum SceneError {
     Framing { path: PathBuf, what: String },
     /// A mesh file a line names cannot be read.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
-    MeshFile { path: PathBuf, line: usize, key: String, source: MeshError },
+    MeshFile { path: PathBuf, line: usize, key: String, source: Box<MeshError> },
     #[error(transparent)]
     Hair(#[from] FormatError),
     /// The shadow buffers and generated hair the file asks for cannot fit the
@@ -683,7 +683,7 @@ impl Ctx<'_> {
                     let (line, key) = (self.line(h.span()), format!("{key}.file"));
                     match e {
                         ConvertError::Output(source) => {
-                            SceneError::HairFile { path: self.path.into(), line, key, source }
+                            SceneError::HairFile { path: self.path.into(), line, key, source: Box::new(source) }
                         }
                         e => SceneError::HairConvert { path: self.path.into(), line, key, source: Box::new(e) },
                     }
@@ -783,7 +783,7 @@ impl Ctx<'_> {
                     path: self.path.into(),
                     line: self.line(o.span()),
                     key: format!("{key}.file"),
-                    source,
+                    source: Box::new(source),
                 })?
             }
         };
