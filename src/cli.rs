@@ -304,7 +304,7 @@ impl RenderArgs {
             scene.camera.height = h;
         }
         scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
-        let reference = self.reference.then(|| ReferenceSettings {
+        let reference = self.reference.then_some(ReferenceSettings {
             spp: self.spp,
             light_radius: self.light_radius,
             threads: self.threads,

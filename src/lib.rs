@@ -51,9 +51,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-// NaN-safe range checks are written `!(x >= lo && x <= hi)` on purpose: a NaN
-// fails them, where the suggested `partial_cmp` rewrites would be easy to get wrong.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// The lint set is Cargo.toml's `[lints]` table.
 // `unsafe` is refused everywhere but in `files::mmap`, which allows it for its
 // memory maps and their SIGBUS guard, each block with a `// SAFETY:` comment.
 #![deny(unsafe_code)]

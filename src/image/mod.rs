@@ -173,9 +173,11 @@ pub fn write_depth_map(
     ndc_from_world: &DMat4,
 ) -> Result<(), ImageError> {
     let z = FlatSamples::F32(depth.iter().map(|&d| if d.is_finite() { d } else { FAR_DEPTH }).collect());
-    let mut attributes = LayerAttributes::default();
-    attributes.world_to_camera = Some(imath_matrix(camera_from_world));
-    attributes.world_to_normalized_device = Some(imath_matrix(ndc_from_world));
+    let attributes = LayerAttributes {
+        world_to_camera: Some(imath_matrix(camera_from_world)),
+        world_to_normalized_device: Some(imath_matrix(ndc_from_world)),
+        ..LayerAttributes::default()
+    };
     let layer = Layer::new(
         (width as usize, height as usize),
         attributes,

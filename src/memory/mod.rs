@@ -41,7 +41,7 @@ pub fn parse_size(text: &str) -> Result<u64, SizeError> {
         _ => return Err(SizeError::UnknownUnit { text: text.into(), unit: unit.into() }),
     };
     let bytes = value * scale;
-    if !(bytes.is_finite() && bytes >= 1.0 && bytes < 1e18) {
+    if !(bytes.is_finite() && (1.0..1e18).contains(&bytes)) {
         return Err(SizeError::OutOfRange { text: text.into() });
     }
     Ok(bytes as u64)

@@ -303,7 +303,9 @@ mod tests {
     /// `test_images`, dumped by `dump_flip_test_images`: the mean and four pixels
     /// `(x, y, value)` — corners test the border handling. Ours agree to 1e-5 on
     /// every pixel.
-    const NVIDIA: [(usize, usize, f64, [(usize, usize, f32); 4]); 2] = [
+    /// (x, y, value) of one pixel.
+    type Pixel = (usize, usize, f32);
+    const NVIDIA: [(usize, usize, f64, [Pixel; 4]); 2] = [
         (
             64,
             48,

@@ -603,9 +603,9 @@ fn stratified(n: usize, key: u64, out: &mut Vec<(f64, f64)>, perm: &mut Vec<(u64
         perm.clear();
         perm.extend((0..n as u32).map(|k| (hash(key ^ 0x5555, k as u64), k)));
         perm.sort_unstable();
-        for s in 0..n {
+        for (s, &(_, k)) in perm.iter().enumerate() {
             let h = hash(key, s as u64);
-            out.push(((s as f64 + unit(h)) / n as f64, (perm[s].1 as f64 + unit(hash(h, 7))) / n as f64));
+            out.push(((s as f64 + unit(h)) / n as f64, (k as f64 + unit(hash(h, 7))) / n as f64));
         }
     }
 }

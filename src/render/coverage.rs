@@ -158,7 +158,7 @@ pub struct Footprint {
 /// wider hair.
 pub fn segment_coverage(f: &Footprint, rect: PixelRect, pixel: impl FnMut(u32, u32, f32, f32)) {
     let len2 = (f.p1 - f.p0).length_squared();
-    if !(len2.is_finite() && f.p0.is_finite()) || !(f.h0 >= 0.0 && f.h1 >= 0.0) || (f.h0 == 0.0 && f.h1 == 0.0) {
+    if !(len2.is_finite() && f.p0.is_finite() && f.h0 >= 0.0 && f.h1 >= 0.0) || (f.h0 == 0.0 && f.h1 == 0.0) {
         return;
     }
     let wide = 2.0 * f.h0.max(f.h1) > THIN;

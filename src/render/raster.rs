@@ -166,56 +166,6 @@ fn edge(a: Vec3, b: Vec3, p: Vec3) -> f32 {
     if swap { -e } else { e }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn view(projection: Projection) -> View {
-        View { view_from_render: Mat4::IDENTITY, projection, width: 64, height: 64, near: 0.01 }
-    }
-
-    #[test]
-    fn a_quad_covers_its_area_once_per_pixel_and_interpolates_depth() {
-        let v = view(Projection::Orthographic { scale: 8.0, center: Vec2::splat(32.0) });
-        let q = [
-            Vec3::new(-2.0, -2.0, 1.0),
-            Vec3::new(2.0, -2.0, 3.0),
-            Vec3::new(2.0, 2.0, 3.0),
-            Vec3::new(-2.0, 2.0, 1.0),
-        ];
-        let mut hits = vec![0u32; 64 * 64];
-        let mut depth_sum = 0.0;
-        for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
-            rasterize_triangle(&v, tri, 0..64, |x, y, d, _| {
-                hits[(y * 64 + x) as usize] += 1;
-                depth_sum += d;
-            });
-        }
-        let covered = hits.iter().filter(|&&h| h > 0).count();
-        assert_eq!(covered, 32 * 32);
-        // Shared diagonal pixels may be drawn twice (both triangles include their
-        // edges); depth buffers take the minimum, so that is harmless.
-        assert!(hits.iter().all(|&h| h <= 2));
-        let mean = depth_sum / hits.iter().sum::<u32>() as f32;
-        assert!((mean - 2.0).abs() < 0.05, "{mean}");
-    }
-
-    #[test]
-    fn triangles_crossing_the_near_plane_are_cut_not_dropped() {
-        let v = view(Projection::Perspective { focal: 32.0, center: Vec2::splat(32.0) });
-        // A floor under the camera running from behind it to far ahead.
-        let tri = [Vec3::new(-1.0, -1.0, -5.0), Vec3::new(1.0, -1.0, -5.0), Vec3::new(0.0, -1.0, 50.0)];
-        let mut n = 0;
-        let mut max_depth: f32 = 0.0;
-        rasterize_triangle(&v, tri, 0..64, |_, _, d, b| {
-            n += 1;
-            max_depth = max_depth.max(d);
-            assert!((b.x + b.y + b.z - 1.0).abs() < 1e-4);
-        });
-        assert!(n > 0 && max_depth > 10.0, "{n} pixels, max depth {max_depth}");
-    }
-}
-
 /// Triangles of several meshes in one view, binned by the bands of rows they touch,
 /// so that each band of a parallel rasterization visits only its own triangles.
 pub struct BinnedTriangles<'m> {
@@ -281,4 +231,54 @@ fn screen_rows(view: &View, tri: [Vec3; 3]) -> Option<(u32, u32)> {
         return None;
     }
     Some((lo.max(0.0) as u32, (hi.min(view.height as f32 - 1.0)) as u32))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn view(projection: Projection) -> View {
+        View { view_from_render: Mat4::IDENTITY, projection, width: 64, height: 64, near: 0.01 }
+    }
+
+    #[test]
+    fn a_quad_covers_its_area_once_per_pixel_and_interpolates_depth() {
+        let v = view(Projection::Orthographic { scale: 8.0, center: Vec2::splat(32.0) });
+        let q = [
+            Vec3::new(-2.0, -2.0, 1.0),
+            Vec3::new(2.0, -2.0, 3.0),
+            Vec3::new(2.0, 2.0, 3.0),
+            Vec3::new(-2.0, 2.0, 1.0),
+        ];
+        let mut hits = vec![0u32; 64 * 64];
+        let mut depth_sum = 0.0;
+        for tri in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            rasterize_triangle(&v, tri, 0..64, |x, y, d, _| {
+                hits[(y * 64 + x) as usize] += 1;
+                depth_sum += d;
+            });
+        }
+        let covered = hits.iter().filter(|&&h| h > 0).count();
+        assert_eq!(covered, 32 * 32);
+        // Shared diagonal pixels may be drawn twice (both triangles include their
+        // edges); depth buffers take the minimum, so that is harmless.
+        assert!(hits.iter().all(|&h| h <= 2));
+        let mean = depth_sum / hits.iter().sum::<u32>() as f32;
+        assert!((mean - 2.0).abs() < 0.05, "{mean}");
+    }
+
+    #[test]
+    fn triangles_crossing_the_near_plane_are_cut_not_dropped() {
+        let v = view(Projection::Perspective { focal: 32.0, center: Vec2::splat(32.0) });
+        // A floor under the camera running from behind it to far ahead.
+        let tri = [Vec3::new(-1.0, -1.0, -5.0), Vec3::new(1.0, -1.0, -5.0), Vec3::new(0.0, -1.0, 50.0)];
+        let mut n = 0;
+        let mut max_depth: f32 = 0.0;
+        rasterize_triangle(&v, tri, 0..64, |_, _, d, b| {
+            n += 1;
+            max_depth = max_depth.max(d);
+            assert!((b.x + b.y + b.z - 1.0).abs() < 1e-4);
+        });
+        assert!(n > 0 && max_depth > 10.0, "{n} pixels, max depth {max_depth}");
+    }
 }

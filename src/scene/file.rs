@@ -263,9 +263,9 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
     let camera = ctx.camera(doc.camera.as_ref())?;
     let background = match &doc.background {
         None => [0.0, 0.0, 0.0, 1.0],
-        Some(b) => match b.get_ref().as_slice() {
-            &[r, g, bl] => [r, g, bl, 1.0],
-            &[r, g, bl, a] => [r, g, bl, a],
+        Some(b) => match *b.get_ref().as_slice() {
+            [r, g, bl] => [r, g, bl, 1.0],
+            [r, g, bl, a] => [r, g, bl, a],
             _ => {
                 return Err(ctx.invalid(b.span(), "background", "expected [r, g, b] or [r, g, b, a]"));
             }

@@ -190,8 +190,7 @@ fn values_that_go_wrong_between_keys_are_found_at_load_naming_line_and_frame() {
 #[test]
 fn reused_shadow_buffers_render_the_same_image_as_rebuilt_ones() {
     let dir = tempfile::tempdir().unwrap();
-    let text = format!(
-        r#"[animation]
+    let text = r#"[animation]
 start = 1
 end = 6
 [camera]
@@ -201,25 +200,25 @@ width = 64
 height = 64
 [camera.animate.origin]
 interpolation = "smooth"
-keys = [{{ frame = 1, value = [0.0, 0.05, 0.6] }}, {{ frame = 4, value = [0.6, 0.3, 0.0] }}, {{ frame = 6, value = [0.1, 0.0, -0.6] }}]
+keys = [{ frame = 1, value = [0.0, 0.05, 0.6] }, { frame = 4, value = [0.6, 0.3, 0.0] }, { frame = 6, value = [0.1, 0.0, -0.6] }]
 [[light]]
 type = "spot"
 position = [0.5, 0.8, 0.6]
 direction = [-0.5, -0.8, -0.6]
 intensity = [3.0, 3.0, 3.0]
-shadow = {{ resolution = 128 }}
+shadow = { resolution = 128 }
 [[light]]
 type = "point"
 position = [-0.6, 0.4, 0.3]
 intensity = [0.4, 0.4, 0.4]
-shadow = {{ resolution = 128 }}
+shadow = { resolution = 128 }
 [[light]]
 type = "directional"
 direction = [0.3, -1.0, -0.2]
 intensity = [0.5, 0.5, 0.6]
-shadow = {{ resolution = 128 }}
+shadow = { resolution = 128 }
 [[hair]]
-generate = {{ preset = "tiny" }}
+generate = { preset = "tiny" }
 [[object]]
 type = "sphere"
 radius = 0.09
@@ -227,9 +226,8 @@ radius = 0.09
 type = "plane"
 point = [0.0, -0.3, 0.0]
 size = 2.0
-"#
-    );
-    let a = animated(dir.path(), &text);
+"#;
+    let a = animated(dir.path(), text);
     let settings = hairblend::render::RenderSettings::default();
     let mut warm = FrameCache::new(true);
     let mut reused = 0;

@@ -483,7 +483,7 @@ fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
         std::thread::sleep(std::time::Duration::from_millis(20));
         std::fs::write(&hair, &bytes).unwrap();
     }
-    let e = hairblend::render::render_frame(&s, &Default::default()).err().expect("a changed file fails the render");
+    let e = hairblend::render::render_frame(&s, &Default::default()).expect_err("a changed file fails the render");
     let text = e.to_string();
     assert!(text.contains("h.hsf") && text.contains("changed while it was being read"), "{text}");
 }

@@ -159,7 +159,7 @@ fn a_killed_run_resumes_to_the_same_frames_and_leaves_no_temporaries() {
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let done = files_in(&killed).iter().filter(|n| n.ends_with(".exr")).count();
-    assert!(done >= 1 && done < 12, "killed after {done} of 12 frames");
+    assert!((1..12).contains(&done), "killed after {done} of 12 frames");
     // A write cut short by the kill leaves a temporary like this one.
     std::fs::write(killed.join("frame.0023.exr.tmp-4242"), b"partial").unwrap();
     std::fs::write(killed.join("unrelated.tmp-1"), b"not ours").unwrap();

@@ -3,6 +3,9 @@
 use super::*;
 use glam::Vec3;
 
+/// One strand as a test writes and reads it: (points, radii, colour).
+type Strand = (Vec<Vec3>, Vec<f32>, Option<[f32; 3]>);
+
 fn helix(seed: u32, n: usize) -> Vec<Vec3> {
     (0..n)
         .map(|k| {
@@ -12,7 +15,7 @@ fn helix(seed: u32, n: usize) -> Vec<Vec3> {
         .collect()
 }
 
-fn write(options: WriterOptions, strands: &[(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)]) -> (Vec<u8>, WriteSummary) {
+fn write(options: WriterOptions, strands: &[Strand]) -> (Vec<u8>, WriteSummary) {
     let mut w = SegmentFileWriter::in_memory("test.hsf", options).unwrap();
     for (p, r, c) in strands {
         w.push_strand(p, RadiusSpec::PerPoint(r), *c).unwrap();
@@ -20,7 +23,7 @@ fn write(options: WriterOptions, strands: &[(Vec<Vec3>, Vec<f32>, Option<[f32; 3
     w.finish_to_memory().unwrap()
 }
 
-fn sample(n: u32) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
+fn sample(n: u32) -> Vec<Strand> {
     (0..n)
         .map(|s| {
             let len = 2 + (s as usize * 7) % 30;
@@ -32,7 +35,7 @@ fn sample(n: u32) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
 }
 
 /// All strands of a file as (points, radii, colour), in file order.
-fn read_all(file: &SegmentFile) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
+fn read_all(file: &SegmentFile) -> Vec<Strand> {
     let mut out = Vec::new();
     let mut scratch = Vec::new();
     for c in 0..file.chunks().len() {

@@ -13,7 +13,7 @@
 //! chunks in parallel when its window fills.
 
 use super::strand::Grower;
-use super::{GenError, GenReport, HairParams};
+use super::{GenError, GenReport, HairParams, StrandSink};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -51,7 +51,7 @@ impl Part {
 /// the sink sees exactly the same calls in the same order.
 pub fn generate_parallel<E>(
     params: &HairParams,
-    sink: &mut dyn FnMut(&[Vec3], &[f32], Option<[f32; 3]>) -> Result<(), E>,
+    sink: &mut StrandSink<'_, E>,
 ) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = Grower::new(params);

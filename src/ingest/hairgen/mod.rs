@@ -339,11 +339,14 @@ impl Want {
     }
 }
 
+/// What [`generate`] hands each strand to: (points, radii, colour).
+pub type StrandSink<'a, E> = dyn FnMut(&[Vec3], &[f32], Option<[f32; 3]>) -> Result<(), E> + 'a;
+
 /// Grows every strand in index order and hands each to `sink` as (points, radii,
 /// colour). The slices live in two buffers reused for every strand.
 pub fn generate<E>(
     params: &HairParams,
-    sink: &mut dyn FnMut(&[Vec3], &[f32], Option<[f32; 3]>) -> Result<(), E>,
+    sink: &mut StrandSink<'_, E>,
 ) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = strand::Grower::new(params);

@@ -423,6 +423,30 @@ fn draw_map(
     Ok((ShadowMap { view, scene_depth, hair_depth, composite }, hair.opacity))
 }
 
+impl ShadowMap {
+    /// NDC from view space (x, y in [-1, 1] across the buffer after the divide by
+    /// w), the `worldToNDC` convention of [`crate::camera::Camera::ndc_from_world`].
+    pub fn ndc_from_view(&self) -> glam::DMat4 {
+        use glam::{DMat4, DVec4};
+        let half = self.view.width as f64 * 0.5;
+        match self.view.projection {
+            Projection::Perspective { focal, .. } => {
+                let s = focal as f64 / half;
+                let n = self.view.near as f64;
+                DMat4::from_cols(
+                    DVec4::new(s, 0.0, 0.0, 0.0),
+                    DVec4::new(0.0, s, 0.0, 0.0),
+                    DVec4::new(0.0, 0.0, 1.0, 1.0),
+                    DVec4::new(0.0, 0.0, -n, 0.0),
+                )
+            }
+            Projection::Orthographic { scale, .. } => {
+                DMat4::from_diagonal(DVec4::new(scale as f64 / half, scale as f64 / half, 1.0, 1.0))
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -449,29 +473,5 @@ mod tests {
         let min_x = half.iter().map(|p| p.x).fold(f32::MAX, f32::min);
         assert_eq!((min_x, max_x), (0.0, 1.0));
         assert_eq!(half.len(), 4);
-    }
-}
-
-impl ShadowMap {
-    /// NDC from view space (x, y in [-1, 1] across the buffer after the divide by
-    /// w), the `worldToNDC` convention of [`crate::camera::Camera::ndc_from_world`].
-    pub fn ndc_from_view(&self) -> glam::DMat4 {
-        use glam::{DMat4, DVec4};
-        let half = self.view.width as f64 * 0.5;
-        match self.view.projection {
-            Projection::Perspective { focal, .. } => {
-                let s = focal as f64 / half;
-                let n = self.view.near as f64;
-                DMat4::from_cols(
-                    DVec4::new(s, 0.0, 0.0, 0.0),
-                    DVec4::new(0.0, s, 0.0, 0.0),
-                    DVec4::new(0.0, 0.0, 1.0, 1.0),
-                    DVec4::new(0.0, 0.0, -n, 0.0),
-                )
-            }
-            Projection::Orthographic { scale, .. } => {
-                DMat4::from_diagonal(DVec4::new(scale as f64 / half, scale as f64 / half, 1.0, 1.0))
-            }
-        }
     }
 }
