@@ -8,7 +8,7 @@
 //! converter, procedural hair, exporters); a [`scene`] file places it with lights,
 //! objects and a camera; a frame is rendered by [`render::render`], which runs the
 //! stages of `src/render/` and streams finished rows into a sink of [`image::sink`];
-//! [`sequence`] renders frame ranges with resume and logs; [`reference`] ray-traces
+//! [`sequence`] renders frame ranges with resume and logs; [`reference`](mod@reference) ray-traces
 //! the same scene for error figures, which [`metrics`] computes.
 //!
 //! The API, in brief:

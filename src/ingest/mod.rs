@@ -1,4 +1,4 @@
-//! Hair in and out: the segment file ([`format`]) and everything that writes or
+//! Hair in and out: the segment file ([`format`](mod@format)) and everything that writes or
 //! reads it — the importers of other hair formats ([`import`]), the converter that
 //! drives them ([`convert`]), procedural hair ([`hairgen`]), the exporters
 //! ([`export`]), the inspector ([`info`]) — and the OBJ meshes a scene places

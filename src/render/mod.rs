@@ -13,7 +13,7 @@
 //! returns a token per row, so at most `2·threads + 2` rows are ever in flight. No
 //! mutex is taken on any hot path.
 //!
-//! Memory: before any work, [`footprint`] counts what the scene and the settings
+//! Memory: before any work, [`footprint()`] counts what the scene and the settings
 //! make the frame allocate, and a frame whose peak exceeds the budget plus
 //! [`crate::memory::plan::FIXED_ALLOWANCE`] is refused ([`RenderError::Memory`]).
 //!
@@ -124,7 +124,7 @@ pub struct RenderStats {
     pub budget: Option<MemoryBudget>,
     pub fixed: FixedCosts,
     pub memory: ResidentMemory,
-    /// What the settings size, as planned before any work ([`footprint`]).
+    /// What the settings size, as planned before any work ([`footprint()`]).
     pub plan: Option<crate::memory::plan::Footprint>,
     pub tiles: u32,
     pub tiles_with_hair: u32,

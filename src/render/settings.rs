@@ -54,7 +54,7 @@ pub struct RenderSettings {
     pub plate: Option<PathBuf>,
     /// Write each light's composite shadow buffer into this folder.
     pub shadow_maps: Option<PathBuf>,
-    /// Bytes for everything that grows with the hair (see [`MemoryBudget`]).
+    /// Bytes for everything that grows with the hair (see [`MemoryBudget`](crate::memory::MemoryBudget)).
     pub mem_budget: u64,
     /// Where sort spills go (default: the system temporary folder).
     pub tmp_dir: Option<PathBuf>,

@@ -1,5 +1,5 @@
 //! `hairbench`: measuring the renderer. Each subcommand is a thin wrapper over
-//! [`hairblend::bench`], [`hairblend::metrics`] and [`hairblend::fuzz`]; add new ones as variants of
+//! [`bench`](mod@bench), [`hairblend::metrics`] and [`hairblend::fuzz`]; add new ones as variants of
 //! [`Command`].
 
 mod bench;

@@ -22,7 +22,7 @@
 //! of the paths exactly as typed (braces and all), as before sequences existed.
 //!
 //! Cost: planning reads one folder (when scanning) and the first bytes of every
-//! input (format detection); converting is one [`convert`] per frame.
+//! input (format detection); converting is one [`convert`](super::convert) per frame.
 
 use super::{ConvertError, ConvertReport, ConvertRequest, ConvertSettings, convert_checked, settings_error};
 use crate::animation::pattern::{FramePattern, FrameRange, expand_sequence};
