@@ -82,7 +82,7 @@ fn bench(c: &mut Criterion) {
             let d = hairblend::render::plate::depth(&setup, &bins);
             let t = TileDepths::new(&d, tiles);
             black_box(classify(&setup, Some(&t), &mut Default::default()))
-        })
+        });
     });
     g.throughput(Throughput::Elements(segments * scene.lights.len() as u64));
     g.bench_function("shadow pass", |b| {
@@ -95,7 +95,7 @@ fn bench(c: &mut Criterion) {
                 &mut Default::default(),
             )
             .unwrap()
-        })
+        });
     });
     g.throughput(Throughput::Elements(512 * 512));
     g.bench_function("scene pass", |b| b.iter(|| black_box(hairblend::render::plate::render(&setup, &bins, &shadows))));
@@ -107,7 +107,7 @@ fn bench(c: &mut Criterion) {
             || records.clone(),
             |mut r| hairblend::render::sort::sort_in_place(&mut r, tiles.count()),
             criterion::BatchSize::LargeInput,
-        )
+        );
     });
     let starts = hairblend::render::sort::sort_in_place(&mut records, tiles.count());
     let mode = BlendMode { compositing: Compositing::Over, skip_opaque_tiles: true };
@@ -123,7 +123,7 @@ fn bench(c: &mut Criterion) {
                 fragments += blender.finish().fragments;
             }
             black_box(fragments)
-        })
+        });
     });
     g.throughput(Throughput::Elements(segments));
     g.bench_function("end to end", |b| b.iter(|| black_box(render_frame(&scene, &RenderSettings::default()).unwrap())));

@@ -96,7 +96,7 @@ impl Camera {
 
     /// Focal length in pixels: a unit length at depth 1 spans this many pixels.
     pub fn focal_px(&self) -> f64 {
-        self.height as f64 / (2.0 * self.tan_half_fov())
+        f64::from(self.height) / (2.0 * self.tan_half_fov())
     }
 
     /// The near clipping depth, small against the distance to the target so that
@@ -117,7 +117,7 @@ impl Camera {
     /// window after the divide by w = depth; z/w = 1 − near/depth.
     pub fn ndc_from_world(&self) -> DMat4 {
         let t = self.tan_half_fov();
-        let a = self.width as f64 / self.height as f64;
+        let a = f64::from(self.width) / f64::from(self.height);
         let n = self.near();
         let ndc_from_camera = DMat4::from_cols(
             DVec4::new(1.0 / (t * a), 0.0, 0.0, 0.0),
@@ -153,7 +153,7 @@ impl Camera {
             width,
             height,
         };
-        camera.validate().ok().map(|_| camera)
+        camera.validate().ok().map(|()| camera)
     }
 }
 
@@ -223,12 +223,12 @@ mod tests {
             let focal = camera.focal_px();
             for p in case.points {
                 let q = m.transform_point3(DVec3::from(p.world));
-                let x = camera.width as f64 * 0.5 + q.x / q.z * focal;
-                let y = camera.height as f64 * 0.5 - q.y / q.z * focal;
+                let x = f64::from(camera.width) * 0.5 + q.x / q.z * focal;
+                let y = f64::from(camera.height) * 0.5 - q.y / q.z * focal;
                 assert!((q.z - p.z).abs() < 1e-9, "depth {} vs {}", q.z, p.z);
                 assert!((x - p.x).abs() < 1e-6 && (y - p.y).abs() < 1e-6, "({x}, {y}) vs ({}, {})", p.x, p.y);
                 let r = camera.raster_projection().project(q.as_vec3());
-                assert!((r.x as f64 - p.x).abs() < 1e-3 && (r.y as f64 - p.y).abs() < 1e-3);
+                assert!((f64::from(r.x) - p.x).abs() < 1e-3 && (f64::from(r.y) - p.y).abs() < 1e-3);
             }
         }
     }

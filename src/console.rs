@@ -22,7 +22,7 @@ pub fn write(args: fmt::Arguments<'_>) {
         return;
     }
     let mut out = std::io::stdout().lock();
-    if let Err(e) = out.write_fmt(args).and_then(|_| out.flush()) {
+    if let Err(e) = out.write_fmt(args).and_then(|()| out.flush()) {
         // Report a failure that is not the reader going away, once.
         if e.kind() != ErrorKind::BrokenPipe && !CLOSED.load(Ordering::Relaxed) {
             eprintln!("stdout: {e}");

@@ -42,7 +42,7 @@ impl Fnv64 {
 
     pub fn bytes(&mut self, bytes: &[u8]) -> &mut Self {
         for &b in bytes {
-            self.0 = (self.0 ^ b as u64).wrapping_mul(Self::PRIME);
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(Self::PRIME);
         }
         self
     }

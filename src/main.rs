@@ -190,7 +190,7 @@ fn main() -> ExitCode {
     hairblend::cancel::cancel_on_signals(cancel());
     let result = match cli.command {
         Command::Render(args) => render(args),
-        Command::Info { scene, json } => info(scene.as_ref(), json).map(|_| true),
+        Command::Info { scene, json } => info(scene.as_ref(), json).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

@@ -164,7 +164,7 @@ impl SceneInfo {
             hair,
             objects,
             bounds: BoxInfo::of(&all),
-            notices: animated.notices().iter().map(|n| n.to_string()).collect(),
+            notices: animated.notices().iter().map(std::string::ToString::to_string).collect(),
             memory,
         })
     }

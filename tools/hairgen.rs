@@ -166,7 +166,7 @@ fn params_from(cli: &Cli) -> Result<HairParams, String> {
     if let Some(n) = cli.strands {
         // Keep a fixed-total preset's segments per strand (paper: ~7.98).
         if let (Some(total), None) = (p.segments_total, cli.segments_total) {
-            let scaled = (total as u128 * n as u128 + p.strands as u128 / 2) / p.strands.max(1) as u128;
+            let scaled = (u128::from(total) * u128::from(n) + u128::from(p.strands) / 2) / u128::from(p.strands.max(1));
             p.segments_total = Some(u64::try_from(scaled).map_err(|_| format!("--strands {n} is too many"))?);
         }
         p.strands = n;

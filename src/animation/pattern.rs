@@ -303,12 +303,9 @@ impl std::str::FromStr for FrameRange {
             Some((r, st)) => (r, number(st)?),
             None => (s, 1),
         };
-        let (start, end) = match range.split_once('-') {
-            Some((a, b)) => (number(a)?, number(b)?),
-            None => {
-                let f = number(range)?;
-                (f, f)
-            }
+        let (start, end) = if let Some((a, b)) = range.split_once('-') { (number(a)?, number(b)?) } else {
+            let f = number(range)?;
+            (f, f)
         };
         if step == 0 {
             return Err(RangeError::ZeroStep(s.into()));

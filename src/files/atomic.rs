@@ -51,7 +51,7 @@ use std::sync::{Arc, Mutex};
 /// The temporary name a file is written under before it is renamed to `path`:
 /// `NAME.tmp-PID` beside it (the name [`litter`] recognises).
 pub fn temporary_name(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = path.file_name().map(std::ffi::OsStr::to_os_string).unwrap_or_default();
     name.push(format!(".tmp-{}", std::process::id()));
     path.with_file_name(name)
 }
@@ -71,7 +71,7 @@ impl Output {
         if let Err(e) = &result
             && e.kind() != io::ErrorKind::Interrupted
         {
-            let mut failed = self.failed.lock().unwrap_or_else(|e| e.into_inner());
+            let mut failed = self.failed.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
             failed.get_or_insert_with(|| io::Error::new(e.kind(), e.to_string()));
         }
         result
@@ -136,7 +136,7 @@ impl AtomicFile {
     /// the file's length in bytes. Refuses (and removes the temporary) if any
     /// handle failed to write. Every [`Output`] must be flushed and dropped first.
     pub fn commit(mut self) -> Result<u64, IoError> {
-        let failed = self.out.failed.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let failed = self.out.failed.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take();
         if let Some(e) = failed {
             return Err(IoError::new(&self.dest, e));
         }

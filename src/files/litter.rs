@@ -31,7 +31,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 /// A temporary without its lock is kept while younger than this (see the module doc).
-pub const STALE_AFTER: Duration = Duration::from_secs(60);
+pub const STALE_AFTER: Duration = Duration::from_mins(1);
 
 /// The file in a spill folder whose lock marks the folder as a live run's.
 pub const FOLDER_LOCK: &str = "lock";
@@ -89,7 +89,7 @@ static CLEANED: Mutex<Option<HashSet<PathBuf>>> = Mutex::new(None);
 
 fn first_visit(dir: &Path) -> bool {
     let key = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-    let mut seen = CLEANED.lock().unwrap_or_else(|e| e.into_inner());
+    let mut seen = CLEANED.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     seen.get_or_insert_with(HashSet::new).insert(key)
 }
 

@@ -140,7 +140,7 @@ mod tests {
             assert_eq!(Target::from_name(t.name()), Some(t));
         }
         let mut names: Vec<_> = Target::ALL.iter().map(|t| t.name()).collect();
-        names.sort();
+        names.sort_unstable();
         names.dedup();
         assert_eq!(names.len(), Target::ALL.len());
         for f in HairFormat::ALL {

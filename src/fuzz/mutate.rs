@@ -72,7 +72,7 @@ impl Mutator {
     /// Applies one to four mutations to `data`, keeping it at most `max_len`
     /// bytes; `others` are the inputs a splice may take bytes from.
     pub fn mutate(&mut self, data: &mut Vec<u8>, others: &[Vec<u8>], max_len: usize) {
-        for _ in 0..1 + self.below(4) {
+        for _ in 0..=self.below(4) {
             self.mutate_once(data, others);
         }
         data.truncate(max_len);

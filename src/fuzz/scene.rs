@@ -91,12 +91,12 @@ impl SceneSandbox {
             return false;
         }
         let toml::Value::Table(doc) = value else { unreachable!("made a table above") };
-        let count = |key: &str| doc.get(key).and_then(|v| v.as_array()).map_or(0, |a| a.len());
+        let count = |key: &str| doc.get(key).and_then(|v| v.as_array()).map_or(0, std::vec::Vec::len);
         if ["hair", "object", "light"].iter().any(|k| count(k) > MAX_TABLES) {
             return false;
         }
         if let Some(a) = doc.get("animation").and_then(|a| a.as_table()) {
-            let frame = |k: &str| a.get(k).and_then(|v| v.as_integer());
+            let frame = |k: &str| a.get(k).and_then(toml::Value::as_integer);
             if let (Some(start), Some(end)) = (frame("start"), frame("end"))
                 && end.saturating_sub(start) > MAX_FRAMES
             {

@@ -199,7 +199,7 @@ pub fn hair(flags: u32, strands: &[Vec<Vec3>]) -> Vec<u8> {
     }
     let mut floats = |v: &mut dyn Iterator<Item = f32>| v.for_each(|x| b.extend(x.to_le_bytes()));
     if flags & 2 != 0 {
-        floats(&mut points.iter().flat_map(|p| p.to_array()));
+        floats(&mut points.iter().flat_map(glam::Vec3::to_array));
     }
     if flags & 4 != 0 {
         floats(&mut (0..points.len()).map(|i| 0.01 + i as f32 * 1e-4));

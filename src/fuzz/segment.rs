@@ -44,7 +44,7 @@ fn read(bytes: &[u8]) -> bool {
                 sum += c[0];
             }
             for i in strand.first..strand.first + strand.count {
-                sum += chunk.radius(i) + chunk.quantized(i)[0] as f32;
+                sum += chunk.radius(i) + f32::from(chunk.quantized(i)[0]);
             }
         }
         drop(chunk);
@@ -71,7 +71,7 @@ pub fn fix_checksums(bytes: &mut [u8]) -> bool {
     let table_len = (bytes.len() - table_at) / CHUNK_ENTRY_LEN * CHUNK_ENTRY_LEN;
     for entry_at in (table_at..table_at + table_len).step_by(CHUNK_ENTRY_LEN) {
         let offset = u64_at(bytes, entry_at + 56);
-        let stored = u32_at(bytes, entry_at + 64) as u64;
+        let stored = u64::from(u32_at(bytes, entry_at + 64));
         if let Some(end) = offset.checked_add(stored).filter(|&e| e <= table_at as u64) {
             let crc = crc32fast::hash(&bytes[offset as usize..end as usize]);
             bytes[entry_at + 76..entry_at + 80].copy_from_slice(&crc.to_le_bytes());

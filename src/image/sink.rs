@@ -343,7 +343,7 @@ enum Compressor<'w, W> {
     Sequential(exr::block::writer::SequentialBlocksCompressor<'w, W>),
 }
 
-impl<'w, W: exr::block::writer::ChunksWriter> Compressor<'w, W> {
+impl<W: exr::block::writer::ChunksWriter> Compressor<'_, W> {
     fn add(&mut self, index: usize, block: UncompressedBlock) -> exr::error::UnitResult {
         match self {
             Compressor::Parallel(c) => c.add_block_to_compression_queue(index, block),

@@ -51,8 +51,8 @@ pub struct FileInfo {
 pub fn inspect(file: &SegmentFile) -> FileInfo {
     let h = file.header();
     let chunks = file.chunks();
-    let raw: u64 = chunks.iter().map(|c| c.raw_size as u64).sum();
-    let stored: u64 = chunks.iter().map(|c| c.stored_size as u64).sum();
+    let raw: u64 = chunks.iter().map(|c| u64::from(c.raw_size)).sum();
+    let stored: u64 = chunks.iter().map(|c| u64::from(c.stored_size)).sum();
     let zstd = chunks.iter().filter(|c| matches!(c.codec, Codec::Zstd(_))).count() as u32;
     let mut max_error = glam::Vec3::ZERO;
     let mut worst_relative = 0.0f64;
@@ -62,7 +62,7 @@ pub fn inspect(file: &SegmentFile) -> FileInfo {
         let extent = c.bounds.extent();
         for axis in 0..3 {
             if extent[axis] > 0.0 {
-                worst_relative = worst_relative.max(bound[axis] as f64 / extent[axis] as f64);
+                worst_relative = worst_relative.max(f64::from(bound[axis]) / f64::from(extent[axis]));
             }
         }
     }

@@ -98,7 +98,7 @@ impl Mesh {
             let mut words = text.split_whitespace();
             match words.next() {
                 Some("v") => {
-                    mesh.positions.push(parse_vec3(&mut words).ok_or_else(|| bad("expected `v x y z`".into()))?)
+                    mesh.positions.push(parse_vec3(&mut words).ok_or_else(|| bad("expected `v x y z`".into()))?);
                 }
                 Some("f") => {
                     let corners: Vec<u32> =

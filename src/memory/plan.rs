@@ -56,11 +56,11 @@ pub const SHADOW_BATCH_BYTES: u64 = (1 << 20) * 72;
 /// composite, which is made only after the sums are freed. Exact for the buffers
 /// `shadow::build` allocates per view.
 pub fn shadow_view_bytes(resolution: u32, layers: Option<u32>) -> (u64, u64) {
-    let texels = (resolution as u64).pow(2);
+    let texels = u64::from(resolution).pow(2);
     match layers {
         None => (texels * SHADOW_DEPTH_BYTES, 0),
         Some(l) => {
-            let l = l as u64;
+            let l = u64::from(l);
             let kept = texels * (SHADOW_DEPTH_BYTES + l * OPACITY_LAYER_BYTES);
             // While drawn: scene depth and hair depth (8), sums and layers (32 per layer).
             let drawing = texels * (8 + l * (OPACITY_SUM_BYTES + OPACITY_LAYER_BYTES));

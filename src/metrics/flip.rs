@@ -325,7 +325,7 @@ mod tests {
         for (w, h, want, pixels) in NVIDIA {
             let (r, t) = test_images(w, h);
             let m = flip_map(&r, &t, w, h, default_ppd());
-            let mean = m.iter().map(|&v| v as f64).sum::<f64>() / m.len() as f64;
+            let mean = m.iter().map(|&v| f64::from(v)).sum::<f64>() / m.len() as f64;
             assert!((mean - want).abs() < 1e-5, "{w}×{h}: mean FLIP {mean}, NVIDIA {want}");
             for (x, y, v) in pixels {
                 let got = m[y * w + x];

@@ -93,7 +93,7 @@ struct Acc {
 
 impl Acc {
     fn add(&mut self, a: f32, b: f32) {
-        let d = (a as f64 - b as f64).abs();
+        let d = (f64::from(a) - f64::from(b)).abs();
         let d = if d.is_finite() { d } else { f64::MAX.sqrt() };
         self.n += 1;
         self.sq += d * d;
@@ -146,7 +146,7 @@ pub fn compare(reference: &Image, test: &Image, mask: Mask, with_flip: bool) -> 
     let flip = with_flip.then(|| {
         let map = flip_map(reference, test);
         let (sum, n) =
-            map.iter().zip(&m).filter(|(_, k)| **k).fold((0.0f64, 0u64), |(s, n), (v, _)| (s + *v as f64, n + 1));
+            map.iter().zip(&m).filter(|(_, k)| **k).fold((0.0f64, 0u64), |(s, n), (v, _)| (s + f64::from(*v), n + 1));
         if n > 0 { sum / n as f64 } else { 0.0 }
     });
     Ok(Comparison { mask, pixels: alpha.n, rgb: rgb.errors(), alpha: alpha.errors(), flip, luminance_pct })
@@ -154,7 +154,7 @@ pub fn compare(reference: &Image, test: &Image, mask: Mask, with_flip: bool) -> 
 
 /// Rec. 709 luminance of a pixel's (premultiplied) colour.
 fn luminance(p: &[f32; 4]) -> f64 {
-    0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64
+    0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
 }
 
 /// The sRGB preview of premultiplied colour over black, in [0, 1].

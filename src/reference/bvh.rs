@@ -76,7 +76,7 @@ impl Bvh {
                 b.grown(pad)
             })
             .collect();
-        let centroids: Vec<Vec3> = padded.iter().map(|b| b.center()).collect();
+        let centroids: Vec<Vec3> = padded.iter().map(super::super::geom::Bounds::center).collect();
         let mut order: Vec<u32> = (0..boxes.len() as u32).collect();
         let mut nodes = Vec::with_capacity(boxes.len().max(1) * 2 / LEAF_MAX + 1);
         nodes.push(Node { min: Vec3::ZERO, max: Vec3::ZERO, start: 0, count: 0 });
@@ -101,8 +101,7 @@ impl Bvh {
                 continue;
             }
             let mid = split(&mut order[start..end], &padded, &centroids, &cbounds)
-                .map(|m| start + m)
-                .unwrap_or(start + n / 2);
+                .map_or(start + n / 2, |m| start + m);
             let left = nodes.len();
             nodes.push(leaf);
             nodes.push(leaf);

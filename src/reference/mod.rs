@@ -213,7 +213,7 @@ fn render_on_pool(
             frame.scene_depth.push(p.scene_depth);
         }
     }
-    stats.primary_rays = n as u64 * (settings.spp as u64 + 1);
+    stats.primary_rays = n as u64 * (u64::from(settings.spp) + 1);
     stats.nonfinite_values = crate::image::zero_nonfinite(&mut frame.rgba, &mut frame.hair_alpha);
     stats.seconds.trace = trace_start.elapsed().as_secs_f64();
     stats.seconds.total = start.elapsed().as_secs_f64();
@@ -306,12 +306,12 @@ impl World {
 
     fn tube_hit(&self, i: u32, ray: &Ray, t_min: f64, t_max: f64) -> Option<f64> {
         let t = &self.tubes[i as usize];
-        intersect::round_cone(ray, t.a.as_dvec3(), t.b.as_dvec3(), t.ra as f64, t.rb as f64, t_min, t_max)
+        intersect::round_cone(ray, t.a.as_dvec3(), t.b.as_dvec3(), f64::from(t.ra), f64::from(t.rb), t_min, t_max)
     }
 
     fn tri_hit(&self, i: u32, ray: &Ray, t_min: f64, t_max: f64) -> Option<(f64, f64, f64)> {
         let t = &self.tris[i as usize];
-        let [p0, p1, p2] = t.p.map(|p| p.as_dvec3());
+        let [p0, p1, p2] = t.p.map(glam::Vec3::as_dvec3);
         intersect::triangle(ray, p0, p1, p2, t_min, t_max)
     }
 
@@ -424,7 +424,7 @@ impl World {
         scratch: &mut Scratch,
         shadow_rays: &mut u64,
     ) -> PixelOut {
-        let key = (y as u64) << 32 | x as u64;
+        let key = u64::from(y) << 32 | u64::from(x);
         let n = spp as usize;
         stratified(n, hash(key, 1), &mut scratch.pixel, &mut scratch.perm);
         let lights = self.lights.len();
@@ -441,19 +441,19 @@ impl World {
         let mut hair_depth = f64::INFINITY;
         for s in 0..n {
             let (jx, jy) = scratch.pixel[s];
-            let (ray, dz) = cam.ray(x as f64 + jx, y as f64 + jy);
+            let (ray, dz) = cam.ray(f64::from(x) + jx, f64::from(y) + jy);
             let t_min = cam.near / dz;
             match self.nearest(&ray, t_min, f64::INFINITY, true) {
                 None => {
                     for (c, b) in sum.iter_mut().zip(self.background) {
-                        *c += b as f64;
+                        *c += f64::from(b);
                     }
                 }
                 Some(hit) => {
                     let (c, depth, hair) = self.shade(&ray, hit, dz, |l| scratch.light[l][s], shadow_rays);
-                    sum[0] += c.x as f64;
-                    sum[1] += c.y as f64;
-                    sum[2] += c.z as f64;
+                    sum[0] += f64::from(c.x);
+                    sum[1] += f64::from(c.y);
+                    sum[2] += f64::from(c.z);
                     sum[3] += 1.0;
                     if hair {
                         hair_hits += 1;
@@ -463,14 +463,14 @@ impl World {
             }
         }
         let inv = 1.0 / n as f64;
-        let (centre, dz) = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+        let (centre, dz) = cam.ray(f64::from(x) + 0.5, f64::from(y) + 0.5);
         let scene_depth = match self.nearest(&centre, cam.near / dz, f64::INFINITY, false) {
             Some(Hit::Surface { t, .. }) => (t * dz) as f32,
             _ => f32::INFINITY,
         };
         PixelOut {
             rgba: sum.map(|v| (v * inv) as f32),
-            hair_alpha: (hair_hits as f64 * inv) as f32,
+            hair_alpha: (f64::from(hair_hits) * inv) as f32,
             hair_depth: hair_depth as f32,
             scene_depth,
         }
@@ -503,7 +503,7 @@ impl World {
             Hit::Surface { t, tri, u, v } => {
                 let tr = &self.tris[tri as usize];
                 let p = ray.origin + ray.dir * t;
-                let [p0, p1, p2] = tr.p.map(|q| q.as_dvec3());
+                let [p0, p1, p2] = tr.p.map(glam::Vec3::as_dvec3);
                 let ng = (p1 - p0).cross(p2 - p0).normalize_or(DVec3::Y);
                 let w = 1.0 - u - v;
                 let mut n = (tr.n[0] * w as f32 + tr.n[1] * u as f32 + tr.n[2] * v as f32).normalize_or(ng.as_vec3());
@@ -550,8 +550,8 @@ impl CameraRays {
             up,
             forward,
             focal: c.focal_px(),
-            cx: c.width as f64 * 0.5,
-            cy: c.height as f64 * 0.5,
+            cx: f64::from(c.width) * 0.5,
+            cy: f64::from(c.height) * 0.5,
             near: c.near(),
         }
     }
@@ -601,11 +601,11 @@ fn stratified(n: usize, key: u64, out: &mut Vec<(f64, f64)>, perm: &mut Vec<(u64
         }
     } else {
         perm.clear();
-        perm.extend((0..n as u32).map(|k| (hash(key ^ 0x5555, k as u64), k)));
+        perm.extend((0..n as u32).map(|k| (hash(key ^ 0x5555, u64::from(k)), k)));
         perm.sort_unstable();
         for (s, &(_, k)) in perm.iter().enumerate() {
             let h = hash(key, s as u64);
-            out.push(((s as f64 + unit(h)) / n as f64, (k as f64 + unit(hash(h, 7))) / n as f64));
+            out.push(((s as f64 + unit(h)) / n as f64, (f64::from(k) + unit(hash(h, 7))) / n as f64));
         }
     }
 }

@@ -142,8 +142,8 @@ impl<'p> TileBlender<'p> {
                     *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
                     tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
                     tile.fragments += 1;
-                    *opaque += (p[3] >= opaque_at) as usize;
-                })
+                    *opaque += usize::from(p[3] >= opaque_at);
+                });
             }
         }
     }

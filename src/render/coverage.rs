@@ -163,9 +163,9 @@ pub fn segment_coverage(f: &Footprint, rect: PixelRect, pixel: impl FnMut(u32, u
     }
     let wide = 2.0 * f.h0.max(f.h1) > THIN;
     if wide && (len2 > 0.0 || f.first) {
-        exact_coverage(f, rect, pixel)
+        exact_coverage(f, rect, pixel);
     } else if len2 > 0.0 {
-        centerline_coverage(f, rect, pixel)
+        centerline_coverage(f, rect, pixel);
     }
 }
 
@@ -219,7 +219,7 @@ fn centerline_coverage(f: &Footprint, rect: PixelRect, mut pixel: impl FnMut(u32
             let tm = 0.5 * (t_in + t_out);
             let width = 2.0 * (h0 + (h1 - h0) * tm);
             let (x, y) = ((cell[0] + origin.x) as i64, (cell[1] + origin.y) as i64);
-            if x >= rect.x0 as i64 && x < rect.x1 as i64 && y >= rect.y0 as i64 && y < rect.y1 as i64 {
+            if x >= i64::from(rect.x0) && x < i64::from(rect.x1) && y >= i64::from(rect.y0) && y < i64::from(rect.y1) {
                 pixel(x as u32, y as u32, width * (t_out - t_in) * len, tm);
             }
         }
@@ -227,7 +227,7 @@ fn centerline_coverage(f: &Footprint, rect: PixelRect, mut pixel: impl FnMut(u32
             break;
         }
         t_in = t_out;
-        let axis = if next[0] <= next[1] { 0 } else { 1 };
+        let axis = usize::from(next[0] > next[1]);
         cell[axis] += step[axis];
         next[axis] = crossing(axis, cell[axis]);
     }
@@ -303,7 +303,7 @@ mod tests {
 
     fn total(p0: Vec2, p1: Vec2, h0: f32, h1: f32, rect: PixelRect) -> f64 {
         let mut sum = 0.0f64;
-        segment_coverage(&fp(p0, p1, h0, h1, false), rect, |_, _, a, _| sum += a as f64);
+        segment_coverage(&fp(p0, p1, h0, h1, false), rect, |_, _, a, _| sum += f64::from(a));
         sum
     }
 
@@ -314,7 +314,7 @@ mod tests {
             (Vec2::new(5.5, 5.5), Vec2::new(5.5, 25.5), 1.5),
             (Vec2::new(3.0, 40.0), Vec2::new(30.0, 2.0), 0.02),
         ] {
-            let want = (p1 - p0).length() as f64 * 2.0 * h as f64;
+            let want = f64::from((p1 - p0).length()) * 2.0 * f64::from(h);
             let got = total(p0, p1, h, h, ALL);
             assert!((got - want).abs() < 1e-4 * want.max(1.0), "{got} vs {want}");
         }
@@ -331,7 +331,7 @@ mod tests {
         let strand = |points: &[Vec2], h: f32| {
             let mut sum = 0.0f64;
             for (k, w) in points.windows(2).enumerate() {
-                segment_coverage(&fp(w[0], w[1], h, h, k == 0), ALL, |_, _, a, _| sum += a as f64);
+                segment_coverage(&fp(w[0], w[1], h, h, k == 0), ALL, |_, _, a, _| sum += f64::from(a));
             }
             sum
         };
@@ -410,7 +410,7 @@ mod tests {
     fn far_from_the_origin_precision_holds() {
         let base = Vec2::new(32_000.3, 17.4);
         let got = total(base, base + Vec2::new(3.7, 1.1), 0.05, 0.05, ALL);
-        let want = Vec2::new(3.7, 1.1).length() as f64 * 0.1;
+        let want = f64::from(Vec2::new(3.7, 1.1).length()) * 0.1;
         assert!((got - want).abs() < 1e-3 * want, "{got} vs {want}");
     }
 

@@ -88,8 +88,8 @@ pub fn classify(setup: &FrameSetup<'_>, depths: Option<&TileDepths>, stats: &mut
                 .map(|b| {
                     let state = chunk_state(view, b, depths);
                     stats.chunks += 1;
-                    stats.outside_view += (state == ChunkState::Outside) as u64;
-                    stats.hidden += (state == ChunkState::Hidden) as u64;
+                    stats.outside_view += u64::from(state == ChunkState::Outside);
+                    stats.hidden += u64::from(state == ChunkState::Hidden);
                     state
                 })
                 .collect()

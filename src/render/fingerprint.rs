@@ -79,7 +79,7 @@ impl Fingerprinter {
             Compositing::Over => h.u32(0),
             Compositing::Under { opaque_at } => h.u32(1).f32(opaque_at),
         };
-        h.u32(options.half as u32);
+        h.u32(u32::from(options.half));
         Ok(h.finish())
     }
 
@@ -105,7 +105,7 @@ impl Fingerprinter {
                 }
             };
             let s = &l.shadow;
-            h.u32(s.enabled as u32).u32(s.resolution).f32(s.bias.unwrap_or(-1.0)).f32(s.bias_texels);
+            h.u32(u32::from(s.enabled)).u32(s.resolution).f32(s.bias.unwrap_or(-1.0)).f32(s.bias_texels);
             h.f32(s.filter_radius).u32(s.samples).u32(s.technique as u32).u32(s.layers).f32(s.layer_depth);
             if shading {
                 h.vec3(l.intensity);
@@ -117,7 +117,7 @@ impl Fingerprinter {
             h.u64(hair_file_identity(&layer.file));
             if shading {
                 material(h, &layer.material);
-                h.u32(layer.use_file_colours as u32);
+                h.u32(u32::from(layer.use_file_colours));
             }
         }
         h.u64(scene.objects.len() as u64);

@@ -82,7 +82,7 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     items.extend(crate::scene::budget::shadow_items(&scene.lights, kept, !scene.hair.is_empty()));
     if settings.shadow_maps.is_some() {
         let texels =
-            scene.lights.iter().filter(|l| l.shadow.enabled).map(|l| (l.shadow.resolution as u64).pow(2)).max();
+            scene.lights.iter().filter(|l| l.shadow.enabled).map(|l| u64::from(l.shadow.resolution).pow(2)).max();
         if let Some(texels) = texels {
             // A copy of the composite buffer and the EXR writer's own, per view.
             let setting = "--shadow-maps: the largest view, copied and encoded";
@@ -93,41 +93,38 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     let plate_header = plate_file.as_deref().and_then(plate_size);
     let (w, h) = match plate_header {
         Some((w, h, _)) => (w, h),
-        None => (scene.camera.width as u64, scene.camera.height as u64),
+        None => (u64::from(scene.camera.width), u64::from(scene.camera.height)),
     };
     let pixels = w * h;
     let image = match (&plate_file, plate_header) {
         (Some(p), Some(_)) => format!("{w}×{h} pixels, the plate {}", p.display()),
         _ => format!("{w}×{h} pixels: [camera] width, height (or --width, --height)"),
     };
-    match plate_header {
-        Some((_, _, channel_bytes)) => {
-            items.push(Item::new(
-                Kind::Plate,
-                Stages::from_to(Stage::Cull, Stage::Blend),
-                pixels * PLATE_BYTES,
-                &image,
-            ));
-            // Every channel as stored, and the colour and depth copied out as `f32`.
-            let read = pixels * (channel_bytes + PLATE_BYTES);
-            items.push(Item::new(Kind::PlateRead, Stages::of(&[Stage::Cull]), read, &image));
+    if let Some((_, _, channel_bytes)) = plate_header {
+        items.push(Item::new(
+            Kind::Plate,
+            Stages::from_to(Stage::Cull, Stage::Blend),
+            pixels * PLATE_BYTES,
+            &image,
+        ));
+        // Every channel as stored, and the colour and depth copied out as `f32`.
+        let read = pixels * (channel_bytes + PLATE_BYTES);
+        items.push(Item::new(Kind::PlateRead, Stages::of(&[Stage::Cull]), read, &image));
+        items.push(Item::new(Kind::SceneDepth, Stages::of(&[Stage::Cull]), pixels * 4, &image));
+    } else {
+        if !scene.objects.is_empty() {
             items.push(Item::new(Kind::SceneDepth, Stages::of(&[Stage::Cull]), pixels * 4, &image));
+            let bands = SHADING_ROWS.min(h) * w * SHADING_BYTES;
+            items.push(Item::new(Kind::PlateShading, Stages::of(&[Stage::Plate]), t * bands, &image));
         }
-        None => {
-            if !scene.objects.is_empty() {
-                items.push(Item::new(Kind::SceneDepth, Stages::of(&[Stage::Cull]), pixels * 4, &image));
-                let bands = SHADING_ROWS.min(h) * w * SHADING_BYTES;
-                items.push(Item::new(Kind::PlateShading, Stages::of(&[Stage::Plate]), t * bands, &image));
-            }
-            items.push(Item::new(
-                Kind::Plate,
-                Stages::from_to(Stage::Plate, Stage::Blend),
-                pixels * PLATE_BYTES,
-                &image,
-            ));
-        }
+        items.push(Item::new(
+            Kind::Plate,
+            Stages::from_to(Stage::Plate, Stage::Blend),
+            pixels * PLATE_BYTES,
+            &image,
+        ));
     }
-    let size = settings.tile_size.max(1) as u64;
+    let size = u64::from(settings.tile_size.max(1));
     let tiles = w.div_ceil(size) * h.div_ceil(size);
     let setting = format!("--tile-size {size}: {tiles} tiles of the {w}×{h} image");
     let project_to_blend = Stages::from_to(Stage::Project, Stage::Blend);

@@ -311,7 +311,7 @@ fn render_on_pool(job: &Job<'_>, cache: Option<&mut FrameCache>, sink: &mut dyn 
     lap(&mut stats.seconds.sort);
 
     let window = 2 * threads + 2;
-    stats.fixed.rows_in_flight = (window as u64) * (w as u64) * (tiles.size as u64) * 28;
+    stats.fixed.rows_in_flight = (window as u64) * u64::from(w) * u64::from(tiles.size) * 28;
     let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
     let rows = RowJob { sorted: &sorted, plate: &plate, tiles, mode, cancel };
     let blended = blend_rows(&rows, threads, window, budget, sink)?;
@@ -379,7 +379,7 @@ fn blend_rows(
                     if row >= tiles.rows {
                         break;
                     }
-                    let result = check(job.cancel).and_then(|_| blend_row(row, job, buffer));
+                    let result = check(job.cancel).and_then(|()| blend_row(row, job, buffer));
                     if result.is_err() {
                         failed.store(true, Ordering::Relaxed);
                     }
@@ -475,7 +475,7 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
             any = true;
             next = merge.next_record()?;
         }
-        counts.tiles_with_hair += any as u32;
+        counts.tiles_with_hair += u32::from(any);
         let tile = blender.finish();
         counts.fragments += tile.fragments;
         counts.records_skipped += tile.records_skipped;
@@ -578,9 +578,9 @@ mod tests {
     fn counts(k: u32) -> RowCounts {
         RowCounts {
             tiles_with_hair: k,
-            fragments: 10 * k as u64,
-            nonfinite: 100 * k as u64,
-            records_skipped: 1000 * k as u64,
+            fragments: 10 * u64::from(k),
+            nonfinite: 100 * u64::from(k),
+            records_skipped: 1000 * u64::from(k),
         }
     }
 

@@ -183,15 +183,15 @@ fn lod_fraction(
             hi = hi.max(q);
             let w = 2.0 * r * raster.focal / c.z;
             if let Some((pq, pw)) = prev {
-                coverage += (0.5 * (w + pw) * (q - pq).length()) as f64;
+                coverage += f64::from(0.5 * (w + pw) * (q - pq).length());
             }
             prev = Some((q, w));
         }
     })?;
     let size = Vec2::new(setup.camera.width as f32, setup.camera.height as f32);
     let extent = (hi.min(size) - lo.max(Vec2::ZERO)).max(Vec2::ONE);
-    let density = coverage / (extent.x * extent.y) as f64;
-    Ok(if density > target as f64 { (target as f64 / density) as f32 } else { 1.0 })
+    let density = coverage / f64::from(extent.x * extent.y);
+    Ok(if density > f64::from(target) { (f64::from(target) / density) as f32 } else { 1.0 })
 }
 
 /// Whether level of detail keeps the strand whose first point has this index: a
@@ -351,7 +351,7 @@ fn emit_segments(
     for k in 1..points.len() {
         stats.segments_read += 1;
         let (a, b) = (points[k - 1], points[k]);
-        stats.segments_clipped += ((a.p.z < near) != (b.p.z < near)) as u64;
+        stats.segments_clipped += u64::from((a.p.z < near) != (b.p.z < near));
         let seg = if drawable[k - 1] { screen_segment(input, a, b) } else { None };
         let Some(seg) = seg else {
             stats.segments_culled += 1;
@@ -377,7 +377,7 @@ fn emit_segments(
                 h1: seg.h1,
                 c0: seg.c0.to_array(),
                 c1: seg.c1.to_array(),
-            })
+            });
         });
         stats.records += (out.len() - before) as u64;
         if out.len() > before {
@@ -546,7 +546,7 @@ mod tests {
         assert!(kept(0.0).is_empty());
         for keep in [0.1f32, 0.25, 0.5] {
             let fraction = kept(keep).len() as f64 / 100_000.0;
-            assert!((fraction - keep as f64).abs() < 0.01, "asked {keep}, kept {fraction}");
+            assert!((fraction - f64::from(keep)).abs() < 0.01, "asked {keep}, kept {fraction}");
         }
         let (quarter, half) = (kept(0.25), kept(0.5));
         assert!(quarter.iter().all(|p| half.binary_search(p).is_ok()), "a strand kept at 0.25 is kept at 0.5");

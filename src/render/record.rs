@@ -41,7 +41,7 @@ pub fn sort_key(tile: u32, depth: f32, back_to_front: bool) -> u64 {
     // Positive floats order like their bits; inverting gives far-to-near.
     let bits = depth.max(0.0).to_bits();
     let depth_key = if back_to_front { !bits } else { bits };
-    (tile as u64) << 32 | depth_key as u64
+    u64::from(tile) << 32 | u64::from(depth_key)
 }
 
 /// The tie-break of a segment id: ascending back to front, descending front to

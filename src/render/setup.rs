@@ -204,7 +204,7 @@ impl RenderHair<'_> {
             scratch.radii.clear();
             for i in s.first..s.first + s.count {
                 let q = data.quantized(i);
-                let local = Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * t.step;
+                let local = Vec3::new(f32::from(q[0]), f32::from(q[1]), f32::from(q[2])) * t.step;
                 scratch.points.push(t.origin + t.linear * local);
                 scratch.radii.push(data.radius(i) * self.radius_scale);
             }
@@ -212,7 +212,7 @@ impl RenderHair<'_> {
                 points: &scratch.points,
                 radii: &scratch.radii,
                 colour: data.colour(s.index),
-                first_point: first_point + s.first as u64,
+                first_point: first_point + u64::from(s.first),
             });
         }
         Ok(())

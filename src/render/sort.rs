@@ -259,7 +259,7 @@ mod tests {
                 x ^= x << 13;
                 x ^= x >> 7;
                 x ^= x << 17;
-                rec((x % tiles as u64) as u32, ((x >> 20) % 50) as f32 * 0.1 + 0.1, i as u64)
+                rec((x % u64::from(tiles)) as u32, ((x >> 20) % 50) as f32 * 0.1 + 0.1, i as u64)
             })
             .collect()
     }

@@ -35,8 +35,8 @@ impl Tiles {
     pub fn new(width: u32, height: u32, size: u32) -> Result<Tiles, TooManyTiles> {
         let size = size.max(1);
         let (columns, rows) = (width.div_ceil(size), height.div_ceil(size));
-        let count = columns as u64 * rows as u64;
-        if count > u32::MAX as u64 {
+        let count = u64::from(columns) * u64::from(rows);
+        if count > u64::from(u32::MAX) {
             return Err(TooManyTiles { width, height, size, count });
         }
         Ok(Tiles { size, width, height, columns, rows })

@@ -259,7 +259,7 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
     };
     let animation = doc.animation.as_ref().map(|a| ctx.animation(a)).transpose()?;
     ctx.first_frame = animation.map(|a| a.start);
-    let camera_span = doc.camera.as_ref().map_or(0..0, |c| c.span());
+    let camera_span = doc.camera.as_ref().map_or(0..0, toml::Spanned::span);
     let camera = ctx.camera(doc.camera.as_ref())?;
     let background = match &doc.background {
         None => [0.0, 0.0, 0.0, 1.0],
@@ -322,10 +322,7 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
             h.get_ref().generate.as_ref().map(|g| ctx.generate_params(h.span(), &format!("hair[{i}]"), g)).transpose()
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let planned: Vec<Light> = match lights.is_empty() && doc.default_lights.unwrap_or(true) {
-        true => framing::three_point_rig(&scene.camera),
-        false => lights.clone(),
-    };
+    let planned: Vec<Light> = if lights.is_empty() && doc.default_lights.unwrap_or(true) { framing::three_point_rig(&scene.camera) } else { lights.clone() };
     let layers: Vec<super::budget::ToGenerate<'_>> = generate
         .iter()
         .enumerate()
@@ -584,7 +581,7 @@ impl Ctx<'_> {
         m: &MaterialToml,
     ) -> Result<Material, SceneError> {
         let out = Material {
-            colour: m.colour.map(Vec3::from).unwrap_or(base.colour),
+            colour: m.colour.map_or(base.colour, Vec3::from),
             kd: m.kd.unwrap_or(base.kd),
             ks: m.ks.unwrap_or(base.ks),
             exponent: m.exponent.unwrap_or(base.exponent),

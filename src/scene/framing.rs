@@ -145,7 +145,7 @@ pub fn frame(scene_box: &SceneBox, up: DVec3, fov_y_deg: f64, width: u32, height
         .fold(0.0f64, f64::max)
         .max(diagonal * 0.01);
     let camera = Camera { origin: target - f * distance, ..probe };
-    camera.validate().ok().map(|_| camera)
+    camera.validate().ok().map(|()| camera)
 }
 
 /// The default three-point rig for `camera` (see the module doc).

@@ -104,7 +104,7 @@ pub struct Tracked<T> {
 
 impl<T: Animatable> Tracked<T> {
     pub fn at(&self, frame: u32) -> T {
-        self.track.sample(frame as f64)
+        self.track.sample(f64::from(frame))
     }
 }
 
@@ -279,7 +279,7 @@ impl Ctx<'_> {
     ) -> Result<Option<Tracked<T>>, SceneError> {
         let Some(t) = t else { return Ok(None) };
         let track = t.get_ref();
-        let key_line = |i: usize| track.keys.get(i).map_or(t.span(), |k| k.span());
+        let key_line = |i: usize| track.keys.get(i).map_or(t.span(), toml::Spanned::span);
         let bad = |i: usize, what: String| self.invalid(key_line(i), &format!("{key}.keys[{i}]"), what);
         let mut keys = Vec::with_capacity(track.keys.len());
         for (i, k) in track.keys.iter().enumerate() {
@@ -289,7 +289,7 @@ impl Ctx<'_> {
                 .filter(|&f| f <= MAX_FRAME)
                 .ok_or_else(|| bad(i, format!("frame {} is not a frame number 0..={MAX_FRAME}", k.frame)))?;
             let value = convert(&k.value).map_err(|e| bad(i, e))?;
-            keys.push(Key { frame: frame as f64, value });
+            keys.push(Key { frame: f64::from(frame), value });
         }
         fix(&mut keys);
         let interpolation = match track.interpolation {

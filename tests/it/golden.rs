@@ -30,7 +30,7 @@ fn check_golden(frame: &Frame, name: &str) {
     for (a, b) in frame.rgba.iter().zip(&golden.rgba) {
         for c in 0..4 {
             let d = (a[c] - b[c]).abs();
-            sum += (d as f64).powi(2);
+            sum += f64::from(d).powi(2);
             worst = worst.max(d);
         }
     }

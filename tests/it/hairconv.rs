@@ -258,7 +258,7 @@ fn a_sequence_converts_every_frame_with_the_same_pattern() {
     assert_eq!(names(&cache), ["hair.0001.hsf", "hair.0002.hsf", "hair.0003.hsf"]);
     for f in 1..=3u32 {
         let file = SegmentFile::open(&cache.join(format!("hair.{f:04}.hsf"))).unwrap();
-        assert_eq!(file.header().strand_count, f as u64, "frame {f} has its own strands");
+        assert_eq!(file.header().strand_count, u64::from(f), "frame {f} has its own strands");
         assert!((file.header().bounds.max.z - f as f32).abs() < 1e-3);
     }
 

@@ -194,7 +194,7 @@ fn several_inputs_merge_into_one_file() {
     let dir = tempfile::tempdir().unwrap();
     let parts: Vec<_> =
         ["back", "front_top", "side", "tail"].iter().map(|p| data(&format!("tressfx/ponytail_{p}_v3.tfx"))).collect();
-    let refs: Vec<&std::path::Path> = parts.iter().map(|p| p.as_path()).collect();
+    let refs: Vec<&std::path::Path> = parts.iter().map(std::path::PathBuf::as_path).collect();
     let out = dir.path().join("head.hsf");
     let report = convert_to(&refs, &out, None);
     assert_eq!(report.strands, 517 + 876 + 3066 + 255);

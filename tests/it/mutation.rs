@@ -194,7 +194,7 @@ fn seeded_fuzz(target: Target) {
     let last = RefCell::new((0u64, Vec::new()));
     let record = |n: u64, d: &[u8]| *last.borrow_mut() = (n, d.to_vec());
     // The seed of the mutator differs per target, and is fixed.
-    let seed = target.name().bytes().fold(14u64, |h, b| h.wrapping_mul(31).wrapping_add(b as u64));
+    let seed = target.name().bytes().fold(14u64, |h, b| h.wrapping_mul(31).wrapping_add(u64::from(b)));
     let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         fuzz::campaign(&seeds, FUZZ_RUNS, seed, 16_384, record, run)
     }));
@@ -293,7 +293,7 @@ fn tressfx_strands_of_no_points_are_counted_not_looped_over() {
             let r = import::import_bytes(Path::new("t.tfx"), &b, format, &mut |_: &Strand| Ok(()));
             if per_strand == 0 {
                 let r = r.unwrap_or_else(|e| panic!("{format:?}: {e}"));
-                assert_eq!((r.strands, r.dropped_strands), (0, u32::MAX as u64), "{format:?}");
+                assert_eq!((r.strands, r.dropped_strands), (0, u64::from(u32::MAX)), "{format:?}");
             } else {
                 // One point a strand: the points array runs past the end.
                 assert!(r.is_err(), "{format:?}");

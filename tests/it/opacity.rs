@@ -27,7 +27,7 @@ fn mat_scene(dir: &std::path::Path, technique: &str) -> hairblend::scene::Scene 
 
 fn mean_red(f: &hairblend::image::Frame) -> f64 {
     assert!(f.hair_alpha.iter().all(|&a| a == 0.0), "no hair in view");
-    f.rgba.iter().map(|p| p[0] as f64).sum::<f64>() / f.rgba.len() as f64
+    f.rgba.iter().map(|p| f64::from(p[0])).sum::<f64>() / f.rgba.len() as f64
 }
 
 #[test]

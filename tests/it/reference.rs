@@ -22,7 +22,7 @@ fn overlap(a: f64, b: f64, lo: f64, hi: f64) -> f64 {
 /// `β = asin(r / D)`, so each pixel's exact coverage is the band's overlap with it.
 fn tube_scene(dir: &std::path::Path) -> (hairblend::scene::Scene, Vec<f64>) {
     let (w, h, fov) = (64u32, 32u32, 60.0f64);
-    let focal = h as f64 * 0.5 / (fov.to_radians() * 0.5).tan();
+    let focal = f64::from(h) * 0.5 / (fov.to_radians() * 0.5).tan();
     let centre_row = 16.3;
     let y0 = 2.0 * (16.0 - centre_row) / focal;
     let r = 0.35 * (y0 * y0 + 4.0f64).sqrt() / focal;
@@ -35,7 +35,7 @@ fn tube_scene(dir: &std::path::Path) -> (hairblend::scene::Scene, Vec<f64>) {
     let (alpha0, beta) = ((y0 / 2.0).atan(), (r / d).asin());
     let top = 16.0 - focal * (alpha0 + beta).tan();
     let bottom = 16.0 - focal * (alpha0 - beta).tan();
-    let rows = (0..h).map(|j| overlap(j as f64, j as f64 + 1.0, top, bottom)).collect();
+    let rows = (0..h).map(|j| overlap(f64::from(j), f64::from(j) + 1.0, top, bottom)).collect();
     (scene(dir, &text), rows)
 }
 
@@ -52,7 +52,7 @@ fn a_single_tube_agrees_with_its_analytic_coverage_and_converges() {
         for y in 0..32 {
             for x in 0..64 {
                 let i = (y * 64 + x) as usize;
-                let e = (f.hair_alpha[i] as f64 - rows[y as usize]).abs();
+                let e = (f64::from(f.hair_alpha[i]) - rows[y as usize]).abs();
                 sum += e;
                 worst = worst.max(e);
                 // Radiance 1 over transparent black: colour equals alpha.
@@ -70,7 +70,7 @@ fn a_single_tube_agrees_with_its_analytic_coverage_and_converges() {
     assert!(mean < 0.01 && worst < 0.08, "256 spp: {errors:?}");
     // The mean over the band's rows is unbiased: the total matches to 0.2 %.
     let f = ref_render(&s, 256);
-    let total: f64 = f.hair_alpha.iter().map(|&a| a as f64).sum();
+    let total: f64 = f.hair_alpha.iter().map(|&a| f64::from(a)).sum();
     let want = 64.0 * rows.iter().sum::<f64>();
     assert!((total - want).abs() < 2e-3 * want, "{total} vs {want}");
 }
@@ -104,11 +104,11 @@ fn the_fast_path_and_the_reference_agree_on_coverage_and_shading() {
     let s = scene(dir.path(), &text);
     let (fast, _) = render(&s);
     let refr = ref_render(&s, 64);
-    let sum = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let sum = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| f64::from(a)).sum::<f64>();
     let (a, b) = (sum(&fast), sum(&refr));
     assert!((a - b).abs() < 0.03 * b, "coverage: fast {a}, reference {b}");
     // Coverage-weighted mean radiance (premultiplied colour over alpha, summed).
-    let colour = |f: &hairblend::image::Frame| f.rgba.iter().map(|p| p[0] as f64).sum::<f64>();
+    let colour = |f: &hairblend::image::Frame| f.rgba.iter().map(|p| f64::from(p[0])).sum::<f64>();
     let (ca, cb) = (colour(&fast) / a, colour(&refr) / b);
     assert!((ca - cb).abs() < 0.03 * cb, "radiance: fast {ca}, reference {cb}");
     assert!(refr.rgba.iter().flatten().all(|v| v.is_finite()));
@@ -142,11 +142,11 @@ fn wide_strands_have_round_tips_and_joints_like_the_reference_tubes() {
     let refr = ref_render(&s, 256);
     let (mut worst, mut sum) = (0.0f64, 0.0f64);
     for (a, b) in fast.hair_alpha.iter().zip(&refr.hair_alpha) {
-        let e = (*a as f64 - *b as f64).abs();
+        let e = (f64::from(*a) - f64::from(*b)).abs();
         worst = worst.max(e);
         sum += e;
     }
-    let total = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let total = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| f64::from(a)).sum::<f64>();
     let (a, b) = (total(&fast), total(&refr));
     // Flat ends (e5c9486) missed whole pixels at the tips (worst 1.0) and 19 % of
     // the coverage. What is left is perspective: the fast path's width r·f/z does

@@ -41,9 +41,9 @@ fn summed_alpha_of_thin_strands_equals_projected_area() {
     );
     let (frame, _) = render(&s);
     let focal = 128.0 / 30f64.to_radians().tan();
-    let per_strand = (2.0 * radius as f64 * focal / 2.0) * (1.0 * focal / 2.0);
+    let per_strand = (2.0 * f64::from(radius) * focal / 2.0) * (1.0 * focal / 2.0);
     let want = 10.0 * per_strand;
-    let got: f64 = frame.hair_alpha.iter().map(|&a| a as f64).sum();
+    let got: f64 = frame.hair_alpha.iter().map(|&a| f64::from(a)).sum();
     assert!((got - want).abs() < 0.02 * want, "summed alpha {got}, projected area {want}");
     // Total alpha agrees with the hair AOV when the background is transparent-free.
     assert!(frame.rgba.iter().all(|p| p.iter().all(|v| v.is_finite())));
@@ -185,8 +185,8 @@ fn hair_shadows_the_head_beneath_it() {
     let mut sums = (0.0f64, 0.0f64, 0usize);
     for i in 0..with.rgba.len() {
         if with.scene_depth[i].is_finite() && with.hair_alpha[i] == 0.0 {
-            sums.0 += with.rgba[i][0] as f64;
-            sums.1 += without.rgba[i][0] as f64;
+            sums.0 += f64::from(with.rgba[i][0]);
+            sums.1 += f64::from(without.rgba[i][0]);
             sums.2 += 1;
         }
     }

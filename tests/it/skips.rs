@@ -133,7 +133,7 @@ fn level_of_detail_keeps_a_fraction_and_preserves_coverage() {
     let (reduced, s_lod) = common::render_with(&scene, &lod);
     assert!(s_lod.project.lod_strands_dropped > 300, "{:?}", s_lod.project);
     assert_eq!(s_full.project.lod_strands_dropped, 0);
-    let coverage = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| a as f64).sum::<f64>();
+    let coverage = |f: &hairblend::image::Frame| f.hair_alpha.iter().map(|&a| f64::from(a)).sum::<f64>();
     let (a, b) = (coverage(&full), coverage(&reduced));
     assert!((a - b).abs() < 0.15 * a, "hair coverage {a} with all strands, {b} with level of detail");
 }

@@ -161,7 +161,7 @@ fn zero_length_segments_and_repeated_points_change_nothing() {
         .collect();
     let mut repeated = Vec::new();
     for (k, p) in clean.iter().enumerate() {
-        for _ in 0..(1 + k % 3) {
+        for _ in 0..=(k % 3) {
             repeated.push(*p);
         }
     }
@@ -236,12 +236,12 @@ fn specular_exponents_1_and_10000_match_float64() {
             };
             let (ct, ce) = (t.dot(l), t.dot(e));
             let cone = ((1.0 - ct * ct).max(0.0).sqrt() * (1.0 - ce * ce).max(0.0).sqrt() - ct * ce).max(0.0);
-            let want = cone.min(1.0).powf(n as f64);
+            let want = cone.min(1.0).powf(f64::from(n));
             let (_, got) = kajiya_kay(t.as_vec3(), l.as_vec3(), e.as_vec3(), n);
             assert!(got.is_finite());
             // x^n amplifies the base's f32 rounding n times.
-            let tol = 1e-6 + want * (n as f64) * 4e-7;
-            worst = worst.max((got as f64 - want).abs() / tol);
+            let tol = 1e-6 + want * f64::from(n) * 4e-7;
+            worst = worst.max((f64::from(got) - want).abs() / tol);
         }
         assert!(worst <= 1.0, "exponent {n}: error {worst} × tolerance");
     }
@@ -291,20 +291,20 @@ fn a_hundred_thousand_hairs_in_one_pixel_blend_as_in_float64() {
     for i in 0..n {
         let c = colours[i % 2];
         for k in 0..3 {
-            p[k] = (1.0 - alpha) * p[k] + alpha * c[k] as f64;
+            p[k] = (1.0 - alpha) * p[k] + alpha * f64::from(c[k]);
         }
         p[3] = (1.0 - alpha) * p[3] + alpha;
         hair = (1.0 - alpha) * hair + alpha;
     }
     // Each over step rounds by at most ε = 2⁻²³ of the pixel's value, and over
     // forgets old errors at the rate α: the drift stays below about ε / α.
-    let tolerance = f32::EPSILON as f64 / alpha;
+    let tolerance = f64::from(f32::EPSILON) / alpha;
     let got = pixel(&f, 32, 32);
     for k in 0..4 {
-        let e = (got[k] as f64 - p[k]).abs();
+        let e = (f64::from(got[k]) - p[k]).abs();
         assert!(e < tolerance, "channel {k}: {} vs float64 {} (error {e}, bound {tolerance})", got[k], p[k]);
     }
-    let ha = f.hair_alpha[32 * 64 + 32] as f64;
+    let ha = f64::from(f.hair_alpha[32 * 64 + 32]);
     assert!((ha - hair).abs() < tolerance, "hair alpha {ha} vs {hair}");
 }
 
@@ -339,8 +339,8 @@ fn a_32768_pixel_wide_image_keeps_coverage_exact_at_its_far_edge() {
         let a = f.hair_alpha[(4 * w + x) as usize];
         assert!((a - 0.3).abs() < 2e-3, "column {x}: alpha {a}");
     }
-    let total: f64 = f.hair_alpha.iter().map(|&a| a as f64).sum();
-    assert!((total - 0.3 * w as f64).abs() < 1e-3 * 0.3 * w as f64, "{total}");
+    let total: f64 = f.hair_alpha.iter().map(|&a| f64::from(a)).sum();
+    assert!((total - 0.3 * f64::from(w)).abs() < 1e-3 * 0.3 * f64::from(w), "{total}");
 }
 
 /// A single layer of strands lit at 45° along their length: no strand shadows
@@ -370,7 +370,7 @@ fn acne(f: &Frame, unshadowed: &Frame) -> usize {
     for (p, q) in f.rgba.iter().zip(&unshadowed.rgba) {
         if q[3] > 0.03 {
             n += 1;
-            dark += (p[0] < 0.98 * q[0]) as usize;
+            dark += usize::from(p[0] < 0.98 * q[0]);
         }
     }
     assert!(n > 100, "{n} hair pixels");

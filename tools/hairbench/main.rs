@@ -151,17 +151,14 @@ fn fuzz(args: FuzzArgs) -> Result<(), String> {
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             fuzz::campaign(&seeds, args.runs, args.seed, args.max_len, record, run)
         }));
-        let c = match outcome {
-            Ok(c) => c,
-            Err(_) => {
-                if sandbox.is_some() {
-                    let _ = std::fs::remove_dir_all(&sandbox_dir);
-                }
-                let (n, input) = &*last.borrow();
-                let path = PathBuf::from(format!("fuzz-crash-{}-{n}.bin", target.name()));
-                std::fs::write(&path, input).map_err(|e| format!("{}: {e}", path.display()))?;
-                return Err(format!("{}: execution {n} panicked; its input is in {}", target.name(), path.display()));
+        let c = if let Ok(c) = outcome { c } else {
+            if sandbox.is_some() {
+                let _ = std::fs::remove_dir_all(&sandbox_dir);
             }
+            let (n, input) = &*last.borrow();
+            let path = PathBuf::from(format!("fuzz-crash-{}-{n}.bin", target.name()));
+            std::fs::write(&path, input).map_err(|e| format!("{}: {e}", path.display()))?;
+            return Err(format!("{}: execution {n} panicked; its input is in {}", target.name(), path.display()));
         };
         let seconds = start.elapsed().as_secs_f64();
         crate::bench::print_line(&format!(

@@ -163,11 +163,11 @@ fn write_obj(tmp: &mut TempFile, chunk: &ChunkData<'_>, next_vertex: &mut u64) -
                 writeln!(w, "v {} {} {}", p.x, p.y, p.z)?;
             }
             write!(w, "l")?;
-            for k in 0..s.count as u64 {
+            for k in 0..u64::from(s.count) {
                 write!(w, " {}", *next_vertex + k)?;
             }
             writeln!(w)?;
-            *next_vertex += s.count as u64;
+            *next_vertex += u64::from(s.count);
         }
         Ok(())
     })();
@@ -192,7 +192,7 @@ fn write_hair(file: &SegmentFile, tmp: &mut TempFile, cancel: &CancelToken) -> R
     let strands = u32::try_from(h.strand_count).map_err(|_| too_big("the strands"))?;
     let points = u32::try_from(h.point_count).map_err(|_| too_big("the points"))?;
     let colours = h.flags & crate::ingest::format::layout::FLAG_COLOUR_PER_STRAND != 0;
-    let (s, p) = (strands as u64, points as u64);
+    let (s, p) = (u64::from(strands), u64::from(points));
     let layout = HairLayout {
         segments: 128,
         points: 128 + 2 * s,
@@ -209,9 +209,9 @@ fn write_hair(file: &SegmentFile, tmp: &mut TempFile, cancel: &CancelToken) -> R
         let w = tmp.writer();
         let mut put = |at: u64, bytes: &[u8]| w.seek(SeekFrom::Start(at)).and_then(|_| w.write_all(bytes));
         let result = put(layout.segments + 2 * fs, &bufs.segments)
-            .and_then(|_| put(layout.points + 12 * fp, &bufs.points))
-            .and_then(|_| put(layout.thickness + 4 * fp, &bufs.thickness))
-            .and_then(|_| match layout.colours {
+            .and_then(|()| put(layout.points + 12 * fp, &bufs.points))
+            .and_then(|()| put(layout.thickness + 4 * fp, &bufs.thickness))
+            .and_then(|()| match layout.colours {
                 Some(at) => put(at + 12 * fp, &bufs.colours),
                 None => Ok(()),
             });

@@ -118,12 +118,12 @@ impl PayloadLayout {
     /// The layout of a payload with these counts and layout bits, or `None` if it
     /// would not fit in `u32` (which the table stores).
     pub fn new(strands: u32, points: u32, layout: u8) -> Option<PayloadLayout> {
-        let (s, p) = (strands as u64, points as u64);
+        let (s, p) = (u64::from(strands), u64::from(points));
         let points_at = 4 * s;
         let radii_at = points_at + 6 * p;
         let colours_at = radii_at + if layout & CHUNK_HAS_RADII != 0 { 2 * p } else { 0 };
         let total = colours_at + if layout & CHUNK_HAS_COLOURS != 0 { 12 * s } else { 0 };
-        if total > MAX_CHUNK_RAW_BYTES as u64 {
+        if total > u64::from(MAX_CHUNK_RAW_BYTES) {
             return None;
         }
         Some(PayloadLayout {
@@ -282,7 +282,7 @@ impl Header {
         if self.strand_count.checked_mul(2).is_none_or(|p| p > self.point_count) {
             return Err(bad(16, "fewer than two points per strand".into()));
         }
-        let table_len = self.chunk_count as u64 * CHUNK_ENTRY_LEN as u64;
+        let table_len = u64::from(self.chunk_count) * CHUNK_ENTRY_LEN as u64;
         let table_end = self.chunk_table_offset.checked_add(table_len);
         if self.chunk_table_offset < HEADER_LEN as u64 || table_end != Some(file_len) {
             return Err(bad(
@@ -385,11 +385,11 @@ impl ChunkEntry {
                 "starts at strand {first_strand}, point {first_point}; expected strand {next_strand}, point {next_point}"
             )));
         }
-        if strand_count == 0 || (strand_count as u64) * 2 > point_count as u64 {
+        if strand_count == 0 || u64::from(strand_count) * 2 > u64::from(point_count) {
             return Err(bad(format!("{strand_count} strands with {point_count} points")));
         }
-        if first_strand + strand_count as u64 > header.strand_count
-            || first_point + point_count as u64 > header.point_count
+        if first_strand + u64::from(strand_count) > header.strand_count
+            || first_point + u64::from(point_count) > header.point_count
         {
             return Err(bad("runs past the header's strand or point count".into()));
         }
@@ -407,7 +407,7 @@ impl ChunkEntry {
         if codec == Codec::Raw && stored_size != raw_size {
             return Err(bad(format!("raw chunk stores {stored_size} bytes, expected {raw_size}")));
         }
-        let end = offset.checked_add(stored_size as u64);
+        let end = offset.checked_add(u64::from(stored_size));
         if offset < HEADER_LEN as u64 || end.is_none_or(|e| e > header.chunk_table_offset) {
             return Err(bad(format!("payload at {offset}+{stored_size} lies outside the payload area")));
         }

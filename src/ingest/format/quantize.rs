@@ -24,7 +24,7 @@ pub fn quantize(x: f32, lo: f32, extent: f32) -> u16 {
     if extent <= 0.0 {
         return 0;
     }
-    let t = ((x as f64 - lo as f64) / extent as f64 * LEVELS).round();
+    let t = ((f64::from(x) - f64::from(lo)) / f64::from(extent) * LEVELS).round();
     t.clamp(0.0, LEVELS) as u16
 }
 
@@ -36,7 +36,7 @@ pub fn step(bounds: &Bounds) -> Vec3 {
 /// Dequantizes a point; `step` comes from [`step`].
 #[inline]
 pub fn dequantize(q: [u16; 3], min: Vec3, step: Vec3) -> Vec3 {
-    min + Vec3::new(q[0] as f32, q[1] as f32, q[2] as f32) * step
+    min + Vec3::new(f32::from(q[0]), f32::from(q[1]), f32::from(q[2])) * step
 }
 
 #[cfg(test)]

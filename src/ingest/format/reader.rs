@@ -93,8 +93,8 @@ impl SegmentFile {
         let (mut next_strand, mut next_point) = (0u64, 0u64);
         for (i, entry) in table.chunks_exact(CHUNK_ENTRY_LEN).enumerate() {
             let chunk = ChunkEntry::decode(path, i as u32, entry, &header, next_strand, next_point)?;
-            next_strand += chunk.strand_count as u64;
-            next_point += chunk.point_count as u64;
+            next_strand += u64::from(chunk.strand_count);
+            next_point += u64::from(chunk.point_count);
             chunks.push(chunk);
         }
         if next_strand != header.strand_count || next_point != header.point_count {
@@ -153,7 +153,7 @@ impl SegmentFile {
     /// The stored (possibly compressed) payload of chunk `index`.
     pub fn stored_payload(&self, index: usize) -> &[u8] {
         let c = &self.chunks[index];
-        &self.bytes()[c.offset as usize..(c.offset + c.stored_size as u64) as usize]
+        &self.bytes()[c.offset as usize..(c.offset + u64::from(c.stored_size)) as usize]
     }
 
     /// A view of chunk `index`; zstd chunks are decoded into `scratch`.
@@ -205,7 +205,7 @@ impl SegmentFile {
             let start = std::time::Instant::now();
             self.check_crc(index)?;
             word.fetch_or(bit, Ordering::Relaxed);
-            self.checked_bytes.fetch_add(self.chunks[index].stored_size as u64, Ordering::Relaxed);
+            self.checked_bytes.fetch_add(u64::from(self.chunks[index].stored_size), Ordering::Relaxed);
             self.checked_nanos.fetch_add(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
         }
         self.chunk(index, scratch)
@@ -254,7 +254,7 @@ impl SegmentFile {
         let mut stored_bytes = 0;
         for index in 0..self.chunks.len() {
             self.chunk_verified(index, &mut scratch)?;
-            stored_bytes += self.chunks[index].stored_size as u64;
+            stored_bytes += u64::from(self.chunks[index].stored_size);
         }
         Ok(VerifyReport {
             chunks: self.header.chunk_count,
@@ -313,9 +313,9 @@ impl<'a> ChunkData<'a> {
                     format!("strand {s} has {n} points (at least 2 are required)"),
                 ));
             }
-            total += n as u64;
+            total += u64::from(n);
         }
-        if total != entry.point_count as u64 {
+        if total != u64::from(entry.point_count) {
             return Err(FormatError::invalid(
                 path,
                 Place::Chunk(index),
@@ -328,7 +328,7 @@ impl<'a> ChunkData<'a> {
             lengths,
             sections,
             step: quantize::step(&entry.bounds),
-            radius_step: ((entry.max_radius as f64 - entry.min_radius as f64) / quantize::LEVELS) as f32,
+            radius_step: ((f64::from(entry.max_radius) - f64::from(entry.min_radius)) / quantize::LEVELS) as f32,
         })
     }
 
@@ -376,7 +376,7 @@ impl<'a> ChunkData<'a> {
     pub fn radius(&self, i: u32) -> f32 {
         if self.entry.has_radii() {
             let q = self.u16_at(self.sections.radii + 2 * i as usize);
-            self.entry.min_radius + q as f32 * self.radius_step
+            self.entry.min_radius + f32::from(q) * self.radius_step
         } else {
             self.entry.max_radius
         }

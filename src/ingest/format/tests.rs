@@ -280,9 +280,9 @@ fn a_mapped_file_rewritten_in_place_gives_errors_or_checked_data_never_a_panic()
             let _ = view.point(i);
             let _ = view.radius(i);
         }
-        seen += s.count as u64;
+        seen += u64::from(s.count);
     }
-    assert_eq!(seen, view.point_count() as u64, "the view keeps the lengths it checked");
+    assert_eq!(seen, u64::from(view.point_count()), "the view keeps the lengths it checked");
     drop(view);
     assert_eq!((f.header(), f.chunks()), (&header, &table[..]), "header and table were read once and kept");
     assert_eq!(read_everything(&f), 0, "every chunk is refused");

@@ -251,10 +251,10 @@ impl SegmentFileWriter {
         let (min_radius, max_radius) =
             self.table.iter().fold((f32::INFINITY, 0.0f32), |(lo, hi), c| (lo.min(c.min_radius), hi.max(c.max_radius)));
         let mut flags = 0;
-        if self.table.iter().any(|c| c.has_radii()) {
+        if self.table.iter().any(super::layout::ChunkEntry::has_radii) {
             flags |= layout::FLAG_RADIUS_PER_POINT;
         }
-        if self.table.iter().any(|c| c.has_colours()) {
+        if self.table.iter().any(super::layout::ChunkEntry::has_colours) {
             flags |= layout::FLAG_COLOUR_PER_STRAND;
         }
         let empty = self.table.is_empty();
@@ -277,7 +277,7 @@ impl SegmentFileWriter {
         let w = self.sink.as_mut().expect("sink present until finish").writer();
         w.seek(SeekFrom::Start(0))
             .and_then(|_| w.write_all(&header.encode()))
-            .and_then(|_| w.flush())
+            .and_then(|()| w.flush())
             .map_err(|e| FormatError::io(&name, e))?;
         Ok(WriteSummary {
             strands: header.strand_count,
@@ -320,8 +320,8 @@ impl SegmentFileWriter {
             entry.first_strand = self.next_strand;
             entry.first_point = self.next_point;
             entry.offset = self.offset;
-            self.next_strand += entry.strand_count as u64;
-            self.next_point += entry.point_count as u64;
+            self.next_strand += u64::from(entry.strand_count);
+            self.next_point += u64::from(entry.point_count);
             self.write_all(&chunk.stored)?;
             self.table.push(entry);
         }
@@ -357,7 +357,7 @@ impl SegmentFileWriter {
 
 /// Spreads the low 21 bits of `v` to every third bit.
 fn spread3(v: u32) -> u64 {
-    let mut x = (v as u64) & 0x1f_ffff;
+    let mut x = u64::from(v) & 0x1f_ffff;
     x = (x | x << 32) & 0x1f_0000_0000_ffff;
     x = (x | x << 16) & 0x1f_0000_ff00_00ff;
     x = (x | x << 8) & 0x100f_00f0_0f00_f00f;

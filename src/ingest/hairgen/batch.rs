@@ -56,12 +56,12 @@ pub fn generate_parallel<E>(
     params.validate().map_err(GenError::Params)?;
     let grower = Grower::new(params);
     let (_, points, _) = params.totals();
-    let per_part = (BATCH_POINTS as u128 * params.strands as u128 / points as u128).max(1) as u64;
+    let per_part = (u128::from(BATCH_POINTS) * u128::from(params.strands) / u128::from(points)).max(1) as u64;
     let mut parts: Vec<Part> = (0..rayon::current_num_threads() * PARTS_PER_THREAD).map(|_| Part::default()).collect();
     let mut report = GenReport::EMPTY;
     let mut next = 0;
     while next < params.strands {
-        for part in parts.iter_mut() {
+        for part in &mut parts {
             part.first = next;
             part.end = (next + per_part).min(params.strands);
             next = part.end;

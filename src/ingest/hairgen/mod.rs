@@ -158,10 +158,10 @@ impl HairParams {
     /// The number of segments of strand `index` (meaningful for valid parameters).
     pub fn segments_of(&self, index: u64) -> u64 {
         match self.segments_total {
-            None => (self.points_per_strand as u64).saturating_sub(1),
+            None => u64::from(self.points_per_strand).saturating_sub(1),
             Some(total) => {
-                let (n, i) = (self.strands.max(1) as u128, index as u128);
-                let (base, extra) = (total as u128 / n, total as u128 % n);
+                let (n, i) = (u128::from(self.strands.max(1)), u128::from(index));
+                let (base, extra) = (u128::from(total) / n, u128::from(total) % n);
                 (base + (i + 1) * extra / n - i * extra / n) as u64
             }
         }
@@ -170,7 +170,7 @@ impl HairParams {
     /// Total (strands, points, segments) that [`generate`] will produce (for
     /// valid parameters; saturating otherwise).
     pub fn totals(&self) -> (u64, u64, u64) {
-        let per_strand = (self.points_per_strand as u64).saturating_sub(1);
+        let per_strand = u64::from(self.points_per_strand).saturating_sub(1);
         let segments = self.segments_total.unwrap_or(self.strands.saturating_mul(per_strand));
         (self.strands, segments.saturating_add(self.strands), segments)
     }
@@ -179,7 +179,7 @@ impl HairParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         self.check_counts()?;
         self.check_head()?;
-        use Want::*;
+        use Want::{Positive, Within, NonNegative};
         let checks = [
             ("length", self.length, Positive),
             ("length_jitter", self.length_jitter, Within(0.0, 0.99)),
@@ -204,13 +204,13 @@ impl HairParams {
 
     fn check_counts(&self) -> Result<(), ParamError> {
         let (n, k) = (self.strands, self.points_per_strand);
-        let max_segments = MAX_STRAND_POINTS as u64 - 1;
+        let max_segments = u64::from(MAX_STRAND_POINTS) - 1;
         match self.segments_total {
             _ if n == 0 => bad("strands", "must be at least 1".into()),
             None if !(2..=MAX_STRAND_POINTS).contains(&k) => {
                 bad("points_per_strand", format!("must be 2 to {MAX_STRAND_POINTS}, got {k}"))
             }
-            None if n.checked_mul(k as u64).is_none() => bad("strands", format!("{n} strands of {k} points overflow")),
+            None if n.checked_mul(u64::from(k)).is_none() => bad("strands", format!("{n} strands of {k} points overflow")),
             Some(s) if s < n => bad("segments_total", format!("{s} segments cannot give each of {n} strands one")),
             Some(s) if s.div_ceil(n) > max_segments => {
                 bad("segments_total", format!("{s} segments need more than {max_segments} per strand"))
@@ -244,9 +244,9 @@ impl HairParams {
     /// window or a long strand ends it). Exact but for the table, 80 bytes a chunk.
     pub fn file_bytes(&self, options: &WriterOptions) -> u64 {
         let (strands, points, _) = self.totals();
-        let radii = if self.tip_radius_scale != 1.0 { 2 } else { 0 };
+        let radii = if self.tip_radius_scale == 1.0 { 0 } else { 2 };
         let colours = if self.colour.is_some() { 12 } else { 0 };
-        let chunk = options.chunk_points.max(2) as u64;
+        let chunk = u64::from(options.chunk_points.max(2));
         let window = (options.window_points as u64).max(chunk);
         let chunks = strands.min(points.div_ceil(chunk).saturating_mul(2)) + points.div_ceil(window) + 1;
         (crate::ingest::format::layout::HEADER_LEN as u64)
@@ -350,7 +350,7 @@ pub fn generate<E>(
 ) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = strand::Grower::new(params);
-    let longest = params.segments_total.map_or(params.points_per_strand as u64, |s| s.div_ceil(params.strands) + 1);
+    let longest = params.segments_total.map_or(u64::from(params.points_per_strand), |s| s.div_ceil(params.strands) + 1);
     let (mut points, mut radii) = (Vec::with_capacity(longest as usize), Vec::with_capacity(longest as usize));
     let mut report = GenReport::EMPTY;
     for i in 0..params.strands {

@@ -59,7 +59,7 @@ pub struct Scalp {
 
 impl Scalp {
     pub fn new(center: Vec3, radii: Vec3, min_polar_deg: f32, max_polar_deg: f32, count: u64) -> Scalp {
-        let (min_polar, max_polar) = ((min_polar_deg as f64).to_radians(), (max_polar_deg as f64).to_radians());
+        let (min_polar, max_polar) = (f64::from(min_polar_deg).to_radians(), f64::from(max_polar_deg).to_radians());
         let cos_min = min_polar.cos();
         let mut scalp =
             Scalp { center, radii, cos_min, max_polar, cdf: Vec::with_capacity(TABLE + 1), count, spacing: 0.0 };
@@ -82,11 +82,11 @@ impl Scalp {
 
     /// The polar angle of the cap's lower edge at `azimuth` (radians from +Z).
     fn lower_edge(&self, azimuth: f64) -> f64 {
-        let face = (FACE_POLAR_DEG as f64).to_radians();
+        let face = f64::from(FACE_POLAR_DEG).to_radians();
         if self.max_polar <= face {
             return self.max_polar;
         }
-        let (inner, outer) = ((FACE_INNER_DEG as f64).to_radians().cos(), (FACE_OUTER_DEG as f64).to_radians().cos());
+        let (inner, outer) = (f64::from(FACE_INNER_DEG).to_radians().cos(), f64::from(FACE_OUTER_DEG).to_radians().cos());
         let t = ((azimuth.cos() - outer) / (inner - outer)).clamp(0.0, 1.0);
         let w = t * t * (3.0 - 2.0 * t);
         self.max_polar - (self.max_polar - face) * w
@@ -150,7 +150,7 @@ mod tests {
         // On a sphere cap without the face cut, equal-area halves hold equal counts.
         let scalp = Scalp::new(Vec3::ZERO, Vec3::ONE, 0.0, 50.0, 20_000);
         let rs = roots(&scalp, 20_000);
-        let cos_mid = (1.0 + 50f32.to_radians().cos()) / 2.0;
+        let cos_mid = f32::midpoint(1.0, 50f32.to_radians().cos());
         let upper = rs.iter().filter(|r| r.position.y > cos_mid).count();
         assert!((upper as i64 - 10_000).abs() < 200, "{upper} of 20000 in the upper half");
         let east = rs.iter().filter(|r| r.position.x > 0.0).count();

@@ -130,7 +130,7 @@ impl<'a> Cursor<'a> {
     }
     fn uint(&mut self, size: u64, what: &str, arc: &Archive<'_>, path: &str) -> Result<u32, ImportError> {
         let b = self.take(size, what, arc, path)?;
-        Ok(b.iter().rev().fold(0u32, |v, &x| (v << 8) | x as u32))
+        Ok(b.iter().rev().fold(0u32, |v, &x| (v << 8) | u32::from(x)))
     }
     fn text(&mut self, n: u64, what: &str, arc: &Archive<'_>, path: &str) -> Result<String, ImportError> {
         let at = self.base + self.pos as u64;
@@ -216,12 +216,12 @@ impl<'a> Archive<'a> {
         let mut out = Vec::new();
         while !c.done() {
             let size = c.uint(4, "an object name's length", self, path)?;
-            let name = c.text(size as u64, "an object name", self, path)?;
+            let name = c.text(u64::from(size), "an object name", self, path)?;
             let index_at = c.base + c.pos as u64;
             let index = c.uint(1, "an object's metadata index", self, path)? as usize;
             let metadata = if index == 0xff {
                 let size = c.uint(4, "an object's metadata length", self, path)?;
-                c.text(size as u64, "an object's metadata", self, path)?
+                c.text(u64::from(size), "an object's metadata", self, path)?
             } else {
                 self.indexed(index, index_at, path)?
             };
@@ -261,11 +261,11 @@ impl<'a> Archive<'a> {
                 }
             }
             let size = c.uint(hint, "a property name's length", self, path)?;
-            let name = c.text(size as u64, "a property name", self, path)?;
+            let name = c.text(u64::from(size), "a property name", self, path)?;
             let index = ((info >> 20) & 0xff) as usize;
             let metadata = if index == 0xff {
                 let size = c.uint(hint, "a property's metadata length", self, path)?;
-                c.text(size as u64, "a property's metadata", self, path)?
+                c.text(u64::from(size), "a property's metadata", self, path)?
             } else {
                 self.indexed(index, header_at, path)?
             };
@@ -318,7 +318,7 @@ impl<'a> Archive<'a> {
                 what(&format!("a {}-byte sample is shorter than its digest", bytes.len())),
             ));
         };
-        let item = POD_SIZES[pod as usize] * p.extent.max(1) as u64;
+        let item = POD_SIZES[pod as usize] * u64::from(p.extent.max(1));
         if !(values.len() as u64).is_multiple_of(item) {
             return Err(self.invalid(
                 at,
@@ -380,7 +380,7 @@ impl<'a> Archive<'a> {
         let mut points = Vec::new();
         binary::read_points(&self.file, p, p_at, 0, p.len() / 12, 3, &mut points)?;
         let (_, n) = self.first_sample(need("nVertices")?, I32, 1, path)?;
-        let counts: Vec<i64> = n.chunks_exact(4).map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]) as i64).collect();
+        let counts: Vec<i64> = n.chunks_exact(4).map(|b| i64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]]))).collect();
         let (bt_at, bt) = self.first_sample(need("curveBasisAndType")?, U8, 4, path)?;
         let [ty, wrap, basis, ..] = *bt else {
             return Err(self.invalid(bt_at, path, "curveBasisAndType has no value"));
@@ -506,7 +506,7 @@ pub(crate) fn read(file: &Bytes<'_>, out: &mut Emitter<'_, '_>) -> Result<(), Im
     let mut metadata = vec![String::new()];
     while !c.done() {
         let n = c.uint(1, "an indexed metadata length", &arc, "/")?;
-        metadata.push(c.text(n as u64, "indexed metadata", &arc, "/")?);
+        metadata.push(c.text(u64::from(n), "indexed metadata", &arc, "/")?);
     }
     arc.metadata = metadata;
     let object = arc.group(top.child(2), top.entry(2), "/")?;

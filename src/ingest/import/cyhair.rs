@@ -59,8 +59,8 @@ fn read_header(file: &Bytes<'_>) -> Result<Header, ImportError> {
         return Err(file.invalid(0, "wrong magic (not a HAIR file)"));
     }
     let h = Header {
-        strands: file.u32(4, "strand count")? as u64,
-        points: file.u32(8, "point count")? as u64,
+        strands: u64::from(file.u32(4, "strand count")?),
+        points: u64::from(file.u32(8, "point count")?),
         flags: file.u32(12, "flags")?,
         default_segments: file.u32(16, "default segments")?,
         default_thickness: file.f32(20, "default thickness")?,
@@ -116,7 +116,7 @@ pub(crate) fn read(file: &Bytes<'_>, out: &mut Emitter<'_, '_>) -> Result<(), Im
     let h = read_header(file)?;
     let a = arrays(file, &h)?;
     if a.segments.is_none() {
-        let implied = (h.default_segments as u64 + 1).checked_mul(h.strands);
+        let implied = (u64::from(h.default_segments) + 1).checked_mul(h.strands);
         if implied != Some(h.points) {
             return Err(file.invalid(
                 16,
@@ -128,8 +128,8 @@ pub(crate) fn read(file: &Bytes<'_>, out: &mut Emitter<'_, '_>) -> Result<(), Im
     let mut first = 0u64;
     for s in 0..h.strands as usize {
         let segments = match a.segments {
-            Some((seg, _)) => u16::from_le_bytes([seg[2 * s], seg[2 * s + 1]]) as u64,
-            None => h.default_segments as u64,
+            Some((seg, _)) => u64::from(u16::from_le_bytes([seg[2 * s], seg[2 * s + 1]])),
+            None => u64::from(h.default_segments),
         };
         let count = segments + 1;
         if first + count > h.points {

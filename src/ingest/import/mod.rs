@@ -263,7 +263,7 @@ fn detect_from(head: &[u8], ext: &str) -> Option<HairFormat> {
             return Some(HairFormat::TressFx4);
         }
     }
-    let first_word = head.split(|b| b.is_ascii_whitespace()).find(|w| !w.is_empty());
+    let first_word = head.split(u8::is_ascii_whitespace).find(|w| !w.is_empty());
     if first_word == Some(b"version".as_slice()) {
         return Some(HairFormat::TressFxAscii);
     }
@@ -295,7 +295,7 @@ pub fn import(path: &Path, format: HairFormat, sink: &mut Sink<'_>) -> Result<Im
     if !stamp.still(path) {
         return Err(ImportError::Changed { path: path.into() });
     }
-    report.bytes_read = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    report.bytes_read = std::fs::metadata(path).map_or(0, |m| m.len());
     Ok(report)
 }
 

@@ -117,7 +117,7 @@ mod tests {
     fn parse(text: &str) -> Result<Vec<Vec<[f32; 3]>>, ImportError> {
         let mut got = Vec::new();
         import_bytes(Path::new("t.obj"), text.as_bytes(), HairFormat::Obj, &mut |s: &Strand| {
-            got.push(s.points.iter().map(|p| p.to_array()).collect());
+            got.push(s.points.iter().map(glam::Vec3::to_array).collect());
             Ok(())
         })?;
         Ok(got)
@@ -156,7 +156,7 @@ mod tests {
     #[test]
     fn edge_per_line_exports_are_joined() {
         let got = parse("v 0 0 0\nv 0 1 0\nv 0 2 0\nv 1 0 0\nv 1 1 0\nl 1 2\nl 2 3\nl 4/1 5/2\n").unwrap();
-        assert_eq!(got.iter().map(|s| s.len()).collect::<Vec<_>>(), vec![3, 2]);
+        assert_eq!(got.iter().map(std::vec::Vec::len).collect::<Vec<_>>(), vec![3, 2]);
     }
 
     #[test]

@@ -104,7 +104,7 @@ fn parse_strand_line(lines: &Lines<'_>, line: &str) -> Result<u64, ImportError> 
     while let Some(word) = f.next() {
         if word == "numVerts" {
             let n = count(lines, f.next(), "numVerts")?;
-            if n > MAX_STRAND_POINTS as u64 {
+            if n > u64::from(MAX_STRAND_POINTS) {
                 return Err(lines.invalid(format!("numVerts {n} exceeds the limit of {MAX_STRAND_POINTS}")));
             }
             return Ok(n);

@@ -21,13 +21,13 @@ pub(crate) fn read(file: &Bytes<'_>, version: u32, out: &mut Emitter<'_, '_>) ->
     if found != version as f32 {
         return Err(file.invalid(0, format!("version {found}, expected {version}.0")));
     }
-    let strands = file.u32(4, "strand count")? as u64;
-    let per_strand = file.u32(8, "points per strand")? as u64;
-    if per_strand > MAX_STRAND_POINTS as u64 {
+    let strands = u64::from(file.u32(4, "strand count")?);
+    let per_strand = u64::from(file.u32(8, "points per strand")?);
+    if per_strand > u64::from(MAX_STRAND_POINTS) {
         return Err(file.invalid(8, format!("{per_strand} points per strand exceed the limit of {MAX_STRAND_POINTS}")));
     }
     let (offset_at, stride, header_len) = if version == 3 { (144, 3, 148) } else { (12, 4, 16) };
-    let offset = file.u32(offset_at, "points offset")? as u64;
+    let offset = u64::from(file.u32(offset_at, "points offset")?);
     if offset < header_len {
         return Err(file.invalid(offset_at, format!("points offset {offset} lies inside the {header_len}-byte header")));
     }

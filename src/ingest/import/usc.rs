@@ -24,7 +24,7 @@ pub(crate) fn read(file: &Bytes<'_>, out: &mut Emitter<'_, '_>) -> Result<(), Im
     for _ in 0..strands {
         let n = file.i32(at, "point count")?;
         let n = u64::try_from(n).map_err(|_| file.invalid(at, format!("negative point count {n}")))?;
-        if n > MAX_STRAND_POINTS as u64 {
+        if n > u64::from(MAX_STRAND_POINTS) {
             return Err(file.invalid(at, format!("{n} points exceed the limit of {MAX_STRAND_POINTS} per strand")));
         }
         let points = file.slice(at + 4, n, 12, "points")?;

@@ -173,8 +173,8 @@ fn catch_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     HOOK.call_once(|| {
         let previous = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
-            if !QUIET.with(|q| q.get()) {
-                previous(info)
+            if !QUIET.with(std::cell::Cell::get) {
+                previous(info);
             }
         }));
     });
@@ -182,7 +182,7 @@ fn catch_panics<T>(f: impl FnOnce() -> T) -> Result<T, String> {
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
     QUIET.with(|q| q.set(was));
     result.map_err(|payload| {
-        let text = payload.downcast_ref::<&str>().map(|s| s.to_string());
+        let text = payload.downcast_ref::<&str>().map(std::string::ToString::to_string);
         text.or_else(|| payload.downcast_ref::<String>().cloned()).unwrap_or_else(|| "a panic".into())
     })
 }
@@ -244,7 +244,7 @@ fn read_stage(path: &Path, bytes: &[u8], kind: LayerKind, out: &mut Emitter<'_, 
     };
     out.report.meters_per_unit = match stage.stage_metadata("metersPerUnit").map_err(usd_err)? {
         Some(sdf::Value::Double(m)) => Some(m),
-        Some(sdf::Value::Float(m)) => Some(m as f64),
+        Some(sdf::Value::Float(m)) => Some(f64::from(m)),
         _ => None,
     };
     for prim_path in curve_prims(&stage, bytes.len().max(1 << 22)).map_err(|e| whole(format!("USD: {e:#}")))? {
@@ -371,10 +371,10 @@ fn read_prim(
     };
     let points: Vec<DVec3> = match value(prim, "points", err)? {
         None => Vec::new(),
-        Some(sdf::Value::Vec3fVec(v)) => v.iter().map(|p| DVec3::new(p.x as f64, p.y as f64, p.z as f64)).collect(),
+        Some(sdf::Value::Vec3fVec(v)) => v.iter().map(|p| DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z))).collect(),
         Some(sdf::Value::Vec3dVec(v)) => v.iter().map(|p| DVec3::new(p.x, p.y, p.z)).collect(),
         Some(sdf::Value::Vec3hVec(v)) => {
-            v.iter().map(|p| DVec3::new(f32::from(p.x) as f64, f32::from(p.y) as f64, f32::from(p.z) as f64)).collect()
+            v.iter().map(|p| DVec3::new(f64::from(f32::from(p.x)), f64::from(f32::from(p.y)), f64::from(f32::from(p.z)))).collect()
         }
         Some(v) => return Err(err(format!("points is {}, not point3f[]", describe(&v)))),
     };

@@ -51,7 +51,7 @@ impl Crate<'_> {
 
     fn u32(&self, at: u64, what: &str) -> Result<u64, Problem> {
         let s = self.take(at, 4, what)?;
-        Ok(u32::from_le_bytes(s.try_into().expect("4 bytes")) as u64)
+        Ok(u64::from(u32::from_le_bytes(s.try_into().expect("4 bytes"))))
     }
 
     fn take(&self, at: u64, n: u64, what: &str) -> Result<&[u8], Problem> {

@@ -100,7 +100,7 @@ fn draw_in_batches(
     batch_segments: u64,
 ) -> Result<HairDrawing, FormatError> {
     let (w, h) = (view.width as usize, view.height as usize);
-    let segments_of = |&(l, c): &(usize, usize)| setup.hair[l].layer.file.chunks()[c].segment_count() as u64;
+    let segments_of = |&(l, c): &(usize, usize)| u64::from(setup.hair[l].layer.file.chunks()[c].segment_count());
     let segments = work.iter().map(segments_of).sum();
     let mut batches = Vec::new();
     let mut start = 0;
@@ -140,7 +140,7 @@ fn draw_in_batches(
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
             depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| {
-                batch.walk_band::<false>(b, rows.len() / w, &mut Vec::new(), |t, z| rows[t] = nearer(rows[t], z))
+                batch.walk_band::<false>(b, rows.len() / w, &mut Vec::new(), |t, z| rows[t] = nearer(rows[t], z));
             });
         }
         for chunks in &batches {

@@ -141,7 +141,7 @@ pub fn build(
     let mut out = Vec::new();
     for (light, s) in setup.lights.iter().zip(settings) {
         if !s.enabled || interest.casters.is_empty() || interest.receivers.is_empty() {
-            stats.lights_without_shadows += (!s.enabled) as u32;
+            stats.lights_without_shadows += u32::from(!s.enabled);
             out.push(None);
             continue;
         }
@@ -215,7 +215,7 @@ impl LightShadow {
         if let Some(opacity) = self.opacity.get(index) {
             return opacity.visibility(map, s, depth, &self.pattern, self.pattern_bounds);
         }
-        let (w, h) = (view.width as i64, view.height as i64);
+        let (w, h) = (i64::from(view.width), i64::from(view.height));
         let mut lit = 0u32;
         for o in &self.pattern {
             let x = floor_i64(s.x + o.x);
@@ -428,11 +428,11 @@ impl ShadowMap {
     /// w), the `worldToNDC` convention of [`crate::camera::Camera::ndc_from_world`].
     pub fn ndc_from_view(&self) -> glam::DMat4 {
         use glam::{DMat4, DVec4};
-        let half = self.view.width as f64 * 0.5;
+        let half = f64::from(self.view.width) * 0.5;
         match self.view.projection {
             Projection::Perspective { focal, .. } => {
-                let s = focal as f64 / half;
-                let n = self.view.near as f64;
+                let s = f64::from(focal) / half;
+                let n = f64::from(self.view.near);
                 DMat4::from_cols(
                     DVec4::new(s, 0.0, 0.0, 0.0),
                     DVec4::new(0.0, s, 0.0, 0.0),
@@ -441,7 +441,7 @@ impl ShadowMap {
                 )
             }
             Projection::Orthographic { scale, .. } => {
-                DMat4::from_diagonal(DVec4::new(scale as f64 / half, scale as f64 / half, 1.0, 1.0))
+                DMat4::from_diagonal(DVec4::new(f64::from(scale) / half, f64::from(scale) / half, 1.0, 1.0))
             }
         }
     }

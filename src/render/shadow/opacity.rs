@@ -132,7 +132,7 @@ fn rise(tau: f64, m1: f64, m2: f64, last: bool) -> [u16; 2] {
     }
     let mean = m1 / tau;
     let sigma = (m2 / tau - mean * mean).max(0.0).sqrt();
-    let end = if last { u16::MAX as f64 } else { STEPS_PER_LAYER as f64 };
+    let end = if last { f64::from(u16::MAX) } else { f64::from(STEPS_PER_LAYER) };
     let lo = (mean - 3f64.sqrt() * sigma).clamp(0.0, end - 1.0);
     let hi = (mean + 3f64.sqrt() * sigma).clamp(lo + 1.0, end);
     [lo as u16, hi.ceil() as u16]
@@ -164,8 +164,8 @@ impl Layering {
         // Through i32: one instruction, and the value is in range.
         let layer = u.min(self.layers as f32 - 1.0) as i32 as usize;
         // A step is 1/64 of a layer ([`rise`] stops the last layer's at u16::MAX).
-        let q = ((u - layer as f32) * STEPS_PER_LAYER) as f64;
-        let tau = tau as f64;
+        let q = f64::from((u - layer as f32) * STEPS_PER_LAYER);
+        let tau = f64::from(tau);
         let [sum, m1, m2] = &mut sums[texel * self.layers as usize + layer];
         *sum += tau;
         *m1 += tau * q;
@@ -246,7 +246,7 @@ impl OpacityMap {
         let k = (u as usize).min(n - 1);
         let [lo, hi] = layers[k].rise;
         let q = (u - k as f32) * STEPS_PER_LAYER;
-        let f = ((q - lo as f32) / (hi - lo) as f32).clamp(0.0, 1.0);
+        let f = ((q - f32::from(lo)) / f32::from(hi - lo)).clamp(0.0, 1.0);
         let before = if k == 0 { 0.0 } else { layers[k - 1].optical_depth };
         before + (layers[k].optical_depth - before) * f
     }
@@ -318,7 +318,7 @@ impl OpacityMap {
     /// The transmittance of texel `(x, y)`; 1 outside the view.
     #[inline]
     fn texel(&self, map: &ShadowMap, x: i64, y: i64, depth: f32) -> f32 {
-        let (w, h) = (map.view.width as i64, map.view.height as i64);
+        let (w, h) = (i64::from(map.view.width), i64::from(map.view.height));
         if x >= 0 && y >= 0 && x < w && y < h { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 }
     }
 
@@ -348,8 +348,8 @@ mod tests {
     fn the_series_matches_the_logarithm() {
         for k in 1..1000 {
             let a = k as f32 / 1000.0;
-            let exact = -(1.0 - a.min(MAX_ALPHA) as f64).ln();
-            let got = optical_depth(a) as f64;
+            let exact = -(1.0 - f64::from(a.min(MAX_ALPHA))).ln();
+            let got = f64::from(optical_depth(a));
             assert!((got - exact).abs() <= 0.001 * exact, "α {a}: {got} vs {exact}");
         }
     }

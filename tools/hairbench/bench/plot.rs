@@ -62,7 +62,7 @@ pub fn svg(title: &str, y_label: &str, points: &[Point]) -> String {
         w - right
     );
     let mut decade = lt0.floor() as i32;
-    while (decade as f64) <= lt1 {
+    while f64::from(decade) <= lt1 {
         for m in [1.0, 2.0, 5.0] {
             let t = m * 10f64.powi(decade);
             if t.log10() < lt0 || t.log10() > lt1 {
@@ -79,7 +79,7 @@ pub fn svg(title: &str, y_label: &str, points: &[Point]) -> String {
         decade += 1;
     }
     for k in 0..=5 {
-        let e = e1 * k as f64 / 5.0;
+        let e = e1 * f64::from(k) / 5.0;
         let py = y(e);
         s += &format!(
             "<line x1=\"{left}\" y1=\"{py:.1}\" x2=\"{}\" y2=\"{py:.1}\" stroke=\"#eee\"/>\n<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",

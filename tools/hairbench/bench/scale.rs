@@ -141,7 +141,7 @@ fn run_size(args: &ScaleArgs, segments: u64, hairblend: &Path) -> Result<ScaleRo
     let fixed = get(&["fixed", "shadow_buffers"]) + get(&["fixed", "plate"]) + get(&["fixed", "rows_in_flight"]);
     Ok(ScaleRow {
         segments,
-        file_bytes: std::fs::metadata(&hair).map(|m| m.len()).unwrap_or(0),
+        file_bytes: std::fs::metadata(&hair).map_or(0, |m| m.len()),
         wall_seconds: wall,
         segments_per_second: segments as f64 / wall,
         peak_total: get(&["memory", "peak_total"]),
@@ -164,7 +164,7 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
     // The generated hair is kept for reruns, so the folder's files stay either way.
     let mut outputs = Destinations::new();
     outputs.kept_folder("--dir", &args.dir).map_err(|e| e.to_string())?;
-    let mib = |b: u64| b as f64 / (1 << 20) as f64;
+    let mib = |b: u64| b as f64 / f64::from(1 << 20);
     super::print_line(&format!(
         "{:>13} {:>10} {:>12} {:>11} {:>11} {:>11} {:>11}",
         "segments", "seconds", "segments/s", "peak MiB", "anon MiB", "spilled MiB", "fixed MiB"

@@ -117,7 +117,7 @@ pub fn measure(
     let last = all.last().expect("at least one run").clone();
     let med = |f: fn(&RenderStats) -> f64| median(all.iter().map(f).collect());
     let total = med(|s| s.seconds.total);
-    let pixels = last.width as u64 * last.height as u64;
+    let pixels = u64::from(last.width) * u64::from(last.height);
     let rows: Vec<(&'static str, f64, u64, &'static str)> = vec![
         ("setup", med(|s| s.seconds.setup), scene.hair.iter().map(|h| h.file.chunks().len() as u64).sum(), "chunks"),
         ("cull", med(|s| s.seconds.cull), last.cull.chunks, "chunks"),

@@ -214,7 +214,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
         "technique" => vec![
             Setting::with(name, "buffer", |s| {
                 s.technique = buffer;
-                s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer))
+                s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
             }),
             Setting::with(name, "opacity", |s| s.technique = opacity),
         ],
@@ -224,7 +224,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
                 Setting::with("buffer+bias_units", b, |s| {
                     s.technique = buffer;
                     s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
-                    s.bias_units = Some(b)
+                    s.bias_units = Some(b);
                 })
             })
             .to_vec(),
@@ -232,7 +232,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .map(|n| {
                 Setting::with("opacity+layers", n, |s| {
                     s.technique = opacity;
-                    s.layers = Some(n)
+                    s.layers = Some(n);
                 })
             })
             .to_vec(),
@@ -242,7 +242,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .map(|k| {
                 Setting::with("opacity+layer_depth", format!("x{k}"), |s| {
                     s.technique = opacity;
-                    s.layer_depth_scale = Some(k)
+                    s.layer_depth_scale = Some(k);
                 })
             })
             .to_vec(),
@@ -250,7 +250,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .map(|r| {
                 Setting::with("opacity+resolution", r, |s| {
                     s.technique = opacity;
-                    s.resolution = Some(r)
+                    s.resolution = Some(r);
                 })
             })
             .to_vec(),
@@ -266,7 +266,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
 /// The scene's own settings followed by every asked knob's settings.
 pub fn sweep(knobs: &[String]) -> Result<Vec<Setting>, String> {
     let names: Vec<String> =
-        if knobs.is_empty() { KNOBS.iter().map(|s| s.to_string()).collect() } else { knobs.to_vec() };
+        if knobs.is_empty() { KNOBS.iter().map(std::string::ToString::to_string).collect() } else { knobs.to_vec() };
     let mut out = vec![Setting::base()];
     for n in &names {
         out.extend(knob(n).ok_or_else(|| format!("unknown knob `{n}`; known: {}", KNOBS.join(", ")))?);
@@ -312,7 +312,7 @@ impl Row {
 /// FNV-1a, 64 bits: a stable hash for cache keys.
 fn fnv(hash: &mut u64, bytes: &[u8]) {
     for &b in bytes {
-        *hash ^= b as u64;
+        *hash ^= u64::from(b);
         *hash = hash.wrapping_mul(0x0100_0000_01b3);
     }
 }
@@ -329,7 +329,7 @@ fn reference_key(text: &str, scene: &Scene, settings: &ReferenceSettings, shadow
     fnv(&mut h, &scene.camera.height.to_le_bytes());
     fnv(&mut h, &settings.spp.to_le_bytes());
     fnv(&mut h, &settings.light_radius.to_le_bytes());
-    fnv(&mut h, &[shadows as u8]);
+    fnv(&mut h, &[u8::from(shadows)]);
     format!("{h:016x}")
 }
 
@@ -427,7 +427,7 @@ fn difference_rmse(a: &Image, a0: &Image, b: &Image, b0: &Image) -> f64 {
     let mut n = 0u64;
     for i in 0..a.rgba.len() {
         for c in 0..3 {
-            let d = (a.rgba[i][c] - a0.rgba[i][c]) as f64 - (b.rgba[i][c] - b0.rgba[i][c]) as f64;
+            let d = f64::from(a.rgba[i][c] - a0.rgba[i][c]) - f64::from(b.rgba[i][c] - b0.rgba[i][c]);
             sum += d * d;
             n += 1;
         }
@@ -503,7 +503,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
                 .iter()
                 .enumerate()
                 .filter(|(k, _)| keep(*k))
-                .fold((0.0f64, 0u64), |(s, n), (_, v)| (s + *v as f64, n + 1));
+                .fold((0.0f64, 0u64), |(s, n), (_, v)| (s + f64::from(*v), n + 1));
             if n == 0 { 0.0 } else { s / n as f64 }
         };
         let row = Row {
@@ -621,7 +621,7 @@ mod tests {
             assert!(knob(k).is_some_and(|v| !v.is_empty()), "{k}");
         }
         let exact =
-            |k: &str| knob(k).unwrap().iter().map(|s| s.image_key()).all(|key| key == Setting::base().image_key());
+            |k: &str| knob(k).unwrap().iter().map(super::Setting::image_key).all(|key| key == Setting::base().image_key());
         assert!(exact("tile") && exact("skips") && exact("resolution"), "share the default's unshadowed render");
         assert!(!exact("lod") && !exact("opaque_at") && !exact("subdivide"));
         let under = knob("opaque_at").unwrap()[1].render_settings(None);
