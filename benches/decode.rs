@@ -14,13 +14,13 @@ use std::path::{Path, PathBuf};
 fn convert_to(input: &Path, out: PathBuf, compress: &str) -> SegmentFile {
     let req = ConvertRequest {
         inputs: vec![input.to_path_buf()],
-        output: out.clone(),
+        output: out,
         compress: Some(compress.to_string()),
         ..Default::default()
     };
     let settings = ConvertSettings::from_request(&req).expect("valid settings");
     convert::convert(&settings).expect("harolongo converts");
-    SegmentFile::open(&out).expect("the converted file opens")
+    SegmentFile::open(&req.output).expect("the converted file opens")
 }
 
 /// Decodes every chunk and sums its points (so nothing is optimized away).

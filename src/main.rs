@@ -108,7 +108,7 @@ fn render(args: RenderArgs) -> Result<bool, String> {
     let output = job.output.clone();
     // The EXR is renamed into place before the PNG and the stats are finished: a
     // failure of either removes it again (through `outputs`).
-    let s = run_render(job)?;
+    let s = run_render(&job)?;
     if has_hair && s.segments == 0 {
         // An error here drops `outputs`, which removes what this run wrote.
         let what = "no hair was drawn: every strand is outside the view or hidden behind the objects";
@@ -129,7 +129,7 @@ struct Summary {
     seconds: f64,
 }
 
-fn run_render(job: RenderJob) -> Result<Summary, String> {
+fn run_render(job: &RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
         let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();

@@ -210,7 +210,7 @@ impl TempFolder {
         std::fs::create_dir(&path).map_err(IoError::at(&path))?;
         let lock = path.join(litter::FOLDER_LOCK);
         match File::create(&lock).and_then(|_| litter::hold(&lock)) {
-            Ok(_lock) => Ok(TempFolder { path, _lock }),
+            Ok(held) => Ok(TempFolder { path, _lock: held }),
             Err(e) => {
                 let _ = std::fs::remove_dir_all(&path);
                 Err(IoError::new(lock, e))

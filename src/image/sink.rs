@@ -159,7 +159,7 @@ struct Band {
 }
 
 impl Band {
-    fn push(&mut self, row: TileRow, width: usize) {
+    fn push(&mut self, row: &TileRow, width: usize) {
         if self.rgba.is_empty() {
             self.y0 = row.y0;
         }
@@ -294,7 +294,7 @@ impl ExrStream {
                                 "the render ended before the image was complete".into(),
                             ));
                         };
-                        band.push(row, w);
+                        band.push(&row, w);
                     }
                     let lines = block.pixel_size.height();
                     let skip = block.pixel_position.y() - band.y0 as usize;

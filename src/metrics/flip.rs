@@ -339,7 +339,7 @@ mod tests {
 /// that computes NVIDIA's values: `FLIP_DUMP=dir cargo test --lib dump_flip -- --ignored`.
 #[cfg(test)]
 #[test]
-#[ignore]
+#[ignore = "writes the test images for NVIDIA's tool; run by hand with FLIP_DUMP=dir"]
 fn dump_flip_test_images() {
     let dir = std::env::var("FLIP_DUMP").expect("FLIP_DUMP=dir");
     for (w, h) in [(64usize, 48usize), (23, 31)] {

@@ -321,7 +321,7 @@ impl World {
                 let t = &self.tubes[tube as usize];
                 t.strand == strand && t.index.abs_diff(index) <= 1
             }
-            _ => false,
+            Skip::Triangle(_) => false,
         }
     }
 

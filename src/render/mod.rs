@@ -418,6 +418,9 @@ struct RowCounts {
 }
 
 /// Receives rows in any order and hands them to the sink in order.
+// Takes the receiver: when this returns (an error included) the channel closes,
+// and the workers' sends fail instead of blocking.
+#[allow(clippy::needless_pass_by_value)]
 fn write_in_order(
     rows: crossbeam::channel::Receiver<Result<(u32, TileRow, RowCounts), RenderError>>,
     total: u32,

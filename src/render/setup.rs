@@ -106,7 +106,9 @@ impl<'a> FrameSetup<'a> {
                 let normals =
                     o.mesh.normals.iter().map(|n| normal_m.transform_vector3(*n).normalize_or(Vec3::Y)).collect();
                 let mut bounds = Bounds::EMPTY;
-                positions.iter().for_each(|p| bounds.extend(*p));
+                for &p in &positions {
+                    bounds.extend(p);
+                }
                 RenderObject {
                     positions,
                     normals,

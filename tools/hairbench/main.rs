@@ -91,7 +91,7 @@ fn parse_mask(s: &str) -> Result<Mask, String> {
     }
 }
 
-fn compare(args: CompareArgs) -> Result<(), String> {
+fn compare(args: &CompareArgs) -> Result<(), String> {
     let a = metrics::read_exr(&args.reference).map_err(|e| e.to_string())?;
     let b = metrics::read_exr(&args.test).map_err(|e| e.to_string())?;
     let c = metrics::compare(&a, &b, args.mask, !args.no_flip).map_err(|e| e.to_string())?;
@@ -113,7 +113,7 @@ fn fuzz_targets(name: &str) -> Result<Vec<Target>, String> {
         .ok_or_else(|| format!("no fuzz target `{name}`: expected all, {}", names()))
 }
 
-fn fuzz_corpus(args: FuzzCorpusArgs) -> Result<(), String> {
+fn fuzz_corpus(args: &FuzzCorpusArgs) -> Result<(), String> {
     for target in Target::ALL {
         let seeds = fuzz::seeds::seeds(target, &args.data).map_err(|e| format!("{}: {e}", args.data.display()))?;
         let dir = args.out.join(target.name());
@@ -127,7 +127,7 @@ fn fuzz_corpus(args: FuzzCorpusArgs) -> Result<(), String> {
     Ok(())
 }
 
-fn fuzz(args: FuzzArgs) -> Result<(), String> {
+fn fuzz(args: &FuzzArgs) -> Result<(), String> {
     let sandbox_dir = std::env::temp_dir().join(format!("hairblend-fuzz-scene-{}", std::process::id()));
     let mut sandbox = None;
     for target in fuzz_targets(&args.target)? {
@@ -151,7 +151,7 @@ fn fuzz(args: FuzzArgs) -> Result<(), String> {
         let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             fuzz::campaign(&seeds, args.runs, args.seed, args.max_len, record, run)
         }));
-        let c = if let Ok(c) = outcome { c } else {
+        let Ok(c) = outcome else {
             if sandbox.is_some() {
                 let _ = std::fs::remove_dir_all(&sandbox_dir);
             }
@@ -187,12 +187,12 @@ fn main() -> ExitCode {
     // Ctrl-C and SIGTERM stop the render in progress, which removes its temporaries.
     hairblend::cancel::cancel_on_signals(cancel());
     let result = match cli.command {
-        Command::Compare(args) => compare(args),
+        Command::Compare(args) => compare(&args),
         Command::Tradeoff(args) => crate::bench::tradeoff::run(&args),
         Command::Throughput(args) => crate::bench::throughput::run(&args),
         Command::Scale(args) => crate::bench::scale::run(&args),
-        Command::FuzzCorpus(args) => fuzz_corpus(args),
-        Command::Fuzz(args) => fuzz(args),
+        Command::FuzzCorpus(args) => fuzz_corpus(&args),
+        Command::Fuzz(args) => fuzz(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -367,7 +367,9 @@ impl GenReport {
     const EMPTY: GenReport = GenReport { strands: 0, points: 0, segments: 0, bounds: Bounds::EMPTY };
 
     fn add(&mut self, points: &[Vec3]) {
-        points.iter().for_each(|&p| self.bounds.extend(p));
+        for &p in points {
+            self.bounds.extend(p);
+        }
         self.strands += 1;
         self.points += points.len() as u64;
         self.segments += points.len() as u64 - 1;
@@ -383,7 +385,7 @@ impl GenReport {
 /// ([`HairParams::min_file_bytes`]). A failed run leaves neither the file nor a
 /// folder it made.
 pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> Result<WriteSummary, FormatError> {
-    params.validate().map_err(|e| param_error(path, e))?;
+    params.validate().map_err(|e| param_error(path, &e))?;
     let mut outputs = Destinations::new();
     outputs.file("-o", path)?;
     // The raw codec's size is known to the chunk table; zstd's is not known before
@@ -402,7 +404,7 @@ pub fn write_file(params: &HairParams, path: &Path, options: WriterOptions) -> R
 
 /// Generates `params` into an in-memory segment file called `name` and returns its bytes.
 pub fn write_memory(params: &HairParams, name: &str, options: WriterOptions) -> Result<Vec<u8>, FormatError> {
-    params.validate().map_err(|e| param_error(Path::new(name), e))?;
+    params.validate().map_err(|e| param_error(Path::new(name), &e))?;
     let mut writer = SegmentFileWriter::in_memory(name, options)?;
     push_all(params, &mut writer, Path::new(name))?;
     Ok(writer.finish_to_memory()?.0)
@@ -412,7 +414,7 @@ fn push_all(params: &HairParams, writer: &mut SegmentFileWriter, name: &Path) ->
     let mut push =
         |points: &[Vec3], radii: &[f32], colour| writer.push_strand(points, RadiusSpec::PerPoint(radii), colour);
     generate_parallel(params, &mut push).map_err(|e| match e {
-        GenError::Params(e) => param_error(name, e),
+        GenError::Params(e) => param_error(name, &e),
         GenError::Sink(e) => e,
     })
 }
@@ -442,6 +444,6 @@ fn check_free_space(params: &HairParams, need: u64, path: &Path) -> Result<(), F
 }
 
 /// Bad parameters reported by the segment-file functions, which speak [`FormatError`].
-fn param_error(name: &Path, e: ParamError) -> FormatError {
+fn param_error(name: &Path, e: &ParamError) -> FormatError {
     FormatError::invalid(name, Place::Whole, format!("hair parameters: {e}"))
 }

@@ -118,8 +118,9 @@ fn next_strand_line(lines: &mut Lines<'_>) -> Result<Option<u64>, ImportError> {
     while lines.next_line()? {
         let line = lines.text();
         match text::fields(line).next() {
-            None => continue,
-            Some(w) if w.starts_with('#') => continue,
+            // Blank and comment lines: read on.
+            None => {}
+            Some(w) if w.starts_with('#') => {}
             Some("strand") => return parse_strand_line(lines, line).map(Some),
             Some(w) => return Err(lines.invalid(format!("expected a `strand` line, found `{w}`"))),
         }

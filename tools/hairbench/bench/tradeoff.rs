@@ -114,7 +114,7 @@ impl Setting {
         }
     }
 
-    fn with(knob: &str, value: impl ToString, f: impl FnOnce(&mut Setting)) -> Setting {
+    fn with(knob: &str, value: &impl ToString, f: impl FnOnce(&mut Setting)) -> Setting {
         let mut s = Setting::base();
         s.knob = knob.into();
         s.value = value.to_string();
@@ -205,23 +205,23 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
     let opacity = Some(ShadowTechnique::Opacity);
     let buffer = Some(ShadowTechnique::Buffer);
     Some(match name {
-        "resolution" => [256u32, 512, 2048, 4096].map(|r| Setting::with(name, r, |s| s.resolution = Some(r))).to_vec(),
-        "filter" => [0.0f32, 0.75, 3.0, 6.0].map(|f| Setting::with(name, f, |s| s.filter_radius = Some(f))).to_vec(),
-        "samples" => [1u32, 2, 8, 16, 64].map(|n| Setting::with(name, n, |s| s.samples = Some(n))).to_vec(),
+        "resolution" => [256u32, 512, 2048, 4096].map(|r| Setting::with(name, &r, |s| s.resolution = Some(r))).to_vec(),
+        "filter" => [0.0f32, 0.75, 3.0, 6.0].map(|f| Setting::with(name, &f, |s| s.filter_radius = Some(f))).to_vec(),
+        "samples" => [1u32, 2, 8, 16, 64].map(|n| Setting::with(name, &n, |s| s.samples = Some(n))).to_vec(),
         "bias" => {
-            [0.0f32, 0.5, 2.0, 4.0].map(|b| Setting::with("bias_texels", b, |s| s.bias_texels = Some(b))).to_vec()
+            [0.0f32, 0.5, 2.0, 4.0].map(|b| Setting::with("bias_texels", &b, |s| s.bias_texels = Some(b))).to_vec()
         }
         "technique" => vec![
-            Setting::with(name, "buffer", |s| {
+            Setting::with(name, &"buffer", |s| {
                 s.technique = buffer;
                 s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
             }),
-            Setting::with(name, "opacity", |s| s.technique = opacity),
+            Setting::with(name, &"opacity", |s| s.technique = opacity),
         ],
         // The paper's buffer with the scene-unit biases 9f3e60c used (its default 0.002).
         "buffer_bias" => [0.0005f32, 0.002, 0.008]
             .map(|b| {
-                Setting::with("buffer+bias_units", b, |s| {
+                Setting::with("buffer+bias_units", &b, |s| {
                     s.technique = buffer;
                     s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
                     s.bias_units = Some(b);
@@ -230,7 +230,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .to_vec(),
         "layers" => [1u32, 2, 8, 16]
             .map(|n| {
-                Setting::with("opacity+layers", n, |s| {
+                Setting::with("opacity+layers", &n, |s| {
                     s.technique = opacity;
                     s.layers = Some(n);
                 })
@@ -240,7 +240,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
         // ×1.5 is 9f3e60c's (a 64th).
         "layer_depth" => [0.125f32, 0.25, 0.5, 0.75, 1.5, 2.0]
             .map(|k| {
-                Setting::with("opacity+layer_depth", format!("x{k}"), |s| {
+                Setting::with("opacity+layer_depth", &format!("x{k}"), |s| {
                     s.technique = opacity;
                     s.layer_depth_scale = Some(k);
                 })
@@ -248,17 +248,17 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             .to_vec(),
         "opacity_resolution" => [256u32, 512, 2048]
             .map(|r| {
-                Setting::with("opacity+resolution", r, |s| {
+                Setting::with("opacity+resolution", &r, |s| {
                     s.technique = opacity;
                     s.resolution = Some(r);
                 })
             })
             .to_vec(),
-        "subdivide" => [2u32, 4].map(|n| Setting::with(name, n, |s| s.subdivide = n)).to_vec(),
-        "tile" => [8u32, 16, 64, 128].map(|t| Setting::with(name, t, |s| s.tile_size = t)).to_vec(),
-        "lod" => [16.0f32, 8.0, 4.0, 2.0, 1.0].map(|l| Setting::with(name, l, |s| s.lod = Some(l))).to_vec(),
-        "opaque_at" => [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, a, |s| s.opaque_at = Some(a))).to_vec(),
-        "skips" => vec![Setting::with(name, "none", |s| s.no_skips = true)],
+        "subdivide" => [2u32, 4].map(|n| Setting::with(name, &n, |s| s.subdivide = n)).to_vec(),
+        "tile" => [8u32, 16, 64, 128].map(|t| Setting::with(name, &t, |s| s.tile_size = t)).to_vec(),
+        "lod" => [16.0f32, 8.0, 4.0, 2.0, 1.0].map(|l| Setting::with(name, &l, |s| s.lod = Some(l))).to_vec(),
+        "opaque_at" => [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, &a, |s| s.opaque_at = Some(a))).to_vec(),
+        "skips" => vec![Setting::with(name, &"none", |s| s.no_skips = true)],
         _ => return None,
     })
 }
