@@ -218,7 +218,7 @@ impl Kind {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct Item {
     pub kind: Kind,
-    /// Whose it is (`light \`key\``, `hair layer \`scalp\``), or empty.
+    /// Whose it is (``light `key` ``, ``hair layer `scalp` ``), or empty.
     pub owner: String,
     /// The setting that sizes it, as written (`shadow.resolution = 16384, 4 opacity layers`).
     pub setting: String,

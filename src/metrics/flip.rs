@@ -11,7 +11,7 @@
 //! HyAB (|ΔL| + ‖Δab‖), raised to 0.7 and mapped to [0, 1] with a knee at 0.4 of the
 //! green–blue distance; (features) edges and points of the luminance are found with
 //! first and second Gaussian derivatives (σ = ½·0.082°), and their magnitude
-//! difference, over √2, raised to 0.5 is ΔE_f; FLIP = ΔE_c^(1 − ΔE_f). Image borders
+//! difference, over √2, raised to 0.5 is `ΔE_f`; FLIP = `ΔE_c^(1 − ΔE_f)`. Image borders
 //! are extended by clamping. Validated against NVIDIA's implementation
 //! (`flip-evaluator` 1.7) on synthetic images, see the tests.
 //!

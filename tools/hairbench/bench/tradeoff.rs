@@ -68,6 +68,8 @@ pub struct TradeoffArgs {
     pub runs: u32,
     #[command(flatten)]
     pub frame: super::FrameArgs,
+    // The knobs are named as typed on the command line (this is `--help` text).
+    #[allow(clippy::doc_markdown)]
     /// Only these knobs, comma-separated: resolution, filter, samples, technique,
     /// layers, layer_depth, opacity_resolution, subdivide, tile, lod, opaque_at, skips
     /// [default: all].
