@@ -7,15 +7,15 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use hairblend::render::blend::{BlendMode, TileBlender};
-use hairblend::render::{Compositing, Skips};
 use hairblend::render::cull::{TileDepths, classify, visible_bounds, visible_objects};
 use hairblend::render::project::{ProjectInput, project};
-use hairblend::render::tiles::Tiles;
 use hairblend::render::record::{Record, key_tile};
-use hairblend::render::{RenderSettings, render_frame};
-use hairblend::scene::Scene;
 use hairblend::render::setup::FrameSetup;
 use hairblend::render::shadow::Receivers;
+use hairblend::render::tiles::Tiles;
+use hairblend::render::{Compositing, Skips};
+use hairblend::render::{RenderSettings, render_frame};
+use hairblend::scene::Scene;
 use std::hint::black_box;
 use std::sync::Mutex;
 

@@ -2,15 +2,15 @@
 //! settings: a still's [`RenderJob`] or a sequence's [`SequenceJob`].
 
 use hairblend::animation::{FramePattern, FrameRange};
-use hairblend::render::Compositing;
 use hairblend::files::destination::{self, DestinationError, Destinations, Extensions};
 use hairblend::image::preview::{Preview, Tone};
-use hairblend::render::Skips;
+use hairblend::image::sink::{ExrCompression, ExrEncoding};
 use hairblend::reference::ReferenceSettings;
+use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
+use hairblend::render::Skips;
 use hairblend::scene::{AnimatedScene, Scene};
 use hairblend::sequence::{Progress, SequenceJob};
-use hairblend::image::sink::{ExrCompression, ExrEncoding};
 use std::path::PathBuf;
 
 /// `-o` of a render: an OpenEXR, named so.

@@ -88,7 +88,6 @@ impl Fnv64 {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

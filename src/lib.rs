@@ -57,8 +57,8 @@
 #![deny(unsafe_code)]
 
 pub mod animation;
-pub mod cancel;
 pub mod camera;
+pub mod cancel;
 #[doc(hidden)]
 pub mod console;
 pub mod error;

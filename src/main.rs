@@ -3,13 +3,13 @@
 mod cli;
 mod scene_info;
 
-use hairblend::cancel::CancelToken;
 use clap::{Parser, Subcommand};
 use cli::{RenderArgs, RenderJob};
+use hairblend::cancel::CancelToken;
+use hairblend::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use hairblend::outln;
 use hairblend::render::RenderStats;
 use hairblend::scene::{self, AnimatedScene};
-use hairblend::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -151,7 +151,8 @@ fn run_render(job: &RenderJob) -> Result<Summary, String> {
     if let Some(png) = &job.png {
         sinks.push(Box::new(PngStream::create(png, job.preview, &[])));
     }
-    let stats = hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel()).map_err(|e| e.to_string())?;
+    let stats = hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel())
+        .map_err(|e| e.to_string())?;
     if let Some(path) = &job.stats {
         write_json(path, &stats)?;
     }

@@ -143,7 +143,8 @@ fn main() -> ExitCode {
 
 fn run(cli: &Cli) -> Result<(), String> {
     // The name first: a folder or another format's extension is refused before anything.
-    destination::check_name("-o", &cli.output, Some(hairblend::ingest::convert::HSF_NAME)).map_err(|e| e.to_string())?;
+    destination::check_name("-o", &cli.output, Some(hairblend::ingest::convert::HSF_NAME))
+        .map_err(|e| e.to_string())?;
     let params = params_from(cli)?;
     let options = options_from(cli)?;
     let started = Instant::now();

@@ -303,7 +303,9 @@ impl std::str::FromStr for FrameRange {
             Some((r, st)) => (r, number(st)?),
             None => (s, 1),
         };
-        let (start, end) = if let Some((a, b)) = range.split_once('-') { (number(a)?, number(b)?) } else {
+        let (start, end) = if let Some((a, b)) = range.split_once('-') {
+            (number(a)?, number(b)?)
+        } else {
             let f = number(range)?;
             (f, f)
         };

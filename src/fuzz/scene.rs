@@ -64,7 +64,11 @@ impl SceneSandbox {
         if !self.admits(&text) {
             return false;
         }
-        let anim = match scene::parse_sequence_with(&text, &self.scene, &scene::LoadOptions { cache_dir: self.cache.clone(), ..Default::default() }) {
+        let anim = match scene::parse_sequence_with(
+            &text,
+            &self.scene,
+            &scene::LoadOptions { cache_dir: self.cache.clone(), ..Default::default() },
+        ) {
             Ok(a) => a,
             Err(e) => {
                 let _ = e.to_string();

@@ -16,8 +16,8 @@
 
 use crate::camera::Camera;
 use crate::files::atomic::{AtomicFile, Output};
-use crate::image::{FAR_DEPTH, Frame, ImageError};
 use crate::image::preview::Preview;
+use crate::image::{FAR_DEPTH, Frame, ImageError};
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::BlockDescription;
 use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};

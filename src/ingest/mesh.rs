@@ -101,10 +101,12 @@ impl Mesh {
                     mesh.positions.push(parse_vec3(&mut words).ok_or_else(|| bad("expected `v x y z`".into()))?);
                 }
                 Some("f") => {
-                    let corners: Vec<u32> =
-                        words.map(|w| obj_index(w, mesh.positions.len()).ok().map(|i| i as u32)).collect::<Option<_>>().ok_or_else(
-                            || bad(format!("face index out of range (have {} vertices)", mesh.positions.len())),
-                        )?;
+                    let corners: Vec<u32> = words
+                        .map(|w| obj_index(w, mesh.positions.len()).ok().map(|i| i as u32))
+                        .collect::<Option<_>>()
+                        .ok_or_else(|| {
+                            bad(format!("face index out of range (have {} vertices)", mesh.positions.len()))
+                        })?;
                     if corners.len() < 3 {
                         return Err(bad("a face needs at least three vertices".into()));
                     }

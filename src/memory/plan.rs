@@ -199,11 +199,7 @@ impl Kind {
             Kind::GeneratedHair | Kind::HairGeneration => {
                 "generate fewer strands or points, or write them once with `hairgen -o hair.hsf` and name that file (`file = \"hair.hsf\"`: read from disk as needed), or raise --mem-budget"
             }
-            Kind::Plate
-            | Kind::PlateRead
-            | Kind::SceneDepth
-            | Kind::PlateShading
-            | Kind::FrameInMemory => {
+            Kind::Plate | Kind::PlateRead | Kind::SceneDepth | Kind::PlateShading | Kind::FrameInMemory => {
                 "render a smaller image (`[camera] width`/`height`, --width/--height, or a smaller --plate), or raise --mem-budget"
             }
             Kind::TileTables => "use a larger --tile-size, or raise --mem-budget",

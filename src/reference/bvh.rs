@@ -100,8 +100,7 @@ impl Bvh {
                 nodes[node] = leaf;
                 continue;
             }
-            let mid = split(&mut order[start..end], &padded, &centroids, &cbounds)
-                .map_or(start + n / 2, |m| start + m);
+            let mid = split(&mut order[start..end], &padded, &centroids, &cbounds).map_or(start + n / 2, |m| start + m);
             let left = nodes.len();
             nodes.push(leaf);
             nodes.push(leaf);

@@ -35,8 +35,8 @@ pub mod intersect;
 
 use crate::geom::Bounds;
 use crate::image::Frame;
-use crate::scene::Scene;
 use crate::render::setup::{FrameSetup, StrandScratch};
+use crate::scene::Scene;
 use crate::shading::{LightSource, Material, shade_hair, shade_surface};
 use bvh::{Bvh, SlabRay};
 use glam::{DVec3, Vec3};
@@ -219,7 +219,6 @@ fn render_on_pool(
     stats.seconds.total = start.elapsed().as_secs_f64();
     Ok((frame, stats))
 }
-
 
 impl World {
     fn build(setup: &FrameSetup<'_>, light_radius: f64) -> Result<World, ReferenceError> {

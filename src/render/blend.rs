@@ -12,10 +12,10 @@
 //! rounding. A tile is written by one worker into its own buffers, so tiles blend
 //! in parallel without sharing anything mutable. Cost: O(pixels touched) per record.
 
-use crate::render::coverage::{PixelRect, segment_coverage};
 use crate::image::Plate;
-use crate::render::settings::Compositing;
+use crate::render::coverage::{PixelRect, segment_coverage};
 use crate::render::record::Record;
+use crate::render::settings::Compositing;
 use glam::Vec3;
 
 /// Depth written to the nearest-hair AOV where no hair is.

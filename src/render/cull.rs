@@ -14,10 +14,10 @@
 //! Cost: eight corner transforms per chunk and a max over the tiles it covers.
 
 use crate::geom::Bounds;
-use crate::render::tiles::Tiles;
-use crate::render::raster::{Projection, View};
 use crate::render::frustum::in_camera_view;
+use crate::render::raster::{Projection, View};
 use crate::render::setup::FrameSetup;
+use crate::render::tiles::Tiles;
 use glam::Vec3;
 
 /// What the camera needs of one chunk.

@@ -26,13 +26,13 @@
 //! enough to detect stale frames; it is not meant to resist someone forging one.
 //! Floats are hashed by their bit patterns, so the hash is exact.
 
-use crate::render::settings::Compositing;
 use crate::camera::Camera;
+use crate::hash::Fnv64;
 use crate::ingest::format::SegmentFile;
 use crate::ingest::mesh::Mesh;
+use crate::render::settings::Compositing;
 use crate::scene::{LightKind, Scene};
 use crate::shading::Material;
-use crate::hash::Fnv64;
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;

@@ -101,12 +101,7 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
         _ => format!("{w}×{h} pixels: [camera] width, height (or --width, --height)"),
     };
     if let Some((_, _, channel_bytes)) = plate_header {
-        items.push(Item::new(
-            Kind::Plate,
-            Stages::from_to(Stage::Cull, Stage::Blend),
-            pixels * PLATE_BYTES,
-            &image,
-        ));
+        items.push(Item::new(Kind::Plate, Stages::from_to(Stage::Cull, Stage::Blend), pixels * PLATE_BYTES, &image));
         // Every channel as stored, and the colour and depth copied out as `f32`.
         let read = pixels * (channel_bytes + PLATE_BYTES);
         items.push(Item::new(Kind::PlateRead, Stages::of(&[Stage::Cull]), read, &image));
@@ -117,12 +112,7 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
             let bands = SHADING_ROWS.min(h) * w * SHADING_BYTES;
             items.push(Item::new(Kind::PlateShading, Stages::of(&[Stage::Plate]), t * bands, &image));
         }
-        items.push(Item::new(
-            Kind::Plate,
-            Stages::from_to(Stage::Plate, Stage::Blend),
-            pixels * PLATE_BYTES,
-            &image,
-        ));
+        items.push(Item::new(Kind::Plate, Stages::from_to(Stage::Plate, Stage::Blend), pixels * PLATE_BYTES, &image));
     }
     let size = u64::from(settings.tile_size.max(1));
     let tiles = w.div_ceil(size) * h.div_ceil(size);

@@ -65,7 +65,6 @@ pub fn clip_polygon(poly: &[Vec3], plane: Vec4) -> Vec<Vec3> {
     out
 }
 
-
 /// Whether a chunk can write a texel of a light view that matters: its box
 /// reaches the view's image, and it is not entirely farther from the light than
 /// every receiver (`receivers_far` is the farthest receiver depth in the view).

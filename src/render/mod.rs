@@ -26,40 +26,40 @@
 // and hidden from the documentation: the API is what this module re-exports and
 // defines (`render`, `render_frame`, the settings, stats and errors).
 #[doc(hidden)]
-pub mod settings;
+pub mod blend;
 #[doc(hidden)]
 pub mod coverage;
 #[doc(hidden)]
-pub mod tiles;
-#[doc(hidden)]
-pub mod record;
-#[doc(hidden)]
-pub mod spill;
+pub mod cull;
 #[doc(hidden)]
 pub mod error;
 #[doc(hidden)]
-pub mod raster;
-#[doc(hidden)]
-pub mod setup;
+pub mod fingerprint;
+mod footprint;
 #[doc(hidden)]
 pub mod frustum;
-#[doc(hidden)]
-pub mod cull;
-#[doc(hidden)]
-pub mod shadow;
-#[doc(hidden)]
-pub mod fingerprint;
-#[doc(hidden)]
-pub mod reuse;
 #[doc(hidden)]
 pub mod plate;
 #[doc(hidden)]
 pub mod project;
 #[doc(hidden)]
+pub mod raster;
+#[doc(hidden)]
+pub mod record;
+#[doc(hidden)]
+pub mod reuse;
+#[doc(hidden)]
+pub mod settings;
+#[doc(hidden)]
+pub mod setup;
+#[doc(hidden)]
+pub mod shadow;
+#[doc(hidden)]
 pub mod sort;
 #[doc(hidden)]
-pub mod blend;
-mod footprint;
+pub mod spill;
+#[doc(hidden)]
+pub mod tiles;
 
 pub use error::RenderError;
 pub use footprint::{FrameUse, footprint};
@@ -67,6 +67,7 @@ pub use reuse::FrameCache;
 pub use settings::{Compositing, RenderSettings, Skips};
 
 use crate::cancel::CancelToken;
+use crate::image::sink::{FrameAssembler, FrameSink, TileRow};
 use crate::image::{Frame, ImageError, Plate};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
 use crate::render::blend::{BlendMode, TileBlender};
@@ -77,7 +78,6 @@ use crate::render::setup::FrameSetup;
 use crate::render::shadow::ShadowStats;
 use crate::render::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
 use crate::render::tiles::Tiles;
-use crate::image::sink::{FrameAssembler, FrameSink, TileRow};
 use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;
@@ -212,7 +212,11 @@ fn output_camera(
     Ok((camera, plate))
 }
 
-fn render_on_pool(job: &Job<'_>, cache: Option<&mut FrameCache>, sink: &mut dyn FrameSink) -> Result<RenderStats, RenderError> {
+fn render_on_pool(
+    job: &Job<'_>,
+    cache: Option<&mut FrameCache>,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
     let Job { scene, settings, threads, budget, cancel } = *job;
     let start = Instant::now();
     let mut stats = RenderStats { threads, ..Default::default() };
@@ -494,7 +498,6 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
     counts.nonfinite = crate::image::zero_nonfinite(&mut out.rgba, &mut out.hair_alpha);
     Ok((out, counts))
 }
-
 
 /// Writes every composite shadow buffer as `<dir>/<light>[.<face>].exr`.
 fn write_shadow_maps(

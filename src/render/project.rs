@@ -17,13 +17,13 @@
 //! per segment.
 
 use crate::render::cull::{ChunkState, TileDepths};
-use crate::render::record::{Record, segment_id, sort_key, tie_break};
 use crate::render::error::RenderError;
-use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
-use crate::shading::shade_hair;
-use crate::render::shadow::{LightShadow, Receiver};
+use crate::render::record::{Record, segment_id, sort_key, tie_break};
 use crate::render::settings::Skips;
+use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
+use crate::render::shadow::{LightShadow, Receiver};
 use crate::render::tiles::Tiles;
+use crate::shading::shade_hair;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 

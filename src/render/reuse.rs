@@ -29,11 +29,11 @@
 //! reuse costs a matrix per shadow view. Memory: one frame's shadow buffers,
 //! kept between frames.
 
-use crate::render::fingerprint::Fingerprinter;
 use crate::ingest::format::FormatError;
-use crate::scene::{Scene, ShadowSettings};
+use crate::render::fingerprint::Fingerprinter;
 use crate::render::setup::FrameSetup;
 use crate::render::shadow::{LightShadow, Receivers, ShadowStats};
+use crate::scene::{Scene, ShadowSettings};
 use glam::{DMat4, DVec3, Mat4};
 
 /// What a sequence keeps from one frame to the next.

@@ -7,12 +7,12 @@
 //! holds a full example; `default_scene.toml` beside this file is another.
 
 use super::LoadOptions;
-use crate::cancel::CancelToken;
 use super::animated::{AnimatedScene, HairAnim, ObjectAnim, object_matrix};
 use super::framing::{self, SceneBox};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
 use super::{HairLayer, Light, LightKind, Notice, Object, Scene, ShadowSettings, ShadowTechnique, Transform};
 use crate::camera::Camera;
+use crate::cancel::CancelToken;
 use crate::ingest::convert::{ConvertError, Unit};
 use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
 use crate::ingest::mesh::{Mesh, MeshError};
@@ -322,7 +322,11 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
             h.get_ref().generate.as_ref().map(|g| ctx.generate_params(h.span(), &format!("hair[{i}]"), g)).transpose()
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let planned: Vec<Light> = if lights.is_empty() && doc.default_lights.unwrap_or(true) { framing::three_point_rig(&scene.camera) } else { lights.clone() };
+    let planned: Vec<Light> = if lights.is_empty() && doc.default_lights.unwrap_or(true) {
+        framing::three_point_rig(&scene.camera)
+    } else {
+        lights.clone()
+    };
     let layers: Vec<super::budget::ToGenerate<'_>> = generate
         .iter()
         .enumerate()
@@ -725,8 +729,8 @@ impl Ctx<'_> {
             Some(toml::Value::String(s)) => s,
             Some(_) => return Err(bad("`preset` must be a string".into())),
         };
-        let base =
-            crate::ingest::hairgen::HairParams::preset(&preset).ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
+        let base = crate::ingest::hairgen::HairParams::preset(&preset)
+            .ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
         let mut merged = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
         merged.extend(table);
         let params: crate::ingest::hairgen::HairParams =
@@ -738,7 +742,11 @@ impl Ctx<'_> {
     /// Generates a hair layer into memory.
     fn generate(&self, key: &str, params: &crate::ingest::hairgen::HairParams) -> Result<SegmentFile, SceneError> {
         let name = format!("{}: {key} (generated)", self.path.display());
-        let bytes = crate::ingest::hairgen::write_memory(params, &name, WriterOptions { cancel: self.cancel.clone(), ..WriterOptions::default() })?;
+        let bytes = crate::ingest::hairgen::write_memory(
+            params,
+            &name,
+            WriterOptions { cancel: self.cancel.clone(), ..WriterOptions::default() },
+        )?;
         Ok(SegmentFile::from_bytes(bytes, &name)?)
     }
 

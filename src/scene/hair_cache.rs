@@ -22,11 +22,11 @@
 //! copies of one file would each convert, and a file rewritten within the clock's
 //! resolution would not).
 
-use crate::cancel::CancelToken;
 use super::Notice;
+use crate::cancel::CancelToken;
 use crate::error::IoError;
-use crate::ingest::convert::{self, ConvertError, ConvertSettings, Transform};
 use crate::hash::Fnv64;
+use crate::ingest::convert::{self, ConvertError, ConvertSettings, Transform};
 use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
 use crate::ingest::import;
 use std::io::Read;

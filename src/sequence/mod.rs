@@ -41,16 +41,13 @@
 //! Cost: per frame, the render, plus a fingerprint (hair headers and chunk tables)
 //! and, on resume, one read of the existing EXR.
 
-
-
-
 use crate::animation::FramePattern;
 use crate::error::IoError;
 use crate::files::destination::{DestinationError, Destinations};
-use crate::render::fingerprint::{self, Fingerprinter, FrameOptions};
 use crate::image::sink::{ExrStream, FrameSink, PngStream, Tee};
-use crate::render::{RenderSettings, RenderStats};
 use crate::render::FrameCache;
+use crate::render::fingerprint::{self, Fingerprinter, FrameOptions};
+use crate::render::{RenderSettings, RenderStats};
 use crate::scene::{AnimatedScene, Scene, SceneError};
 use std::collections::BTreeSet;
 use std::io::Write;

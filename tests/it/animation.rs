@@ -4,8 +4,8 @@
 use crate::common;
 
 use glam::{DQuat, DVec3};
-use hairblend::scene::{AnimatedScene, LightKind, parse_sequence};
 use hairblend::render::reuse::FrameCache;
+use hairblend::scene::{AnimatedScene, LightKind, parse_sequence};
 use std::path::Path;
 use std::sync::Arc;
 

@@ -19,8 +19,7 @@ fn golden_path(name: &str) -> PathBuf {
 fn check_golden(frame: &Frame, name: &str) {
     let path = golden_path(name);
     if std::env::var_os("HAIRBLEND_BLESS").is_some() {
-        write_exr(frame, &path, hairblend::image::sink::ExrEncoding { half: true, ..Default::default() }, &[])
-            .unwrap();
+        write_exr(frame, &path, hairblend::image::sink::ExrEncoding { half: true, ..Default::default() }, &[]).unwrap();
         return;
     }
     let golden = read_plate(&path).unwrap_or_else(|e| panic!("{e} (run with HAIRBLEND_BLESS=1 to create it)")).plate;

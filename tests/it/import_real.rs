@@ -448,7 +448,8 @@ fn every_real_hair_file_renders_framed_and_lit_without_a_scene() {
     let dir = tempfile::tempdir().unwrap();
     let mut report = Vec::new();
     for rel in files {
-        let (file, converted) = hairblend::scene::hair_cache::open(&data(rel), dir.path(), &Default::default()).unwrap();
+        let (file, converted) =
+            hairblend::scene::hair_cache::open(&data(rel), dir.path(), &Default::default()).unwrap();
         let chosen = match converted {
             Some(hairblend::scene::Notice::Converted { radius, .. }) => radius,
             other => panic!("{rel}: converted into the cache: {other:?}"),

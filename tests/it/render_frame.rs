@@ -5,8 +5,8 @@ use crate::common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::render::RenderSettings;
 use hairblend::render::Compositing;
+use hairblend::render::RenderSettings;
 
 const NO_SHADOW: &str = "shadow = { enabled = false }";
 
@@ -407,12 +407,26 @@ fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
     let path = dir.path().join("scene.toml");
     // 16384² texels × (12 + 4 layers × 8) bytes kept: 11.0 GiB.
     let kept = "line 8: light `huge`: shadow buffers (shadow.resolution = 16384, 4 opacity layers)";
-    let err = hairblend::scene::parse_sequence_with(&text(16384), &path, &hairblend::scene::LoadOptions { mem_budget: 1 << 30, ..Default::default() }).err().expect("refused").to_string();
+    let err = hairblend::scene::parse_sequence_with(
+        &text(16384),
+        &path,
+        &hairblend::scene::LoadOptions { mem_budget: 1 << 30, ..Default::default() },
+    )
+    .err()
+    .expect("refused")
+    .to_string();
     assert!(err.starts_with(&format!("{}: the scene's settings need", path.display())), "{err}");
     assert!(err.contains(&format!("    11.0 GiB  {kept}")), "{err}");
     assert!(err.contains("more than the 3.0 GiB allowed (--mem-budget 1.0 GiB plus 2.0 GiB"), "{err}");
     // A budget that holds them loads the scene.
-    assert!(hairblend::scene::parse_sequence_with(&text(16384), &path, &hairblend::scene::LoadOptions { mem_budget: 40 << 30, ..Default::default() }).is_ok());
+    assert!(
+        hairblend::scene::parse_sequence_with(
+            &text(16384),
+            &path,
+            &hairblend::scene::LoadOptions { mem_budget: 40 << 30, ..Default::default() }
+        )
+        .is_ok()
+    );
 
     let mut loaded = scene(dir.path(), &text(64));
     loaded.lights[0].shadow.resolution = 16384;

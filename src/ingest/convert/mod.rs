@@ -40,8 +40,8 @@ pub mod sequence;
 pub use sequence::{ConvertPlan, FrameConversion, SequenceReport, convert_sequence};
 
 use crate::files::destination::{self, DestinationError, Destinations, Extensions};
-use crate::ingest::format::{Codec, FormatError, RadiusSpec, SegmentFileWriter, WriterOptions};
 use crate::geom::Bounds;
+use crate::ingest::format::{Codec, FormatError, RadiusSpec, SegmentFileWriter, WriterOptions};
 use crate::ingest::import::{self, HairFormat, ImportError, ImportReport, Strand};
 use glam::{Quat, Vec3};
 use std::fmt;

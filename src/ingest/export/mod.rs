@@ -22,9 +22,9 @@
 //! each chunk) and a chunk whose checksum does not match (checked on its read).
 
 use crate::cancel::CancelToken;
-use crate::files::destination::Destinations;
 use crate::error::Place;
 use crate::files::atomic::AtomicFile;
+use crate::files::destination::Destinations;
 use crate::ingest::format::{ChunkData, FormatError, SegmentFile};
 use glam::Vec3;
 use std::io::{BufWriter, Seek, SeekFrom, Write};

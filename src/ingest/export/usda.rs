@@ -14,10 +14,10 @@
 //! by chunk, one pass over the chunks per array (memory is one decoded chunk), 8
 //! values to a line.
 
-use crate::cancel::CancelToken;
 use super::{TempFile, for_each_chunk};
-use crate::ingest::format::{ChunkData, FormatError, SegmentFile};
+use crate::cancel::CancelToken;
 use crate::geom::Bounds;
+use crate::ingest::format::{ChunkData, FormatError, SegmentFile};
 use std::fmt::Debug;
 use std::io::Write;
 

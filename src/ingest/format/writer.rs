@@ -291,7 +291,11 @@ impl SegmentFileWriter {
     }
 
     fn check_stop(&self) -> Result<(), FormatError> {
-        if self.options.cancel.is_cancelled() { Err(FormatError::Interrupted { path: self.name.clone() }) } else { Ok(()) }
+        if self.options.cancel.is_cancelled() {
+            Err(FormatError::Interrupted { path: self.name.clone() })
+        } else {
+            Ok(())
+        }
     }
 
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), FormatError> {

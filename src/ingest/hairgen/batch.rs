@@ -49,10 +49,7 @@ impl Part {
 
 /// Like [`generate`](super::generate), but grows batches of strands in parallel;
 /// the sink sees exactly the same calls in the same order.
-pub fn generate_parallel<E>(
-    params: &HairParams,
-    sink: &mut StrandSink<'_, E>,
-) -> Result<GenReport, GenError<E>> {
+pub fn generate_parallel<E>(params: &HairParams, sink: &mut StrandSink<'_, E>) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = Grower::new(params);
     let (_, points, _) = params.totals();

@@ -42,11 +42,11 @@ pub use presets::{PAPER_SEGMENTS, PAPER_STRANDS, PRESET_NAMES};
 pub use scalp::FACE_POLAR_DEG;
 pub use strand::SHELL_MIN;
 
-use crate::files::destination::Destinations;
 use crate::error::Place;
+use crate::files::destination::Destinations;
+use crate::geom::Bounds;
 use crate::ingest::format::layout::MAX_STRAND_POINTS;
 use crate::ingest::format::{FormatError, RadiusSpec, SegmentFileWriter, WriteSummary, WriterOptions};
-use crate::geom::Bounds;
 use glam::Vec3;
 use std::path::Path;
 
@@ -179,7 +179,7 @@ impl HairParams {
     pub fn validate(&self) -> Result<(), ParamError> {
         self.check_counts()?;
         self.check_head()?;
-        use Want::{Positive, Within, NonNegative};
+        use Want::{NonNegative, Positive, Within};
         let checks = [
             ("length", self.length, Positive),
             ("length_jitter", self.length_jitter, Within(0.0, 0.99)),
@@ -210,7 +210,9 @@ impl HairParams {
             None if !(2..=MAX_STRAND_POINTS).contains(&k) => {
                 bad("points_per_strand", format!("must be 2 to {MAX_STRAND_POINTS}, got {k}"))
             }
-            None if n.checked_mul(u64::from(k)).is_none() => bad("strands", format!("{n} strands of {k} points overflow")),
+            None if n.checked_mul(u64::from(k)).is_none() => {
+                bad("strands", format!("{n} strands of {k} points overflow"))
+            }
             Some(s) if s < n => bad("segments_total", format!("{s} segments cannot give each of {n} strands one")),
             Some(s) if s.div_ceil(n) > max_segments => {
                 bad("segments_total", format!("{s} segments need more than {max_segments} per strand"))
@@ -234,7 +236,9 @@ impl HairParams {
         let (strands, points, _) = self.totals();
         let colours = if self.colour.is_some() { 12 } else { 0 };
         let per_strand = strands.saturating_mul(4 + colours);
-        (crate::ingest::format::layout::HEADER_LEN as u64).saturating_add(points.saturating_mul(6)).saturating_add(per_strand)
+        (crate::ingest::format::layout::HEADER_LEN as u64)
+            .saturating_add(points.saturating_mul(6))
+            .saturating_add(per_strand)
     }
 
     /// The bytes of the segment file these strands make with `options` and the raw
@@ -344,10 +348,7 @@ pub type StrandSink<'a, E> = dyn FnMut(&[Vec3], &[f32], Option<[f32; 3]>) -> Res
 
 /// Grows every strand in index order and hands each to `sink` as (points, radii,
 /// colour). The slices live in two buffers reused for every strand.
-pub fn generate<E>(
-    params: &HairParams,
-    sink: &mut StrandSink<'_, E>,
-) -> Result<GenReport, GenError<E>> {
+pub fn generate<E>(params: &HairParams, sink: &mut StrandSink<'_, E>) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = strand::Grower::new(params);
     let longest = params.segments_total.map_or(u64::from(params.points_per_strand), |s| s.div_ceil(params.strands) + 1);

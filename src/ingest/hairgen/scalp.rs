@@ -86,7 +86,8 @@ impl Scalp {
         if self.max_polar <= face {
             return self.max_polar;
         }
-        let (inner, outer) = (f64::from(FACE_INNER_DEG).to_radians().cos(), f64::from(FACE_OUTER_DEG).to_radians().cos());
+        let (inner, outer) =
+            (f64::from(FACE_INNER_DEG).to_radians().cos(), f64::from(FACE_OUTER_DEG).to_radians().cos());
         let t = ((azimuth.cos() - outer) / (inner - outer)).clamp(0.0, 1.0);
         let w = t * t * (3.0 - 2.0 * t);
         self.max_polar - (self.max_polar - face) * w

@@ -380,7 +380,8 @@ impl<'a> Archive<'a> {
         let mut points = Vec::new();
         binary::read_points(&self.file, p, p_at, 0, p.len() / 12, 3, &mut points)?;
         let (_, n) = self.first_sample(need("nVertices")?, I32, 1, path)?;
-        let counts: Vec<i64> = n.chunks_exact(4).map(|b| i64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]]))).collect();
+        let counts: Vec<i64> =
+            n.chunks_exact(4).map(|b| i64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]]))).collect();
         let (bt_at, bt) = self.first_sample(need("curveBasisAndType")?, U8, 4, path)?;
         let [ty, wrap, basis, ..] = *bt else {
             return Err(self.invalid(bt_at, path, "curveBasisAndType has no value"));

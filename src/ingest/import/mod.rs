@@ -35,8 +35,8 @@ pub use crate::ingest::format::layout::MAX_STRAND_POINTS;
 pub use text::MAX_LINE;
 
 use crate::error::Place;
-use crate::ingest::format::FormatError;
 use crate::files::mmap::MappedFile;
+use crate::ingest::format::FormatError;
 use glam::Vec3;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};

@@ -18,9 +18,9 @@
 //! Cost: the vertex list stays in memory (12 bytes per vertex) because an index
 //! may refer to any earlier vertex; one strand besides.
 
-use crate::ingest::mesh::obj_index;
 use super::text::{self, Lines};
 use super::{Emitter, ImportError, MAX_STRAND_POINTS, Strand};
+use crate::ingest::mesh::obj_index;
 use glam::Vec3;
 
 /// The most vertices kept (12 bytes each: 3 GiB), so a runaway file errors out
@@ -107,11 +107,10 @@ fn read_line(
     Ok(())
 }
 
-
 #[cfg(test)]
 mod tests {
-    use crate::ingest::mesh::obj_index as resolve;
     use crate::ingest::import::{HairFormat, ImportError, Strand, import_bytes};
+    use crate::ingest::mesh::obj_index as resolve;
     use std::path::Path;
 
     fn parse(text: &str) -> Result<Vec<Vec<[f32; 3]>>, ImportError> {

@@ -371,11 +371,14 @@ fn read_prim(
     };
     let points: Vec<DVec3> = match value(prim, "points", err)? {
         None => Vec::new(),
-        Some(sdf::Value::Vec3fVec(v)) => v.iter().map(|p| DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z))).collect(),
-        Some(sdf::Value::Vec3dVec(v)) => v.iter().map(|p| DVec3::new(p.x, p.y, p.z)).collect(),
-        Some(sdf::Value::Vec3hVec(v)) => {
-            v.iter().map(|p| DVec3::new(f64::from(f32::from(p.x)), f64::from(f32::from(p.y)), f64::from(f32::from(p.z)))).collect()
+        Some(sdf::Value::Vec3fVec(v)) => {
+            v.iter().map(|p| DVec3::new(f64::from(p.x), f64::from(p.y), f64::from(p.z))).collect()
         }
+        Some(sdf::Value::Vec3dVec(v)) => v.iter().map(|p| DVec3::new(p.x, p.y, p.z)).collect(),
+        Some(sdf::Value::Vec3hVec(v)) => v
+            .iter()
+            .map(|p| DVec3::new(f64::from(f32::from(p.x)), f64::from(f32::from(p.y)), f64::from(f32::from(p.z))))
+            .collect(),
         Some(v) => return Err(err(format!("points is {}, not point3f[]", describe(&v)))),
     };
     let (widths_name, widths) = match value(prim, "primvars:widths", err)? {

@@ -38,8 +38,8 @@
 
 use super::EMPTY;
 use super::opacity::{Layer, Layering, OpacityMap};
-use crate::ingest::format::FormatError;
 use crate::geom::floor_i64;
+use crate::ingest::format::FormatError;
 use crate::render::raster::View;
 use crate::render::setup::{FrameSetup, StrandScratch};
 use glam::Vec3;

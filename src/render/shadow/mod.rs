@@ -27,11 +27,11 @@
 mod hair;
 pub mod opacity;
 
-use crate::render::frustum::{chunk_reaches_view, in_camera_view};
 use crate::geom::{Bounds, floor_i64};
+use crate::render::frustum::{chunk_reaches_view, in_camera_view};
 use crate::render::raster::{BinnedTriangles, Projection, View};
-use crate::scene::ShadowSettings;
 use crate::render::setup::FrameSetup;
+use crate::scene::ShadowSettings;
 use crate::shading::LightSource;
 use glam::{Mat4, Vec2, Vec3, Vec4};
 use opacity::{Layering, OpacityMap};

@@ -62,8 +62,8 @@
 
 use super::ShadowMap;
 use crate::geom::floor_i64;
-use crate::scene::ShadowSettings;
 use crate::render::setup::FrameSetup;
+use crate::scene::ShadowSettings;
 use glam::{Vec2, Vec3};
 
 /// The largest opacity one hair has in one texel (keeps τ finite).

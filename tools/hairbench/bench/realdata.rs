@@ -144,8 +144,9 @@ mod tests {
         );
         std::fs::write(&scene, text).unwrap();
         assert_eq!(prepare(&scene).unwrap().len(), 2);
-        let strands =
-            |name: &str| hairblend::ingest::format::SegmentFile::open(&dir.path().join(name)).unwrap().header().strand_count;
+        let strands = |name: &str| {
+            hairblend::ingest::format::SegmentFile::open(&dir.path().join(name)).unwrap().header().strand_count
+        };
         assert_eq!((strands("u.hsf"), strands("a.hsf")), (10, 3));
     }
 

@@ -75,7 +75,8 @@ fn parse_count(s: &str) -> Result<u64, String> {
 /// The hair of `segments` segments: the paper preset's strands and head, scaled.
 fn hair_params(segments: u64) -> HairParams {
     let paper = HairParams::preset("paper").expect("the paper preset exists");
-    let per_strand = hairblend::ingest::hairgen::PAPER_SEGMENTS as f64 / hairblend::ingest::hairgen::PAPER_STRANDS as f64;
+    let per_strand =
+        hairblend::ingest::hairgen::PAPER_SEGMENTS as f64 / hairblend::ingest::hairgen::PAPER_STRANDS as f64;
     let strands = ((segments as f64 / per_strand).round() as u64).max(1);
     HairParams { strands, segments_total: Some(segments), ..paper }
 }

@@ -14,12 +14,12 @@
 //! every hair chunk it reads, as a fresh `hairblend render` process does
 //! (`--no-verify` measures without). Cost: `runs` renders.
 
+use crate::cancel;
+use hairblend::image::sink::ExrStream;
 use hairblend::render::{RenderSettings, RenderStats};
 use hairblend::scene::Scene;
-use hairblend::image::sink::ExrStream;
 use std::path::PathBuf;
 use std::time::Instant;
-use crate::cancel;
 
 /// Arguments of `hairbench throughput`.
 #[derive(clap::Args, Clone, Debug)]

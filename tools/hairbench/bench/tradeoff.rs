@@ -30,14 +30,14 @@
 //! Cost: the reference (minutes, once), then `runs` renders and one FLIP per setting.
 
 use super::plot::{Point, pareto_front, svg};
-use hairblend::render::Compositing;
 use hairblend::files::destination::Destinations;
+use hairblend::image::Frame;
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
 use hairblend::metrics::{self, Image, Mask};
-use hairblend::image::Frame;
-use hairblend::render::Skips;
 use hairblend::reference::ReferenceSettings;
+use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
+use hairblend::render::Skips;
 use hairblend::scene::{Scene, ShadowSettings, ShadowTechnique};
 use std::collections::HashMap;
 use std::collections::hash_map::Entry;
@@ -259,7 +259,9 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
         "subdivide" => [2u32, 4].map(|n| Setting::with(name, &n, |s| s.subdivide = n)).to_vec(),
         "tile" => [8u32, 16, 64, 128].map(|t| Setting::with(name, &t, |s| s.tile_size = t)).to_vec(),
         "lod" => [16.0f32, 8.0, 4.0, 2.0, 1.0].map(|l| Setting::with(name, &l, |s| s.lod = Some(l))).to_vec(),
-        "opaque_at" => [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, &a, |s| s.opaque_at = Some(a))).to_vec(),
+        "opaque_at" => {
+            [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, &a, |s| s.opaque_at = Some(a))).to_vec()
+        }
         "skips" => vec![Setting::with(name, &"none", |s| s.no_skips = true)],
         _ => return None,
     })
@@ -476,7 +478,8 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let base = &subdivisions[&setting.subdivide];
         let render_settings = setting.render_settings(args.frame.threads);
         if let Entry::Vacant(e) = unshadowed.entry(setting.image_key()) {
-            let (f, _) = hairblend::render::render_frame(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
+            let (f, _) =
+                hairblend::render::render_frame(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
             e.insert(Image::from(&f));
         }
         let s = setting.apply(base, auto_depth);
@@ -491,8 +494,13 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let frame = frame.expect("at least one run");
         if i == 0 {
             // Clipped, not filmic: the previews show what ꟻLIP compared.
-            hairblend::image::sink::write_png(&frame, &args.out.join("default.png"), hairblend::image::preview::Preview::CLIP, &[])
-                .map_err(|e| e.to_string())?;
+            hairblend::image::sink::write_png(
+                &frame,
+                &args.out.join("default.png"),
+                hairblend::image::preview::Preview::CLIP,
+                &[],
+            )
+            .map_err(|e| e.to_string())?;
         }
         let img = Image::from(&frame);
         let all = metrics::compare(&ref_img, &img, Mask::All, false).map_err(|e| e.to_string())?;
@@ -547,8 +555,13 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         hair_depth: vec![f32::INFINITY; ref_img.rgba.len()],
         camera: scene.camera.clone(),
     };
-    hairblend::image::sink::write_png(&preview, &args.out.join("reference.png"), hairblend::image::preview::Preview::CLIP, &[])
-        .map_err(|e| e.to_string())?;
+    hairblend::image::sink::write_png(
+        &preview,
+        &args.out.join("reference.png"),
+        hairblend::image::preview::Preview::CLIP,
+        &[],
+    )
+    .map_err(|e| e.to_string())?;
     outputs.keep();
     Ok(())
 }
@@ -622,8 +635,9 @@ mod tests {
         for k in KNOBS {
             assert!(knob(k).is_some_and(|v| !v.is_empty()), "{k}");
         }
-        let exact =
-            |k: &str| knob(k).unwrap().iter().map(super::Setting::image_key).all(|key| key == Setting::base().image_key());
+        let exact = |k: &str| {
+            knob(k).unwrap().iter().map(super::Setting::image_key).all(|key| key == Setting::base().image_key())
+        };
         assert!(exact("tile") && exact("skips") && exact("resolution"), "share the default's unshadowed render");
         assert!(!exact("lod") && !exact("opaque_at") && !exact("subdivide"));
         let under = knob("opaque_at").unwrap()[1].render_settings(None);
