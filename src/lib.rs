@@ -8,7 +8,7 @@
 //! converter, procedural hair, exporters); a [`scene`] file places it with lights,
 //! objects and a camera; a frame is rendered by [`render::render`], which runs the
 //! stages of `src/render/` and streams finished rows into a sink of [`image::sink`];
-//! [`sequence`] renders frame ranges with resume and logs; [`reference`] ray-traces
+//! [`sequence`] renders frame ranges with resume and logs; [`reference`](mod@reference) ray-traces
 //! the same scene for error figures, which [`metrics`] computes.
 //!
 //! The API, in brief:
@@ -51,16 +51,14 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-// NaN-safe range checks are written `!(x >= lo && x <= hi)` on purpose: a NaN
-// fails them, where the suggested `partial_cmp` rewrites would be easy to get wrong.
-#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// The lint set is Cargo.toml's `[lints]` table.
 // `unsafe` is refused everywhere but in `files::mmap`, which allows it for its
 // memory maps and their SIGBUS guard, each block with a `// SAFETY:` comment.
 #![deny(unsafe_code)]
 
 pub mod animation;
-pub mod cancel;
 pub mod camera;
+pub mod cancel;
 #[doc(hidden)]
 pub mod console;
 pub mod error;

@@ -3,13 +3,13 @@
 mod cli;
 mod scene_info;
 
-use hairblend::cancel::CancelToken;
 use clap::{Parser, Subcommand};
 use cli::{RenderArgs, RenderJob};
+use hairblend::cancel::CancelToken;
+use hairblend::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use hairblend::outln;
 use hairblend::render::RenderStats;
 use hairblend::scene::{self, AnimatedScene};
-use hairblend::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -108,7 +108,7 @@ fn render(args: RenderArgs) -> Result<bool, String> {
     let output = job.output.clone();
     // The EXR is renamed into place before the PNG and the stats are finished: a
     // failure of either removes it again (through `outputs`).
-    let s = run_render(job)?;
+    let s = run_render(&job)?;
     if has_hair && s.segments == 0 {
         // An error here drops `outputs`, which removes what this run wrote.
         let what = "no hair was drawn: every strand is outside the view or hidden behind the objects";
@@ -129,7 +129,7 @@ struct Summary {
     seconds: f64,
 }
 
-fn run_render(job: RenderJob) -> Result<Summary, String> {
+fn run_render(job: &RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
         let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
@@ -151,7 +151,8 @@ fn run_render(job: RenderJob) -> Result<Summary, String> {
     if let Some(png) = &job.png {
         sinks.push(Box::new(PngStream::create(png, job.preview, &[])));
     }
-    let stats = hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel()).map_err(|e| e.to_string())?;
+    let stats = hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel())
+        .map_err(|e| e.to_string())?;
     if let Some(path) = &job.stats {
         write_json(path, &stats)?;
     }
@@ -190,7 +191,7 @@ fn main() -> ExitCode {
     hairblend::cancel::cancel_on_signals(cancel());
     let result = match cli.command {
         Command::Render(args) => render(args),
-        Command::Info { scene, json } => info(scene.as_ref(), json).map(|_| true),
+        Command::Info { scene, json } => info(scene.as_ref(), json).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

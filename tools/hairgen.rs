@@ -143,7 +143,8 @@ fn main() -> ExitCode {
 
 fn run(cli: &Cli) -> Result<(), String> {
     // The name first: a folder or another format's extension is refused before anything.
-    destination::check_name("-o", &cli.output, Some(hairblend::ingest::convert::HSF_NAME)).map_err(|e| e.to_string())?;
+    destination::check_name("-o", &cli.output, Some(hairblend::ingest::convert::HSF_NAME))
+        .map_err(|e| e.to_string())?;
     let params = params_from(cli)?;
     let options = options_from(cli)?;
     let started = Instant::now();
@@ -166,7 +167,7 @@ fn params_from(cli: &Cli) -> Result<HairParams, String> {
     if let Some(n) = cli.strands {
         // Keep a fixed-total preset's segments per strand (paper: ~7.98).
         if let (Some(total), None) = (p.segments_total, cli.segments_total) {
-            let scaled = (total as u128 * n as u128 + p.strands as u128 / 2) / p.strands.max(1) as u128;
+            let scaled = (u128::from(total) * u128::from(n) + u128::from(p.strands) / 2) / u128::from(p.strands.max(1));
             p.segments_total = Some(u64::try_from(scaled).map_err(|_| format!("--strands {n} is too many"))?);
         }
         p.strands = n;

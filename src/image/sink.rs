@@ -148,7 +148,7 @@ struct Band {
 }
 
 impl Band {
-    fn push(&mut self, row: TileRow, width: usize) {
+    fn push(&mut self, row: &TileRow, width: usize) {
         if self.planes.is_empty() {
             self.y0 = row.y0;
         }
@@ -276,7 +276,7 @@ impl ExrStream {
                                 "the render ended before the image was complete".into(),
                             ));
                         };
-                        band.push(row, w);
+                        band.push(&row, w);
                     }
                     let lines = block.pixel_size.height();
                     let skip = block.pixel_position.y() - band.y0 as usize;
@@ -325,7 +325,7 @@ enum Compressor<'w, W> {
     Sequential(exr::block::writer::SequentialBlocksCompressor<'w, W>),
 }
 
-impl<'w, W: exr::block::writer::ChunksWriter> Compressor<'w, W> {
+impl<W: exr::block::writer::ChunksWriter> Compressor<'_, W> {
     fn add(&mut self, index: usize, block: UncompressedBlock) -> exr::error::UnitResult {
         match self {
             Compressor::Parallel(c) => c.add_block_to_compression_queue(index, block),

@@ -56,11 +56,11 @@ pub const SHADOW_BATCH_BYTES: u64 = (1 << 20) * 72;
 /// composite, which is made only after the sums are freed. Exact for the buffers
 /// `shadow::build` allocates per view.
 pub fn shadow_view_bytes(resolution: u32, layers: Option<u32>) -> (u64, u64) {
-    let texels = (resolution as u64).pow(2);
+    let texels = u64::from(resolution).pow(2);
     match layers {
         None => (texels * SHADOW_DEPTH_BYTES, 0),
         Some(l) => {
-            let l = l as u64;
+            let l = u64::from(l);
             let kept = texels * (SHADOW_DEPTH_BYTES + l * OPACITY_LAYER_BYTES);
             // While drawn: scene depth and hair depth (8), sums and layers (32 per layer).
             let drawing = texels * (8 + l * (OPACITY_SUM_BYTES + OPACITY_LAYER_BYTES));
@@ -199,11 +199,7 @@ impl Kind {
             Kind::GeneratedHair | Kind::HairGeneration => {
                 "generate fewer strands or points, or write them once with `hairgen -o hair.hsf` and name that file (`file = \"hair.hsf\"`: read from disk as needed), or raise --mem-budget"
             }
-            Kind::Plate
-            | Kind::PlateRead
-            | Kind::SceneDepth
-            | Kind::PlateShading
-            | Kind::FrameInMemory => {
+            Kind::Plate | Kind::PlateRead | Kind::SceneDepth | Kind::PlateShading | Kind::FrameInMemory => {
                 "render a smaller image (`[camera] width`/`height`, --width/--height, or a smaller --plate), or raise --mem-budget"
             }
             Kind::TileTables => "use a larger --tile-size, or raise --mem-budget",
@@ -218,7 +214,7 @@ impl Kind {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize)]
 pub struct Item {
     pub kind: Kind,
-    /// Whose it is (`light \`key\``, `hair layer \`scalp\``), or empty.
+    /// Whose it is (``light `key` ``, ``hair layer `scalp` ``), or empty.
     pub owner: String,
     /// The setting that sizes it, as written (`shadow.resolution = 16384, 4 opacity layers`).
     pub setting: String,

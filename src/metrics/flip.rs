@@ -11,7 +11,7 @@
 //! HyAB (|ΔL| + ‖Δab‖), raised to 0.7 and mapped to [0, 1] with a knee at 0.4 of the
 //! green–blue distance; (features) edges and points of the luminance are found with
 //! first and second Gaussian derivatives (σ = ½·0.082°), and their magnitude
-//! difference, over √2, raised to 0.5 is ΔE_f; FLIP = ΔE_c^(1 − ΔE_f). Image borders
+//! difference, over √2, raised to 0.5 is `ΔE_f`; FLIP = `ΔE_c^(1 − ΔE_f)`. Image borders
 //! are extended by clamping. Validated against NVIDIA's implementation
 //! (`flip-evaluator` 1.7) on synthetic images, see the tests.
 //!
@@ -303,7 +303,9 @@ mod tests {
     /// `test_images`, dumped by `dump_flip_test_images`: the mean and four pixels
     /// `(x, y, value)` — corners test the border handling. Ours agree to 1e-5 on
     /// every pixel.
-    const NVIDIA: [(usize, usize, f64, [(usize, usize, f32); 4]); 2] = [
+    /// (x, y, value) of one pixel.
+    type Pixel = (usize, usize, f32);
+    const NVIDIA: [(usize, usize, f64, [Pixel; 4]); 2] = [
         (
             64,
             48,
@@ -323,7 +325,7 @@ mod tests {
         for (w, h, want, pixels) in NVIDIA {
             let (r, t) = test_images(w, h);
             let m = flip_map(&r, &t, w, h, default_ppd());
-            let mean = m.iter().map(|&v| v as f64).sum::<f64>() / m.len() as f64;
+            let mean = m.iter().map(|&v| f64::from(v)).sum::<f64>() / m.len() as f64;
             assert!((mean - want).abs() < 1e-5, "{w}×{h}: mean FLIP {mean}, NVIDIA {want}");
             for (x, y, v) in pixels {
                 let got = m[y * w + x];
@@ -337,7 +339,7 @@ mod tests {
 /// that computes NVIDIA's values: `FLIP_DUMP=dir cargo test --lib dump_flip -- --ignored`.
 #[cfg(test)]
 #[test]
-#[ignore]
+#[ignore = "writes the test images for NVIDIA's tool; run by hand with FLIP_DUMP=dir"]
 fn dump_flip_test_images() {
     let dir = std::env::var("FLIP_DUMP").expect("FLIP_DUMP=dir");
     for (w, h) in [(64usize, 48usize), (23, 31)] {

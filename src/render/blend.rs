@@ -12,10 +12,10 @@
 //! rounding. A tile is written by one worker into its own buffers, so tiles blend
 //! in parallel without sharing anything mutable. Cost: O(pixels touched) per record.
 
-use crate::render::coverage::{PixelRect, segment_coverage};
 use crate::image::Plate;
-use crate::render::settings::Compositing;
+use crate::render::coverage::{PixelRect, segment_coverage};
 use crate::render::record::Record;
+use crate::render::settings::Compositing;
 use glam::Vec3;
 
 /// Depth written to the nearest-hair AOV where no hair is.
@@ -142,8 +142,8 @@ impl<'p> TileBlender<'p> {
                     *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
                     tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
                     tile.fragments += 1;
-                    *opaque += (p[3] >= opaque_at) as usize;
-                })
+                    *opaque += usize::from(p[3] >= opaque_at);
+                });
             }
         }
     }

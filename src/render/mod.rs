@@ -13,7 +13,7 @@
 //! returns a token per row, so at most `2·threads + 2` rows are ever in flight. No
 //! mutex is taken on any hot path.
 //!
-//! Memory: before any work, [`footprint`] counts what the scene and the settings
+//! Memory: before any work, [`footprint()`] counts what the scene and the settings
 //! make the frame allocate, and a frame whose peak exceeds the budget plus
 //! [`crate::memory::plan::FIXED_ALLOWANCE`] is refused ([`RenderError::Memory`]).
 //!
@@ -26,40 +26,40 @@
 // and hidden from the documentation: the API is what this module re-exports and
 // defines (`render`, `render_frame`, the settings, stats and errors).
 #[doc(hidden)]
-pub mod settings;
+pub mod blend;
 #[doc(hidden)]
 pub mod coverage;
 #[doc(hidden)]
-pub mod tiles;
-#[doc(hidden)]
-pub mod record;
-#[doc(hidden)]
-pub mod spill;
+pub mod cull;
 #[doc(hidden)]
 pub mod error;
 #[doc(hidden)]
-pub mod raster;
-#[doc(hidden)]
-pub mod setup;
+pub mod fingerprint;
+mod footprint;
 #[doc(hidden)]
 pub mod frustum;
-#[doc(hidden)]
-pub mod cull;
-#[doc(hidden)]
-pub mod shadow;
-#[doc(hidden)]
-pub mod fingerprint;
-#[doc(hidden)]
-pub mod reuse;
 #[doc(hidden)]
 pub mod plate;
 #[doc(hidden)]
 pub mod project;
 #[doc(hidden)]
+pub mod raster;
+#[doc(hidden)]
+pub mod record;
+#[doc(hidden)]
+pub mod reuse;
+#[doc(hidden)]
+pub mod settings;
+#[doc(hidden)]
+pub mod setup;
+#[doc(hidden)]
+pub mod shadow;
+#[doc(hidden)]
 pub mod sort;
 #[doc(hidden)]
-pub mod blend;
-mod footprint;
+pub mod spill;
+#[doc(hidden)]
+pub mod tiles;
 
 pub use error::RenderError;
 pub use footprint::{FrameUse, footprint};
@@ -67,6 +67,7 @@ pub use reuse::FrameCache;
 pub use settings::{Compositing, RenderSettings, Skips};
 
 use crate::cancel::CancelToken;
+use crate::image::sink::{FrameAssembler, FrameSink, TileRow};
 use crate::image::{Frame, ImageError, Planes, Plate};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
 use crate::render::blend::{BlendMode, TileBlender};
@@ -77,7 +78,6 @@ use crate::render::setup::FrameSetup;
 use crate::render::shadow::ShadowStats;
 use crate::render::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
 use crate::render::tiles::Tiles;
-use crate::image::sink::{FrameAssembler, FrameSink, TileRow};
 use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;
@@ -124,7 +124,7 @@ pub struct RenderStats {
     pub budget: Option<MemoryBudget>,
     pub fixed: FixedCosts,
     pub memory: ResidentMemory,
-    /// What the settings size, as planned before any work ([`footprint`]).
+    /// What the settings size, as planned before any work ([`footprint()`]).
     pub plan: Option<crate::memory::plan::Footprint>,
     pub tiles: u32,
     pub tiles_with_hair: u32,
@@ -212,7 +212,11 @@ fn output_camera(
     Ok((camera, plate))
 }
 
-fn render_on_pool(job: &Job<'_>, cache: Option<&mut FrameCache>, sink: &mut dyn FrameSink) -> Result<RenderStats, RenderError> {
+fn render_on_pool(
+    job: &Job<'_>,
+    cache: Option<&mut FrameCache>,
+    sink: &mut dyn FrameSink,
+) -> Result<RenderStats, RenderError> {
     let Job { scene, settings, threads, budget, cancel } = *job;
     let start = Instant::now();
     let mut stats = RenderStats { threads, ..Default::default() };
@@ -311,7 +315,7 @@ fn render_on_pool(job: &Job<'_>, cache: Option<&mut FrameCache>, sink: &mut dyn 
     lap(&mut stats.seconds.sort);
 
     let window = 2 * threads + 2;
-    stats.fixed.rows_in_flight = (window as u64) * (w as u64) * (tiles.size as u64) * 28;
+    stats.fixed.rows_in_flight = (window as u64) * u64::from(w) * u64::from(tiles.size) * 28;
     let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
     let rows = RowJob { sorted: &sorted, plate: &plate, tiles, mode, cancel };
     let blended = blend_rows(&rows, threads, window, budget, sink)?;
@@ -379,7 +383,7 @@ fn blend_rows(
                     if row >= tiles.rows {
                         break;
                     }
-                    let result = check(job.cancel).and_then(|_| blend_row(row, job, buffer));
+                    let result = check(job.cancel).and_then(|()| blend_row(row, job, buffer));
                     if result.is_err() {
                         failed.store(true, Ordering::Relaxed);
                     }
@@ -418,6 +422,9 @@ struct RowCounts {
 }
 
 /// Receives rows in any order and hands them to the sink in order.
+// Takes the receiver: when this returns (an error included) the channel closes,
+// and the workers' sends fail instead of blocking.
+#[allow(clippy::needless_pass_by_value)]
 fn write_in_order(
     rows: crossbeam::channel::Receiver<Result<(u32, TileRow, RowCounts), RenderError>>,
     total: u32,
@@ -477,7 +484,7 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
             any = true;
             next = merge.next_record()?;
         }
-        counts.tiles_with_hair += any as u32;
+        counts.tiles_with_hair += u32::from(any);
         let tile = blender.finish();
         counts.fragments += tile.fragments;
         counts.records_skipped += tile.records_skipped;
@@ -493,7 +500,6 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
     counts.nonfinite = crate::image::zero_nonfinite(&mut out.planes.rgba, &mut out.planes.hair_alpha);
     Ok((out, counts))
 }
-
 
 /// Writes every composite shadow buffer as `<dir>/<light>[.<face>].exr`.
 fn write_shadow_maps(
@@ -582,9 +588,9 @@ mod tests {
     fn counts(k: u32) -> RowCounts {
         RowCounts {
             tiles_with_hair: k,
-            fragments: 10 * k as u64,
-            nonfinite: 100 * k as u64,
-            records_skipped: 1000 * k as u64,
+            fragments: 10 * u64::from(k),
+            nonfinite: 100 * u64::from(k),
+            records_skipped: 1000 * u64::from(k),
         }
     }
 

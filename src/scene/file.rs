@@ -7,12 +7,12 @@
 //! holds a full example; `default_scene.toml` beside this file is another.
 
 use super::LoadOptions;
-use crate::cancel::CancelToken;
 use super::animated::{AnimatedScene, HairAnim, ObjectAnim, object_matrix};
 use super::framing::{self, SceneBox};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
 use super::{HairLayer, Light, LightKind, Notice, Object, Scene, ShadowSettings, ShadowTechnique, Transform};
 use crate::camera::Camera;
+use crate::cancel::CancelToken;
 use crate::ingest::convert::{ConvertError, Unit};
 use crate::ingest::format::{FormatError, SegmentFile, WriterOptions};
 use crate::ingest::mesh::{Mesh, MeshError};
@@ -43,7 +43,7 @@ pub enum SceneError {
     OutOfRange { path: PathBuf, line: usize, frame: u32, start: u32, end: u32 },
     /// A hair file a line names cannot be read.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
-    HairFile { path: PathBuf, line: usize, key: String, source: FormatError },
+    HairFile { path: PathBuf, line: usize, key: String, source: Box<FormatError> },
     /// A hair file in another format could not be converted into the cache.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
     HairConvert { path: PathBuf, line: usize, key: String, source: Box<ConvertError> },
@@ -52,7 +52,7 @@ pub enum SceneError {
     Framing { path: PathBuf, what: String },
     /// A mesh file a line names cannot be read.
     #[error("{}: line {line}: `{key}`: {source}", path.display())]
-    MeshFile { path: PathBuf, line: usize, key: String, source: MeshError },
+    MeshFile { path: PathBuf, line: usize, key: String, source: Box<MeshError> },
     #[error(transparent)]
     Hair(#[from] FormatError),
     /// The shadow buffers and generated hair the file asks for cannot fit the
@@ -259,13 +259,13 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
     };
     let animation = doc.animation.as_ref().map(|a| ctx.animation(a)).transpose()?;
     ctx.first_frame = animation.map(|a| a.start);
-    let camera_span = doc.camera.as_ref().map_or(0..0, |c| c.span());
+    let camera_span = doc.camera.as_ref().map_or(0..0, toml::Spanned::span);
     let camera = ctx.camera(doc.camera.as_ref())?;
     let background = match &doc.background {
         None => [0.0, 0.0, 0.0, 1.0],
-        Some(b) => match b.get_ref().as_slice() {
-            &[r, g, bl] => [r, g, bl, 1.0],
-            &[r, g, bl, a] => [r, g, bl, a],
+        Some(b) => match *b.get_ref().as_slice() {
+            [r, g, bl] => [r, g, bl, 1.0],
+            [r, g, bl, a] => [r, g, bl, a],
             _ => {
                 return Err(ctx.invalid(b.span(), "background", "expected [r, g, b] or [r, g, b, a]"));
             }
@@ -322,9 +322,10 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
             h.get_ref().generate.as_ref().map(|g| ctx.generate_params(h.span(), &format!("hair[{i}]"), g)).transpose()
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let planned: Vec<Light> = match lights.is_empty() && doc.default_lights.unwrap_or(true) {
-        true => framing::three_point_rig(&scene.camera),
-        false => lights.clone(),
+    let planned: Vec<Light> = if lights.is_empty() && doc.default_lights.unwrap_or(true) {
+        framing::three_point_rig(&scene.camera)
+    } else {
+        lights.clone()
     };
     let layers: Vec<super::budget::ToGenerate<'_>> = generate
         .iter()
@@ -584,7 +585,7 @@ impl Ctx<'_> {
         m: &MaterialToml,
     ) -> Result<Material, SceneError> {
         let out = Material {
-            colour: m.colour.map(Vec3::from).unwrap_or(base.colour),
+            colour: m.colour.map_or(base.colour, Vec3::from),
             kd: m.kd.unwrap_or(base.kd),
             ks: m.ks.unwrap_or(base.ks),
             exponent: m.exponent.unwrap_or(base.exponent),
@@ -683,7 +684,7 @@ impl Ctx<'_> {
                     let (line, key) = (self.line(h.span()), format!("{key}.file"));
                     match e {
                         ConvertError::Output(source) => {
-                            SceneError::HairFile { path: self.path.into(), line, key, source }
+                            SceneError::HairFile { path: self.path.into(), line, key, source: Box::new(source) }
                         }
                         e => SceneError::HairConvert { path: self.path.into(), line, key, source: Box::new(e) },
                     }
@@ -728,8 +729,8 @@ impl Ctx<'_> {
             Some(toml::Value::String(s)) => s,
             Some(_) => return Err(bad("`preset` must be a string".into())),
         };
-        let base =
-            crate::ingest::hairgen::HairParams::preset(&preset).ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
+        let base = crate::ingest::hairgen::HairParams::preset(&preset)
+            .ok_or_else(|| bad(format!("unknown preset `{preset}`")))?;
         let mut merged = toml::Table::try_from(&base).map_err(|e| bad(e.to_string()))?;
         merged.extend(table);
         let params: crate::ingest::hairgen::HairParams =
@@ -741,7 +742,11 @@ impl Ctx<'_> {
     /// Generates a hair layer into memory.
     fn generate(&self, key: &str, params: &crate::ingest::hairgen::HairParams) -> Result<SegmentFile, SceneError> {
         let name = format!("{}: {key} (generated)", self.path.display());
-        let bytes = crate::ingest::hairgen::write_memory(params, &name, WriterOptions { cancel: self.cancel.clone(), ..WriterOptions::default() })?;
+        let bytes = crate::ingest::hairgen::write_memory(
+            params,
+            &name,
+            WriterOptions { cancel: self.cancel.clone(), ..WriterOptions::default() },
+        )?;
         Ok(SegmentFile::from_bytes(bytes, &name)?)
     }
 
@@ -783,7 +788,7 @@ impl Ctx<'_> {
                     path: self.path.into(),
                     line: self.line(o.span()),
                     key: format!("{key}.file"),
-                    source,
+                    source: Box::new(source),
                 })?
             }
         };

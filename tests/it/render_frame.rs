@@ -5,8 +5,8 @@ use crate::common;
 
 use common::*;
 use glam::Vec3;
-use hairblend::render::RenderSettings;
 use hairblend::render::Compositing;
+use hairblend::render::RenderSettings;
 
 const NO_SHADOW: &str = "shadow = { enabled = false }";
 
@@ -41,9 +41,9 @@ fn summed_alpha_of_thin_strands_equals_projected_area() {
     );
     let (frame, _) = render(&s);
     let focal = 128.0 / 30f64.to_radians().tan();
-    let per_strand = (2.0 * radius as f64 * focal / 2.0) * (1.0 * focal / 2.0);
+    let per_strand = (2.0 * f64::from(radius) * focal / 2.0) * (1.0 * focal / 2.0);
     let want = 10.0 * per_strand;
-    let got: f64 = frame.hair_alpha.iter().map(|&a| a as f64).sum();
+    let got: f64 = frame.hair_alpha.iter().map(|&a| f64::from(a)).sum();
     assert!((got - want).abs() < 0.02 * want, "summed alpha {got}, projected area {want}");
     // Total alpha agrees with the hair AOV when the background is transparent-free.
     assert!(frame.rgba.iter().all(|p| p.iter().all(|v| v.is_finite())));
@@ -185,8 +185,8 @@ fn hair_shadows_the_head_beneath_it() {
     let mut sums = (0.0f64, 0.0f64, 0usize);
     for i in 0..with.rgba.len() {
         if with.scene_depth[i].is_finite() && with.hair_alpha[i] == 0.0 {
-            sums.0 += with.rgba[i][0] as f64;
-            sums.1 += without.rgba[i][0] as f64;
+            sums.0 += f64::from(with.rgba[i][0]);
+            sums.1 += f64::from(without.rgba[i][0]);
             sums.2 += 1;
         }
     }
@@ -407,12 +407,26 @@ fn a_shadow_resolution_over_what_memory_holds_is_refused_before_any_work() {
     let path = dir.path().join("scene.toml");
     // 16384² texels × (12 + 4 layers × 8) bytes kept: 11.0 GiB.
     let kept = "line 8: light `huge`: shadow buffers (shadow.resolution = 16384, 4 opacity layers)";
-    let err = hairblend::scene::parse_sequence_with(&text(16384), &path, &hairblend::scene::LoadOptions { mem_budget: 1 << 30, ..Default::default() }).err().expect("refused").to_string();
+    let err = hairblend::scene::parse_sequence_with(
+        &text(16384),
+        &path,
+        &hairblend::scene::LoadOptions { mem_budget: 1 << 30, ..Default::default() },
+    )
+    .err()
+    .expect("refused")
+    .to_string();
     assert!(err.starts_with(&format!("{}: the scene's settings need", path.display())), "{err}");
     assert!(err.contains(&format!("    11.0 GiB  {kept}")), "{err}");
     assert!(err.contains("more than the 3.0 GiB allowed (--mem-budget 1.0 GiB plus 2.0 GiB"), "{err}");
     // A budget that holds them loads the scene.
-    assert!(hairblend::scene::parse_sequence_with(&text(16384), &path, &hairblend::scene::LoadOptions { mem_budget: 40 << 30, ..Default::default() }).is_ok());
+    assert!(
+        hairblend::scene::parse_sequence_with(
+            &text(16384),
+            &path,
+            &hairblend::scene::LoadOptions { mem_budget: 40 << 30, ..Default::default() }
+        )
+        .is_ok()
+    );
 
     let mut loaded = scene(dir.path(), &text(64));
     loaded.lights[0].shadow.resolution = 16384;
@@ -483,7 +497,7 @@ fn a_hair_file_rewritten_under_a_render_fails_it_naming_the_file() {
         std::thread::sleep(std::time::Duration::from_millis(20));
         std::fs::write(&hair, &bytes).unwrap();
     }
-    let e = hairblend::render::render_frame(&s, &Default::default()).err().expect("a changed file fails the render");
+    let e = hairblend::render::render_frame(&s, &Default::default()).expect_err("a changed file fails the render");
     let text = e.to_string();
     assert!(text.contains("h.hsf") && text.contains("changed while it was being read"), "{text}");
 }

@@ -3,6 +3,9 @@
 use super::*;
 use glam::Vec3;
 
+/// One strand as a test writes and reads it: (points, radii, colour).
+type Strand = (Vec<Vec3>, Vec<f32>, Option<[f32; 3]>);
+
 fn helix(seed: u32, n: usize) -> Vec<Vec3> {
     (0..n)
         .map(|k| {
@@ -12,7 +15,7 @@ fn helix(seed: u32, n: usize) -> Vec<Vec3> {
         .collect()
 }
 
-fn write(options: WriterOptions, strands: &[(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)]) -> (Vec<u8>, WriteSummary) {
+fn write(options: WriterOptions, strands: &[Strand]) -> (Vec<u8>, WriteSummary) {
     let mut w = SegmentFileWriter::in_memory("test.hsf", options).unwrap();
     for (p, r, c) in strands {
         w.push_strand(p, RadiusSpec::PerPoint(r), *c).unwrap();
@@ -20,7 +23,7 @@ fn write(options: WriterOptions, strands: &[(Vec<Vec3>, Vec<f32>, Option<[f32; 3
     w.finish_to_memory().unwrap()
 }
 
-fn sample(n: u32) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
+fn sample(n: u32) -> Vec<Strand> {
     (0..n)
         .map(|s| {
             let len = 2 + (s as usize * 7) % 30;
@@ -32,7 +35,7 @@ fn sample(n: u32) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
 }
 
 /// All strands of a file as (points, radii, colour), in file order.
-fn read_all(file: &SegmentFile) -> Vec<(Vec<Vec3>, Vec<f32>, Option<[f32; 3]>)> {
+fn read_all(file: &SegmentFile) -> Vec<Strand> {
     let mut out = Vec::new();
     let mut scratch = Vec::new();
     for c in 0..file.chunks().len() {
@@ -277,9 +280,9 @@ fn a_mapped_file_rewritten_in_place_gives_errors_or_checked_data_never_a_panic()
             let _ = view.point(i);
             let _ = view.radius(i);
         }
-        seen += s.count as u64;
+        seen += u64::from(s.count);
     }
-    assert_eq!(seen, view.point_count() as u64, "the view keeps the lengths it checked");
+    assert_eq!(seen, u64::from(view.point_count()), "the view keeps the lengths it checked");
     drop(view);
     assert_eq!((f.header(), f.chunks()), (&header, &table[..]), "header and table were read once and kept");
     assert_eq!(read_everything(&f), 0, "every chunk is refused");

@@ -13,7 +13,7 @@
 //! chunks in parallel when its window fills.
 
 use super::strand::Grower;
-use super::{GenError, GenReport, HairParams};
+use super::{GenError, GenReport, HairParams, StrandSink};
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -49,19 +49,16 @@ impl Part {
 
 /// Like [`generate`](super::generate), but grows batches of strands in parallel;
 /// the sink sees exactly the same calls in the same order.
-pub fn generate_parallel<E>(
-    params: &HairParams,
-    sink: &mut dyn FnMut(&[Vec3], &[f32], Option<[f32; 3]>) -> Result<(), E>,
-) -> Result<GenReport, GenError<E>> {
+pub fn generate_parallel<E>(params: &HairParams, sink: &mut StrandSink<'_, E>) -> Result<GenReport, GenError<E>> {
     params.validate().map_err(GenError::Params)?;
     let grower = Grower::new(params);
     let (_, points, _) = params.totals();
-    let per_part = (BATCH_POINTS as u128 * params.strands as u128 / points as u128).max(1) as u64;
+    let per_part = (u128::from(BATCH_POINTS) * u128::from(params.strands) / u128::from(points)).max(1) as u64;
     let mut parts: Vec<Part> = (0..rayon::current_num_threads() * PARTS_PER_THREAD).map(|_| Part::default()).collect();
     let mut report = GenReport::EMPTY;
     let mut next = 0;
     while next < params.strands {
-        for part in parts.iter_mut() {
+        for part in &mut parts {
             part.first = next;
             part.end = (next + per_part).min(params.strands);
             next = part.end;

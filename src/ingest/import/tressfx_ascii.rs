@@ -104,7 +104,7 @@ fn parse_strand_line(lines: &Lines<'_>, line: &str) -> Result<u64, ImportError> 
     while let Some(word) = f.next() {
         if word == "numVerts" {
             let n = count(lines, f.next(), "numVerts")?;
-            if n > MAX_STRAND_POINTS as u64 {
+            if n > u64::from(MAX_STRAND_POINTS) {
                 return Err(lines.invalid(format!("numVerts {n} exceeds the limit of {MAX_STRAND_POINTS}")));
             }
             return Ok(n);
@@ -118,8 +118,9 @@ fn next_strand_line(lines: &mut Lines<'_>) -> Result<Option<u64>, ImportError> {
     while lines.next_line()? {
         let line = lines.text();
         match text::fields(line).next() {
-            None => continue,
-            Some(w) if w.starts_with('#') => continue,
+            // Blank and comment lines: read on.
+            None => {}
+            Some(w) if w.starts_with('#') => {}
             Some("strand") => return parse_strand_line(lines, line).map(Some),
             Some(w) => return Err(lines.invalid(format!("expected a `strand` line, found `{w}`"))),
         }

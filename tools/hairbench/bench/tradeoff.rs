@@ -30,14 +30,14 @@
 //! Cost: the reference (minutes, once), then `runs` renders and one FLIP per setting.
 
 use super::plot::{Point, pareto_front, svg};
-use hairblend::render::Compositing;
 use hairblend::files::destination::Destinations;
+use hairblend::image::Frame;
 use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
 use hairblend::metrics::{self, Image, Mask};
-use hairblend::image::Frame;
-use hairblend::render::Skips;
 use hairblend::reference::ReferenceSettings;
+use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
+use hairblend::render::Skips;
 use hairblend::scene::{Scene, ShadowSettings, ShadowTechnique};
 use std::collections::HashMap;
 use std::collections::hash_map::Entry;
@@ -68,6 +68,8 @@ pub struct TradeoffArgs {
     pub runs: u32,
     #[command(flatten)]
     pub frame: super::FrameArgs,
+    // The knobs are named as typed on the command line (this is `--help` text).
+    #[allow(clippy::doc_markdown)]
     /// Only these knobs, comma-separated: resolution, filter, samples, technique,
     /// layers, layer_depth, opacity_resolution, subdivide, tile, lod, opaque_at, skips
     /// [default: all].
@@ -114,7 +116,7 @@ impl Setting {
         }
     }
 
-    fn with(knob: &str, value: impl ToString, f: impl FnOnce(&mut Setting)) -> Setting {
+    fn with(knob: &str, value: &impl ToString, f: impl FnOnce(&mut Setting)) -> Setting {
         let mut s = Setting::base();
         s.knob = knob.into();
         s.value = value.to_string();
@@ -205,34 +207,34 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
     let opacity = Some(ShadowTechnique::Opacity);
     let buffer = Some(ShadowTechnique::Buffer);
     Some(match name {
-        "resolution" => [256u32, 512, 2048, 4096].map(|r| Setting::with(name, r, |s| s.resolution = Some(r))).to_vec(),
-        "filter" => [0.0f32, 0.75, 3.0, 6.0].map(|f| Setting::with(name, f, |s| s.filter_radius = Some(f))).to_vec(),
-        "samples" => [1u32, 2, 8, 16, 64].map(|n| Setting::with(name, n, |s| s.samples = Some(n))).to_vec(),
+        "resolution" => [256u32, 512, 2048, 4096].map(|r| Setting::with(name, &r, |s| s.resolution = Some(r))).to_vec(),
+        "filter" => [0.0f32, 0.75, 3.0, 6.0].map(|f| Setting::with(name, &f, |s| s.filter_radius = Some(f))).to_vec(),
+        "samples" => [1u32, 2, 8, 16, 64].map(|n| Setting::with(name, &n, |s| s.samples = Some(n))).to_vec(),
         "bias" => {
-            [0.0f32, 0.5, 2.0, 4.0].map(|b| Setting::with("bias_texels", b, |s| s.bias_texels = Some(b))).to_vec()
+            [0.0f32, 0.5, 2.0, 4.0].map(|b| Setting::with("bias_texels", &b, |s| s.bias_texels = Some(b))).to_vec()
         }
         "technique" => vec![
-            Setting::with(name, "buffer", |s| {
+            Setting::with(name, &"buffer", |s| {
                 s.technique = buffer;
-                s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer))
+                s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
             }),
-            Setting::with(name, "opacity", |s| s.technique = opacity),
+            Setting::with(name, &"opacity", |s| s.technique = opacity),
         ],
         // The paper's buffer with the scene-unit biases 9f3e60c used (its default 0.002).
         "buffer_bias" => [0.0005f32, 0.002, 0.008]
             .map(|b| {
-                Setting::with("buffer+bias_units", b, |s| {
+                Setting::with("buffer+bias_units", &b, |s| {
                     s.technique = buffer;
                     s.samples = Some(ShadowSettings::default_samples(ShadowTechnique::Buffer));
-                    s.bias_units = Some(b)
+                    s.bias_units = Some(b);
                 })
             })
             .to_vec(),
         "layers" => [1u32, 2, 8, 16]
             .map(|n| {
-                Setting::with("opacity+layers", n, |s| {
+                Setting::with("opacity+layers", &n, |s| {
                     s.technique = opacity;
-                    s.layers = Some(n)
+                    s.layers = Some(n);
                 })
             })
             .to_vec(),
@@ -240,25 +242,27 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
         // ×1.5 is 9f3e60c's (a 64th).
         "layer_depth" => [0.125f32, 0.25, 0.5, 0.75, 1.5, 2.0]
             .map(|k| {
-                Setting::with("opacity+layer_depth", format!("x{k}"), |s| {
+                Setting::with("opacity+layer_depth", &format!("x{k}"), |s| {
                     s.technique = opacity;
-                    s.layer_depth_scale = Some(k)
+                    s.layer_depth_scale = Some(k);
                 })
             })
             .to_vec(),
         "opacity_resolution" => [256u32, 512, 2048]
             .map(|r| {
-                Setting::with("opacity+resolution", r, |s| {
+                Setting::with("opacity+resolution", &r, |s| {
                     s.technique = opacity;
-                    s.resolution = Some(r)
+                    s.resolution = Some(r);
                 })
             })
             .to_vec(),
-        "subdivide" => [2u32, 4].map(|n| Setting::with(name, n, |s| s.subdivide = n)).to_vec(),
-        "tile" => [8u32, 16, 64, 128].map(|t| Setting::with(name, t, |s| s.tile_size = t)).to_vec(),
-        "lod" => [16.0f32, 8.0, 4.0, 2.0, 1.0].map(|l| Setting::with(name, l, |s| s.lod = Some(l))).to_vec(),
-        "opaque_at" => [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, a, |s| s.opaque_at = Some(a))).to_vec(),
-        "skips" => vec![Setting::with(name, "none", |s| s.no_skips = true)],
+        "subdivide" => [2u32, 4].map(|n| Setting::with(name, &n, |s| s.subdivide = n)).to_vec(),
+        "tile" => [8u32, 16, 64, 128].map(|t| Setting::with(name, &t, |s| s.tile_size = t)).to_vec(),
+        "lod" => [16.0f32, 8.0, 4.0, 2.0, 1.0].map(|l| Setting::with(name, &l, |s| s.lod = Some(l))).to_vec(),
+        "opaque_at" => {
+            [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, &a, |s| s.opaque_at = Some(a))).to_vec()
+        }
+        "skips" => vec![Setting::with(name, &"none", |s| s.no_skips = true)],
         _ => return None,
     })
 }
@@ -266,7 +270,7 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
 /// The scene's own settings followed by every asked knob's settings.
 pub fn sweep(knobs: &[String]) -> Result<Vec<Setting>, String> {
     let names: Vec<String> =
-        if knobs.is_empty() { KNOBS.iter().map(|s| s.to_string()).collect() } else { knobs.to_vec() };
+        if knobs.is_empty() { KNOBS.iter().map(std::string::ToString::to_string).collect() } else { knobs.to_vec() };
     let mut out = vec![Setting::base()];
     for n in &names {
         out.extend(knob(n).ok_or_else(|| format!("unknown knob `{n}`; known: {}", KNOBS.join(", ")))?);
@@ -312,7 +316,7 @@ impl Row {
 /// FNV-1a, 64 bits: a stable hash for cache keys.
 fn fnv(hash: &mut u64, bytes: &[u8]) {
     for &b in bytes {
-        *hash ^= b as u64;
+        *hash ^= u64::from(b);
         *hash = hash.wrapping_mul(0x0100_0000_01b3);
     }
 }
@@ -329,7 +333,7 @@ fn reference_key(text: &str, scene: &Scene, settings: &ReferenceSettings, shadow
     fnv(&mut h, &scene.camera.height.to_le_bytes());
     fnv(&mut h, &settings.spp.to_le_bytes());
     fnv(&mut h, &settings.light_radius.to_le_bytes());
-    fnv(&mut h, &[shadows as u8]);
+    fnv(&mut h, &[u8::from(shadows)]);
     format!("{h:016x}")
 }
 
@@ -427,7 +431,7 @@ fn difference_rmse(a: &Image, a0: &Image, b: &Image, b0: &Image) -> f64 {
     let mut n = 0u64;
     for i in 0..a.rgba.len() {
         for c in 0..3 {
-            let d = (a.rgba[i][c] - a0.rgba[i][c]) as f64 - (b.rgba[i][c] - b0.rgba[i][c]) as f64;
+            let d = f64::from(a.rgba[i][c] - a0.rgba[i][c]) - f64::from(b.rgba[i][c] - b0.rgba[i][c]);
             sum += d * d;
             n += 1;
         }
@@ -474,7 +478,8 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let base = &subdivisions[&setting.subdivide];
         let render_settings = setting.render_settings(args.frame.threads);
         if let Entry::Vacant(e) = unshadowed.entry(setting.image_key()) {
-            let (f, _) = hairblend::render::render_frame(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
+            let (f, _) =
+                hairblend::render::render_frame(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
             e.insert(Image::from(&f));
         }
         let s = setting.apply(base, auto_depth);
@@ -489,8 +494,13 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let frame = frame.expect("at least one run");
         if i == 0 {
             // Clipped, not filmic: the previews show what ꟻLIP compared.
-            hairblend::image::sink::write_png(&frame, &args.out.join("default.png"), hairblend::image::preview::Preview::CLIP, &[])
-                .map_err(|e| e.to_string())?;
+            hairblend::image::sink::write_png(
+                &frame,
+                &args.out.join("default.png"),
+                hairblend::image::preview::Preview::CLIP,
+                &[],
+            )
+            .map_err(|e| e.to_string())?;
         }
         let img = Image::from(&frame);
         let all = metrics::compare(&ref_img, &img, Mask::All, false).map_err(|e| e.to_string())?;
@@ -503,7 +513,7 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
                 .iter()
                 .enumerate()
                 .filter(|(k, _)| keep(*k))
-                .fold((0.0f64, 0u64), |(s, n), (_, v)| (s + *v as f64, n + 1));
+                .fold((0.0f64, 0u64), |(s, n), (_, v)| (s + f64::from(*v), n + 1));
             if n == 0 { 0.0 } else { s / n as f64 }
         };
         let row = Row {
@@ -545,8 +555,13 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         hair_depth: vec![f32::INFINITY; ref_img.rgba.len()],
         camera: scene.camera.clone(),
     };
-    hairblend::image::sink::write_png(&preview, &args.out.join("reference.png"), hairblend::image::preview::Preview::CLIP, &[])
-        .map_err(|e| e.to_string())?;
+    hairblend::image::sink::write_png(
+        &preview,
+        &args.out.join("reference.png"),
+        hairblend::image::preview::Preview::CLIP,
+        &[],
+    )
+    .map_err(|e| e.to_string())?;
     outputs.keep();
     Ok(())
 }
@@ -620,8 +635,9 @@ mod tests {
         for k in KNOBS {
             assert!(knob(k).is_some_and(|v| !v.is_empty()), "{k}");
         }
-        let exact =
-            |k: &str| knob(k).unwrap().iter().map(|s| s.image_key()).all(|key| key == Setting::base().image_key());
+        let exact = |k: &str| {
+            knob(k).unwrap().iter().map(super::Setting::image_key).all(|key| key == Setting::base().image_key())
+        };
         assert!(exact("tile") && exact("skips") && exact("resolution"), "share the default's unshadowed render");
         assert!(!exact("lod") && !exact("opaque_at") && !exact("subdivide"));
         let under = knob("opaque_at").unwrap()[1].render_settings(None);
