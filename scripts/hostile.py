@@ -37,6 +37,22 @@ def litter(folder):
     return sorted(n for n in os.listdir(folder) if ".tmp-" in n or ".probe-" in n or n.startswith("hairblend-"))
 
 
+def handlers_up(pid, limit=5.0):
+    """Waits (at most `limit` seconds) until process `pid` catches SIGINT and SIGTERM,
+    as its /proc status says (`SigCgt`), or has ended."""
+    want = (1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1))
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        try:
+            with open(f"/proc/{pid}/status") as f:
+                caught = next(int(l.split()[1], 16) for l in f if l.startswith("SigCgt:"))
+        except (OSError, StopIteration):
+            return
+        if caught & want == want:
+            return
+        time.sleep(0.0005)
+
+
 class Bench:
     def __init__(self, bins, work, rng):
         self.bin = lambda name: os.path.join(bins, name)
@@ -65,6 +81,10 @@ class Bench:
         if self.only not in category:
             return
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        # The moments are the tool's own: from when it has its SIGINT and SIGTERM
+        # handlers (the first line of every tool's main). Before that the process is
+        # still being exec'd and loaded, and a signal there kills any program.
+        handlers_up(proc.pid)
         time.sleep(self.rng.uniform(0.0, seconds))
         disturb(proc)
         try:

@@ -185,10 +185,12 @@ fn cancel() -> &'static CancelToken {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the render at its next check; it then removes its
     // temporary files and spills before exiting with an error.
+    // (First of all, before the flags are parsed: a signal that comes before the
+    // handler kills the process with nothing cleaned.)
     hairblend::cancel::cancel_on_signals(cancel());
+    let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => render(args),
         Command::Info { scene, json } => info(scene.as_ref(), json).map(|()| true),

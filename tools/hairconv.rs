@@ -179,10 +179,12 @@ fn cancel() -> &'static hairblend::cancel::CancelToken {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop a conversion or export at its next strand or chunk;
     // the unfinished output's temporary file is removed and the exit is non-zero.
+    // (First of all, before the flags are parsed: a signal that comes before the
+    // handler kills the process with nothing cleaned.)
     hairblend::cancel::cancel_on_signals(cancel());
+    let cli = Cli::parse();
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

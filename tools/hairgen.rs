@@ -128,10 +128,12 @@ fn cancel() -> &'static hairblend::cancel::CancelToken {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the generation at its next strand; the unfinished
     // output's temporary file is removed and the exit is non-zero.
+    // (First of all, before the flags are parsed: a signal that comes before the
+    // handler kills the process with nothing cleaned.)
     hairblend::cancel::cancel_on_signals(cancel());
+    let cli = Cli::parse();
     match run(&cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

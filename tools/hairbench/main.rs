@@ -183,9 +183,11 @@ pub(crate) fn cancel() -> &'static hairblend::cancel::CancelToken {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
     // Ctrl-C and SIGTERM stop the render in progress, which removes its temporaries.
+    // (First of all, before the flags are parsed: a signal that comes before the
+    // handler kills the process with nothing cleaned.)
     hairblend::cancel::cancel_on_signals(cancel());
+    let cli = Cli::parse();
     let result = match cli.command {
         Command::Compare(args) => compare(&args),
         Command::Tradeoff(args) => crate::bench::tradeoff::run(&args),
