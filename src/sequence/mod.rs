@@ -8,7 +8,8 @@
 //! the summary included, carries the same `run` id (start time and process id).
 //! Every frame asked for gets a line: `rendered`, `skipped`, `failed`, or
 //! `not_attempted` for frames never begun (after a failure without `keep_going`,
-//! or after a stop request — Ctrl-C — which ends the run even with `keep_going`).
+//! or after the job's cancel token is cancelled — Ctrl-C — which ends the run even
+//! with `keep_going`).
 //!
 //! Order of work: every frame the job asks for is checked before the first is
 //! rendered (frame in range, values valid, per-frame files present, outputs
@@ -18,7 +19,9 @@
 //! then every frame's outputs are checked ([`Destinations`]: not a folder, the
 //! folders made when missing and able to take a file) and stale temporaries of
 //! the job's outputs removed (a killed run leaves them); then frame by frame:
-//! scene, fingerprint, resume check, render, write.
+//! scene, fingerprint, resume check, then the render through the one entry point
+//! ([`crate::render::render`], with the frame cache), its rows streamed into the
+//! PNG and the EXR as they are blended (no frame is held in memory).
 //!
 //! Invariants:
 //! - *Frames are independent.* A frame's pixels depend on the scene file, the
