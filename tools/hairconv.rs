@@ -11,8 +11,8 @@
 //! strand or drops strands warns on stderr; `--strict` refuses it.
 
 use clap::{Parser, Subcommand};
-use hairblend::ingest::convert::{self, ConvertPlan, ConvertReport, ConvertRequest};
 use hairblend::files::destination::{self, Extensions};
+use hairblend::ingest::convert::{self, ConvertPlan, ConvertReport, ConvertRequest};
 use hairblend::ingest::export::{self, ExportFormat};
 use hairblend::ingest::format::SegmentFile;
 use hairblend::ingest::info;
@@ -196,8 +196,7 @@ fn main() -> ExitCode {
 
 fn run(command: Command) -> Result<(), Box<dyn std::error::Error>> {
     match command {
-        Command::Convert { request, strict } => match ConvertPlan::from_request(&request.request(strict))?
-        {
+        Command::Convert { request, strict } => match ConvertPlan::from_request(&request.request(strict))? {
             ConvertPlan::Single(settings) => {
                 let report = convert::convert(&settings)?;
                 out!("{report}");

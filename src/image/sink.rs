@@ -16,8 +16,8 @@
 
 use crate::camera::Camera;
 use crate::files::atomic::{AtomicFile, Output};
-use crate::image::{FAR_DEPTH, Frame, ImageError, Planes};
 use crate::image::preview::Preview;
+use crate::image::{FAR_DEPTH, Frame, ImageError, Planes};
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::BlockDescription;
 use exr::meta::attribute::{ChannelDescription, LineOrder, SampleType, Text};
@@ -420,7 +420,8 @@ impl FrameSink for PngStream {
     }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         let p = &self.preview;
-        let bytes: Vec<u8> = row.planes.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
+        let bytes: Vec<u8> =
+            row.planes.rgba.iter().flat_map(|c| [p.encode(c[0]), p.encode(c[1]), p.encode(c[2])]).collect();
         let w = self.writer.as_mut().expect("started before its first row");
         std::io::Write::write_all(w, &bytes)
             .map_err(|source| crate::error::IoError::new(&self.file.dest, source).into())

@@ -95,9 +95,9 @@ pub struct StageSeconds {
     pub project: f64,
     /// Sorting the last in-memory buffer.
     pub sort: f64,
-    /// Merging, blending and writing rows (they overlap).
+    /// Merging, blending and writing rows (they overlap: rows stream into the sink,
+    /// so writing has no stage of its own).
     pub blend: f64,
-    pub write: f64,
     pub total: f64,
 }
 
@@ -554,7 +554,8 @@ mod tests {
     #[test]
     fn sanitize_zeroes_and_counts_only_non_finite_colour_and_alpha() {
         let mut row = row_of(0, 1, 3);
-        row.planes.rgba = vec![[0.5, f32::NAN, 1.0, 1.0], [f32::INFINITY, 0.25, f32::NEG_INFINITY, 0.5], [0.1, 0.2, 0.3, 0.4]];
+        row.planes.rgba =
+            vec![[0.5, f32::NAN, 1.0, 1.0], [f32::INFINITY, 0.25, f32::NEG_INFINITY, 0.5], [0.1, 0.2, 0.3, 0.4]];
         row.planes.hair_alpha = vec![0.5, f32::NAN, 1.0];
         row.planes.hair_depth = vec![f32::INFINITY, 2.0, f32::INFINITY];
         assert_eq!(crate::image::zero_nonfinite(&mut row.planes.rgba, &mut row.planes.hair_alpha), 4);
@@ -690,12 +691,18 @@ mod tests {
                     let i = ((y - 8) * 20 + x) as usize;
                     let k = ((y - tile.rect.y0) * tile.width() + x - tile.rect.x0) as usize;
                     assert_eq!(row.planes.rgba[i], tile.rgba[k], "pixel ({x}, {y})");
-                    assert_eq!((row.planes.hair_alpha[i], row.planes.hair_depth[i]), (tile.hair_alpha[k], tile.hair_depth[k]));
+                    assert_eq!(
+                        (row.planes.hair_alpha[i], row.planes.hair_depth[i]),
+                        (tile.hair_alpha[k], tile.hair_depth[k])
+                    );
                 }
             }
         }
         assert_eq!(counts.fragments, fragments);
-        assert!(row.planes.hair_alpha[(10 - 8) * 20 + 18] > 0.0 && row.planes.hair_alpha[20 + 4] > 0.0, "both records drew");
+        assert!(
+            row.planes.hair_alpha[(10 - 8) * 20 + 18] > 0.0 && row.planes.hair_alpha[20 + 4] > 0.0,
+            "both records drew"
+        );
         assert_eq!(row.planes.hair_alpha[20 + 12], 0.0, "tile 4 has none");
     }
 
