@@ -9,6 +9,7 @@ use hairblend::reference::ReferenceSettings;
 use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
 use hairblend::render::Skips;
+use hairblend::render::tiles::MAX_TILE_SIZE;
 use hairblend::scene::{AnimatedScene, Scene};
 use hairblend::sequence::{Progress, SequenceJob};
 use std::path::PathBuf;
@@ -268,8 +269,8 @@ impl RenderArgs {
                 hairblend::memory::MIN_BUDGET
             ));
         }
-        if !(1..=4096).contains(&self.tile_size) {
-            return Err(format!("--tile-size {}: must be 1..=4096", self.tile_size));
+        if !(1..=MAX_TILE_SIZE).contains(&self.tile_size) {
+            return Err(format!("--tile-size {}: must be 1..={MAX_TILE_SIZE}", self.tile_size));
         }
         if let Some(l) = self.lod
             && !(l.is_finite() && l > 0.0)

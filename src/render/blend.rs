@@ -16,7 +16,7 @@ use crate::image::Plate;
 use crate::render::coverage::{PixelRect, segment_coverage};
 use crate::render::record::Record;
 use crate::render::settings::Compositing;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 /// Depth written to the nearest-hair AOV where no hair is.
 pub const NO_HAIR: f32 = f32::INFINITY;
@@ -68,9 +68,10 @@ struct Fragment {
 /// Visits the fragments of `r` inside `rect` that lie in front of the plate.
 fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragment)) {
     let w = rect.x1 - rect.x0;
-    let (c0, c1) = (Vec3::from(r.c0), Vec3::from(r.c1));
-    segment_coverage(&r.footprint(), rect, |x, y, area, t| {
-        let depth = 1.0 / (r.inv_z0 + (r.inv_z1 - r.inv_z0) * t);
+    let d = r.drawn(Vec2::new(rect.x0 as f32, rect.y0 as f32));
+    let (c0, c1) = (d.c0, d.c1);
+    segment_coverage(&d.footprint(), rect, |x, y, area, t| {
+        let depth = 1.0 / (d.inv_z0 + (d.inv_z1 - d.inv_z0) * t);
         if !(depth <= plate.depth[(y * plate.width + x) as usize]) {
             return;
         }
@@ -165,16 +166,15 @@ impl<'p> TileBlender<'p> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::Vec2;
+    use crate::render::record::Drawn;
 
     const PLATE: [f32; 4] = [0.2, 0.4, 0.6, 1.0];
     const ALL: PixelRect = PixelRect { x0: 0, y0: 0, x1: 4, y1: 3 };
 
     /// A record along line `y` across the whole 4×3 tile, of half-width `h`, at `depth`.
     fn record(y: f32, h: f32, depth: f32, colour: [f32; 3]) -> Record {
-        Record {
-            key: 0,
-            id: 0,
+        let colour = Vec3::from(colour);
+        let drawn = Drawn {
             p0: Vec2::new(-8.0, y),
             p1: Vec2::new(12.0, y),
             inv_z0: 1.0 / depth,
@@ -183,7 +183,9 @@ mod tests {
             h1: h,
             c0: colour,
             c1: colour,
-        }
+            first: false,
+        };
+        Record::new(0, Vec2::ZERO, &drawn, true)
     }
 
     fn blend(plate: &Plate, compositing: Compositing, skip: bool, records: &[Record]) -> TileImage {

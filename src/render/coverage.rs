@@ -25,7 +25,7 @@
 //!   strand's edge row, where a cut straight across at the joint falls on a pixel
 //!   boundary and loses nothing. Rejected: that straight cut (9f3e60c's flat ends)
 //!   with a round join filling the wedge outside a bend and the inner overlap cut
-//!   away — it needs the neighbouring segments' directions, which a 72-byte record
+//!   away — it needs the neighbouring segments' directions, which a 32-byte record
 //!   has no room for. Measured against the reference's round tubes
 //!   (`wide_strands_have_round_tips_and_joints_like_the_reference_tubes`, strands
 //!   3–5 px wide, 1024 spp): hair alpha RMSE 0.0719 → 0.0099, worst pixel 1.0 →

@@ -534,7 +534,6 @@ fn write_shadow_maps(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::record::sort_key;
     use glam::Vec2;
 
     fn row_of(y0: u32, y1: u32, width: usize) -> TileRow {
@@ -636,20 +635,20 @@ mod tests {
     }
 
     /// A thin horizontal record across `tile` on line `y`, at `depth`.
-    fn record(tiles: Tiles, tile: u32, y: f32, depth: f32, colour: [f32; 3], id: u64) -> Record {
+    fn record(tiles: Tiles, tile: u32, y: f32, depth: f32, colour: [f32; 3]) -> Record {
         let r = tiles.rect(tile);
-        Record {
-            key: sort_key(tile, depth, true),
-            id,
+        let d = crate::render::record::Drawn {
             p0: Vec2::new(r.x0 as f32 + 0.5, y),
             p1: Vec2::new(r.x1 as f32 - 0.5, y),
             inv_z0: 1.0 / depth,
             inv_z1: 1.0 / depth,
             h0: 0.25,
             h1: 0.25,
-            c0: colour,
-            c1: colour,
-        }
+            c0: colour.into(),
+            c1: colour.into(),
+            first: false,
+        };
+        Record::new(tile, tiles.origin(tile), &d, true)
     }
 
     #[test]
@@ -661,10 +660,10 @@ mod tests {
             *d = 10.0 + i as f32;
         }
         let records = [
-            record(tiles, 3, 9.5, 2.0, [1.0, 0.0, 0.0], 0),
-            record(tiles, 3, 9.5, 1.0, [0.0, 0.0, 1.0], 1),
-            record(tiles, 5, 10.5, 1.5, [0.0, 1.0, 0.0], 2),
-            record(tiles, 0, 2.5, 1.0, [1.0, 1.0, 1.0], 3),
+            record(tiles, 3, 9.5, 2.0, [1.0, 0.0, 0.0]),
+            record(tiles, 3, 9.5, 1.0, [0.0, 0.0, 1.0]),
+            record(tiles, 5, 10.5, 1.5, [0.0, 1.0, 0.0]),
+            record(tiles, 0, 2.5, 1.0, [1.0, 1.0, 1.0]),
         ];
         let spill = SpillSettings { dir: std::env::temp_dir(), limit: None };
         let mut sorter = Sorter::new(tiles.count(), 1 << 20, spill);

@@ -18,7 +18,7 @@
 
 use crate::render::cull::{ChunkState, TileDepths};
 use crate::render::error::RenderError;
-use crate::render::record::{Record, segment_id, sort_key, tie_break};
+use crate::render::record::{Drawn, MAX_HALF_WIDTH, MAX_PIECE_PIXELS, Record};
 use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::render::shadow::{LightShadow, Receiver};
@@ -137,7 +137,7 @@ pub fn project(
                             return;
                         }
                         shade_strand(input, hair.layer, &s, keep, points, drawable, tangents, &mut st);
-                        emit_segments(input, (layer_index, s.first_point), points, drawable, batch, &mut st);
+                        emit_segments(input, points, drawable, batch, &mut st);
                         if batch.len() >= BATCH_RECORDS {
                             failed = emit(std::mem::take(batch)).err();
                         }
@@ -310,8 +310,9 @@ fn screen_segment(input: &ProjectInput<'_>, a: CameraPoint, b: CameraPoint) -> O
         p1: raster.project(b.p),
         inv_z0: 1.0 / a.p.z,
         inv_z1: 1.0 / b.p.z,
-        h0: a.radius * raster.focal / a.p.z,
-        h1: b.radius * raster.focal / b.p.z,
+        // Capped so that a record's positions fit its 16 bits ([`Record`]).
+        h0: (a.radius * raster.focal / a.p.z).min(MAX_HALF_WIDTH),
+        h1: (b.radius * raster.focal / b.p.z).min(MAX_HALF_WIDTH),
         c0: a.colour,
         c1: b.colour,
     };
@@ -339,7 +340,6 @@ fn clip_near(a: CameraPoint, b: CameraPoint, near: f32) -> Option<(CameraPoint, 
 
 fn emit_segments(
     input: &ProjectInput<'_>,
-    (layer, first_point): (usize, u64),
     points: &[CameraPoint],
     drawable: &[bool],
     out: &mut Vec<Record>,
@@ -357,28 +357,23 @@ fn emit_segments(
             stats.segments_culled += 1;
             continue;
         };
-        let depth = 0.5 * (1.0 / seg.inv_z0 + 1.0 / seg.inv_z1);
-        let id = tie_break(segment_id(layer, first_point + k as u64 - 1), back_to_front);
         let before = out.len();
-        let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
-        seg.bin(tiles, |tile| {
-            if behind.is_some_and(|d| nearest > d.max[tile as usize]) {
-                stats.records_behind_scene += 1;
-                return;
-            }
-            out.push(Record {
-                key: sort_key(tile, depth, back_to_front),
-                id,
-                p0: seg.p0,
-                p1: seg.p1,
-                inv_z0: seg.inv_z0,
-                inv_z1: seg.inv_z1,
-                h0: Record::signed_h0(seg.h0, k == 1),
-                h1: seg.h1,
-                c0: seg.c0.to_array(),
-                c1: seg.c1.to_array(),
+        // Records hold positions relative to their tile in 16 bits: long segments go
+        // in pieces (cut where the whole segment's linear values are, so the pieces
+        // draw what it would, tile-independently).
+        let pieces = ((seg.p1 - seg.p0).length() / MAX_PIECE_PIXELS).ceil().max(1.0);
+        for i in 0..pieces as u32 {
+            let piece = if pieces == 1.0 { seg } else { seg.between(i as f32 / pieces, (i + 1) as f32 / pieces) };
+            let drawn = piece.drawn(k == 1 && i == 0);
+            let nearest = (1.0 / piece.inv_z0).min(1.0 / piece.inv_z1);
+            piece.bin(tiles, |tile| {
+                if behind.is_some_and(|d| nearest > d.max[tile as usize]) {
+                    stats.records_behind_scene += 1;
+                    return;
+                }
+                out.push(Record::new(tile, tiles.origin(tile), &drawn, back_to_front));
             });
-        });
+        }
         stats.records += (out.len() - before) as u64;
         if out.len() > before {
             stats.segments_drawn += 1;
@@ -413,6 +408,27 @@ impl ScreenSegment {
             c0: self.c0.lerp(self.c1, t),
             c1: self.c1,
         }
+    }
+
+    /// The piece from `t0` to `t1` (both in 0..=1): the same linear values, so
+    /// abutting pieces share their ends bit for bit.
+    fn between(&self, t0: f32, t1: f32) -> ScreenSegment {
+        let at = |t: f32| {
+            if t == 1.0 {
+                (self.p1, self.inv_z1, self.h1, self.c1)
+            } else {
+                let s = self.at(t);
+                (s.p0, s.inv_z0, s.h0, s.c0)
+            }
+        };
+        let ((p0, inv_z0, h0, c0), (p1, inv_z1, h1, c1)) = (at(t0), at(t1));
+        ScreenSegment { p0, p1, inv_z0, inv_z1, h0, h1, c0, c1 }
+    }
+
+    /// What a record of the segment draws.
+    fn drawn(&self, first: bool) -> Drawn {
+        let ScreenSegment { p0, p1, inv_z0, inv_z1, h0, h1, c0, c1 } = *self;
+        Drawn { p0, p1, inv_z0, inv_z1, h0, h1, c0, c1, first }
     }
 
     fn reversed(&self) -> ScreenSegment {

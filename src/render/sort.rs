@@ -2,14 +2,14 @@
 //!
 //! Input: batches of records in any order, a tile count and a budget. Output:
 //! [`SortedRecords`]: for any range of tiles, a stream of its records in
-//! [`Record::order`] — tile, then far to near, then id. Because that order is total,
+//! [`Record::order`] — tile, then far to near, then the rest of the record's bits. Because that order is total,
 //! the stream is the same whatever the thread count, the batch order, the budget
 //! or where the spills fell.
 //!
 //! Records accumulate in a buffer of at most `capacity` records. A full buffer is
 //! sorted in place — a first radix pass partitions it by tile (American flag sort:
 //! in place, one histogram, no second buffer), then every tile's records are
-//! sorted by (depth, id) in parallel — and written to disk as one sorted run with
+//! sorted by (depth, the rest) in parallel — and written to disk as one sorted run with
 //! the offset of each tile. At the end the last buffer is sorted the same way and
 //! kept in memory; reading a tile row k-way merges the memory run with the row's
 //! part of every spilled run, through small read buffers. With no spill, the merge
@@ -20,7 +20,7 @@
 //! budget, which a dense tile (a close-up) breaks; sorted runs have no such limit.
 //! Cost: O(n log(n / tiles)) compute, each record written and read once when spilled.
 
-use crate::render::record::{RECORD_BYTES, Record, key_tile};
+use crate::render::record::{Order, RECORD_BYTES, Record, key_tile};
 use crate::render::spill::{Run, RunReader, SpillDir, SpillError};
 use rayon::prelude::*;
 use std::cmp::Reverse;
@@ -121,7 +121,10 @@ pub fn sort_in_place(records: &mut [Record], tiles: u32) -> Vec<u64> {
         }
         rest = tail;
     }
-    slices.par_iter_mut().for_each(|s| s.sort_unstable_by_key(Record::order));
+    // Keys almost never tie: compare the rest of a record only when they do.
+    slices
+        .par_iter_mut()
+        .for_each(|s| s.sort_unstable_by(|a, b| a.key.cmp(&b.key).then_with(|| a.order().cmp(&b.order()))));
     starts
 }
 
@@ -193,7 +196,7 @@ pub struct Merge<'a> {
     readers: Vec<RunReader>,
     /// The current record of each source (0 = memory, 1.. = readers).
     heads: Vec<Option<Record>>,
-    heap: BinaryHeap<Reverse<((u64, u64), usize)>>,
+    heap: BinaryHeap<Reverse<(Order, usize)>>,
 }
 
 impl<'a> Merge<'a> {
@@ -231,25 +234,42 @@ impl<'a> Merge<'a> {
     }
 }
 
+/// A record of `tile` at `depth` whose start point encodes `id` (below 2^20).
+#[cfg(test)]
+fn test_record(tile: u32, depth: f32, id: u64, back_to_front: bool) -> Record {
+    use glam::{Vec2, Vec3};
+    let p0 = Vec2::new((id % 1024) as f32, (id >> 10) as f32) / 32.0;
+    let d = crate::render::record::Drawn {
+        p0,
+        p1: p0 + Vec2::ONE,
+        inv_z0: 1.0 / depth,
+        inv_z1: 1.0 / depth,
+        h0: 0.1,
+        h1: 0.1,
+        c0: Vec3::ZERO,
+        c1: Vec3::ZERO,
+        first: false,
+    };
+    Record::new(tile, Vec2::ZERO, &d, back_to_front)
+}
+
+/// The id [`test_record`] encoded.
+#[cfg(test)]
+fn test_id(r: &Record) -> u64 {
+    let p = r.drawn(glam::Vec2::ZERO).p0 * 32.0;
+    p.x as u64 + ((p.y as u64) << 10)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::record::sort_key;
-    use glam::Vec2;
 
     fn rec(tile: u32, depth: f32, id: u64) -> Record {
-        Record {
-            key: sort_key(tile, depth, true),
-            id,
-            p0: Vec2::ZERO,
-            p1: Vec2::ONE,
-            inv_z0: 1.0,
-            inv_z1: 1.0,
-            h0: 0.1,
-            h1: 0.1,
-            c0: [0.0; 3],
-            c1: [0.0; 3],
-        }
+        super::test_record(tile, depth, id, true)
+    }
+
+    fn id_of(r: &Record) -> u64 {
+        super::test_id(r)
     }
 
     fn pseudo_random(n: usize, tiles: u32) -> Vec<Record> {
@@ -274,10 +294,10 @@ mod tests {
     }
 
     #[test]
-    fn records_order_by_tile_then_back_to_front_then_id() {
+    fn records_order_by_tile_then_back_to_front_then_their_bits() {
         let mut r = vec![rec(1, 2.0, 0), rec(0, 1.0, 5), rec(0, 3.0, 9), rec(0, 1.0, 2), rec(2, 1.0, 1)];
         let starts = sort_in_place(&mut r, 4);
-        let got: Vec<(u32, u64)> = r.iter().map(|x| (key_tile(x.key), x.id)).collect();
+        let got: Vec<(u32, u64)> = r.iter().map(|x| (key_tile(x.key), id_of(x))).collect();
         assert_eq!(got, vec![(0, 9), (0, 2), (0, 5), (1, 0), (2, 1)]);
         assert_eq!(starts, vec![0, 3, 4, 5, 5]);
     }
@@ -328,23 +348,7 @@ mod tests {
 #[cfg(test)]
 mod partition_and_merge_tests {
     use super::*;
-    use crate::render::record::{sort_key, tie_break};
-    use glam::Vec2;
-
-    fn rec(tile: u32, depth: f32, id: u64, back_to_front: bool) -> Record {
-        Record {
-            key: sort_key(tile, depth, back_to_front),
-            id: tie_break(id, back_to_front),
-            p0: Vec2::ZERO,
-            p1: Vec2::ONE,
-            inv_z0: 1.0 / depth,
-            inv_z1: 1.0 / depth,
-            h0: 0.1,
-            h1: 0.1,
-            c0: [0.0; 3],
-            c1: [0.0; 3],
-        }
-    }
+    use super::{test_id, test_record as rec};
 
     /// `n` records in tiles 0, 2 and 6 of 7 (the others empty), in a scrambled order.
     fn scrambled(n: u64) -> Vec<Record> {
@@ -362,7 +366,7 @@ mod partition_and_merge_tests {
             let part = &r[starts[t] as usize..starts[t + 1] as usize];
             assert!(part.iter().all(|x| key_tile(x.key) == t as u32), "tile {t}");
         }
-        let mut ids: Vec<u64> = r.iter().map(|x| x.id).collect();
+        let mut ids: Vec<u64> = r.iter().map(test_id).collect();
         ids.sort_unstable();
         assert_eq!(ids, (0..1000).collect::<Vec<_>>(), "a permutation");
     }
@@ -373,7 +377,7 @@ mod partition_and_merge_tests {
         let order = |back_to_front: bool| {
             let mut r: Vec<Record> = depths_ids.iter().map(|&(d, i)| rec(0, d, i, back_to_front)).collect();
             sort_in_place(&mut r, 1);
-            r.iter().map(|x| (1.0 / x.inv_z0, tie_break(x.id, back_to_front))).collect::<Vec<_>>()
+            r.iter().map(|x| (x.drawn(glam::Vec2::ZERO).depth(), test_id(x))).collect::<Vec<_>>()
         };
         let back = order(true);
         assert_eq!(back, [(3.0, 2), (2.0, 3), (2.0, 5), (1.0, 1), (1.0, 4)]);

@@ -17,27 +17,39 @@ pub struct Tiles {
     pub rows: u32,
 }
 
-/// A grid with more tiles than a sort key can index.
+/// The largest tile side: a blend record holds its positions relative to its tile
+/// in 16 bits ([`crate::render::record`]), and a tile's buffers are meant to stay
+/// in one core's cache (256² pixels are 1 MiB of colour already).
+pub const MAX_TILE_SIZE: u32 = 256;
+
+/// A tile grid that cannot be made.
 #[derive(Debug, thiserror::Error)]
-#[error(
-    "{width}x{height} pixels in tiles of {size} make {count} tiles, more than the {} a frame can have; use a larger --tile-size",
-    u32::MAX
-)]
-pub struct TooManyTiles {
-    pub width: u32,
-    pub height: u32,
-    pub size: u32,
-    pub count: u64,
+pub enum TooManyTiles {
+    /// More tiles than a sort key can index.
+    #[error(
+        "{width}x{height} pixels in tiles of {size} make {count} tiles, more than the {} a frame can have; use a larger --tile-size",
+        u32::MAX
+    )]
+    Count { width: u32, height: u32, size: u32, count: u64 },
+    /// Tiles wider than a record reaches across.
+    #[error(
+        "tiles of {size} pixels are larger than the {MAX_TILE_SIZE} a blend record reaches across; use a smaller --tile-size"
+    )]
+    Size { size: u32 },
 }
 
 impl Tiles {
-    /// The grid of a `width` × `height` image in tiles of side `size` (at least 1).
+    /// The grid of a `width` × `height` image in tiles of side `size` (1 to
+    /// [`MAX_TILE_SIZE`]; 0 is taken as 1).
     pub fn new(width: u32, height: u32, size: u32) -> Result<Tiles, TooManyTiles> {
         let size = size.max(1);
+        if size > MAX_TILE_SIZE {
+            return Err(TooManyTiles::Size { size });
+        }
         let (columns, rows) = (width.div_ceil(size), height.div_ceil(size));
         let count = u64::from(columns) * u64::from(rows);
         if count > u64::from(u32::MAX) {
-            return Err(TooManyTiles { width, height, size, count });
+            return Err(TooManyTiles::Count { width, height, size, count });
         }
         Ok(Tiles { size, width, height, columns, rows })
     }
@@ -48,6 +60,12 @@ impl Tiles {
     }
 
     /// The pixels of tile `index`.
+    /// The top-left pixel of tile `index`: the origin of its records' positions.
+    pub fn origin(&self, index: u32) -> glam::Vec2 {
+        let r = self.rect(index);
+        glam::Vec2::new(r.x0 as f32, r.y0 as f32)
+    }
+
     pub fn rect(&self, index: u32) -> PixelRect {
         let (tx, ty) = (index % self.columns, index / self.columns);
         PixelRect {
@@ -88,8 +106,15 @@ mod tests {
     #[test]
     fn a_grid_of_more_than_u32_max_tiles_is_refused_not_wrapped() {
         let err = Tiles::new(65536, 65536, 1).unwrap_err();
-        assert_eq!(err.count, 1u64 << 32);
+        assert!(matches!(err, TooManyTiles::Count { count, .. } if count == 1u64 << 32), "{err}");
         assert!(Tiles::new(65536, 65535, 1).is_ok());
         assert_eq!(Tiles::new(65536, 65536, 2).unwrap().count(), 1 << 30);
+    }
+
+    #[test]
+    fn tiles_wider_than_a_record_reaches_are_refused() {
+        assert!(Tiles::new(1000, 1000, MAX_TILE_SIZE).is_ok());
+        let err = Tiles::new(1000, 1000, MAX_TILE_SIZE + 1).unwrap_err();
+        assert!(matches!(err, TooManyTiles::Size { size: 257 }), "{err}");
     }
 }

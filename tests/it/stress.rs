@@ -261,8 +261,9 @@ fn specular_exponents_1_and_10000_match_float64() {
 fn a_hundred_thousand_hairs_in_one_pixel_blend_as_in_float64() {
     let dir = tempfile::tempdir().unwrap();
     // 100,000 identical horizontal hairs at depth 2 crossing pixel (32, 32), each
-    // covering 1e-4 of it, alternating two colours; ties in depth are drawn in
-    // segment id order, which is file order here.
+    // covering 1e-4 of it, alternating two colours in the file. Ties in depth are
+    // drawn in the order of the records' other bits, the colours last: every hair
+    // of one colour, then every hair of the other.
     let n = 100_000usize;
     let focal = 32.0 / 30f64.to_radians().tan();
     let alpha = 1e-4f64;
@@ -285,11 +286,27 @@ fn a_hundred_thousand_hairs_in_one_pixel_blend_as_in_float64() {
     let (f, stats) = render(&scene(dir.path(), &text));
     assert_finite(&f, "stack");
     assert_eq!(stats.project.segments_drawn, n as u64);
+    // Which colour's records come first: two records that differ in colour alone.
+    let record = |c: [f32; 3]| {
+        let d = hairblend::render::record::Drawn {
+            p0: glam::Vec2::ZERO,
+            p1: glam::Vec2::ONE,
+            inv_z0: 0.5,
+            inv_z1: 0.5,
+            h0: 0.1,
+            h1: 0.1,
+            c0: c.into(),
+            c1: c.into(),
+            first: false,
+        };
+        hairblend::render::record::Record::new(0, glam::Vec2::ZERO, &d, true)
+    };
+    let first = usize::from(record(colours[1]).order() < record(colours[0]).order());
     // Float64: over, back to front, from the background.
     let mut p = [0.2f64, 0.2, 0.2, 1.0];
     let mut hair = 0.0f64;
     for i in 0..n {
-        let c = colours[i % 2];
+        let c = colours[if i < n / 2 { first } else { 1 - first }];
         for k in 0..3 {
             p[k] = (1.0 - alpha) * p[k] + alpha * f64::from(c[k]);
         }
