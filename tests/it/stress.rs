@@ -437,14 +437,50 @@ fn settings_that_size_more_than_memory_holds_are_refused_naming_them() {
     assert!(err.contains("80.0 GiB  plate (colour and depth) (65536×65536 pixels"), "{err}");
     assert!(err.contains("frame in memory") && err.contains("render a smaller image"), "{err}");
     (scene.camera.width, scene.camera.height) = (16384, 4096);
-    let settings = hairblend::render::RenderSettings { threads: Some(1024), tile_size: 4096, ..Default::default() };
+    let settings = hairblend::render::RenderSettings { threads: Some(1024), tile_size: 256, ..Default::default() };
     let err = hairblend::render::render_frame(&scene, &settings).expect_err("refused").to_string();
-    // (2 × 1024 + 4) rows of 16384 × 4096 pixels × 28 bytes, and the 16 lines of an EXR block.
-    let rows = (2 * 1024 + 4) * 16384u64 * 4096 * 28 + 16 * 16384 * 28;
+    // (2 × 1024 + 4) rows of 16384 × 256 pixels × 28 bytes, and the 16 lines of an EXR block.
+    let rows = (2 * 1024 + 4) * 16384u64 * 256 * 28 + 16 * 16384 * 28;
     let listed = format!(
-        "{}  tile rows in flight (--threads 1024 × --tile-size 4096 lines of 16384 pixels)",
+        "{}  tile rows in flight (--threads 1024 × --tile-size 256 lines of 16384 pixels)",
         hairblend::memory::plan::size(rows)
     );
     assert!(err.contains(&listed), "{err}");
     assert!(err.contains("use fewer --threads"), "{err}");
+}
+
+#[test]
+fn segments_longer_than_a_record_holds_draw_whole_in_every_tile_size() {
+    // One straight segment across a 2048-pixel-wide image (longer than the 128 px
+    // a record holds, and than its 16 bits reach: it must go in pieces), thin; then
+    // one so wide it is capped.
+    let dir = tempfile::tempdir().unwrap();
+    let ends = line(Vec3::new(-7.2, 0.1, -1.0), Vec3::new(7.2, 0.1, -1.0), 2);
+    write_hair(dir.path(), "thin.hsf", &[(ends.clone(), 0.002)]);
+    write_hair(dir.path(), "wide.hsf", &[(ends, 5.0)]);
+    let text = |file: &str| {
+        format!(
+            "default_lights = false\nambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[hair]]\nfile = \"{file}\"\nmaterial = {{ ka = 1.0 }}\n",
+            camera(2048, 256, 90.0)
+        )
+    };
+    for file in ["thin.hsf", "wide.hsf"] {
+        let scene = scene(dir.path(), &text(file));
+        let frames: Vec<Frame> = [8, 100, 256]
+            .map(|tile_size| {
+                render_with(&scene, &hairblend::render::RenderSettings { tile_size, ..Default::default() }).0
+            })
+            .into();
+        let bits = |f: &Frame| (f.rgba.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>(), f.hair_alpha.clone());
+        assert!(
+            frames.windows(2).all(|w| bits(&w[0]) == bits(&w[1])),
+            "{file}: the same bits in tiles of 8, 100 and 256"
+        );
+        let alpha: f64 = frames[0].hair_alpha.iter().map(|&a| f64::from(a)).sum();
+        // The axis runs 14.4 × 128 = 1843.2 px; the thin strand is 2·0.002·128 =
+        // 0.512 px wide; the wide one (1280 px, capped at 960, round ends) covers
+        // every pixel.
+        let want = if file == "thin.hsf" { 1843.2 * 0.512 } else { 2048.0 * 256.0 };
+        assert!((alpha - want).abs() < 0.01 * want, "{file}: summed coverage {alpha}, want {want}");
+    }
 }
