@@ -62,22 +62,45 @@ struct Fragment {
     index: usize,
     alpha: f32,
     colour: Vec3,
-    depth: f32,
+    /// The reciprocal of its camera depth (what is interpolated along the record).
+    inv_depth: f32,
 }
 
-/// Visits the fragments of `r` inside `rect` that lie in front of the plate.
-fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragment)) {
+/// Visits the fragments of `r` inside `rect` that lie in front of the plate, whose
+/// nearest depth in `rect` is `nearest_plate`. A record wholly in front of that
+/// skips the per-fragment test and its division: every fragment would pass it.
+fn fragments(r: &Record, rect: PixelRect, plate: &Plate, nearest_plate: f32, mut f: impl FnMut(Fragment)) {
     let w = rect.x1 - rect.x0;
     let d = r.drawn(Vec2::new(rect.x0 as f32, rect.y0 as f32));
     let (c0, c1) = (d.c0, d.c1);
+    // An interpolated 1/z undershoots the smaller end's by a few ulp at most; the
+    // margin keeps the shortcut exact.
+    let farthest = (1.0 / d.inv_z0).max(1.0 / d.inv_z1);
+    let in_front = farthest * (1.0 + 1e-5) < nearest_plate;
     segment_coverage(&d.footprint(), rect, |x, y, area, t| {
-        let depth = 1.0 / (d.inv_z0 + (d.inv_z1 - d.inv_z0) * t);
-        if !(depth <= plate.depth[(y * plate.width + x) as usize]) {
+        let inv_depth = d.inv_z0 + (d.inv_z1 - d.inv_z0) * t;
+        if !in_front && !(1.0 / inv_depth <= plate.depth[(y * plate.width + x) as usize]) {
             return;
         }
         let index = ((y - rect.y0) * w + (x - rect.x0)) as usize;
-        f(Fragment { index, alpha: area.min(1.0), colour: c0.lerp(c1, t), depth });
+        f(Fragment { index, alpha: area.min(1.0), colour: c0.lerp(c1, t), inv_depth });
     });
+}
+
+/// The nearest plate depth in `rect`; −∞ where any is NaN, so that no record
+/// takes [`fragments`]' shortcut past a test that would refuse it.
+fn nearest_plate_depth(rect: PixelRect, plate: &Plate) -> f32 {
+    let mut nearest = f32::INFINITY;
+    for y in rect.y0..rect.y1 {
+        let row = (y * plate.width) as usize;
+        for &z in &plate.depth[row + rect.x0 as usize..row + rect.x1 as usize] {
+            if z.is_nan() {
+                return f32::NEG_INFINITY;
+            }
+            nearest = nearest.min(z);
+        }
+    }
+    nearest
 }
 
 /// Blends one tile from a stream of its records in drawing order: back to front
@@ -87,9 +110,15 @@ fn fragments(r: &Record, rect: PixelRect, plate: &Plate, mut f: impl FnMut(Fragm
 pub struct TileBlender<'p> {
     tile: TileImage,
     plate: &'p Plate,
+    nearest_plate: f32,
     mode: Compositing,
     /// Front-to-back accumulation (premultiplied colour and alpha) for *under*.
     under: Vec<[f32; 4]>,
+    /// Per pixel, the largest 1/z of its fragments: the nearest hair's depth is its
+    /// reciprocal (division rounds monotonically, so `1/max` is exactly `min` of
+    /// the fragments' `1/z`), taken once per pixel in [`TileBlender::finish`]
+    /// instead of once per fragment; 0 (→ +∞, [`NO_HAIR`]) where none is.
+    hair_inv_depth: Vec<f32>,
     /// Pixels whose *under* accumulation reached opacity.
     opaque: usize,
     skip_opaque_tile: bool,
@@ -111,7 +140,16 @@ impl<'p> TileBlender<'p> {
             Compositing::Over => Vec::new(),
             Compositing::Under { .. } => vec![[0.0; 4]; tile.rgba.len()],
         };
-        TileBlender { tile, plate, mode: mode.compositing, under, opaque: 0, skip_opaque_tile: mode.skip_opaque_tiles }
+        TileBlender {
+            nearest_plate: nearest_plate_depth(rect, plate),
+            hair_inv_depth: vec![0.0; tile.rgba.len()],
+            tile,
+            plate,
+            mode: mode.compositing,
+            under,
+            opaque: 0,
+            skip_opaque_tile: mode.skip_opaque_tiles,
+        }
     }
 
     /// Composites one record.
@@ -122,26 +160,26 @@ impl<'p> TileBlender<'p> {
         }
         let rect = self.tile.rect;
         let tile = &mut self.tile;
-        let opaque = &mut self.opaque;
+        let (opaque, hair_inv_depth, nearest) = (&mut self.opaque, &mut self.hair_inv_depth, self.nearest_plate);
         match self.mode {
-            Compositing::Over => fragments(r, rect, self.plate, |f| {
+            Compositing::Over => fragments(r, rect, self.plate, nearest, |f| {
                 let (a, p) = (f.alpha, &mut tile.rgba[f.index]);
                 let k = 1.0 - a;
                 *p = [k * p[0] + a * f.colour.x, k * p[1] + a * f.colour.y, k * p[2] + a * f.colour.z, k * p[3] + a];
                 tile.hair_alpha[f.index] = k * tile.hair_alpha[f.index] + a;
-                tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
+                hair_inv_depth[f.index] = hair_inv_depth[f.index].max(f.inv_depth);
                 tile.fragments += 1;
             }),
             Compositing::Under { opaque_at } => {
                 let acc = &mut self.under;
-                fragments(r, rect, self.plate, |f| {
+                fragments(r, rect, self.plate, nearest, |f| {
                     let p = &mut acc[f.index];
                     if p[3] >= opaque_at {
                         return;
                     }
                     let k = (1.0 - p[3]) * f.alpha;
                     *p = [p[0] + k * f.colour.x, p[1] + k * f.colour.y, p[2] + k * f.colour.z, p[3] + k];
-                    tile.hair_depth[f.index] = tile.hair_depth[f.index].min(f.depth);
+                    hair_inv_depth[f.index] = hair_inv_depth[f.index].max(f.inv_depth);
                     tile.fragments += 1;
                     *opaque += usize::from(p[3] >= opaque_at);
                 });
@@ -151,6 +189,9 @@ impl<'p> TileBlender<'p> {
 
     /// The finished tile.
     pub fn finish(mut self) -> TileImage {
+        for (depth, inv) in self.tile.hair_depth.iter_mut().zip(&self.hair_inv_depth) {
+            *depth = 1.0 / inv;
+        }
         if let Compositing::Under { .. } = self.mode {
             for (i, a) in self.under.iter().enumerate() {
                 let k = 1.0 - a[3];
@@ -280,5 +321,26 @@ mod tests {
             assert_eq!(red, [8.0, 9.0, 10.0, 14.0, 15.0, 16.0], "{compositing:?}");
             assert_eq!((tile.width(), tile.hair_alpha, tile.hair_depth), (3, vec![0.0; 6], vec![NO_HAIR; 6]));
         }
+    }
+
+    #[test]
+    fn the_plate_hides_what_lies_behind_it_and_nothing_in_front() {
+        // The left two columns of line 1 are a surface at depth 1.5, the rest far.
+        let mut plate = Plate::uniform(4, 3, PLATE);
+        for x in 0..2 {
+            plate.depth[4 + x] = 1.5;
+        }
+        // At depth 2 the record is behind the near surface there: tested per fragment.
+        let behind = blend(&plate, Compositing::Over, true, &[far()]);
+        assert_eq!(behind.fragments, 2);
+        let alpha: Vec<bool> = behind.hair_alpha[4..8].iter().map(|a| (a - 0.5).abs() < 1e-6).collect();
+        assert_eq!(alpha, [false, false, true, true], "{:?}", behind.hair_alpha);
+        assert_eq!(behind.hair_depth[4..8], [NO_HAIR, NO_HAIR, 2.0, 2.0]);
+        // At depth 1 it is in front of the whole tile: every fragment, untested.
+        let front = blend(&plate, Compositing::Over, true, &[near()]);
+        assert_eq!((front.fragments, front.hair_depth[4..8].to_vec()), (4, vec![1.0; 4]));
+        // A NaN in the plate refuses the shortcut (the per-fragment test refuses NaN).
+        plate.depth[4] = f32::NAN;
+        assert_eq!(blend(&plate, Compositing::Over, true, &[near()]).fragments, 3);
     }
 }
