@@ -55,6 +55,7 @@ fn bench(c: &mut Criterion) {
         setup: &setup,
         shadows: &shadows,
         tiles,
+        span: tiles.span(hairblend::image::region::Region::whole(tiles.width, tiles.height)),
         back_to_front: true,
         chunks: &states,
         tile_depths: Some(&depths),

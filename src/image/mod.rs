@@ -12,7 +12,9 @@
 //! when complete ([`crate::files::atomic`]): a file under its final name is always
 //! whole.
 
+pub mod merge;
 pub mod preview;
+pub mod region;
 pub mod sink;
 
 use crate::camera::Camera;
@@ -139,6 +141,11 @@ pub enum ImageError {
     /// The file reads, but lacks what is needed of it (channels).
     #[error("{}: {what}", path.display())]
     Invalid { path: PathBuf, what: String },
+    /// A region of a frame was sent to an output that holds whole frames only.
+    #[error(
+        "the region {region} of a frame can only be written as an OpenEXR part (-o PART.exr, no --png); merge the parts into the frame with `hairblend merge`"
+    )]
+    WholeFramesOnly { region: crate::image::region::Region },
     /// The thread streaming the file panicked.
     #[error("{}: writer thread panicked", path.display())]
     WriterPanicked { path: PathBuf },

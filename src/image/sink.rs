@@ -1,6 +1,7 @@
 //! The write stage: finished tile rows, in order, streamed into files or a frame.
 //!
-//! Input: [`TileRow`]s — full-width bands of blended pixels — strictly top to
+//! Input: [`TileRow`]s — bands of blended pixels, full width (or the width of the
+//! region a cropped render makes, see [`FrameSink::start_region`]) — strictly top to
 //! bottom. Output: an OpenEXR written block by block as the bands arrive (scanline
 //! blocks, ZIP unless [`ExrCompression`] says otherwise), an sRGB PNG preview written
 //! row by row (exposure and tone curve from [`crate::image::preview`]; the EXR is never
@@ -10,6 +11,13 @@
 //! [`FrameSink::finish`] ([`crate::files::atomic`]); a sink dropped without
 //! finishing removes its temporary file (the EXR's after its thread has stopped).
 //!
+//! A region of a frame (one machine's part of it, [`crate::image::region`]) is
+//! written the OpenEXR way of storing a crop: the region is the data window inside
+//! the whole frame's display window, and the header carries the frame's size and
+//! the region as text attributes ([`crate::image::region::FRAME_ATTRIBUTE`],
+//! [`crate::image::region::REGION_ATTRIBUTE`]) for `merge` to check. Only the EXR
+//! stream takes a region; the PNG preview and the in-memory frame refuse one.
+//!
 //! Channels (sorted, as OpenEXR stores them): `A B G R` (half or float), `Z`
 //! (scene depth, float), `hair.A` (half or float), `hair.Z` (float). Depth with
 //! nothing there is written as [`crate::image::FAR_DEPTH`].
@@ -17,6 +25,7 @@
 use crate::camera::Camera;
 use crate::files::atomic::{AtomicFile, Output};
 use crate::image::preview::Preview;
+use crate::image::region::{FRAME_ATTRIBUTE, REGION_ATTRIBUTE, Region};
 use crate::image::{FAR_DEPTH, Frame, ImageError, Planes};
 use exr::block::{BlockIndex, UncompressedBlock};
 use exr::meta::BlockDescription;
@@ -25,7 +34,8 @@ use exr::meta::header::Header;
 use exr::prelude::{AttributeValue, Compression, f16};
 use std::path::{Path, PathBuf};
 
-/// Lines `y0..y1` of the image, full width, finished.
+/// Lines `y0..y1` of the image, finished: full width, or in a cropped render the
+/// region's columns (and lines within the region).
 #[derive(Clone, Debug, PartialEq)]
 pub struct TileRow {
     pub y0: u32,
@@ -39,6 +49,15 @@ pub struct TileRow {
 /// plate) before the renderer does it anyway.
 pub trait FrameSink: Send {
     fn start(&mut self, camera: &Camera) -> Result<(), ImageError>;
+    /// Starts the sink for `region` of `camera`'s image, the rows to come holding
+    /// the region's pixels only. Sinks that hold whole frames only take the whole.
+    fn start_region(&mut self, camera: &Camera, region: Region) -> Result<(), ImageError> {
+        if region.is_whole(camera.width, camera.height) {
+            self.start(camera)
+        } else {
+            Err(ImageError::WholeFramesOnly { region })
+        }
+    }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError>;
     /// Called once after the last row.
     fn finish(&mut self) -> Result<(), ImageError>;
@@ -96,6 +115,9 @@ pub struct Tee(pub Vec<Box<dyn FrameSink>>);
 impl FrameSink for Tee {
     fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
         self.0.iter_mut().try_for_each(|s| s.start(camera))
+    }
+    fn start_region(&mut self, camera: &Camera, region: Region) -> Result<(), ImageError> {
+        self.0.iter_mut().try_for_each(|s| s.start_region(camera, region))
     }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         if let Some((last, rest)) = self.0.split_last_mut() {
@@ -243,14 +265,17 @@ impl ExrStream {
         ExrStream { rows: None, thread: None, file: PendingFile::new(path), encoding, extra: extra.to_vec() }
     }
 
-    /// Creates the temporary file and starts the writer thread for `camera`'s image.
-    fn open(&mut self, camera: &Camera) -> Result<(), ImageError> {
+    /// Creates the temporary file and starts the writer thread for `frame`'s
+    /// window: rows are expected for its region.
+    pub fn start_exr(&mut self, frame: &ExrFrame) -> Result<(), ImageError> {
         let out = self.file.create()?;
         let (file, half) = (&self.file, self.encoding.half);
         let uncompressed = self.encoding.compression == ExrCompression::None;
-        let header = exr_header(camera, self.encoding, &self.extra);
+        let header = exr_header(frame, self.encoding, &self.extra);
         let (tx, rx) = crossbeam::channel::bounded::<TileRow>(2);
-        let (w, name) = (camera.width as usize, file.dest.clone());
+        let (w, name) = (frame.region.width() as usize, file.dest.clone());
+        // Block positions count from the data window's top; rows from the frame's.
+        let top = frame.region.y0 as usize;
         let thread = std::thread::spawn(move || {
             let exr_err = |source| ImageError::Exr { path: name.clone(), source };
             exr::block::write(std::io::BufWriter::new(out), smallvec::smallvec![header], true, |meta, chunks| {
@@ -269,7 +294,7 @@ impl ExrStream {
                     )
                 };
                 for (index, block) in blocks {
-                    let end = (block.pixel_position.y() + block.pixel_size.height()) as u32;
+                    let end = (top + block.pixel_position.y() + block.pixel_size.height()) as u32;
                     while band.end(w) < end || band.planes.rgba.is_empty() {
                         let Ok(row) = rx.recv() else {
                             return Err(exr::error::Error::Invalid(
@@ -279,7 +304,7 @@ impl ExrStream {
                         band.push(&row, w);
                     }
                     let lines = block.pixel_size.height();
-                    let skip = block.pixel_position.y() - band.y0 as usize;
+                    let skip = top + block.pixel_position.y() - band.y0 as usize;
                     let data = UncompressedBlock::from_lines(&meta.headers[0].channels, block, |line| {
                         let at = (line.location.position.y() - block.pixel_position.y() + skip) * w;
                         let r = at..at + w;
@@ -338,7 +363,33 @@ fn far(z: f32) -> f32 {
     if z.is_finite() { z } else { FAR_DEPTH }
 }
 
-fn exr_header(camera: &Camera, encoding: ExrEncoding, extra: &[(String, String)]) -> Header {
+/// What an OpenEXR's header says of its frame: the whole frame's size (the display
+/// window), the region it holds (the data window) and the camera's matrices.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExrFrame {
+    pub width: u32,
+    pub height: u32,
+    pub region: Region,
+    /// `worldToCamera`, as OpenEXR stores it.
+    pub world_to_camera: Option<[f32; 16]>,
+    /// `worldToNDC`, as OpenEXR stores it.
+    pub world_to_ndc: Option<[f32; 16]>,
+}
+
+impl ExrFrame {
+    /// `region` of `camera`'s image.
+    pub fn of(camera: &Camera, region: Region) -> ExrFrame {
+        ExrFrame {
+            width: camera.width,
+            height: camera.height,
+            region,
+            world_to_camera: Some(camera.camera_from_world().as_mat4().to_cols_array()),
+            world_to_ndc: Some(camera.ndc_from_world().as_mat4().to_cols_array()),
+        }
+    }
+}
+
+fn exr_header(frame: &ExrFrame, encoding: ExrEncoding, extra: &[(String, String)]) -> Header {
     let colour = if encoding.half { SampleType::F16 } else { SampleType::F32 };
     let channels = CHANNELS
         .iter()
@@ -347,22 +398,41 @@ fn exr_header(camera: &Camera, encoding: ExrEncoding, extra: &[(String, String)]
             ChannelDescription::new(n, t, false)
         })
         .collect();
-    let mut header = Header::new(Text::from("hairblend"), (camera.width as usize, camera.height as usize), channels)
+    let r = frame.region;
+    let mut header = Header::new(Text::from("hairblend"), (r.width() as usize, r.height() as usize), channels)
         .with_encoding(encoding.compression.exr(), BlockDescription::ScanLines, LineOrder::Increasing);
+    let whole = r.is_whole(frame.width, frame.height);
+    if !whole {
+        // Both fit an i32: a frame's sides are at most 2^16 (`Camera::validate`).
+        header = header
+            .with_display_window(exr::meta::attribute::IntegerBounds::from_dimensions((
+                frame.width as usize,
+                frame.height as usize,
+            )))
+            .with_position(exr::math::Vec2(r.x0 as i32, r.y0 as i32));
+    }
     let a = &mut header.own_attributes;
     a.layer_name = None;
-    a.world_to_camera = Some(camera.camera_from_world().as_mat4().to_cols_array());
-    a.world_to_normalized_device = Some(camera.ndc_from_world().as_mat4().to_cols_array());
+    a.world_to_camera = frame.world_to_camera;
+    a.world_to_normalized_device = frame.world_to_ndc;
     a.software_name = Some(Text::from(concat!("hairblend ", env!("CARGO_PKG_VERSION"))));
+    let mut text = |k: &str, v: &str| a.other.insert(Text::from(k), AttributeValue::Text(Text::from(v)));
+    if !whole {
+        text(FRAME_ATTRIBUTE, &format!("{}x{}", frame.width, frame.height));
+        text(REGION_ATTRIBUTE, &r.to_string());
+    }
     for (k, v) in extra {
-        a.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+        text(k, v);
     }
     header
 }
 
 impl FrameSink for ExrStream {
     fn start(&mut self, camera: &Camera) -> Result<(), ImageError> {
-        self.open(camera)
+        self.start_exr(&ExrFrame::of(camera, Region::whole(camera.width, camera.height)))
+    }
+    fn start_region(&mut self, camera: &Camera, region: Region) -> Result<(), ImageError> {
+        self.start_exr(&ExrFrame::of(camera, region))
     }
     fn row(&mut self, row: TileRow) -> Result<(), ImageError> {
         let sent = self.rows.as_ref().is_some_and(|tx| tx.send(row).is_ok());

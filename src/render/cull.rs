@@ -12,12 +12,18 @@
 //! camera does not need is never read, decoded or shaded by the project stage (the
 //! shadow pass decides separately, per light view, with [`crate::render::frustum::chunk_reaches_view`]).
 //! Cost: eight corner transforms per chunk and a max over the tiles it covers.
+//!
+//! A cropped render (one part of a frame) classifies against the whole frame first
+//! — what is visible anywhere fits the shadow buffers, so a part's shadows are the
+//! whole frame's — and then [`restrict_to_span`] marks `OutsideRegion` the visible
+//! chunks whose footprint on screen misses every tile of the part: exact too, their
+//! records would all fall in other tiles.
 
 use crate::geom::Bounds;
 use crate::render::frustum::in_camera_view;
 use crate::render::raster::{Projection, View};
 use crate::render::setup::FrameSetup;
-use crate::render::tiles::Tiles;
+use crate::render::tiles::{TileSpan, Tiles};
 use glam::Vec3;
 
 /// What the camera needs of one chunk.
@@ -26,6 +32,8 @@ pub enum ChunkState {
     Outside,
     Hidden,
     Visible,
+    /// Visible in the frame, but not in the region a cropped render makes.
+    OutsideRegion,
 }
 
 /// The farthest scene depth in each tile (`INFINITY` where any pixel is empty).
@@ -74,6 +82,8 @@ pub struct CullStats {
     pub chunks: u64,
     pub outside_view: u64,
     pub hidden: u64,
+    /// Visible chunks outside a cropped render's region.
+    pub outside_region: u64,
 }
 
 /// Classifies every chunk of every layer.
@@ -124,6 +134,51 @@ pub fn visible_bounds(setup: &FrameSetup<'_>, states: &[Vec<ChunkState>]) -> Bou
         }
     }
     out
+}
+
+/// Marks `OutsideRegion` each visible chunk none of whose records can fall in a
+/// tile of `span`: its box's image, grown by the widest footprint any of its
+/// segments can have (`f·r/z` at the box's nearest depth, with `r` its largest
+/// radius) and a margin, misses the span's pixels. A box reaching behind the near
+/// plane, or a light-like projection, is kept.
+pub fn restrict_to_span(
+    setup: &FrameSetup<'_>,
+    states: &mut [Vec<ChunkState>],
+    tiles: Tiles,
+    span: TileSpan,
+    stats: &mut CullStats,
+) {
+    let view = &setup.view;
+    let Projection::Perspective { focal, .. } = view.projection else { return };
+    let px = span.pixels(tiles.size);
+    for (h, layer) in setup.hair.iter().zip(states.iter_mut()) {
+        let chunks = h.layer.file.chunks();
+        for ((b, st), entry) in h.chunk_bounds.iter().zip(layer.iter_mut()).zip(chunks) {
+            if *st != ChunkState::Visible {
+                continue;
+            }
+            let corners = b.corners().map(|c| view.view_from_render.transform_point3(c));
+            let nearest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
+            if !(nearest >= view.near) {
+                continue;
+            }
+            let (mut lo, mut hi) = (glam::Vec2::splat(f32::INFINITY), glam::Vec2::splat(f32::NEG_INFINITY));
+            for c in corners {
+                let s = view.to_screen(c).truncate();
+                (lo, hi) = (lo.min(s), hi.max(s));
+            }
+            // The bin's reach (half-width + 0.5 px) and 2 px for rounding.
+            let g = focal * entry.max_radius * h.radius_scale / nearest + 2.5;
+            let misses = hi.x + g < px.x0 as f32
+                || hi.y + g < px.y0 as f32
+                || lo.x - g >= px.x1 as f32
+                || lo.y - g >= px.y1 as f32;
+            if misses && g.is_finite() {
+                *st = ChunkState::OutsideRegion;
+                stats.outside_region += 1;
+            }
+        }
+    }
 }
 
 fn chunk_state(view: &View, b: &Bounds, depths: Option<&TileDepths>) -> ChunkState {

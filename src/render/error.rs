@@ -33,6 +33,9 @@ pub enum RenderError {
     Interrupted,
     #[error(transparent)]
     Tiles(#[from] TooManyTiles),
+    /// The region or part asked for does not fit the frame.
+    #[error(transparent)]
+    Crop(#[from] crate::image::region::CropError),
     /// What the scene and the settings would allocate exceeds the budget plus its
     /// allowance (checked before any work; the error lists the largest items).
     #[error(transparent)]

@@ -9,7 +9,7 @@
 //! What goes in: the renderer's version; the camera, ambient, background, lights
 //! (with shadow settings), each hair layer's transform, material, flags and file
 //! identity, each object's transform, material and mesh data, the plate's bytes,
-//! and the compositing and half-float choices. What stays out: names, paths (a
+//! and the compositing, half-float and level-of-detail choices. What stays out: names, paths (a
 //! farm node may mount the same files elsewhere), thread count and tile size (the
 //! image does not depend on them).
 //!
@@ -19,6 +19,12 @@
 //! (up to a CRC collision, 2⁻³² per changed chunk), while a multi-gigabyte file
 //! costs only its table (64 bytes a chunk) per frame. Meshes are hashed whole,
 //! once per mesh per run (memoized by the mesh's shared pointer, kept alive).
+//!
+//! The parts of one still frame rendered on many machines (`--region`, `--part`)
+//! carry [`Fingerprinter::still`] instead, which `merge` compares: the frame's
+//! fingerprint marked as a still's, whose shadow buffers are fitted to the camera
+//! (a sequence's are fitted to the whole scene), so a part never passes for a frame
+//! of a sequence or the other way round.
 //!
 //! Why FNV-1a: no dependency, a fixed published definition (the value never
 //! changes with a compiler or crate version, unlike `std`'s `DefaultHasher`, and
@@ -50,6 +56,8 @@ pub fn to_text(hash: u64) -> String {
 pub struct FrameOptions {
     pub compositing: Compositing,
     pub half: bool,
+    /// Level of detail (hashed only when on, so other frames keep their fingerprint).
+    pub lod: Option<f32>,
 }
 
 /// Hashes scenes, remembering each mesh's hash for the run.
@@ -80,6 +88,18 @@ impl Fingerprinter {
             Compositing::Under { opaque_at } => h.u32(1).f32(opaque_at),
         };
         h.u32(u32::from(options.half));
+        if let Some(lod) = options.lod {
+            h.str("lod").f32(lod);
+        }
+        Ok(h.finish())
+    }
+
+    /// The fingerprint of a still frame, which each of its parts carries: the
+    /// frame's, marked as a still's (see the module doc).
+    pub fn still(&mut self, scene: &Scene, plate: Option<&Path>, options: &FrameOptions) -> std::io::Result<u64> {
+        let frame = self.frame(scene, plate, options)?;
+        let mut h = Fnv64::new();
+        h.str("hairblend still").u64(frame);
         Ok(h.finish())
     }
 
@@ -182,7 +202,7 @@ mod tests {
     #[test]
     fn a_change_anywhere_in_the_scene_changes_the_fingerprint_but_names_do_not() {
         let scene = crate::scene::file::default_scene().unwrap();
-        let opts = FrameOptions { compositing: Compositing::Over, half: false };
+        let opts = FrameOptions { compositing: Compositing::Over, half: false, lod: None };
         let mut f = Fingerprinter::default();
         let base = f.frame(&scene, None, &opts).unwrap();
         assert_eq!(base, f.frame(&scene.clone(), None, &opts).unwrap());
@@ -201,7 +221,13 @@ mod tests {
         let mut turned = scene.clone();
         turned.objects[0].world_from_object.w_axis.x += 0.01;
         assert_ne!(f.shadow_key(&turned), f.shadow_key(&scene));
-        let half = FrameOptions { half: true, ..opts };
+        let half = FrameOptions { half: true, ..opts.clone() };
         assert_ne!(base, f.frame(&scene, None, &half).unwrap());
+        let lod = FrameOptions { lod: Some(4.0), ..opts.clone() };
+        assert_ne!(base, f.frame(&scene, None, &lod).unwrap());
+        let still = f.still(&scene, None, &opts).unwrap();
+        assert_ne!(still, base, "a still's parts never pass for a sequence's frame");
+        assert_eq!(still, f.still(&scene.clone(), None, &opts).unwrap());
+        assert_ne!(still, f.still(&moved, None, &opts).unwrap());
     }
 }

@@ -20,6 +20,17 @@
 //! The image does not depend on the thread count, tile size, budget or spills:
 //! stages write disjoint outputs or merge order-independently, and fragments
 //! compose in the total order of [`crate::render::record::Record::order`].
+//!
+//! A cropped render ([`RenderSettings::crop`], one machine's part of a frame) keeps
+//! the whole frame's tile grid and does the camera pass for its region only: chunks
+//! whose footprint misses the region's tiles are not read ([`cull::restrict_to_span`]),
+//! records are made for the region's tiles only, and only those tiles are blended
+//! and sent to the sink, cut to the region. Each tile is blended from the same
+//! records in the same order as in the whole frame, so the part's pixels are the
+//! whole frame's, bit for bit. What the region cannot restrict stays whole-frame:
+//! the depth-only pass, the chunk classification that fits the shadow buffers (a
+//! light's buffers must hold every hair casting onto the region, and fitting them
+//! to less would move their texels), the shadow pass itself and the plate.
 
 // The modules in data-flow order: shared homes first, then the stages. They are
 // public for the stage benches (benches/stages.rs), the tests and the fuzz crate,
@@ -67,6 +78,7 @@ pub use reuse::FrameCache;
 pub use settings::{Compositing, RenderSettings, Skips};
 
 use crate::cancel::CancelToken;
+use crate::image::region::Region;
 use crate::image::sink::{FrameAssembler, FrameSink, TileRow};
 use crate::image::{Frame, ImageError, Planes, Plate};
 use crate::memory::{MemoryBudget, MemorySampler, ResidentMemory};
@@ -77,7 +89,7 @@ use crate::render::record::{Record, key_tile};
 use crate::render::setup::FrameSetup;
 use crate::render::shadow::ShadowStats;
 use crate::render::sort::{SortStats, SortedRecords, Sorter, SpillSettings};
-use crate::render::tiles::Tiles;
+use crate::render::tiles::{TileSpan, Tiles};
 use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::time::Instant;
@@ -226,7 +238,12 @@ fn render_on_pool(
         clock = Instant::now();
     };
     let (camera, loaded_plate) = output_camera(scene, settings)?;
-    sink.start(&camera)?;
+    let whole = Region::whole(camera.width, camera.height);
+    let region = match settings.crop {
+        Some(crop) => crop.resolve(camera.width, camera.height, settings.tile_size)?,
+        None => whole,
+    };
+    sink.start_region(&camera, region)?;
     let mut scene = scene.clone();
     scene.camera = camera;
     let setup = FrameSetup::new(&scene).verifying(settings.verify_checksums);
@@ -245,8 +262,14 @@ fn render_on_pool(
     };
     let tile_depths = scene_depth.as_deref().map(|d| crate::render::cull::TileDepths::new(d, tiles));
     drop(scene_depth);
-    let chunk_states = crate::render::cull::classify(&setup, tile_depths.as_ref(), &mut stats.cull);
+    let mut chunk_states = crate::render::cull::classify(&setup, tile_depths.as_ref(), &mut stats.cull);
+    // Fitted to what the whole frame sees, so that a part's shadows are the frame's.
     let visible_hair = crate::render::cull::visible_bounds(&setup, &chunk_states);
+    let span = tiles.span(region);
+    // Level of detail widens strands beyond their radius: its chunks keep their state.
+    if region != whole && settings.lod.is_none() {
+        crate::render::cull::restrict_to_span(&setup, &mut chunk_states, tiles, span, &mut stats.cull);
+    }
     let visible_objects = crate::render::cull::visible_objects(&setup, tile_depths.as_ref());
     lap(&mut stats.seconds.cull);
 
@@ -294,6 +317,7 @@ fn render_on_pool(
         setup: &setup,
         shadows,
         tiles,
+        span,
         back_to_front,
         chunks: &chunk_states,
         tile_depths: tile_depths.as_ref(),
@@ -315,11 +339,11 @@ fn render_on_pool(
     lap(&mut stats.seconds.sort);
 
     let window = 2 * threads + 2;
-    stats.fixed.rows_in_flight = (window as u64) * u64::from(w) * u64::from(tiles.size) * 28;
+    stats.fixed.rows_in_flight = (window as u64) * u64::from(region.width()) * u64::from(tiles.size) * 28;
     let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
-    let rows = RowJob { sorted: &sorted, plate: &plate, tiles, mode, cancel };
+    let rows = RowJob { sorted: &sorted, plate: &plate, tiles, span, region, mode, cancel };
     let blended = blend_rows(&rows, threads, window, budget, sink)?;
-    stats.tiles = tiles.count();
+    stats.tiles = span.count();
     stats.tiles_with_hair = blended.tiles_with_hair;
     stats.fragments = blended.fragments;
     stats.nonfinite_values = blended.nonfinite;
@@ -357,7 +381,7 @@ fn project_and_collect(
     })
 }
 
-/// Blends every tile row on `threads` workers and hands rows to `sink` in order.
+/// Blends every tile row of the span on `threads` workers and hands rows to `sink` in order.
 fn blend_rows(
     job: &RowJob<'_>,
     threads: usize,
@@ -365,7 +389,7 @@ fn blend_rows(
     budget: MemoryBudget,
     sink: &mut dyn FrameSink,
 ) -> Result<RowCounts, RenderError> {
-    let (sorted, tiles) = (job.sorted, job.tiles);
+    let (sorted, span) = (job.sorted, job.span);
     let buffer = (budget.merge_buffers / ((sorted.runs().max(1) * window) as u64)).clamp(16 << 10, 1 << 20) as usize;
     let (tokens_tx, tokens_rx) = crossbeam::channel::bounded::<()>(window);
     for _ in 0..window {
@@ -379,11 +403,12 @@ fn blend_rows(
             let (tokens_rx, rows_tx, next_row, failed) = (tokens_rx.clone(), rows_tx.clone(), &next_row, &failed);
             scope.spawn(move || {
                 while tokens_rx.recv().is_ok() && !failed.load(Ordering::Relaxed) {
+                    // Counted from the span's first row, as the writer counts them.
                     let row = next_row.fetch_add(1, Ordering::Relaxed);
-                    if row >= tiles.rows {
+                    if row >= span.rows() {
                         break;
                     }
-                    let result = check(job.cancel).and_then(|()| blend_row(row, job, buffer));
+                    let result = check(job.cancel).and_then(|()| blend_row(span.ty0 + row, job, buffer));
                     if result.is_err() {
                         failed.store(true, Ordering::Relaxed);
                     }
@@ -394,7 +419,7 @@ fn blend_rows(
             });
         }
         drop(rows_tx);
-        let written = write_in_order(rows_rx, tiles.rows, &tokens_tx, sink);
+        let written = write_in_order(rows_rx, span.rows(), &tokens_tx, sink);
         failed.store(true, Ordering::Relaxed);
         // Wake workers waiting for a token so they see the end.
         for _ in 0..threads {
@@ -409,6 +434,9 @@ struct RowJob<'a> {
     sorted: &'a SortedRecords,
     plate: &'a Plate,
     tiles: Tiles,
+    /// The tiles to blend, and the pixels of them to hand on.
+    span: TileSpan,
+    region: Region,
     mode: BlendMode,
     cancel: &'a CancelToken,
 }
@@ -454,15 +482,20 @@ fn write_in_order(
     Ok(counts)
 }
 
-/// Blends the tiles of one tile row from the merged record stream.
+/// Blends the span's tiles of one tile row from the merged record stream; the row
+/// handed on is their pixels inside the region.
 fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowCounts), RenderError> {
-    let RowJob { sorted, plate, tiles, mode, .. } = *job;
-    let (t0, t1) = (row * tiles.columns, (row + 1) * tiles.columns);
-    let y0 = row * tiles.size;
-    let y1 = (y0 + tiles.size).min(tiles.height);
-    let w = tiles.width as usize;
+    let RowJob { sorted, plate, tiles, span, region, mode, .. } = *job;
+    let (t0, t1) = (row * tiles.columns + span.tx0, row * tiles.columns + span.tx1);
+    let y0 = (row * tiles.size).max(region.y0);
+    let y1 = ((row + 1) * tiles.size).min(tiles.height).min(region.y1);
+    let (w, x0) = (region.width() as usize, region.x0 as usize);
     let n = w * (y1 - y0) as usize;
-    let at = (y0 as usize) * w;
+    let mut scene_depth = Vec::with_capacity(n);
+    for y in y0..y1 {
+        let at = y as usize * tiles.width as usize + x0;
+        scene_depth.extend_from_slice(&plate.depth[at..at + w]);
+    }
     let mut out = TileRow {
         y0,
         y1,
@@ -470,7 +503,7 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
             rgba: vec![[0.0; 4]; n],
             hair_alpha: vec![0.0; n],
             hair_depth: vec![f32::INFINITY; n],
-            scene_depth: plate.depth[at..at + n].to_vec(),
+            scene_depth,
         },
     };
     let mut counts = RowCounts::default();
@@ -488,10 +521,13 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
         let tile = blender.finish();
         counts.fragments += tile.fragments;
         counts.records_skipped += tile.records_skipped;
+        // The tile's columns and lines inside the region (all of them in a whole frame).
         let tw = tile.width() as usize;
-        for (k, y) in (tile.rect.y0..tile.rect.y1).enumerate() {
-            let dst = (y - y0) as usize * w + tile.rect.x0 as usize;
-            let src = k * tw..(k + 1) * tw;
+        let (cx0, cx1) = (tile.rect.x0.max(region.x0) as usize, tile.rect.x1.min(region.x1) as usize);
+        for y in tile.rect.y0.max(y0)..tile.rect.y1.min(y1) {
+            let dst = (y - y0) as usize * w + cx0 - x0;
+            let from = (y - tile.rect.y0) as usize * tw + cx0 - tile.rect.x0 as usize;
+            let (src, tw) = (from..from + cx1 - cx0, cx1 - cx0);
             out.planes.rgba[dst..dst + tw].copy_from_slice(&tile.rgba[src.clone()]);
             out.planes.hair_alpha[dst..dst + tw].copy_from_slice(&tile.hair_alpha[src.clone()]);
             out.planes.hair_depth[dst..dst + tw].copy_from_slice(&tile.hair_depth[src]);
@@ -672,7 +708,8 @@ mod tests {
         let sorted = sorter.finish();
         let mode = BlendMode { compositing: Compositing::Over, skip_opaque_tiles: true };
         let cancel = CancelToken::new();
-        let job = RowJob { sorted: &sorted, plate: &plate, tiles, mode, cancel: &cancel };
+        let (region, span) = (Region::whole(20, 12), tiles.span(Region::whole(20, 12)));
+        let job = RowJob { sorted: &sorted, plate: &plate, tiles, span, region, mode, cancel: &cancel };
         let (row, counts) = blend_row(1, &job, 1 << 16).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((row.y0, row.y1, row.planes.rgba.len()), (8, 12, 20 * 4));
         assert_eq!(row.planes.scene_depth, plate.depth[8 * 20..12 * 20]);

@@ -22,7 +22,7 @@ use crate::render::record::{Record, segment_id, sort_key, tie_break};
 use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::render::shadow::{LightShadow, Receiver};
-use crate::render::tiles::Tiles;
+use crate::render::tiles::{TileSpan, Tiles};
 use crate::shading::shade_hair;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -85,6 +85,8 @@ pub struct ProjectInput<'a> {
     pub setup: &'a FrameSetup<'a>,
     pub shadows: &'a [Option<LightShadow>],
     pub tiles: Tiles,
+    /// The tiles to make records for: all of them, or those of a cropped render's region.
+    pub span: TileSpan,
     pub back_to_front: bool,
     /// Per layer and chunk, what the camera needs (from the cull stage).
     pub chunks: &'a [Vec<ChunkState>],
@@ -362,6 +364,9 @@ fn emit_segments(
         let before = out.len();
         let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
         seg.bin(tiles, |tile| {
+            if !input.span.contains(tile) {
+                return;
+            }
             if behind.is_some_and(|d| nearest > d.max[tile as usize]) {
                 stats.records_behind_scene += 1;
                 return;

@@ -6,6 +6,7 @@
 //! frame's inputs read these types, so they live below all of them rather than in
 //! the stage that reads them first. Plain data; validated where a render starts.
 
+use crate::image::region::Crop;
 use std::path::PathBuf;
 
 /// How records are composited.
@@ -68,6 +69,9 @@ pub struct RenderSettings {
     /// [`crate::ingest::format::SegmentFile::chunk_checked`]); a mismatch fails the render
     /// before anything is written. Off for files checked elsewhere.
     pub verify_checksums: bool,
+    /// Render only this part of the frame (`None`: all of it); its pixels are
+    /// bit-identical to the same pixels of the whole frame.
+    pub crop: Option<Crop>,
 }
 
 impl Default for RenderSettings {
@@ -84,6 +88,7 @@ impl Default for RenderSettings {
             skips: Skips::ALL,
             lod: None,
             verify_checksums: true,
+            crop: None,
         }
     }
 }

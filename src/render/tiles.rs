@@ -4,7 +4,12 @@
 //! order and the pixel rectangle of each. Invariant: every index fits the 32 bits
 //! the sort key gives it ([`crate::render::record::sort_key`]), so a grid of more
 //! than `u32::MAX` tiles is refused when it is made, not wrapped. Cost: O(1).
+//!
+//! A cropped render (one machine's part of a frame) keeps the whole frame's grid
+//! and works on the [`TileSpan`] of tiles that meet its region, so its tiles are
+//! the whole frame's tiles, blended from the same records.
 
+use crate::image::region::Region;
 use crate::render::coverage::PixelRect;
 
 /// The tile grid of an image.
@@ -59,6 +64,52 @@ impl Tiles {
     }
 }
 
+/// The tiles `[tx0, tx1) × [ty0, ty1)` of a grid (columns and rows).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TileSpan {
+    pub columns: u32,
+    pub tx0: u32,
+    pub ty0: u32,
+    pub tx1: u32,
+    pub ty1: u32,
+}
+
+impl TileSpan {
+    pub fn rows(&self) -> u32 {
+        self.ty1 - self.ty0
+    }
+
+    pub fn count(&self) -> u32 {
+        (self.tx1 - self.tx0) * self.rows()
+    }
+
+    /// Whether tile `index` of the grid is in the span.
+    #[inline]
+    pub fn contains(&self, index: u32) -> bool {
+        let (tx, ty) = (index % self.columns, index / self.columns);
+        (self.tx0..self.tx1).contains(&tx) && (self.ty0..self.ty1).contains(&ty)
+    }
+
+    /// The pixels the span's tiles cover (possibly past the image's last tile).
+    pub fn pixels(&self, size: u32) -> Region {
+        let px = |t: u32| t.saturating_mul(size);
+        Region { x0: px(self.tx0), y0: px(self.ty0), x1: px(self.tx1), y1: px(self.ty1) }
+    }
+}
+
+impl Tiles {
+    /// The tiles that hold a pixel of `region` (non-empty, inside the image).
+    pub fn span(&self, region: Region) -> TileSpan {
+        TileSpan {
+            columns: self.columns,
+            tx0: region.x0 / self.size,
+            ty0: region.y0 / self.size,
+            tx1: region.x1.div_ceil(self.size).min(self.columns),
+            ty1: region.y1.div_ceil(self.size).min(self.rows),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -83,6 +134,19 @@ mod tests {
         assert!(hits.iter().all(|&h| h == 1), "every pixel in exactly one tile");
         assert_eq!(Tiles::new(64, 64, 32).unwrap().count(), 4, "an exact fit has no partial tiles");
         assert_eq!(Tiles::new(3, 2, 0).unwrap().size, 1, "a size of 0 is taken as 1");
+    }
+
+    #[test]
+    fn a_regions_span_is_the_tiles_holding_its_pixels() {
+        let t = Tiles::new(100, 70, 32).unwrap();
+        let all = t.span(Region::whole(100, 70));
+        assert_eq!((all.count(), all.rows()), (12, 3));
+        assert!((0..12).all(|i| all.contains(i)));
+        let s = t.span(Region { x0: 31, y0: 32, x1: 65, y1: 64 });
+        assert_eq!((s.tx0, s.tx1, s.ty0, s.ty1), (0, 3, 1, 2));
+        let inside: Vec<u32> = (0..12).filter(|&i| s.contains(i)).collect();
+        assert_eq!(inside, [4, 5, 6]);
+        assert_eq!(s.pixels(32), Region { x0: 0, y0: 32, x1: 96, y1: 64 });
     }
 
     #[test]

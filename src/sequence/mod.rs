@@ -395,7 +395,7 @@ fn render_frame(
     settings.plate = job.plate.as_ref().map(|p| p.path(frame));
     settings.shadow_maps = job.shadow_maps.as_ref().map(|p| p.path(frame));
     let plate = settings.plate.clone().or_else(|| scene.plate.clone());
-    let options = FrameOptions { compositing: settings.compositing, half: job.exr.half };
+    let options = FrameOptions { compositing: settings.compositing, half: job.exr.half, lod: settings.lod };
     let fingerprint = fingerprints
         .frame(&scene, plate.as_deref(), &options)
         .map_err(IoError::at(plate.as_deref().unwrap_or(Path::new("?"))))?;
