@@ -1,9 +1,11 @@
 //! The arguments of `hairblend render`, and their translation into validated
-//! settings: a still's [`RenderJob`] or a sequence's [`SequenceJob`].
+//! settings: a still's [`RenderJob`] or a sequence's [`SequenceJob`]; and those of
+//! `hairblend merge` ([`MergeArgs`]).
 
 use hairblend::animation::{FramePattern, FrameRange};
 use hairblend::files::destination::{self, DestinationError, Destinations, Extensions};
 use hairblend::image::preview::{Preview, Tone};
+use hairblend::image::region::{Crop, Part, Region};
 use hairblend::image::sink::{ExrCompression, ExrEncoding};
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::Compositing;
@@ -144,6 +146,16 @@ pub struct RenderArgs {
     /// geometry hold still (same images; for measurements).
     #[arg(long)]
     pub no_reuse: bool,
+    /// Render only the pixels [X0, X1) × [Y0, Y1) of the frame: one machine's part,
+    /// an EXR whose data window is the region, for `hairblend merge` (no --png)
+    /// [default: the whole frame].
+    #[arg(long, value_name = "X0,Y0,X1,Y1", conflicts_with = "part")]
+    pub region: Option<Region>,
+    /// Render part I of N, counted from 0 (0/N to N-1/N, as $SLURM_ARRAY_TASK_ID
+    /// counts with --array=0-(N-1)): a band of whole tile rows, the frame's rows
+    /// dealt out evenly; at most as many parts as rows. For `hairblend merge`.
+    #[arg(long, value_name = "I/N")]
+    pub part: Option<Part>,
     /// Do not verify the hair chunks' CRC-32 checksums as they are first read (for
     /// files checked elsewhere, e.g. by `hairconv verify`; --reference always verifies).
     #[arg(long)]
@@ -209,6 +221,7 @@ impl RenderArgs {
             },
             lod: self.lod,
             verify_checksums: !self.no_verify,
+            crop: None,
         }
     }
 
@@ -294,9 +307,18 @@ impl RenderArgs {
         Ok(())
     }
 
+    /// The part of the frame asked for, if any.
+    fn crop(&self) -> Option<Crop> {
+        self.region.map(Crop::Region).or(self.part.map(Crop::Part))
+    }
+
     /// A still render of `scene`.
     pub fn still(self, mut scene: Scene) -> Result<RenderJob, String> {
         self.check_flags()?;
+        let crop = self.crop();
+        if crop.is_some() && (self.png.is_some() || self.reference) {
+            return Err("--region and --part write an OpenEXR part for `hairblend merge`: --png and --reference do not apply (merge the parts, then make a preview of the frame)".into());
+        }
         if let Some(w) = self.width {
             scene.camera.width = w;
         }
@@ -309,8 +331,12 @@ impl RenderArgs {
             light_radius: self.light_radius,
             threads: self.threads,
         });
-        let settings =
-            RenderSettings { plate: self.plate.clone(), shadow_maps: self.shadow_maps.clone(), ..self.settings() };
+        let settings = RenderSettings {
+            plate: self.plate.clone(),
+            shadow_maps: self.shadow_maps.clone(),
+            crop,
+            ..self.settings()
+        };
         let (exr, preview) = (self.exr_encoding(), self.preview()?);
         Ok(RenderJob {
             scene,
@@ -332,6 +358,9 @@ impl RenderArgs {
         }
         if self.reference {
             return Err("--reference renders stills".into());
+        }
+        if self.crop().is_some() {
+            return Err("--region and --part split one still frame: not with --frames, --resume, --keep-going, --log or an animated scene".into());
         }
         let frames: Vec<u32> = match (self.frames, scene.frame_range()) {
             (Some(r), _) | (None, Some(r)) => r.frames().collect(),
@@ -358,5 +387,25 @@ impl RenderArgs {
             cancel: crate::cancel().clone(),
             scene,
         })
+    }
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The parts of one frame (from `hairblend render --region` or `--part`), in any order.
+    #[arg(required = true, value_name = "PART.exr")]
+    pub parts: Vec<PathBuf>,
+    /// The frame to write, ending in .exr; its folder is made when missing.
+    #[arg(short, long, value_name = "FRAME.exr")]
+    pub output: PathBuf,
+}
+
+impl MergeArgs {
+    /// Checks `-o` as a render's is checked; the guard removes it on failure.
+    pub fn check_outputs(&self) -> Result<Destinations, String> {
+        destination::check_name("-o", &self.output, Some(EXR_NAME)).map_err(|e| e.to_string())?;
+        let mut outputs = Destinations::new();
+        outputs.file("-o", &self.output).map_err(|e| e.to_string())?;
+        Ok(outputs)
     }
 }

@@ -1,10 +1,11 @@
-//! The `hairblend` command: render a scene (a still or a sequence), or describe it.
+//! The `hairblend` command: render a scene (a still, a part of one, or a sequence),
+//! merge the parts of a frame, or describe a scene.
 
 mod cli;
 mod scene_info;
 
 use clap::{Parser, Subcommand};
-use cli::{RenderArgs, RenderJob};
+use cli::{MergeArgs, RenderArgs, RenderJob};
 use hairblend::cancel::CancelToken;
 use hairblend::image::sink::{ExrStream, FrameSink, PngStream, Tee};
 use hairblend::outln;
@@ -26,6 +27,9 @@ struct Cli {
 enum Command {
     /// Render a scene (or the embedded default scene) to an EXR.
     Render(RenderArgs),
+    /// Merge the parts of one frame (`render --region` or `--part`) into the whole
+    /// frame's EXR, bit for bit the pixels of a whole render.
+    Merge(MergeArgs),
     /// Print what a scene holds, resolved (framed camera, default lights, bounds),
     /// without rendering it.
     Info {
@@ -146,13 +150,31 @@ fn run_render(job: &RenderJob) -> Result<Summary, String> {
         let segments = stats.segments;
         return Ok(Summary { width: stats.width, height: stats.height, drawn, segments, seconds: stats.seconds.total });
     }
-    // The fast path streams rows into the files as they are blended.
-    let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.exr, &[]))];
+    // The fast path streams rows into the files as they are blended. A part carries
+    // the fingerprint of its frame, which `merge` compares.
+    let mut tag = Vec::new();
+    if job.settings.crop.is_some() {
+        let plate = job.settings.plate.clone().or_else(|| job.scene.plate.clone());
+        let options = hairblend::render::fingerprint::FrameOptions {
+            compositing: job.settings.compositing,
+            half: job.exr.half,
+            lod: job.settings.lod,
+        };
+        let fingerprint = hairblend::render::fingerprint::Fingerprinter::default()
+            .still(&job.scene, plate.as_deref(), &options)
+            .map_err(|e| format!("{}: {e}", plate.as_deref().unwrap_or(std::path::Path::new("?")).display()))?;
+        let text = hairblend::render::fingerprint::to_text(fingerprint);
+        tag.push((hairblend::image::region::FINGERPRINT_ATTRIBUTE.to_string(), text));
+    }
+    let mut sinks: Vec<Box<dyn FrameSink>> = vec![Box::new(ExrStream::create(&job.output, job.exr, &tag))];
     if let Some(png) = &job.png {
         sinks.push(Box::new(PngStream::create(png, job.preview, &[])));
     }
-    let stats = hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel())
-        .map_err(|e| e.to_string())?;
+    let stats =
+        hairblend::render::render(&job.scene, &job.settings, None, &mut Tee(sinks), cancel()).map_err(|e| match e {
+            hairblend::RenderError::Crop(_) => format!("{}: {e}", job.output.display()),
+            e => e.to_string(),
+        })?;
     if let Some(path) = &job.stats {
         write_json(path, &stats)?;
     }
@@ -165,6 +187,16 @@ fn run_render(job: &RenderJob) -> Result<Summary, String> {
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<(), String> {
     let json = serde_json::to_string_pretty(value).expect("stats serialize");
     hairblend::files::atomic::write(path, json.as_bytes()).map_err(|e| e.to_string())
+}
+
+/// `hairblend merge`: the parts into the frame, or nothing written.
+fn merge(args: &MergeArgs) -> Result<(), String> {
+    let outputs = args.check_outputs()?;
+    let options = hairblend::image::merge::MergeOptions::default();
+    let report = hairblend::image::merge::merge(&args.parts, &args.output, options).map_err(|e| e.to_string())?;
+    outputs.keep();
+    eprintln!("{}: {}×{}, merged from {} parts", args.output.display(), report.width, report.height, report.parts);
+    Ok(())
 }
 
 fn info(path: Option<&PathBuf>, json: bool) -> Result<(), String> {
@@ -193,6 +225,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(args) => render(args),
+        Command::Merge(args) => merge(&args).map(|()| true),
         Command::Info { scene, json } => info(scene.as_ref(), json).map(|()| true),
     };
     match result {

@@ -4,6 +4,7 @@ use std::process::Command;
 
 mod farm;
 mod memory;
+mod parts;
 mod preview;
 
 use crate::common::data as hairblend_data;
