@@ -9,8 +9,9 @@ use crate::common::{files_in, hairblend};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
-/// A small frame with everything a part must get right: hair, a head and a ground
-/// that the hair shadows, and a light whose buffer is fitted to the visible hair.
+/// A small frame with everything a part must get right: hair in many chunks (so a
+/// part leaves some unread), a head and a ground that the hair shadows, and a light
+/// whose buffer is fitted to the visible hair. It reads `hair.hsf` ([`write_hair`]).
 fn scene_text(width: u32, height: u32) -> String {
     format!(
         r#"
@@ -27,7 +28,7 @@ direction = [-0.4, -0.7, -0.6]
 intensity = [2.0, 2.0, 2.0]
 shadow = {{ resolution = 64 }}
 [[hair]]
-generate = {{ preset = "tiny" }}
+file = "hair.hsf"
 [[object]]
 name = "head"
 type = "sphere"
@@ -41,7 +42,18 @@ size = 2.0
     )
 }
 
+/// The tiny preset's 300 strands in chunks of 64 points: 30 chunks.
+fn write_hair(dir: &Path) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hairgen"))
+        .args(["--preset", "tiny", "--chunk-points", "64", "-o"])
+        .arg(dir.join("hair.hsf"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn write_scene(dir: &Path) -> PathBuf {
+    write_hair(dir);
     let path = dir.join("shot.toml");
     std::fs::write(&path, scene_text(96, 72)).unwrap();
     path
@@ -132,7 +144,17 @@ fn three_parts_and_uneven_regions_merge_into_the_whole_frame_bit_for_bit() {
 
     // 72 lines in tiles of 16 make 5 rows: parts of 1, 2 and 2 rows (from 0, as Slurm counts).
     for i in 0..3 {
-        ok(d, &["render", "shot.toml", "--part", &format!("{i}/3"), "-o", &format!("p{i}.exr"), "--tile-size", "16"]);
+        let (part, out, stats) = (format!("{i}/3"), format!("p{i}.exr"), format!("p{i}.json"));
+        ok(d, &["render", "shot.toml", "--part", &part, "-o", &out, "--tile-size", "16", "--stats", &stats]);
+    }
+    // The first and last parts leave chunks unread: the test holds that cull to its pixels.
+    let stats = |i: u32| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join(format!("p{i}.json"))).unwrap()).unwrap()
+    };
+    for i in [0, 2] {
+        let s = stats(i);
+        assert!(s["cull"]["outside_region"].as_u64().unwrap() >= 5, "part {i}: {}", s["cull"]);
+        assert_eq!(s["project"]["chunks_skipped"], s["cull"]["outside_region"]);
     }
     let bands: Vec<_> = (0..3).map(|i| pixels(&d.join(format!("p{i}.exr")))).collect();
     assert_eq!(bands.iter().map(|p| p.data).collect::<Vec<_>>(), [(0, 0, 96, 16), (0, 16, 96, 32), (0, 48, 96, 24)]);
@@ -263,6 +285,7 @@ fn the_readmes_slurm_parts_recipe_renders_a_frame_that_matches_the_whole_one() {
     std::fs::create_dir_all(&shot).unwrap();
     // 8 parts need at least 8 rows of 32-pixel tiles: 256 lines.
     std::fs::write(shot.join("shot.toml"), scene_text(40, 256)).unwrap();
+    write_hair(&shot);
     let bin = dir.path().join("bin");
     std::fs::create_dir_all(&bin).unwrap();
     std::os::unix::fs::symlink(env!("CARGO_BIN_EXE_hairblend"), bin.join("hairblend")).unwrap();
