@@ -151,7 +151,7 @@ pub struct RenderArgs {
     /// [default: the whole frame].
     #[arg(long, value_name = "X0,Y0,X1,Y1", conflicts_with = "part")]
     pub region: Option<Region>,
-    /// Render part I of N, counted from 0 (0/N to N-1/N, as $SLURM_ARRAY_TASK_ID
+    /// Render part I of N, counted from 0 (0/N to N-1/N, as `$SLURM_ARRAY_TASK_ID`
     /// counts with --array=0-(N-1)): a band of whole tile rows, the frame's rows
     /// dealt out evenly; at most as many parts as rows. For `hairblend merge`.
     #[arg(long, value_name = "I/N")]

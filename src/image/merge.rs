@@ -237,7 +237,7 @@ fn channels_half(h: &Header) -> Option<bool> {
     let half = list.first()?.sample_type == SampleType::F16;
     let colour = if half { SampleType::F16 } else { SampleType::F32 };
     let fits = list.iter().zip(CHANNELS).all(|(c, (name, is_colour))| {
-        c.name == Text::from(name) && c.sample_type == if is_colour { colour } else { SampleType::F32 }
+        c.name == *name && c.sample_type == if is_colour { colour } else { SampleType::F32 }
     });
     fits.then_some(half)
 }
@@ -340,7 +340,7 @@ fn read_pixels(part: &PartHeader, width: u32, frame: &mut Planes) -> Result<(), 
         return Err(damaged(PartFlaw::PixelSize));
     }
     let list = &layer.channel_data.list;
-    if list.len() != CHANNELS.len() || list.iter().zip(CHANNELS).any(|(c, (name, _))| c.name != Text::from(name)) {
+    if list.len() != CHANNELS.len() || list.iter().zip(CHANNELS).any(|(c, (name, _))| c.name != *name) {
         return Err(damaged(PartFlaw::Channels));
     }
     let values: Vec<Vec<f32>> = list.iter().map(|c| c.sample_data.values_as_f32().collect()).collect();

@@ -205,7 +205,7 @@ mod tests {
             for i in 0..n {
                 let r = Crop::Part(Part { index: i, count: n }).resolve(50, 100, 32).unwrap();
                 assert_eq!((r.x0, r.x1, r.y0), (0, 50, next), "part {i}/{n}");
-                assert!(r.y1 > r.y0 && (r.y1 % 32 == 0 || r.y1 == 100));
+                assert!(r.y1 > r.y0 && (r.y1.is_multiple_of(32) || r.y1 == 100));
                 next = r.y1;
             }
             assert_eq!(next, 100);
