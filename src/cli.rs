@@ -153,7 +153,8 @@ pub struct RenderArgs {
     pub region: Option<Region>,
     /// Render part I of N, counted from 0 (0/N to N-1/N, as `$SLURM_ARRAY_TASK_ID`
     /// counts with --array=0-(N-1)): a band of whole tile rows, the frame's rows
-    /// dealt out evenly; at most as many parts as rows. For `hairblend merge`.
+    /// dealt out evenly; at most as many parts as rows. For `hairblend merge`
+    /// [default: the whole frame].
     #[arg(long, value_name = "I/N")]
     pub part: Option<Part>,
     /// Do not verify the hair chunks' CRC-32 checksums as they are first read (for

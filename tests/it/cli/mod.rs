@@ -497,8 +497,9 @@ fn help_entries(help: &str) -> Vec<(String, String)> {
 
 #[test]
 fn every_option_of_every_tool_says_what_it_is_its_values_and_its_default() {
-    let tools: [(&str, &[&str]); 12] = [
+    let tools: [(&str, &[&str]); 13] = [
         (env!("CARGO_BIN_EXE_hairblend"), &["render"]),
+        (env!("CARGO_BIN_EXE_hairblend"), &["merge"]),
         (env!("CARGO_BIN_EXE_hairblend"), &["info"]),
         (env!("CARGO_BIN_EXE_hairconv"), &["convert"]),
         (env!("CARGO_BIN_EXE_hairconv"), &["info"]),
