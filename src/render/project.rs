@@ -22,7 +22,7 @@ use crate::render::record::{Drawn, MAX_HALF_WIDTH, MAX_PIECE_PIXELS, Record};
 use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::render::shadow::{LightShadow, Receiver};
-use crate::render::tiles::Tiles;
+use crate::render::tiles::{TileSpan, Tiles};
 use crate::shading::shade_hair;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -85,6 +85,8 @@ pub struct ProjectInput<'a> {
     pub setup: &'a FrameSetup<'a>,
     pub shadows: &'a [Option<LightShadow>],
     pub tiles: Tiles,
+    /// The tiles to make records for: all of them, or those of a cropped render's region.
+    pub span: TileSpan,
     pub back_to_front: bool,
     /// Per layer and chunk, what the camera needs (from the cull stage).
     pub chunks: &'a [Vec<ChunkState>],
@@ -367,6 +369,9 @@ fn emit_segments(
             let drawn = piece.drawn(k == 1 && i == 0);
             let nearest = (1.0 / piece.inv_z0).min(1.0 / piece.inv_z1);
             piece.bin(tiles, |tile| {
+                if !input.span.contains(tile) {
+                    return;
+                }
                 if behind.is_some_and(|d| nearest > d.max[tile as usize]) {
                     stats.records_behind_scene += 1;
                     return;
