@@ -1,5 +1,7 @@
 //! Local illumination: Kajiya–Kay for hair, Lambert + Blinn–Phong for surfaces, and
-//! the light each kind of light delivers to a point.
+//! the light each kind of light delivers to a point; the physical fibre of Chiang
+//! et al. 2016 for hair whose material says `model = "physical"` ([`fibre`], seen
+//! from far in [`far_field`], shaded by [`shade_fibre`]).
 //!
 //! Shared by the fast path and the reference renderer, so that they differ only in
 //! visibility and shadows, never in the lighting model.
@@ -12,6 +14,10 @@
 //! the hair axis (φ measured to the eye, as in the paper). The colour c scales the
 //! diffuse and ambient terms only, so highlights take the light's colour.
 
+pub mod far_field;
+pub mod fibre;
+
+use far_field::FarField;
 use glam::Vec3;
 
 /// Reflectance parameters of hair or a surface.
@@ -150,6 +156,35 @@ pub fn shade_hair(
         h += inc.radiance * s * (m.colour * (m.kd * diffuse) + Vec3::splat(m.ks * spec));
     }
     h
+}
+
+/// Physical hair radiance at a point with unit tangent `t`, the eye along `e`:
+/// `La·Σp Āp(θo) + Σi Si·Li·f̄(l, e)·cos θi` ([`far_field`]; `cos θi` is the
+/// cosine of the light's longitudinal angle, the fibre's projected-area factor).
+/// Finite for every input; deterministic.
+#[inline]
+pub fn shade_fibre(
+    f: &FarField,
+    ambient: Vec3,
+    t: Vec3,
+    e: Vec3,
+    p: Vec3,
+    lights: &[LightSource],
+    mut shadow: impl FnMut(usize) -> f32,
+) -> Vec3 {
+    let mut h = ambient * f.albedo(t.dot(e));
+    for (i, light) in lights.iter().enumerate() {
+        let inc = light.incident(p);
+        if inc.radiance == Vec3::ZERO {
+            continue;
+        }
+        let s = shadow(i);
+        if s <= 0.0 {
+            continue;
+        }
+        h += inc.radiance * s * f.value(t, inc.to_light, e);
+    }
+    fibre::finite_or_zero(h)
 }
 
 #[inline]
