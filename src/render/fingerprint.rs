@@ -118,6 +118,10 @@ impl Fingerprinter {
             if shading {
                 material(h, &layer.material);
                 h.u32(u32::from(layer.use_file_colours));
+                if let Some(f) = &layer.fibre {
+                    let p = &f.fibre.params;
+                    h.u32(1).vec3(p.absorption).f32(p.roughness).f32(p.radial_roughness).f32(p.ior).f32(p.tilt_deg);
+                }
             }
         }
         h.u64(scene.objects.len() as u64);

@@ -10,6 +10,7 @@ use super::LoadOptions;
 use super::animated::{AnimatedScene, HairAnim, ObjectAnim, object_matrix};
 use super::framing::{self, SceneBox};
 use super::keys::{self, CameraAnimate, LightAnimate, TransformAnimate};
+use super::material::MaterialToml;
 use super::{HairLayer, Light, LightKind, Notice, Object, Scene, ShadowSettings, ShadowTechnique, Transform};
 use crate::camera::Camera;
 use crate::cancel::CancelToken;
@@ -134,16 +135,6 @@ struct ShadowToml {
     technique: Option<ShadowTechnique>,
     layers: Option<u32>,
     layer_depth: Option<f32>,
-}
-
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-struct MaterialToml {
-    colour: Option<[f32; 3]>,
-    kd: Option<f32>,
-    ks: Option<f32>,
-    exponent: Option<f32>,
-    ka: Option<f32>,
 }
 
 #[derive(Deserialize, Default)]
@@ -577,31 +568,6 @@ impl Ctx<'_> {
         Ok(Light { name, kind, intensity, shadow, line: self.line(l.span()) })
     }
 
-    fn material(
-        &self,
-        span: std::ops::Range<usize>,
-        key: &str,
-        base: Material,
-        m: &MaterialToml,
-    ) -> Result<Material, SceneError> {
-        let out = Material {
-            colour: m.colour.map_or(base.colour, Vec3::from),
-            kd: m.kd.unwrap_or(base.kd),
-            ks: m.ks.unwrap_or(base.ks),
-            exponent: m.exponent.unwrap_or(base.exponent),
-            ka: m.ka.unwrap_or(base.ka),
-        };
-        let ok = out.colour.is_finite()
-            && out.colour.min_element() >= 0.0
-            && [out.kd, out.ks, out.ka].iter().all(|v| v.is_finite() && *v >= 0.0)
-            && out.exponent.is_finite()
-            && out.exponent >= 0.0;
-        if !ok {
-            return Err(self.invalid(span, key, "colour, kd, ks, ka and exponent must be finite and non-negative"));
-        }
-        Ok(out)
-    }
-
     fn transform(&self, span: std::ops::Range<usize>, key: &str, t: &TransformToml) -> Result<Transform, SceneError> {
         let bad = |what: &str| self.invalid(span.clone(), key, what);
         let rotate = match (t.rotate, t.rotate_axis_deg) {
@@ -704,11 +670,20 @@ impl Ctx<'_> {
         let transform = self.transform(h.span(), &format!("{key}.transform"), &t.transform)?;
         let tracks = self.transform_tracks(&key, h.span(), &t.animate)?;
         let unit = self.unit_scale(t.units);
+        let (material, fibre) = self.hair_material(h.span(), &format!("{key}.material"), &t.material)?;
+        if fibre.is_some() && t.file_colours {
+            return Err(self.invalid(
+                h.span(),
+                &format!("{key}.file_colours"),
+                "is not supported with `model = \"physical\"` (the fibre's colour comes from melanin or absorption)",
+            ));
+        }
         let layer = HairLayer {
             name: t.name.clone().unwrap_or_else(|| format!("hair{i}")),
             file: Arc::new(file),
             world_from_hair: transform.in_units(unit).matrix(),
-            material: self.material(h.span(), &format!("{key}.material"), Material::HAIR, &t.material)?,
+            material,
+            fibre,
             use_file_colours: t.file_colours,
             radius_scale,
         };

@@ -16,6 +16,7 @@ pub mod file;
 pub mod framing;
 pub mod hair_cache;
 pub mod keys;
+pub mod material;
 
 use crate::camera::Camera;
 use crate::ingest::format::SegmentFile;
@@ -253,7 +254,10 @@ pub struct HairLayer {
     pub name: String,
     pub file: Arc<SegmentFile>,
     pub world_from_hair: DMat4,
+    /// Kajiya–Kay's parameters (unused where `fibre` is set).
     pub material: Material,
+    /// `model = "physical"`: the fibre seen from far, shared by every frame.
+    pub fibre: Option<Arc<crate::shading::far_field::FarField>>,
     /// Use the file's per-strand colours where it has them.
     pub use_file_colours: bool,
     pub radius_scale: f32,
