@@ -8,7 +8,9 @@
 //! meets the hair as round cones — one per segment, radius interpolated, spherical
 //! joints ([`intersect::round_cone`]) — and the objects as their exact triangles,
 //! through one [`bvh::Bvh`] over segments and one over triangles; the nearest hit is
-//! opaque. A hair hit is shaded with Kajiya–Kay and the *segment's* tangent, a
+//! opaque. A hair hit is shaded with Kajiya–Kay (or, for `model = "physical"`, the
+//! same far-field fibre as the fast path, [`crate::shading::shade_fibre`]: single
+//! scattering, direct light only) and the *segment's* tangent, a
 //! surface hit with Lambert + Blinn–Phong and the interpolated normal, both by
 //! [`crate::shading`], the fast path's code. Each light's shadow factor is one
 //! shadow ray per sample against hair and objects (none for a light whose shadows
@@ -37,11 +39,13 @@ use crate::geom::Bounds;
 use crate::image::Frame;
 use crate::render::setup::{FrameSetup, StrandScratch};
 use crate::scene::Scene;
-use crate::shading::{LightSource, Material, shade_hair, shade_surface};
+use crate::shading::far_field::FarField;
+use crate::shading::{LightSource, Material, shade_fibre, shade_hair, shade_surface};
 use bvh::{Bvh, SlabRay};
 use glam::{DVec3, Vec3};
 use intersect::Ray;
 use rayon::prelude::*;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// How to render the reference.
@@ -137,6 +141,8 @@ struct World {
     tubes: Vec<Tube>,
     /// Per strand: its material (the file's colour applied where asked).
     strands: Vec<Material>,
+    /// Per strand: its layer's physical fibre, where `model = "physical"`.
+    fibres: Vec<Option<Arc<FarField>>>,
     tris: Vec<Tri>,
     objects: Vec<Material>,
     hair_bvh: Bvh,
@@ -224,6 +230,7 @@ impl World {
     fn build(setup: &FrameSetup<'_>, light_radius: f64) -> Result<World, ReferenceError> {
         let mut tubes = Vec::new();
         let mut strands = Vec::new();
+        let mut fibres = Vec::new();
         let mut scratch = StrandScratch::default();
         for hair in &setup.hair {
             let layer = hair.layer;
@@ -237,6 +244,7 @@ impl World {
                     }
                     let strand = strands.len() as u32;
                     strands.push(material);
+                    fibres.push(layer.fibre.clone());
                     for k in 1..s.points.len() {
                         let (a, b) = (s.points[k - 1], s.points[k]);
                         // A zero-length segment has no tangent; its neighbours' end
@@ -291,6 +299,7 @@ impl World {
         Ok(World {
             tubes,
             strands,
+            fibres,
             tris,
             objects,
             hair_bvh,
@@ -494,9 +503,11 @@ impl World {
                 let (_, axis) = intersect::closest_on_segment(a, b, p);
                 let skip = Skip::Strand { strand: tb.strand, index: tb.index };
                 let m = &self.strands[tb.strand as usize];
-                let c = shade_hair(m, self.ambient, tangent, e, p.as_vec3(), &self.lights, |l| {
-                    self.light_visibility(l, axis, skip, light_sample(l), shadow_rays)
-                });
+                let shadow = |l| self.light_visibility(l, axis, skip, light_sample(l), shadow_rays);
+                let c = match self.fibres[tb.strand as usize].as_deref() {
+                    None => shade_hair(m, self.ambient, tangent, e, p.as_vec3(), &self.lights, shadow),
+                    Some(f) => shade_fibre(f, self.ambient, tangent, e, p.as_vec3(), &self.lights, shadow),
+                };
                 (c, t * dz, true)
             }
             Hit::Surface { t, tri, u, v } => {

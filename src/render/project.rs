@@ -5,8 +5,9 @@
 //! from the worker threads (in no particular order: the sort's order is total),
 //! plus counts.
 //!
-//! Per strand: each point is shaded once (Kajiya–Kay with ambient, per-light
-//! shadow factor from percentage-closer filtering) with the tangent the normalized
+//! Per strand: each point is shaded once (Kajiya–Kay with ambient, or the
+//! physical fibre's far field for `model = "physical"`, per-light shadow factor
+//! from percentage-closer filtering) with the tangent the normalized
 //! mean of its two segments' directions; then each segment is moved to camera
 //! space, cut at the near plane (a crossing segment keeps its visible part, with
 //! colour and radius interpolated at the cut), projected, given its width in pixels
@@ -23,7 +24,7 @@ use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::render::shadow::{LightShadow, Receiver};
 use crate::render::tiles::Tiles;
-use crate::shading::shade_hair;
+use crate::shading::{shade_fibre, shade_hair};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
@@ -276,9 +277,13 @@ fn shade_strand(
             continue;
         }
         let e = (-p).normalize_or(Vec3::Z);
-        out[i].colour = shade_hair(&material, setup.ambient, t, e, p, &setup.lights, |l| {
+        let shadow = |l: usize| {
             input.shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, Receiver::Hair { radius: s.radii[i] }))
-        });
+        };
+        out[i].colour = match layer.fibre.as_deref() {
+            None => shade_hair(&material, setup.ambient, t, e, p, &setup.lights, shadow),
+            Some(fibre) => shade_fibre(fibre, setup.ambient, t, e, p, &setup.lights, shadow),
+        };
         stats.points_shaded += 1;
     }
 }
