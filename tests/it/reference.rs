@@ -224,3 +224,52 @@ fn the_command_renders_the_reference_and_rejects_bad_flags() {
         assert!(!r.status.success(), "{bad:?} must fail");
     }
 }
+
+/// The strands of the shading comparison lit by a key light behind them and
+/// shaded with the physical fibre of `melanin`.
+fn physical_strands(dir: &std::path::Path, melanin: f32, shadows: bool) -> hairblend::scene::Scene {
+    let strands: Vec<_> = (0..8)
+        .map(|i| {
+            let y = -0.5 + 0.13 * i as f32;
+            (line(Vec3::new(-0.6, y, -2.0), Vec3::new(0.6, y + 0.05, -2.1), 9), 0.002)
+        })
+        .collect();
+    write_hair(dir, "h.hsf", &strands);
+    let text = format!(
+        "ambient = [0.05, 0.05, 0.05]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.3, -0.5, -1.0]\nintensity = [1.0, 1.0, 1.0]\nshadow = {{ enabled = {shadows} }}\n[[light]]\ntype = \"directional\"\ndirection = [-0.2, -0.3, 1.0]\nintensity = [0.8, 0.8, 0.8]\nshadow = {{ enabled = {shadows} }}\n[[hair]]\nfile = \"h.hsf\"\nmaterial = {{ model = \"physical\", melanin = {melanin}, roughness = 0.3, radial_roughness = 0.4, tilt_deg = 2.0 }}\n",
+        camera(96, 96, 50.0)
+    );
+    scene(dir, &text)
+}
+
+/// Coverage-weighted mean luminance of the hair (premultiplied colour over alpha).
+fn hair_luminance(f: &hairblend::image::Frame) -> f64 {
+    let alpha: f64 = f.hair_alpha.iter().map(|&a| f64::from(a)).sum();
+    let lum: f64 =
+        f.rgba.iter().map(|p| 0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])).sum();
+    lum / alpha
+}
+
+#[test]
+fn the_physical_fibre_renders_alike_in_the_fast_path_and_the_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = physical_strands(dir.path(), 0.5, false);
+    let (fast, _) = render(&s);
+    let refr = ref_render(&s, 16);
+    let (a, b) = (hair_luminance(&fast), hair_luminance(&refr));
+    eprintln!("physical: fast {a:.5}, reference {b:.5} ({:+.2} %)", 100.0 * (a - b) / b);
+    assert!(a > 0.0 && fast.rgba.iter().flatten().all(|v| v.is_finite()));
+    // The same far-field lobe in both, shadows off: what differs is visibility
+    // (coverage, the point tangents against the segments'). Measured −0.3 %.
+    assert!((a - b).abs() < 0.03 * b, "fast {a}, reference {b}");
+}
+
+#[test]
+fn blond_physical_hair_is_brighter_than_dark_hair() {
+    let dir = tempfile::tempdir().unwrap();
+    let blond = hair_luminance(&render(&physical_strands(dir.path(), 0.1, true)).0);
+    let dark = hair_luminance(&render(&physical_strands(dir.path(), 0.9, true)).0);
+    eprintln!("hair luminance: melanin 0.1 {blond:.5}, 0.9 {dark:.5}, ratio {:.2}", blond / dark);
+    // Measured 7.4×: TT and TRT carry most of a light fibre's light.
+    assert!(blond > 5.0 * dark, "blond {blond}, dark {dark}");
+}
