@@ -28,9 +28,11 @@
 //! `Mp·Np` integrates to 1 over the sphere), so ambient is `La` × the row's albedo
 //! — the hair's ambient self-occlusion is left out, as with Kajiya–Kay.
 //!
-//! Cost: building, 33 × 256 × 3 × 65 logistic distributions (~10 ms); a value,
-//! four `Mp`, an `acos`, an `atan2` and three bilinear lookups (~100 ns). Memory:
-//! 33 × 64 × 3 RGB entries, 76 KiB per material.
+//! Cost: building, 33 × 256 × 3 × 65 logistic distributions, once per material at
+//! scene load; a value, four `Mp`, an `acos`, an `atan2` and three bilinear
+//! lookups. On `bench/scenes/paper_full_physical.toml` the project+shade stage
+//! took 0.96–1.30× Kajiya–Kay's (noisy 2-core machine). Memory: 33 × 64 × 3 RGB
+//! entries, 76 KiB per material.
 
 use super::fibre::{Fibre, FibreParams, finite_or_zero, logistic_cdf, wrap_pi};
 use glam::Vec3;
