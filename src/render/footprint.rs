@@ -46,9 +46,9 @@ const PLATE_BYTES: u64 = std::mem::size_of::<[f32; 4]>() as u64 + 4;
 /// Bytes per pixel of a tile row and of a frame: RGBA, hair alpha, hair depth,
 /// scene depth.
 const ROW_BYTES: u64 = std::mem::size_of::<[f32; 4]>() as u64 + 3 * 4;
-/// Bytes per pixel of a blend worker's tile: its RGBA, hair alpha and depth, and
-/// the accumulator of *under*.
-const TILE_BYTES: u64 = 2 * std::mem::size_of::<[f32; 4]>() as u64 + 2 * 4;
+/// Bytes per pixel of a blend worker's tile: its RGBA, hair alpha and depth, the
+/// nearest hair's 1/z, and the accumulator of *under*.
+const TILE_BYTES: u64 = 2 * std::mem::size_of::<[f32; 4]>() as u64 + 3 * 4;
 /// Bytes per tile of the per-tile tables: the cull's farthest depth (4), the sort's
 /// counts, starts and cursor while it partitions (24), the in-memory run's starts
 /// (8) and the slices it sorts in parallel (16); rounded up.
