@@ -63,6 +63,9 @@ pub struct Comparison {
     pub pixels: u64,
     pub rgb: Errors,
     pub alpha: Errors,
+    /// The hair's coverage (`hair.A`) over the mask, where both images have it: the
+    /// error of the hair's geometry alone, whatever its shading.
+    pub coverage: Option<Errors>,
     /// Mean FLIP over the mask, when asked for.
     pub flip: Option<f64>,
     /// The test's mean luminance over the mask against the reference's, in percent
@@ -143,13 +146,23 @@ pub fn compare(reference: &Image, test: &Image, mask: Mask, with_flip: bool) -> 
         lum_test += luminance(q);
     }
     let luminance_pct = if lum_ref > 0.0 { 100.0 * (lum_test / lum_ref - 1.0) } else { 0.0 };
+    let coverage = match (&reference.hair_alpha, &test.hair_alpha) {
+        (Some(a), Some(b)) => {
+            let mut acc = Acc::default();
+            for ((x, y), _) in a.iter().zip(b).zip(&m).filter(|(_, k)| **k) {
+                acc.add(*x, *y);
+            }
+            Some(acc.errors())
+        }
+        _ => None,
+    };
     let flip = with_flip.then(|| {
         let map = flip_map(reference, test);
         let (sum, n) =
             map.iter().zip(&m).filter(|(_, k)| **k).fold((0.0f64, 0u64), |(s, n), (v, _)| (s + f64::from(*v), n + 1));
         if n > 0 { sum / n as f64 } else { 0.0 }
     });
-    Ok(Comparison { mask, pixels: alpha.n, rgb: rgb.errors(), alpha: alpha.errors(), flip, luminance_pct })
+    Ok(Comparison { mask, pixels: alpha.n, rgb: rgb.errors(), alpha: alpha.errors(), coverage, flip, luminance_pct })
 }
 
 /// Rec. 709 luminance of a pixel's (premultiplied) colour.
@@ -244,9 +257,13 @@ mod tests {
         let c = compare(&a, &b, Mask::Hair, true).unwrap();
         assert_eq!(c.pixels, 2);
         assert!(c.flip.unwrap() > 0.0);
+        // Coverage 0.5 against 0 in each of the two pixels.
+        let coverage = c.coverage.unwrap();
+        assert!((coverage.rmse - 0.5).abs() < 1e-9 && (coverage.max_abs - 0.5).abs() < 1e-9, "{coverage:?}");
         let mut no_hair = a.clone();
         no_hair.hair_alpha = None;
         assert!(compare(&no_hair, &b, Mask::Hair, false).is_err());
+        assert_eq!(compare(&no_hair, &b, Mask::All, false).unwrap().coverage, None);
         assert!(compare(&a, &image(3, 1, |_, _| [0.0; 4]), Mask::All, false).is_err());
     }
 }

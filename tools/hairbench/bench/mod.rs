@@ -32,6 +32,12 @@ pub fn describe(c: &Comparison) -> String {
         c.alpha.mean_abs,
         c.alpha.max_abs
     );
+    if let Some(e) = &c.coverage {
+        s += &format!(
+            "\nhair.A RMSE {:.6}  PSNR {:.2} dB  mean |e| {:.6}  max |e| {:.6}  (the hair's coverage)",
+            e.rmse, e.psnr, e.mean_abs, e.max_abs
+        );
+    }
     s += &format!("\nluminance {:+.2} % of the reference's", c.luminance_pct);
     if let Some(f) = c.flip {
         s += &format!("\nFLIP   mean {f:.6}");
