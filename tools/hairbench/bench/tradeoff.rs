@@ -487,11 +487,19 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         let mut frame: Option<Frame> = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            let (f, _) = hairblend::render::render_frame(&s, &render_settings).map_err(|e| e.to_string())?;
+            match hairblend::render::render_frame(&s, &render_settings) {
+                Ok((f, _)) => frame = Some(f),
+                // A setting the memory plan refuses (a 4096² opacity map of a 1000²
+                // frame) is a row left out, not the end of the sweep.
+                Err(hairblend::render::RenderError::Memory(e)) if i > 0 => {
+                    eprintln!("{:<28} left out: {}", setting.label(), e.to_string().lines().next().unwrap_or(""));
+                    break;
+                }
+                Err(e) => return Err(e.to_string()),
+            }
             times.push(t.elapsed().as_secs_f64());
-            frame = Some(f);
         }
-        let frame = frame.expect("at least one run");
+        let Some(frame) = frame else { continue };
         if i == 0 {
             // Clipped, not filmic: the previews show what ꟻLIP compared.
             hairblend::image::sink::write_png(
