@@ -41,6 +41,8 @@ pub struct AnimatedScene {
     pub(super) hair: Vec<HairAnim>,
     pub(super) objects: Vec<ObjectAnim>,
     pub(super) plate: Option<FileSequence>,
+    /// `[camera] shutter` and `time_samples` (motion blur, [`super::motion`]).
+    pub(super) shutter: Option<super::motion::Shutter>,
     /// What loading chose or noticed (framing, default lights, conversions, warnings).
     pub(super) notices: Vec<super::Notice>,
 }
@@ -140,6 +142,7 @@ impl AnimatedScene {
             if let Some(p) = &self.plate {
                 self.require_file(p, frame)?;
             }
+            self.check_shutter(frame)?;
         }
         Ok(())
     }
@@ -180,7 +183,7 @@ impl AnimatedScene {
         out
     }
 
-    fn require_file(&self, f: &FileSequence, frame: u32) -> Result<PathBuf, SceneError> {
+    pub(super) fn require_file(&self, f: &FileSequence, frame: u32) -> Result<PathBuf, SceneError> {
         let path = f.path(frame);
         if path.is_file() {
             Ok(path)
@@ -196,12 +199,18 @@ impl AnimatedScene {
         }
     }
 
-    fn frame_error(&self, line: usize, key: &str, frame: u32, what: impl Into<String>) -> SceneError {
+    pub(super) fn frame_error(&self, line: usize, key: &str, frame: u32, what: impl Into<String>) -> SceneError {
         SceneError::Frame { path: self.base.source.clone(), line, key: key.into(), frame, what: what.into() }
     }
 
     /// The scene at `frame` with the base's hair files (no file is opened).
-    fn evaluate(&self, frame: u32) -> Result<Scene, SceneError> {
+    pub(super) fn evaluate(&self, frame: u32) -> Result<Scene, SceneError> {
+        self.evaluate_time(frame, f64::from(frame))
+    }
+
+    /// The scene of `frame` with every track at the fractional frame `time` (a
+    /// motion-blur sample; errors name `frame`), with the base's hair files.
+    pub(super) fn evaluate_time(&self, frame: u32, time: f64) -> Result<Scene, SceneError> {
         if let Some(a) = &self.animation
             && !(a.start..=a.end).contains(&frame)
         {
@@ -218,16 +227,16 @@ impl AnimatedScene {
         if !c.is_empty() {
             let cam = &mut scene.camera;
             if let Some(t) = &c.origin {
-                cam.origin = t.at(frame);
+                cam.origin = t.at_time(time);
             }
             if let Some(t) = &c.target {
-                cam.target = t.at(frame);
+                cam.target = t.at_time(time);
             }
             if let Some(t) = &c.up {
-                cam.up = t.at(frame);
+                cam.up = t.at_time(time);
             }
             if let Some(t) = &c.fov_y_deg {
-                cam.fov_y_deg = t.at(frame);
+                cam.fov_y_deg = t.at_time(time);
             }
             cam.validate()
                 .map_err(|e| self.frame_error(c.line().unwrap_or(0), "camera.animate", frame, e.to_string()))?;
@@ -237,7 +246,7 @@ impl AnimatedScene {
                 continue;
             }
             if let Some(t) = &tracks.intensity {
-                let v = t.at(frame);
+                let v = t.at_time(time);
                 if !(v.is_finite() && v.min_element() >= 0.0) {
                     return Err(self.frame_error(
                         t.line,
@@ -250,7 +259,7 @@ impl AnimatedScene {
             }
             let direction = |d: &mut DVec3| -> Result<(), SceneError> {
                 if let Some(t) = &tracks.direction {
-                    let v = t.at(frame);
+                    let v = t.at_time(time);
                     if !(v.is_finite() && v.length() > 1e-12) {
                         return Err(self.frame_error(
                             t.line,
@@ -267,12 +276,12 @@ impl AnimatedScene {
                 LightKind::Directional { direction: d } => direction(d)?,
                 LightKind::Point { position } => {
                     if let Some(t) = &tracks.position {
-                        *position = t.at(frame);
+                        *position = t.at_time(time);
                     }
                 }
                 LightKind::Spot { position, direction: d, .. } => {
                     if let Some(t) = &tracks.position {
-                        *position = t.at(frame);
+                        *position = t.at_time(time);
                     }
                     direction(d)?;
                 }
@@ -280,21 +289,27 @@ impl AnimatedScene {
         }
         for (layer, h) in scene.hair.iter_mut().zip(&self.hair) {
             if !h.tracks.is_empty() {
-                let t = self.transform_at(&h.tracks, &h.transform, frame)?;
+                let t = self.transform_at(&h.tracks, &h.transform, frame, time)?;
                 layer.world_from_hair = t.in_units(h.unit).matrix();
             }
         }
         for (object, o) in scene.objects.iter_mut().zip(&self.objects) {
             if !o.tracks.is_empty() {
-                let t = self.transform_at(&o.tracks, &o.transform, frame)?;
+                let t = self.transform_at(&o.tracks, &o.transform, frame, time)?;
                 object.world_from_object = object_matrix(t.in_units(o.unit), o.sphere);
             }
         }
         Ok(scene)
     }
 
-    fn transform_at(&self, tracks: &TransformTracks, base: &Transform, frame: u32) -> Result<Transform, SceneError> {
-        let t = tracks.at(base, frame);
+    fn transform_at(
+        &self,
+        tracks: &TransformTracks,
+        base: &Transform,
+        frame: u32,
+        time: f64,
+    ) -> Result<Transform, SceneError> {
+        let t = tracks.at_time(base, time);
         if let Some(s) = &tracks.scale
             && !(t.scale.is_finite() && t.scale.min_element() > 0.0)
         {

@@ -60,6 +60,9 @@ pub enum SceneError {
     /// memory budget plus its allowance (checked before any hair is generated).
     #[error(transparent)]
     Memory(#[from] Box<crate::memory::plan::OverBudget>),
+    /// Motion blur mixes two frames' hair caches whose strands do not match.
+    #[error("{}: line {line}: `{key}`: {} and {} cannot be blended for motion blur: {what} (strands are matched by index; turn the shutter off or keep the counts)", path.display(), first.display(), second.display())]
+    CacheMismatch { path: PathBuf, line: usize, key: String, first: PathBuf, second: PathBuf, what: String },
 }
 
 #[derive(Deserialize)]
@@ -94,6 +97,9 @@ struct CameraToml {
     fov_y_deg: Option<f64>,
     width: Option<u32>,
     height: Option<u32>,
+    /// Motion blur: `[open, close]` in frames relative to the frame ([`super::motion`]).
+    shutter: Option<Spanned<[f64; 2]>>,
+    time_samples: Option<Spanned<u32>>,
     #[serde(default)]
     animate: CameraAnimate,
 }
@@ -291,7 +297,9 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
         Some(c) => ctx.camera_tracks(&c.get_ref().animate)?,
         None => Default::default(),
     };
+    let shutter = ctx.shutter(doc.camera.as_ref())?;
     let mut anim = AnimatedScene {
+        shutter,
         camera: camera_tracks,
         lights: Vec::new(),
         hair: Vec::new(),
@@ -434,6 +442,34 @@ impl Ctx<'_> {
 
     pub(super) fn invalid(&self, span: std::ops::Range<usize>, key: &str, what: impl Into<String>) -> SceneError {
         SceneError::Invalid { path: self.path.into(), line: self.line(span), key: key.into(), what: what.into() }
+    }
+
+    /// `[camera] shutter` and `time_samples`, checked (`None`: no `shutter`).
+    fn shutter(&self, c: Option<&Spanned<CameraToml>>) -> Result<Option<super::motion::Shutter>, SceneError> {
+        let Some(t) = c.map(Spanned::get_ref) else { return Ok(None) };
+        let samples = match &t.time_samples {
+            None => super::motion::DEFAULT_TIME_SAMPLES,
+            Some(n) if (1..=super::motion::MAX_TIME_SAMPLES).contains(n.get_ref()) => *n.get_ref(),
+            Some(n) => {
+                let what = format!("must be 1 to {}", super::motion::MAX_TIME_SAMPLES);
+                return Err(self.invalid(n.span(), "camera.time_samples", what));
+            }
+        };
+        let Some(s) = &t.shutter else { return Ok(None) };
+        let [open, close] = *s.get_ref();
+        if !(open.is_finite() && close.is_finite()) {
+            return Err(self.invalid(s.span(), "camera.shutter", "open and close must be finite"));
+        }
+        if close < open {
+            let what = format!("close {close} comes before open {open}: give [open, close] with open <= close");
+            return Err(self.invalid(s.span(), "camera.shutter", what));
+        }
+        if open.abs().max(close.abs()) > super::motion::MAX_SHUTTER {
+            let what = format!("open and close must lie within ±{} frames", super::motion::MAX_SHUTTER);
+            return Err(self.invalid(s.span(), "camera.shutter", what));
+        }
+        let line = self.line(s.span());
+        Ok(Some(super::motion::Shutter { open, close, time_samples: samples, line }))
     }
 
     /// The camera a `[camera]` table gives; without `origin` and `target` (or

@@ -106,6 +106,11 @@ impl<T: Animatable> Tracked<T> {
     pub fn at(&self, frame: u32) -> T {
         self.track.sample(f64::from(frame))
     }
+
+    /// The value at a fractional frame `time` (motion blur's sample times).
+    pub fn at_time(&self, time: f64) -> T {
+        self.track.sample(time)
+    }
 }
 
 /// The camera's tracks.
@@ -165,10 +170,15 @@ impl TransformTracks {
 
     /// `base` with the animated parts replaced by their values at `frame`.
     pub fn at(&self, base: &Transform, frame: u32) -> Transform {
+        self.at_time(base, f64::from(frame))
+    }
+
+    /// `base` with the animated parts replaced by their values at fractional frame `time`.
+    pub fn at_time(&self, base: &Transform, time: f64) -> Transform {
         Transform {
-            translate: self.translate.as_ref().map_or(base.translate, |t| t.at(frame)),
-            rotate: self.rotate.as_ref().map_or(base.rotate, |t| t.at(frame)),
-            scale: self.scale.as_ref().map_or(base.scale, |t| t.at(frame)),
+            translate: self.translate.as_ref().map_or(base.translate, |t| t.at_time(time)),
+            rotate: self.rotate.as_ref().map_or(base.rotate, |t| t.at_time(time)),
+            scale: self.scale.as_ref().map_or(base.scale, |t| t.at_time(time)),
         }
     }
 

@@ -17,6 +17,7 @@ pub mod framing;
 pub mod hair_cache;
 pub mod keys;
 pub mod material;
+pub mod motion;
 
 use crate::camera::Camera;
 use crate::ingest::format::SegmentFile;
