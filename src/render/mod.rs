@@ -49,6 +49,7 @@ pub mod fingerprint;
 mod footprint;
 #[doc(hidden)]
 pub mod frustum;
+pub mod motion;
 #[doc(hidden)]
 pub mod plate;
 #[doc(hidden)]

@@ -388,17 +388,26 @@ fn render_frame(
     stage: &mut dyn FnMut(&str),
 ) -> Result<Outcome, FrameError> {
     stage("loading");
-    let mut scene: Scene = job.scene.scene_at(frame)?;
-    scene.camera.width = job.width.unwrap_or(scene.camera.width);
-    scene.camera.height = job.height.unwrap_or(scene.camera.height);
+    // Motion blur: the frame's scenes at its shutter's times (one without blur).
+    let mut scenes: Vec<Scene> = job.scene.blur_scenes(frame)?;
+    for scene in &mut scenes {
+        scene.camera.width = job.width.unwrap_or(scene.camera.width);
+        scene.camera.height = job.height.unwrap_or(scene.camera.height);
+    }
+    let scene = &scenes[0];
     let mut settings = job.settings.clone();
     settings.plate = job.plate.as_ref().map(|p| p.path(frame));
     settings.shadow_maps = job.shadow_maps.as_ref().map(|p| p.path(frame));
     let plate = settings.plate.clone().or_else(|| scene.plate.clone());
     let options = FrameOptions { compositing: settings.compositing, half: job.exr.half, lod: settings.lod };
-    let fingerprint = fingerprints
-        .frame(&scene, plate.as_deref(), &options)
-        .map_err(IoError::at(plate.as_deref().unwrap_or(Path::new("?"))))?;
+    let mut fingerprint = 0;
+    for (i, scene) in scenes.iter().enumerate() {
+        let f = fingerprints
+            .frame(scene, plate.as_deref(), &options)
+            .map_err(IoError::at(plate.as_deref().unwrap_or(Path::new("?"))))?;
+        // One scene keeps its own fingerprint; sub-frames fold theirs in order.
+        fingerprint = if i == 0 { f } else { crate::hash::Fnv64::new().u64(fingerprint).u64(f).finish() };
+    }
     let fingerprint = fingerprint::to_text(fingerprint);
     let exr = job.output.path(frame);
     let png = job.png.as_ref().map(|p| p.path(frame));
@@ -418,7 +427,7 @@ fn render_frame(
         sinks.push(Box::new(PngStream::create(png, job.preview, &tag)));
     }
     sinks.push(Box::new(ExrStream::create(&exr, job.exr, &tag)));
-    let rendered = crate::render::render(&scene, &settings, Some(cache), &mut Tee(sinks), &job.cancel);
+    let rendered = crate::render::motion::render_blurred(&scenes, &settings, Some(cache), &mut Tee(sinks), &job.cancel);
     let stats = match rendered {
         Ok(stats) => stats,
         Err(e) => {
