@@ -34,6 +34,7 @@
 
 pub mod bvh;
 pub mod intersect;
+pub mod motion;
 
 use crate::geom::Bounds;
 use crate::image::Frame;
@@ -102,6 +103,9 @@ pub enum ReferenceError {
     /// The worker pool could not be started.
     #[error("cannot start {threads} threads: {source}")]
     ThreadPool { threads: usize, source: rayon::ThreadPoolBuildError },
+    /// A motion-blurred reference ([`motion`]) was given no scene.
+    #[error("no scene to trace: a blurred frame needs its scenes at one time at least")]
+    NoScenes,
 }
 
 /// One hair segment as a round cone, in render space.
@@ -196,7 +200,9 @@ fn render_on_pool(
         .into_par_iter()
         .map_init(Scratch::default, |scratch, y| {
             let mut shadow_rays = 0u64;
-            let row = (0..w).map(|x| world.pixel(&camera, x, y, settings.spp, scratch, &mut shadow_rays)).collect();
+            let row = (0..w)
+                .map(|x| world.pixel(&camera, x, y, (settings.spp, &|_| true), scratch, &mut shadow_rays))
+                .collect();
             (row, shadow_rays)
         })
         .collect();
@@ -428,7 +434,7 @@ impl World {
         cam: &CameraRays,
         x: u32,
         y: u32,
-        spp: u32,
+        (spp, keep): (u32, &dyn Fn(usize) -> bool),
         scratch: &mut Scratch,
         shadow_rays: &mut u64,
     ) -> PixelOut {
@@ -447,7 +453,9 @@ impl World {
         let mut sum = [0.0f64; 4];
         let mut hair_hits = 0u32;
         let mut hair_depth = f64::INFINITY;
-        for s in 0..n {
+        // Motion blur traces a pixel's samples a time at a time (`motion`); the
+        // means are over all `n` samples, so the parts add up to the pixel.
+        for s in (0..n).filter(|&s| keep(s)) {
             let (jx, jy) = scratch.pixel[s];
             let (ray, dz) = cam.ray(f64::from(x) + jx, f64::from(y) + jy);
             let t_min = cam.near / dz;
