@@ -13,6 +13,7 @@ mod hairbench;
 mod hairconv;
 mod hairgen;
 mod import_real;
+mod motion_blur;
 mod mutation;
 mod opacity;
 mod out_of_core;
