@@ -61,8 +61,9 @@ pub enum SceneError {
     #[error(transparent)]
     Memory(#[from] Box<crate::memory::plan::OverBudget>),
     /// Motion blur mixes two frames' hair caches whose strands do not match.
-    #[error("{}: line {line}: `{key}`: {} and {} cannot be blended for motion blur: {what} (strands are matched by index; turn the shutter off or keep the counts)", path.display(), first.display(), second.display())]
-    CacheMismatch { path: PathBuf, line: usize, key: String, first: PathBuf, second: PathBuf, what: String },
+    /// `files`: the two frames' caches (boxed, to keep the error small).
+    #[error("{}: line {line}: `{key}`: {} and {} cannot be blended for motion blur: {what} (strands are matched by index; turn the shutter off or keep the counts)", path.display(), files[0].display(), files[1].display())]
+    CacheMismatch { path: PathBuf, line: usize, key: String, files: Box<[PathBuf; 2]>, what: String },
 }
 
 #[derive(Deserialize)]
@@ -297,7 +298,10 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
         Some(c) => ctx.camera_tracks(&c.get_ref().animate)?,
         None => Default::default(),
     };
-    let shutter = ctx.shutter(doc.camera.as_ref())?;
+    let shutter = match doc.camera.as_ref().map(Spanned::get_ref) {
+        Some(c) => super::motion::parse(&ctx, c.shutter.as_ref(), c.time_samples.as_ref())?,
+        None => None,
+    };
     let mut anim = AnimatedScene {
         shutter,
         camera: camera_tracks,
@@ -442,34 +446,6 @@ impl Ctx<'_> {
 
     pub(super) fn invalid(&self, span: std::ops::Range<usize>, key: &str, what: impl Into<String>) -> SceneError {
         SceneError::Invalid { path: self.path.into(), line: self.line(span), key: key.into(), what: what.into() }
-    }
-
-    /// `[camera] shutter` and `time_samples`, checked (`None`: no `shutter`).
-    fn shutter(&self, c: Option<&Spanned<CameraToml>>) -> Result<Option<super::motion::Shutter>, SceneError> {
-        let Some(t) = c.map(Spanned::get_ref) else { return Ok(None) };
-        let samples = match &t.time_samples {
-            None => super::motion::DEFAULT_TIME_SAMPLES,
-            Some(n) if (1..=super::motion::MAX_TIME_SAMPLES).contains(n.get_ref()) => *n.get_ref(),
-            Some(n) => {
-                let what = format!("must be 1 to {}", super::motion::MAX_TIME_SAMPLES);
-                return Err(self.invalid(n.span(), "camera.time_samples", what));
-            }
-        };
-        let Some(s) = &t.shutter else { return Ok(None) };
-        let [open, close] = *s.get_ref();
-        if !(open.is_finite() && close.is_finite()) {
-            return Err(self.invalid(s.span(), "camera.shutter", "open and close must be finite"));
-        }
-        if close < open {
-            let what = format!("close {close} comes before open {open}: give [open, close] with open <= close");
-            return Err(self.invalid(s.span(), "camera.shutter", what));
-        }
-        if open.abs().max(close.abs()) > super::motion::MAX_SHUTTER {
-            let what = format!("open and close must lie within ±{} frames", super::motion::MAX_SHUTTER);
-            return Err(self.invalid(s.span(), "camera.shutter", what));
-        }
-        let line = self.line(s.span());
-        Ok(Some(super::motion::Shutter { open, close, time_samples: samples, line }))
     }
 
     /// The camera a `[camera]` table gives; without `origin` and `target` (or

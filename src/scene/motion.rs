@@ -35,6 +35,7 @@ use crate::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOp
 use glam::Vec3;
 use std::path::Path;
 use std::sync::Arc;
+use toml::Spanned;
 
 /// Time samples when `[camera]` gives `shutter` but no `time_samples`.
 pub const DEFAULT_TIME_SAMPLES: u32 = 8;
@@ -65,6 +66,36 @@ impl Shutter {
         let n = n.max(1);
         (0..n).map(|i| self.open + (self.close - self.open) * ((f64::from(i) + 0.5) / f64::from(n))).collect()
     }
+}
+
+/// `[camera] shutter` and `time_samples`, checked (`None`: no `shutter`).
+pub(super) fn parse(
+    ctx: &super::file::Ctx<'_>,
+    shutter: Option<&Spanned<[f64; 2]>>,
+    samples: Option<&Spanned<u32>>,
+) -> Result<Option<Shutter>, SceneError> {
+    let time_samples = match samples {
+        None => DEFAULT_TIME_SAMPLES,
+        Some(n) if (1..=MAX_TIME_SAMPLES).contains(n.get_ref()) => *n.get_ref(),
+        Some(n) => {
+            let what = format!("must be 1 to {MAX_TIME_SAMPLES}");
+            return Err(ctx.invalid(n.span(), "camera.time_samples", what));
+        }
+    };
+    let Some(s) = shutter else { return Ok(None) };
+    let [open, close] = *s.get_ref();
+    if !(open.is_finite() && close.is_finite()) {
+        return Err(ctx.invalid(s.span(), "camera.shutter", "open and close must be finite"));
+    }
+    if close < open {
+        let what = format!("close {close} comes before open {open}: give [open, close] with open <= close");
+        return Err(ctx.invalid(s.span(), "camera.shutter", what));
+    }
+    if open.abs().max(close.abs()) > MAX_SHUTTER {
+        let what = format!("open and close must lie within ±{MAX_SHUTTER} frames");
+        return Err(ctx.invalid(s.span(), "camera.shutter", what));
+    }
+    Ok(Some(Shutter { open, close, time_samples, line: ctx.line(s.span()) }))
 }
 
 /// Which cache file(s) a time reads: frames `a` and `b` mixed by `w` (`w == 0`: `a` alone).
@@ -177,8 +208,7 @@ impl AnimatedScene {
                 path: self.base.source.clone(),
                 line: f.line,
                 key: f.key.clone(),
-                first: a.path().to_path_buf(),
-                second: b.path().to_path_buf(),
+                files: Box::new([a.path().to_path_buf(), b.path().to_path_buf()]),
                 what,
             }
         };

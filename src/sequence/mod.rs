@@ -21,7 +21,11 @@
 //! the job's outputs removed (a killed run leaves them); then frame by frame:
 //! scene, fingerprint, resume check, then the render through the one entry point
 //! ([`crate::render::render`], with the frame cache), its rows streamed into the
-//! PNG and the EXR as they are blended (no frame is held in memory).
+//! PNG and the EXR as they are blended (no frame is held in memory). A frame with
+//! motion blur (`[camera] shutter`, something moving within it) is its sub-frames'
+//! scenes ([`AnimatedScene::blur_scenes`]) averaged by
+//! [`crate::render::motion::render_blurred`], which holds one frame of sums; its
+//! fingerprint folds the sub-frames' in order.
 //!
 //! Invariants:
 //! - *Frames are independent.* A frame's pixels depend on the scene file, the

@@ -50,7 +50,7 @@ fn profile(f: &Frame) -> Vec<f64> {
 /// over 1 % of the peak column's, and the summed hair alpha (coverage in pixels).
 fn width_and_coverage(f: &Frame) -> (f64, f64) {
     let p = profile(f);
-    let peak = p.iter().cloned().fold(0.0, f64::max);
+    let peak = p.iter().copied().fold(0.0, f64::max);
     let on: Vec<usize> = (0..p.len()).filter(|&i| p[i] > 0.01 * peak).collect();
     let width = on.last().map_or(0.0, |l| (l - on[0] + 1) as f64);
     (width, p.iter().sum())
@@ -105,6 +105,7 @@ fn a_moving_strand_blurs_as_wide_and_covers_as_much_as_in_the_reference() {
     assert!((fc / rc - 1.0).abs() <= 0.05, "coverage: fast {fc} against reference {rc}");
     // Unblurred, the same frame is the strand alone.
     let (sw, sc) = width_and_coverage(&fast(&[shot.scene_at(2).unwrap()]));
+    eprintln!("unblurred: {sw} px, coverage {sc:.3}");
     assert!(sw < 0.4 * fw, "the still strand is narrow: {sw} px against {fw}");
     assert!((sc / fc - 1.0).abs() <= 0.05, "blur keeps the coverage: {sc} against {fc}");
 }
