@@ -192,3 +192,26 @@ fn bad_shutters_are_errors_naming_their_line() {
     let e = error(dir.path(), &with("shutter = [0.0]"));
     assert!(e.contains("shutter"), "{e}");
 }
+
+#[test]
+fn hairblend_render_blurs_an_animated_frame_as_the_library_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = keyed_scene(dir.path(), "shutter = [-0.25, 0.25]");
+    std::fs::write(dir.path().join("scene.toml"), &text).unwrap();
+    let out = dir.path().join("f.{frame}.exr");
+    let status = hairblend()
+        .arg("render")
+        .arg(dir.path().join("scene.toml"))
+        .args(["--frames", "2", "-o"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let image = hairblend::metrics::read_exr(&dir.path().join("f.2.exr")).unwrap();
+    let alpha = image.hair_alpha.expect("hair.A");
+    let want = fast(&animated(dir.path(), &text).blur_scenes(2).unwrap());
+    let diff = alpha.iter().zip(&want.hair_alpha).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(diff < 2e-3, "the file's hair.A against the library's: {diff}");
+    let f = Frame { hair_alpha: alpha, ..want };
+    assert!(width_and_coverage(&f).0 >= 9.0, "the written frame is blurred: {:?}", width_and_coverage(&f));
+}
