@@ -60,6 +60,10 @@ pub enum SceneError {
     /// memory budget plus its allowance (checked before any hair is generated).
     #[error(transparent)]
     Memory(#[from] Box<crate::memory::plan::OverBudget>),
+    /// Motion blur mixes two frames' hair caches whose strands do not match.
+    /// `files`: the two frames' caches (boxed, to keep the error small).
+    #[error("{}: line {line}: `{key}`: {} and {} cannot be blended for motion blur: {what} (strands are matched by index; turn the shutter off or keep the counts)", path.display(), files[0].display(), files[1].display())]
+    CacheMismatch { path: PathBuf, line: usize, key: String, files: Box<[PathBuf; 2]>, what: String },
 }
 
 #[derive(Deserialize)]
@@ -94,6 +98,9 @@ struct CameraToml {
     fov_y_deg: Option<f64>,
     width: Option<u32>,
     height: Option<u32>,
+    /// Motion blur: `[open, close]` in frames relative to the frame ([`super::motion`]).
+    shutter: Option<Spanned<[f64; 2]>>,
+    time_samples: Option<Spanned<u32>>,
     #[serde(default)]
     animate: CameraAnimate,
 }
@@ -291,7 +298,12 @@ pub fn parse_sequence_with(text: &str, path: &Path, options: &LoadOptions) -> Re
         Some(c) => ctx.camera_tracks(&c.get_ref().animate)?,
         None => Default::default(),
     };
+    let shutter = match doc.camera.as_ref().map(Spanned::get_ref) {
+        Some(c) => super::motion::parse(&ctx, c.shutter.as_ref(), c.time_samples.as_ref())?,
+        None => None,
+    };
     let mut anim = AnimatedScene {
+        shutter,
         camera: camera_tracks,
         lights: Vec::new(),
         hair: Vec::new(),
