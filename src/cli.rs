@@ -122,6 +122,11 @@ pub struct RenderArgs {
     /// directional light the tangent of its angular radius). 0 = point lights.
     #[arg(long, default_value_t = 0.0, value_name = "R")]
     pub light_radius: f64,
+    /// With --reference: hair vertices a path may scatter at on physical fibres
+    /// (multiple scattering), 1 to 1024; 1 is single scattering. Kajiya-Kay hair and
+    /// surfaces are lit directly whatever this is.
+    #[arg(long, default_value_t = hairblend::reference::scatter::DEFAULT_MAX_BOUNCES, value_name = "N")]
+    pub max_bounces: u32,
     /// Render these frames: N, A-B or A-B:STEP (inclusive). Paths may then hold
     /// `{frame}` or `{frame:04}` [default: a still, or an animated scene's whole range].
     #[arg(long, value_name = "FRAMES")]
@@ -297,14 +302,25 @@ impl RenderArgs {
         if self.reference && (self.plate.is_some() || self.under || self.shadow_maps.is_some()) {
             return Err("--reference traces the whole scene: --plate, --under and --shadow-maps do not apply".into());
         }
-        if !self.reference && (self.spp != 64 || self.light_radius != 0.0) {
-            return Err("--spp and --light-radius need --reference".into());
+        if !self.reference
+            && (self.spp != 64
+                || self.light_radius != 0.0
+                || self.max_bounces != hairblend::reference::scatter::DEFAULT_MAX_BOUNCES)
+        {
+            return Err("--spp, --light-radius and --max-bounces need --reference".into());
         }
         if !(1..=65536).contains(&self.spp) {
             return Err(format!("--spp {}: must be 1..=65536", self.spp));
         }
         if !(self.light_radius.is_finite() && self.light_radius >= 0.0) {
             return Err(format!("--light-radius {}: must be finite and non-negative", self.light_radius));
+        }
+        if !(1..=hairblend::reference::scatter::MAX_BOUNCES).contains(&self.max_bounces) {
+            return Err(format!(
+                "--max-bounces {}: must be 1..={}",
+                self.max_bounces,
+                hairblend::reference::scatter::MAX_BOUNCES
+            ));
         }
         Ok(())
     }
@@ -332,6 +348,7 @@ impl RenderArgs {
             spp: self.spp,
             light_radius: self.light_radius,
             threads: self.threads,
+            max_bounces: self.max_bounces,
         });
         let settings = RenderSettings {
             plate: self.plate.clone(),

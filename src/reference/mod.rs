@@ -1,6 +1,7 @@
 //! The reference renderer: supersampled ray tracing of hair as round tubes.
 //!
-//! Input: a [`Scene`] and [`ReferenceSettings`] (samples per pixel, light radius).
+//! Input: a [`Scene`] and [`ReferenceSettings`] (samples per pixel, light radius,
+//! bounce limit of physical hair).
 //! Output: a [`Frame`] with the fast path's channels, and [`ReferenceStats`].
 //!
 //! Method: every pixel is box-filtered over `spp` stratified samples (a jittered
@@ -9,8 +10,10 @@
 //! joints ([`intersect::round_cone`]) — and the objects as their exact triangles,
 //! through one [`bvh::Bvh`] over segments and one over triangles; the nearest hit is
 //! opaque. A hair hit is shaded with Kajiya–Kay (or, for `model = "physical"`, the
-//! same far-field fibre as the fast path, [`crate::shading::shade_fibre`]: single
-//! scattering, direct light only) and the *segment's* tangent, a
+//! same far-field fibre as the fast path, [`crate::shading::shade_fibre`], plus
+//! the light scattered at up to `max_bounces − 1` more physical fibres, path-traced
+//! by [`scatter`] with next event estimation and Russian roulette) and the
+//! *segment's* tangent, a
 //! surface hit with Lambert + Blinn–Phong and the interpolated normal, both by
 //! [`crate::shading`], the fast path's code. Each light's shadow factor is one
 //! shadow ray per sample against hair and objects (none for a light whose shadows
@@ -34,6 +37,7 @@
 
 pub mod bvh;
 pub mod intersect;
+pub mod scatter;
 
 use crate::geom::Bounds;
 use crate::image::Frame;
@@ -57,11 +61,14 @@ pub struct ReferenceSettings {
     pub light_radius: f64,
     /// Worker threads; `None` uses every core.
     pub threads: Option<usize>,
+    /// Hair vertices a path from the camera may scatter at on physical fibres
+    /// (1..=[`scatter::MAX_BOUNCES`]); 1 is single scattering ([`scatter`]).
+    pub max_bounces: u32,
 }
 
 impl Default for ReferenceSettings {
     fn default() -> Self {
-        ReferenceSettings { spp: 64, light_radius: 0.0, threads: None }
+        ReferenceSettings { spp: 64, light_radius: 0.0, threads: None, max_bounces: scatter::DEFAULT_MAX_BOUNCES }
     }
 }
 
@@ -99,6 +106,8 @@ pub enum ReferenceError {
     Spp { spp: u32 },
     #[error("light radius {radius}: must be finite and non-negative")]
     LightRadius { radius: f64 },
+    #[error("max bounces {bounces}: must be 1..={}", scatter::MAX_BOUNCES)]
+    MaxBounces { bounces: u32 },
     /// The worker pool could not be started.
     #[error("cannot start {threads} threads: {source}")]
     ThreadPool { threads: usize, source: rayon::ThreadPoolBuildError },
@@ -152,6 +161,8 @@ struct World {
     ambient: Vec3,
     background: [f32; 4],
     light_radius: f64,
+    /// Hair vertices per path on physical fibres ([`scatter`]).
+    max_bounces: u32,
 }
 
 /// Renders the reference image of `scene`.
@@ -161,6 +172,9 @@ pub fn render(scene: &Scene, settings: &ReferenceSettings) -> Result<(Frame, Ref
     }
     if !(settings.light_radius.is_finite() && settings.light_radius >= 0.0) {
         return Err(ReferenceError::LightRadius { radius: settings.light_radius });
+    }
+    if !(1..=scatter::MAX_BOUNCES).contains(&settings.max_bounces) {
+        return Err(ReferenceError::MaxBounces { bounces: settings.max_bounces });
     }
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -177,7 +191,7 @@ fn render_on_pool(
 ) -> Result<(Frame, ReferenceStats), ReferenceError> {
     let start = Instant::now();
     let setup = FrameSetup::new(scene);
-    let world = World::build(&setup, settings.light_radius)?;
+    let world = World::build(&setup, settings.light_radius, settings.max_bounces)?;
     let mut stats = ReferenceStats {
         width: setup.camera.width,
         height: setup.camera.height,
@@ -227,7 +241,7 @@ fn render_on_pool(
 }
 
 impl World {
-    fn build(setup: &FrameSetup<'_>, light_radius: f64) -> Result<World, ReferenceError> {
+    fn build(setup: &FrameSetup<'_>, light_radius: f64, max_bounces: u32) -> Result<World, ReferenceError> {
         let mut tubes = Vec::new();
         let mut strands = Vec::new();
         let mut fibres = Vec::new();
@@ -309,6 +323,7 @@ impl World {
             ambient: setup.ambient,
             background: setup.scene.background,
             light_radius,
+            max_bounces,
         })
     }
 
@@ -458,7 +473,8 @@ impl World {
                     }
                 }
                 Some(hit) => {
-                    let (c, depth, hair) = self.shade(&ray, hit, dz, |l| scratch.light[l][s], shadow_rays);
+                    let seed = hash(key, PATH_SEED ^ s as u64);
+                    let (c, depth, hair) = self.shade(&ray, hit, dz, |l| scratch.light[l][s], seed, shadow_rays);
                     sum[0] += f64::from(c.x);
                     sum[1] += f64::from(c.y);
                     sum[2] += f64::from(c.z);
@@ -491,6 +507,7 @@ impl World {
         hit: Hit,
         dz: f64,
         light_sample: impl Fn(usize) -> (f64, f64),
+        seed: u64,
         shadow_rays: &mut u64,
     ) -> (Vec3, f64, bool) {
         let e = (-ray.dir).as_vec3();
@@ -506,7 +523,15 @@ impl World {
                 let shadow = |l| self.light_visibility(l, axis, skip, light_sample(l), shadow_rays);
                 let c = match self.fibres[tb.strand as usize].as_deref() {
                     None => shade_hair(m, self.ambient, tangent, e, p.as_vec3(), &self.lights, shadow),
-                    Some(f) => shade_fibre(f, self.ambient, tangent, e, p.as_vec3(), &self.lights, shadow),
+                    Some(f) => {
+                        let single = shade_fibre(f, self.ambient, tangent, e, p.as_vec3(), &self.lights, shadow);
+                        if self.max_bounces > 1 {
+                            let first = scatter::Vertex { axis, tangent, wo: e, tube };
+                            single + self.multiple_scattering(first, seed, self.max_bounces, shadow_rays)
+                        } else {
+                            single
+                        }
+                    }
                 };
                 (c, t * dz, true)
             }
@@ -587,6 +612,9 @@ struct PixelOut {
     hair_depth: f32,
     scene_depth: f32,
 }
+
+/// The hash word of a sample's path seed (the light samples use 2 + 2l, 3 + 2l).
+const PATH_SEED: u64 = 0x9A7E_0000_0000_0000;
 
 /// SplitMix64's finalizer over two words: a deterministic, well-mixed hash.
 pub fn hash(a: u64, b: u64) -> u64 {

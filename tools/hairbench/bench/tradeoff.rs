@@ -333,6 +333,7 @@ fn reference_key(text: &str, scene: &Scene, settings: &ReferenceSettings, shadow
     fnv(&mut h, &scene.camera.height.to_le_bytes());
     fnv(&mut h, &settings.spp.to_le_bytes());
     fnv(&mut h, &settings.light_radius.to_le_bytes());
+    fnv(&mut h, &settings.max_bounces.to_le_bytes());
     fnv(&mut h, &[u8::from(shadows)]);
     format!("{h:016x}")
 }
@@ -458,7 +459,12 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
     let text = std::fs::read_to_string(&args.scene).map_err(|e| format!("{}: {e}", args.scene.display()))?;
     let mut scene = hairblend::scene::parse(&text, &args.scene).map_err(|e| e.to_string())?;
     args.frame.apply(&mut scene)?;
-    let reference = ReferenceSettings { spp: args.spp, light_radius: args.light_radius, threads: args.frame.threads };
+    let reference = ReferenceSettings {
+        spp: args.spp,
+        light_radius: args.light_radius,
+        threads: args.frame.threads,
+        ..Default::default()
+    };
     let key = reference_key(&text, &scene, &reference, true);
     let (ref_img, ref_stats) = cached_reference(&cache, &key, &scene, &reference)?;
     let bare = without_shadows(&scene);
