@@ -22,6 +22,10 @@
 //! - `tilt_deg` ∈ [−15, 15] (default 2): the cuticle scales' tilt α in degrees.
 //! - `coat` ∈ [0, 1] (default 0): reserved for a fur coat layer; only 0 is
 //!   supported (Chiang's human-hair model has none), any other value is an error.
+//! - `multiple_scattering` (default [`DEFAULT_MULTIPLE_SCATTERING`]): the fast
+//!   path adds dual scattering ([`crate::shading::dual`]) — light forward-scattered
+//!   through the hair in front and back-scattered by neighbours. The reference
+//!   path-traces multiple scattering whatever this says (`--max-bounces`).
 //!
 //! Keys of the other model are errors (`kd` in a physical material, `melanin` in a
 //! Kajiya–Kay one).
@@ -34,6 +38,9 @@ use crate::shading::fibre::{FibreParams, MAX_MELANIN, absorption_from_colour, ab
 use glam::Vec3;
 use serde::Deserialize;
 use std::sync::Arc;
+
+/// `multiple_scattering` when the material does not say.
+pub const DEFAULT_MULTIPLE_SCATTERING: bool = false;
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
@@ -53,6 +60,7 @@ pub(super) struct MaterialToml {
     ior: Option<f32>,
     tilt_deg: Option<f32>,
     coat: Option<f32>,
+    multiple_scattering: Option<bool>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
@@ -88,6 +96,7 @@ impl MaterialToml {
             ("ior", self.ior.is_some()),
             ("tilt_deg", self.tilt_deg.is_some()),
             ("coat", self.coat.is_some()),
+            ("multiple_scattering", self.multiple_scattering.is_some()),
         ]
         .into_iter()
         .find_map(|(k, given)| given.then_some(k))
@@ -150,7 +159,9 @@ impl Ctx<'_> {
             ));
         }
         let params = self.fibre_params(span, key, m)?;
-        Ok((Material::HAIR, Some(Arc::new(FarField::new(params)))))
+        let mut far = FarField::new(params);
+        far.multiple_scattering = m.multiple_scattering.unwrap_or(DEFAULT_MULTIPLE_SCATTERING);
+        Ok((Material::HAIR, Some(Arc::new(far))))
     }
 
     fn fibre_params(
@@ -217,6 +228,12 @@ mod tests {
         assert_eq!(f.fibre.params.absorption, crate::shading::fibre::absorption_from_melanin(0.35, 0.5));
         let s = parse_material("model = \"physical\", absorption = [0.2, 0.4, 0.8]").unwrap();
         assert_eq!(s.hair[0].fibre.as_ref().unwrap().fibre.params.absorption, glam::Vec3::new(0.2, 0.4, 0.8));
+        assert_eq!(s.hair[0].fibre.as_ref().unwrap().multiple_scattering, super::DEFAULT_MULTIPLE_SCATTERING);
+        for on in [true, false] {
+            let s = parse_material(&format!("model = \"physical\", multiple_scattering = {on}")).unwrap();
+            assert_eq!(s.hair[0].fibre.as_ref().unwrap().multiple_scattering, on);
+        }
+        assert!(parse_material("multiple_scattering = true").err().unwrap().contains("multiple_scattering"));
         for kk in ["kd = 0.5", "model = \"kajiya-kay\", kd = 0.5"] {
             let s = parse_material(kk).unwrap();
             assert!(s.hair[0].fibre.is_none());

@@ -39,9 +39,9 @@ use glam::Vec3;
 use std::f32::consts::{FRAC_PI_2, PI};
 
 /// Rows of `θo` from 0 to π/2 inclusive.
-const ROWS: usize = 33;
+pub(crate) const ROWS: usize = 33;
 /// Bins of `φ` over [0, π].
-const BINS: usize = 64;
+pub(crate) const BINS: usize = 64;
 /// Midpoint nodes of `γo` over (−π/2, π/2).
 const H_NODES: usize = 256;
 
@@ -55,6 +55,20 @@ pub struct FarField {
     residual: [Vec3; ROWS],
     /// `Σp Āp` per row.
     albedo: [Vec3; ROWS],
+    /// Dual scattering in the fast path (`multiple_scattering` in the material;
+    /// [`super::dual`]).
+    pub multiple_scattering: bool,
+    /// Per row: the fractions of the albedo scattered forward (`|φ| > π/2`) and
+    /// back, `af` and `ab` ([`super::dual`]).
+    pub(crate) forward: [Vec3; ROWS],
+    pub(crate) back: [Vec3; ROWS],
+    /// Per row: the mean longitudinal variance of the forward and the backward
+    /// scattering, each lobe's variance weighted by its share (luminance).
+    pub(crate) forward_variance: [f32; ROWS],
+    pub(crate) back_variance: [f32; ROWS],
+    /// `N̄p` averaged over a half circle of azimuths about each bin, `[p][row][bin]`
+    /// (p = 0, 1, 2): the lobes for light spread in azimuth by forward scattering.
+    pub(crate) spread: Vec<Vec3>,
 }
 
 impl FarField {
@@ -101,12 +115,69 @@ impl FarField {
                 albedo[row] += (paths.a[0] + paths.a[1] + paths.a[2] + paths.a[3]) * weight;
             }
         }
-        FarField { fibre, azimuthal, residual, albedo }
+        let mut forward = [Vec3::ZERO; ROWS];
+        let mut back = [Vec3::ZERO; ROWS];
+        let mut forward_variance = [0.0; ROWS];
+        let mut back_variance = [0.0; ROWS];
+        let mut spread = vec![Vec3::ZERO; 3 * ROWS * BINS];
+        for row in 0..ROWS {
+            let (mut wf, mut wb, mut vf, mut vb) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+            for p in 0..4 {
+                // Each half of [0, π] over both signs of φ: 2·Σ N̄p·dφ.
+                let (f, b) = if p < 3 {
+                    let t = &azimuthal[(p * ROWS + row) * BINS..][..BINS];
+                    let sum = |bins: &[Vec3]| bins.iter().copied().sum::<Vec3>() * (2.0 * dphi);
+                    (sum(&t[BINS / 2..]), sum(&t[..BINS / 2]))
+                } else {
+                    (residual[row] * PI, residual[row] * PI)
+                };
+                forward[row] += f;
+                back[row] += b;
+                let (lf, lb) = (super::fibre::luminance(f), super::fibre::luminance(b));
+                wf += lf;
+                wb += lb;
+                vf += lf * fibre.variance(p);
+                vb += lb * fibre.variance(p);
+            }
+            forward_variance[row] = if wf > 0.0 { vf / wf } else { fibre.variance(1) };
+            back_variance[row] = if wb > 0.0 { vb / wb } else { fibre.variance(0) };
+            for p in 0..3 {
+                let t = &azimuthal[(p * ROWS + row) * BINS..][..BINS];
+                // φ ↦ N̄p(|φ|): bins reflect at 0 and at π.
+                let at = |j: isize| {
+                    let j = if j < 0 {
+                        -j - 1
+                    } else if j >= BINS as isize {
+                        2 * BINS as isize - 1 - j
+                    } else {
+                        j
+                    };
+                    t[j as usize]
+                };
+                let half = BINS as isize / 2;
+                for b in 0..BINS {
+                    let sum: Vec3 = (-half..half).map(|k| at(b as isize + k)).sum();
+                    spread[(p * ROWS + row) * BINS + b] = sum / BINS as f32;
+                }
+            }
+        }
+        FarField {
+            fibre,
+            azimuthal,
+            residual,
+            albedo,
+            multiple_scattering: false,
+            forward,
+            back,
+            forward_variance,
+            back_variance,
+            spread,
+        }
     }
 
     /// Row coordinate of the eye's longitudinal angle.
     #[inline]
-    fn row(sin_o: f32, cos_o: f32) -> (usize, f32) {
+    pub(crate) fn row(sin_o: f32, cos_o: f32) -> (usize, f32) {
         let x = sin_o.abs().atan2(cos_o) * ((ROWS - 1) as f32 / FRAC_PI_2);
         let x = x.clamp(0.0, (ROWS - 1) as f32);
         let r = (x as usize).min(ROWS - 2);
@@ -138,9 +209,7 @@ impl FarField {
     /// `f̄·cos θi` from the angles, `phi` ∈ [0, π] (the value is even in `φ`).
     pub fn value_at(&self, sin_i: f32, cos_i: f32, sin_o: f32, cos_o: f32, phi: f32) -> Vec3 {
         let (r, fr) = Self::row(sin_o, cos_o);
-        let x = (phi.abs().min(PI) * (BINS as f32 / PI) - 0.5).clamp(0.0, (BINS - 1) as f32);
-        let b = (x as usize).min(BINS - 2);
-        let fb = x - b as f32;
+        let (b, fb) = bin(phi);
         let f = &self.fibre;
         let mut sum = Vec3::ZERO;
         for p in 0..3 {
@@ -155,4 +224,18 @@ impl FarField {
         sum += self.residual[r].lerp(self.residual[r + 1], fr) * f.longitudinal(3, sin_i, cos_i, sin_o, cos_o);
         finite_or_zero(sum)
     }
+
+    /// The residual's `Ā3/(2π)` at row coordinate `(r, fr)`.
+    #[inline]
+    pub(crate) fn residual_at(&self, r: usize, fr: f32) -> Vec3 {
+        self.residual[r].lerp(self.residual[r + 1], fr)
+    }
+}
+
+/// Bin coordinate of `φ`: the lower bin and the fraction towards the next.
+#[inline]
+pub(crate) fn bin(phi: f32) -> (usize, f32) {
+    let x = (phi.abs().min(PI) * (BINS as f32 / PI) - 0.5).clamp(0.0, (BINS - 1) as f32);
+    let b = (x as usize).min(BINS - 2);
+    (b, x - b as f32)
 }

@@ -160,6 +160,11 @@ impl Fibre {
         Fibre { params, v, log_norm, shift, s }
     }
 
+    /// Longitudinal variance of lobe `p` (0..4).
+    pub fn variance(&self, p: usize) -> f32 {
+        self.v[p.min(3)]
+    }
+
     /// Logistic scale of the azimuthal lobes.
     pub fn logistic_scale(&self) -> f32 {
         self.s
@@ -172,6 +177,27 @@ impl Fibre {
         let sin_op = sin_o * cs + cos_o * ss;
         let cos_op = (cos_o * cs - sin_o * ss).abs();
         mp(self.v[p], self.log_norm[p], sin_i, cos_i, sin_op, cos_op)
+    }
+
+    /// `Mp` of lobe `p` with `extra` added to its variance (a lobe widened by
+    /// scattering on the way, [`super::dual`]); `p = 4` is an unshifted lobe of
+    /// variance `extra` alone.
+    #[inline]
+    pub(crate) fn longitudinal_widened(
+        &self,
+        p: usize,
+        extra: f32,
+        sin_i: f32,
+        cos_i: f32,
+        sin_o: f32,
+        cos_o: f32,
+    ) -> f32 {
+        let (v, (ss, cs)) = if p < 4 { (self.v[p] + extra, self.shift[p]) } else { (extra, (0.0, 1.0)) };
+        let v = v.max(1e-4);
+        let log_norm = -v.ln() - (-(-2.0 / v).exp_m1()).ln();
+        let sin_op = sin_o * cs + cos_o * ss;
+        let cos_op = (cos_o * cs - sin_o * ss).abs();
+        mp(v, log_norm, sin_i, cos_i, sin_op, cos_op)
     }
 
     /// The four attenuations at offset `h` for the eye at `θo`, with `γo` and `γt`.

@@ -14,6 +14,7 @@
 //! the hair axis (φ measured to the eye, as in the paper). The colour c scales the
 //! diffuse and ambient terms only, so highlights take the light's colour.
 
+pub mod dual;
 pub mod far_field;
 pub mod fibre;
 

@@ -273,3 +273,105 @@ fn blond_physical_hair_is_brighter_than_dark_hair() {
     // Measured 7.4×: TT and TRT carry most of a light fibre's light.
     assert!(blond > 5.0 * dark, "blond {blond}, dark {dark}");
 }
+
+/// A dense patch of horizontal strands, about 3 deep, of the physical fibre of
+/// `melanin`, lit from the front and above and from behind.
+fn dense_patch(dir: &std::path::Path, melanin: f32, extra: &str) -> hairblend::scene::Scene {
+    let mut strands = Vec::new();
+    // Thinner than a shadow-map texel, as real hair is (the fast path's opacity
+    // maps deposit a hair along its axis).
+    // Placed at random (a fixed LCG) in a slab 0.016 deep: 4000 strands cover the
+    // patch about 3.2 times over, so a light ray crosses about 3 of them.
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    for _ in 0..4000 {
+        let y = -0.25 + 0.5 * next();
+        let z = -2.0 - 0.016 * next();
+        strands.push((line(Vec3::new(-0.3, y, z), Vec3::new(0.3, y + 0.01, z), 7), 0.0002));
+    }
+    write_hair(dir, "patch.hsf", &strands);
+    let text = format!(
+        "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.2, -0.6, -1.0]\nintensity = [1.0, 1.0, 1.0]\n[[light]]\ntype = \"directional\"\ndirection = [-0.1, -0.2, 1.0]\nintensity = [0.6, 0.6, 0.6]\n[[hair]]\nfile = \"patch.hsf\"\nmaterial = {{ model = \"physical\", melanin = {melanin}, roughness = 0.3, radial_roughness = 0.3, tilt_deg = 2.0{extra} }}\n",
+        camera(40, 40, 16.0)
+    );
+    scene(dir, &text)
+}
+
+fn bounces_render(s: &hairblend::scene::Scene, spp: u32, max_bounces: u32) -> hairblend::image::Frame {
+    let settings = ReferenceSettings { spp, max_bounces, ..Default::default() };
+    reference(s, &settings).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+#[test]
+fn multiple_scattering_brightens_blond_hair_and_converges_over_bounces() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dense_patch(dir.path(), 0.15, "");
+    let lum: Vec<(u32, f64)> =
+        [1u32, 2, 4, 8, 16, 64].iter().map(|&n| (n, hair_luminance(&bounces_render(&s, 9, n)))).collect();
+    eprintln!("blond patch luminance over bounces: {lum:?}");
+    let l = |n: u32| lum.iter().find(|p| p.0 == n).unwrap().1;
+    // The same seeds per vertex: a higher limit only adds vertices, so the
+    // luminance cannot fall.
+    for w in lum.windows(2) {
+        assert!(w[1].1 >= w[0].1, "{lum:?}");
+    }
+    // Measured (9 spp): 0.0799, 0.1360, 0.1907, 0.2163, 0.2213, 0.2215.
+    assert!(l(2) > 1.5 * l(1), "a second bounce brightens blond hair: {lum:?}");
+    assert!(l(16) > 2.5 * l(1), "{lum:?}");
+    assert!((l(64) - l(16)).abs() < 0.01 * l(64), "16 bounces within 1 % of 64: {lum:?}");
+    let dark = dense_patch(dir.path(), 0.9, "");
+    let (d1, d16) = (hair_luminance(&bounces_render(&dark, 9, 1)), hair_luminance(&bounces_render(&dark, 9, 16)));
+    eprintln!("dark patch: 1 bounce {d1:.5}, 16 bounces {d16:.5}");
+    // Measured +15 % (blond: +177 %): dark hair absorbs what it transmits.
+    assert!(d16 >= d1 && d16 < 1.3 * d1, "{d1} {d16}");
+}
+
+#[test]
+fn one_bounce_is_single_scattering_and_a_lone_strand_gains_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    // A lone straight strand: no bounce ray meets another fibre, so every bounce
+    // limit gives the single-scattering image bit for bit.
+    write_hair(dir.path(), "one.hsf", &[(line(Vec3::new(-0.6, 0.0, -2.0), Vec3::new(0.6, 0.05, -2.1), 9), 0.01)]);
+    let text = format!(
+        "ambient = [0.05, 0.05, 0.05]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.3, -0.5, -1.0]\nintensity = [1.0, 1.0, 1.0]\n[[hair]]\nfile = \"one.hsf\"\nmaterial = {{ model = \"physical\", melanin = 0.1 }}\n",
+        camera(48, 24, 50.0)
+    );
+    let s = scene(dir.path(), &text);
+    let one = bounces_render(&s, 4, 1);
+    let many = bounces_render(&s, 4, 32);
+    assert!(one.rgba.iter().flatten().any(|&v| v > 0.0));
+    assert_eq!(one.rgba, many.rgba);
+    // The limit is validated.
+    for bad in [0u32, 1025] {
+        let e = reference(&s, &ReferenceSettings { max_bounces: bad, ..Default::default() }).unwrap_err();
+        assert!(e.to_string().contains("max bounces"), "{e}");
+    }
+}
+
+#[test]
+fn dual_scattering_brings_the_fast_path_to_the_multiple_scattering_reference() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut rows = Vec::new();
+    for melanin in [0.15f32, 0.8] {
+        let single = hair_luminance(&render(&dense_patch(dir.path(), melanin, ", multiple_scattering = false")).0);
+        let dual = hair_luminance(&render(&dense_patch(dir.path(), melanin, ", multiple_scattering = true")).0);
+        let truth = hair_luminance(&bounces_render(&dense_patch(dir.path(), melanin, ""), 9, 16));
+        eprintln!(
+            "melanin {melanin}: fast single {single:.5} ({:+.1} %), dual {dual:.5} ({:+.1} %), reference {truth:.5}",
+            100.0 * (single / truth - 1.0),
+            100.0 * (dual / truth - 1.0)
+        );
+        rows.push((single, dual, truth));
+    }
+    // Measured: blond single −51.9 %, dual −0.9 %; dark (0.8) +1.9 %, +13.9 % (the
+    // fast path's single scattering is already brighter than the reference's
+    // there; dual scattering adds +12 %, the reference's bounces +15 %).
+    let (s, d, t) = rows[0];
+    assert!(d > 1.8 * s, "dual scattering brightens blond hair: {rows:?}");
+    assert!((d - t).abs() < 0.05 * t, "within 5 % of the reference: {rows:?}");
+    let (s, d, _) = rows[1];
+    assert!(d >= s && d < 1.2 * s, "dark hair gains little: {rows:?}");
+}
