@@ -28,11 +28,16 @@
 //! `Mp·Np` integrates to 1 over the sphere), so ambient is `La` × the row's albedo
 //! — the hair's ambient self-occlusion is left out, as with Kajiya–Kay.
 //!
+//! Dual scattering ([`super::dual`]) reads more per-row tables built here from
+//! `N̄p`: the albedo's forward (`|φ| > π/2`) and back halves `af`, `ab`, the
+//! lobes' variances averaged by those shares, and `N̄p` averaged over a half
+//! circle of azimuths about each bin (another 33 × 64 × 3 RGB entries).
+//!
 //! Cost: building, 33 × 256 × 3 × 65 logistic distributions, once per material at
 //! scene load; a value, four `Mp`, an `acos`, an `atan2` and three bilinear
 //! lookups. On `bench/scenes/paper_full_physical.toml` the project+shade stage
-//! took 0.96–1.30× Kajiya–Kay's (noisy 2-core machine). Memory: 33 × 64 × 3 RGB
-//! entries, 76 KiB per material.
+//! took 0.96–1.30× Kajiya–Kay's (noisy 2-core machine). Memory: 2 × 33 × 64 × 3 RGB
+//! entries, 152 KiB per material.
 
 use super::fibre::{Fibre, FibreParams, finite_or_zero, logistic_cdf, wrap_pi};
 use glam::Vec3;

@@ -1,7 +1,8 @@
 //! Local illumination: Kajiya–Kay for hair, Lambert + Blinn–Phong for surfaces, and
 //! the light each kind of light delivers to a point; the physical fibre of Chiang
 //! et al. 2016 for hair whose material says `model = "physical"` ([`fibre`], seen
-//! from far in [`far_field`], shaded by [`shade_fibre`]).
+//! from far in [`far_field`], shaded by [`shade_fibre`], or with the fast path's
+//! dual scattering by [`dual::shade_fibre_dual`]).
 //!
 //! Shared by the fast path and the reference renderer, so that they differ only in
 //! visibility and shadows, never in the lighting model.
