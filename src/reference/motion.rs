@@ -74,7 +74,7 @@ fn on_pool(
     for (slot, scene) in scenes.iter().enumerate() {
         let t = Instant::now();
         let setup = FrameSetup::new(scene);
-        let world = World::build(&setup, settings.light_radius)?;
+        let world = World::build(&setup, settings.light_radius, settings.max_bounces)?;
         stats.seconds.build += t.elapsed().as_secs_f64();
         stats.segments = stats.segments.max(world.tubes.len() as u64);
         stats.triangles = stats.triangles.max(world.tris.len() as u64);
