@@ -135,7 +135,8 @@ struct Summary {
 
 fn run_render(job: &RenderJob) -> Result<Summary, String> {
     if let Some(settings) = &job.reference {
-        let (frame, mut stats) = hairblend::reference::render(&job.scene, settings).map_err(|e| e.to_string())?;
+        let (frame, mut stats) =
+            hairblend::reference::render_cancellable(&job.scene, settings, cancel()).map_err(|e| e.to_string())?;
         let t = std::time::Instant::now();
         hairblend::image::sink::write_exr(&frame, &job.output, job.exr, &[]).map_err(|e| e.to_string())?;
         if let Some(png) = &job.png {

@@ -40,6 +40,7 @@ pub mod intersect;
 pub mod motion;
 pub mod scatter;
 
+use crate::cancel::CancelToken;
 use crate::geom::Bounds;
 use crate::image::Frame;
 use crate::render::setup::{FrameSetup, StrandScratch};
@@ -115,6 +116,9 @@ pub enum ReferenceError {
     /// A motion-blurred reference ([`motion`]) was given no scene.
     #[error("no scene to trace: a blurred frame needs its scenes at one time at least")]
     NoScenes,
+    /// The caller's cancel token was set (Ctrl-C): stopped at the next row of pixels.
+    #[error("interrupted")]
+    Interrupted,
 }
 
 /// One hair segment as a round cone, in render space.
@@ -171,6 +175,16 @@ struct World {
 
 /// Renders the reference image of `scene`.
 pub fn render(scene: &Scene, settings: &ReferenceSettings) -> Result<(Frame, ReferenceStats), ReferenceError> {
+    render_cancellable(scene, settings, &CancelToken::new())
+}
+
+/// [`render`], stopping with [`ReferenceError::Interrupted`] at the next row of
+/// pixels once `cancel` is set (a reference frame can take hours).
+pub fn render_cancellable(
+    scene: &Scene,
+    settings: &ReferenceSettings,
+    cancel: &CancelToken,
+) -> Result<(Frame, ReferenceStats), ReferenceError> {
     if !(1..=65536).contains(&settings.spp) {
         return Err(ReferenceError::Spp { spp: settings.spp });
     }
@@ -185,13 +199,14 @@ pub fn render(scene: &Scene, settings: &ReferenceSettings) -> Result<(Frame, Ref
         .num_threads(threads)
         .build()
         .map_err(|source| ReferenceError::ThreadPool { threads, source })?;
-    pool.install(|| render_on_pool(scene, settings, threads))
+    pool.install(|| render_on_pool(scene, settings, threads, cancel))
 }
 
 fn render_on_pool(
     scene: &Scene,
     settings: &ReferenceSettings,
     threads: usize,
+    cancel: &CancelToken,
 ) -> Result<(Frame, ReferenceStats), ReferenceError> {
     let start = Instant::now();
     let setup = FrameSetup::new(scene);
@@ -214,12 +229,18 @@ fn render_on_pool(
         .into_par_iter()
         .map_init(Scratch::default, |scratch, y| {
             let mut shadow_rays = 0u64;
+            if cancel.is_cancelled() {
+                return (Vec::new(), 0);
+            }
             let row = (0..w)
                 .map(|x| world.pixel(&camera, x, y, (settings.spp, &|_| true), scratch, &mut shadow_rays))
                 .collect();
             (row, shadow_rays)
         })
         .collect();
+    if cancel.is_cancelled() {
+        return Err(ReferenceError::Interrupted);
+    }
     let n = w as usize * h as usize;
     let mut frame = Frame {
         width: w,

@@ -85,6 +85,21 @@ fn the_reference_does_not_depend_on_threads() {
     assert_eq!(one.hair_alpha, three.hair_alpha);
 }
 
+#[test]
+fn a_cancelled_reference_stops_with_an_error_and_an_uncancelled_one_is_the_same_frame() {
+    use hairblend::cancel::CancelToken;
+    use hairblend::reference::{ReferenceError, render_cancellable};
+    let dir = tempfile::tempdir().unwrap();
+    let (s, _) = tube_scene(dir.path());
+    let settings = ReferenceSettings { spp: 4, threads: Some(2), ..Default::default() };
+    let token = CancelToken::new();
+    let kept = render_cancellable(&s, &settings, &token).unwrap().0;
+    assert_eq!(kept.rgba, reference(&s, &settings).unwrap().0.rgba);
+    token.cancel();
+    let e = render_cancellable(&s, &settings, &token).err().expect("cancelled");
+    assert!(matches!(e, ReferenceError::Interrupted), "{e}");
+}
+
 /// Thin strands, lit and unlit, with a sphere behind: the fast path and the
 /// reference must agree on summed coverage and on the hair's radiance.
 #[test]
