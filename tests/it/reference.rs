@@ -96,7 +96,7 @@ fn a_cancelled_reference_stops_with_an_error_and_an_uncancelled_one_is_the_same_
     let kept = render_cancellable(&s, &settings, &token).unwrap().0;
     assert_eq!(kept.rgba, reference(&s, &settings).unwrap().0.rgba);
     token.cancel();
-    let e = render_cancellable(&s, &settings, &token).err().expect("cancelled");
+    let Err(e) = render_cancellable(&s, &settings, &token) else { panic!("a cancelled reference rendered") };
     assert!(matches!(e, ReferenceError::Interrupted), "{e}");
 }
 
