@@ -19,7 +19,7 @@
 
 use crate::render::cull::{ChunkState, TileDepths};
 use crate::render::error::RenderError;
-use crate::render::record::{Drawn, MAX_HALF_WIDTH, MAX_PIECE_PIXELS, Record};
+use crate::render::record::{Drawn, MAX_HALF_WIDTH, MAX_PIECE_PIXELS, Record, Segment};
 use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::render::shadow::{LightShadow, Receiver};
@@ -375,7 +375,7 @@ fn emit_segments(
         let pieces = ((seg.p1 - seg.p0).length() / MAX_PIECE_PIXELS).ceil().max(1.0);
         for i in 0..pieces as u32 {
             let piece = if pieces == 1.0 { seg } else { seg.between(i as f32 / pieces, (i + 1) as f32 / pieces) };
-            let drawn = piece.drawn(k == 1 && i == 0);
+            let segment = Segment::of(&piece.drawn(k == 1 && i == 0));
             let nearest = (1.0 / piece.inv_z0).min(1.0 / piece.inv_z1);
             piece.bin(tiles, |tile| {
                 if !input.span.contains(tile) {
@@ -385,7 +385,7 @@ fn emit_segments(
                     stats.records_behind_scene += 1;
                     return;
                 }
-                out.push(Record::new(tile, tiles.origin(tile), &drawn, back_to_front));
+                out.push(segment.in_tile(tile, tiles.origin(tile), back_to_front));
             });
         }
         stats.records += (out.len() - before) as u64;

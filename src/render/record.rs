@@ -126,28 +126,60 @@ fn key_depth(key: u64) -> (f32, bool) {
     (f32::from_bits(if back_to_front { !bits } else { bits }), back_to_front)
 }
 
-impl Record {
-    /// The record of `d` in `tile`, whose top-left pixel is `origin`.
-    pub fn new(tile: u32, origin: Vec2, d: &Drawn, back_to_front: bool) -> Record {
+/// A segment's encoding apart from its tile: everything but the key's tile and the
+/// positions, the same in every tile it is binned to, so made once per segment.
+#[derive(Clone, Copy, Debug)]
+pub struct Segment {
+    p0: Vec2,
+    p1: Vec2,
+    depth: f32,
+    dz: u32,
+    h: [u16; 2],
+    c: [u32; 2],
+}
+
+impl Segment {
+    /// The tile-free part of `d`'s records.
+    pub fn of(d: &Drawn) -> Segment {
         let (z0, z1) = (1.0 / d.inv_z0, 1.0 / d.inv_z1);
-        let depth = 0.5 * (z0 + z1);
+        let h = |v: f32, negative: bool| {
+            let v = f16::from_f32(v.clamp(0.0, MAX_HALF_WIDTH)).to_bits();
+            if negative { v | 0x8000 } else { v }
+        };
+        Segment {
+            p0: d.p0,
+            p1: d.p1,
+            depth: 0.5 * (z0 + z1),
+            dz: (z1 - z0).to_bits(),
+            h: [h(d.h0, d.first), h(d.h1, false)],
+            c: [rgb9e5(d.c0), rgb9e5(d.c1)],
+        }
+    }
+
+    /// The segment's record in `tile`, whose top-left pixel is `origin`.
+    #[inline]
+    pub fn in_tile(&self, tile: u32, origin: Vec2, back_to_front: bool) -> Record {
         let q = |v: f32, o: f32| {
             let steps = ((v - o) * STEPS_PER_PIXEL + 0.5).floor();
             debug_assert!(steps.abs() < f32::from(i16::MAX), "{v} is {steps} steps from {o}");
             // Saturating: the bounds above keep every drawn point in range.
             steps as i16
         };
-        let h = |v: f32, negative: bool| {
-            let v = f16::from_f32(v.clamp(0.0, MAX_HALF_WIDTH)).to_bits();
-            if negative { v | 0x8000 } else { v }
-        };
+        let (p0, p1) = (self.p0, self.p1);
         Record {
-            key: sort_key(tile, depth, back_to_front),
-            p: [q(d.p0.x, origin.x), q(d.p0.y, origin.y), q(d.p1.x, origin.x), q(d.p1.y, origin.y)],
-            dz: (z1 - z0).to_bits(),
-            h: [h(d.h0, d.first), h(d.h1, false)],
-            c: [rgb9e5(d.c0), rgb9e5(d.c1)],
+            key: sort_key(tile, self.depth, back_to_front),
+            p: [q(p0.x, origin.x), q(p0.y, origin.y), q(p1.x, origin.x), q(p1.y, origin.y)],
+            dz: self.dz,
+            h: self.h,
+            c: self.c,
         }
+    }
+}
+
+impl Record {
+    /// The record of `d` in `tile`, whose top-left pixel is `origin`.
+    pub fn new(tile: u32, origin: Vec2, d: &Drawn, back_to_front: bool) -> Record {
+        Segment::of(d).in_tile(tile, origin, back_to_front)
     }
 
     /// What the record draws, for the tile whose top-left pixel is `origin`.

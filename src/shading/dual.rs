@@ -57,33 +57,20 @@ pub fn shade_fibre_dual(
     e: Vec3,
     p: Vec3,
     lights: &[LightSource],
-    mut shadow: impl FnMut(usize) -> f32,
+    shadow: impl FnMut(usize) -> f32,
 ) -> Vec3 {
-    let mut h = ambient * f.albedo(t.dot(e));
-    for (i, light) in lights.iter().enumerate() {
-        let inc = light.incident(p);
-        if inc.radiance == Vec3::ZERO {
-            continue;
-        }
-        let s = shadow(i).min(1.0);
+    let h = super::add_lights(ambient * f.albedo(t.dot(e)), lights, p, shadow, |inc, s| {
+        let s = s.min(1.0);
         // An object in the way (the map's depth test) stops the light altogether.
-        if s.is_nan() || s <= 0.0 {
-            continue;
-        }
-        h += inc.radiance * dual_value(f, t, inc.to_light, e, s);
-    }
+        (!s.is_nan() && s > 0.0).then(|| inc.radiance * dual_value(f, t, inc.to_light, e, s))
+    });
     finite_or_zero(h)
 }
 
 /// The dual-scattering value for one light of transmittance `s` ∈ (0, 1].
 pub fn dual_value(f: &FarField, t: Vec3, wi: Vec3, wo: Vec3, s: f32) -> Vec3 {
-    let sin_i = t.dot(wi).clamp(-1.0, 1.0);
-    let sin_o = t.dot(wo).clamp(-1.0, 1.0);
-    let cos_i = (1.0 - sin_i * sin_i).max(0.0).sqrt();
-    let cos_o = (1.0 - sin_o * sin_o).max(0.0).sqrt();
-    let denom = cos_i * cos_o;
-    let cos_phi = if denom > 1e-6 { ((wi.dot(wo) - sin_i * sin_o) / denom).clamp(-1.0, 1.0) } else { 1.0 };
-    let phi = cos_phi.acos();
+    let super::far_field::FibreAngles { sin_i, cos_i, sin_o, cos_o, cos_phi, phi } =
+        super::far_field::fibre_angles(t, wi, wo);
     let direct = f.value_at(sin_i, cos_i, sin_o, cos_o, phi);
     // The forward and back fractions at the light's longitudinal angle.
     let (rd, frd) = FarField::row(sin_i, cos_i);

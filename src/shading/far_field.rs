@@ -199,16 +199,8 @@ impl FarField {
     /// `f̄(wi, wo)·cos θi` for unit `wi` (to the light) and `wo` (to the eye) about
     /// the unit tangent `t`, in any frame.
     pub fn value(&self, t: Vec3, wi: Vec3, wo: Vec3) -> Vec3 {
-        let sin_i = t.dot(wi).clamp(-1.0, 1.0);
-        let sin_o = t.dot(wo).clamp(-1.0, 1.0);
-        let cos_i = (1.0 - sin_i * sin_i).max(0.0).sqrt();
-        let cos_o = (1.0 - sin_o * sin_o).max(0.0).sqrt();
-        let denom = cos_i * cos_o;
-        // Directions along the tangent have no azimuth: any φ gives the same value
-        // in the limit, since Mp · cos θ → 0 there.
-        let cos_phi = if denom > 1e-6 { ((wi.dot(wo) - sin_i * sin_o) / denom).clamp(-1.0, 1.0) } else { 1.0 };
-        let phi = cos_phi.acos();
-        self.value_at(sin_i, cos_i, sin_o, cos_o, phi)
+        let a = fibre_angles(t, wi, wo);
+        self.value_at(a.sin_i, a.cos_i, a.sin_o, a.cos_o, a.phi)
     }
 
     /// `f̄·cos θi` from the angles, `phi` ∈ [0, π] (the value is even in `φ`).
@@ -243,4 +235,31 @@ pub(crate) fn bin(phi: f32) -> (usize, f32) {
     let x = (phi.abs().min(PI) * (BINS as f32 / PI) - 0.5).clamp(0.0, (BINS - 1) as f32);
     let b = (x as usize).min(BINS - 2);
     (b, x - b as f32)
+}
+
+/// The fibre's angles of `wi` (to the light) and `wo` (to the eye) about a unit
+/// tangent ([`fibre_angles`]).
+#[derive(Clone, Copy, Debug)]
+pub struct FibreAngles {
+    pub sin_i: f32,
+    pub cos_i: f32,
+    pub sin_o: f32,
+    pub cos_o: f32,
+    /// The azimuth between them, and its cosine.
+    pub cos_phi: f32,
+    pub phi: f32,
+}
+
+/// The angles of `wi` and `wo` about the unit tangent `t`. Directions along the
+/// tangent have no azimuth: any φ gives the same value in the limit, since
+/// Mp · cos θ → 0 there, so they take φ = 0.
+#[inline]
+pub fn fibre_angles(t: Vec3, wi: Vec3, wo: Vec3) -> FibreAngles {
+    let sin_i = t.dot(wi).clamp(-1.0, 1.0);
+    let sin_o = t.dot(wo).clamp(-1.0, 1.0);
+    let cos_i = (1.0 - sin_i * sin_i).max(0.0).sqrt();
+    let cos_o = (1.0 - sin_o * sin_o).max(0.0).sqrt();
+    let denom = cos_i * cos_o;
+    let cos_phi = if denom > 1e-6 { ((wi.dot(wo) - sin_i * sin_o) / denom).clamp(-1.0, 1.0) } else { 1.0 };
+    FibreAngles { sin_i, cos_i, sin_o, cos_o, cos_phi, phi: cos_phi.acos() }
 }

@@ -128,6 +128,28 @@ fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
 }
 
+/// `h` plus, for each light that delivers light at `p`, in order, what `term`
+/// makes of it and its shadow factor `shadow(i)` (asked only of those lights).
+#[inline]
+pub(crate) fn add_lights(
+    mut h: Vec3,
+    lights: &[LightSource],
+    p: Vec3,
+    mut shadow: impl FnMut(usize) -> f32,
+    mut term: impl FnMut(&Incident, f32) -> Option<Vec3>,
+) -> Vec3 {
+    for (i, light) in lights.iter().enumerate() {
+        let inc = light.incident(p);
+        if inc.radiance == Vec3::ZERO {
+            continue;
+        }
+        if let Some(c) = term(&inc, shadow(i)) {
+            h += c;
+        }
+    }
+    h
+}
+
 /// Hair radiance at a point: ambient plus each light's Kajiya–Kay term scaled by
 /// its shadow factor `shadow(i)` in [0, 1].
 #[inline]
@@ -138,26 +160,19 @@ pub fn shade_hair(
     e: Vec3,
     p: Vec3,
     lights: &[LightSource],
-    mut shadow: impl FnMut(usize) -> f32,
+    shadow: impl FnMut(usize) -> f32,
 ) -> Vec3 {
-    let mut h = ambient * m.colour * m.ka;
-    for (i, light) in lights.iter().enumerate() {
-        let inc = light.incident(p);
-        if inc.radiance == Vec3::ZERO {
-            continue;
-        }
-        let s = shadow(i);
+    add_lights(ambient * m.colour * m.ka, lights, p, shadow, |inc, s| {
         if s <= 0.0 {
-            continue;
+            return None;
         }
         let (diffuse, spec) = if m.ks == 0.0 {
             (kajiya_kay_diffuse(t, inc.to_light), 0.0)
         } else {
             kajiya_kay(t, inc.to_light, e, m.exponent)
         };
-        h += inc.radiance * s * (m.colour * (m.kd * diffuse) + Vec3::splat(m.ks * spec));
-    }
-    h
+        Some(inc.radiance * s * (m.colour * (m.kd * diffuse) + Vec3::splat(m.ks * spec)))
+    })
 }
 
 /// Physical hair radiance at a point with unit tangent `t`, the eye along `e`:
@@ -172,20 +187,11 @@ pub fn shade_fibre(
     e: Vec3,
     p: Vec3,
     lights: &[LightSource],
-    mut shadow: impl FnMut(usize) -> f32,
+    shadow: impl FnMut(usize) -> f32,
 ) -> Vec3 {
-    let mut h = ambient * f.albedo(t.dot(e));
-    for (i, light) in lights.iter().enumerate() {
-        let inc = light.incident(p);
-        if inc.radiance == Vec3::ZERO {
-            continue;
-        }
-        let s = shadow(i);
-        if s <= 0.0 {
-            continue;
-        }
-        h += inc.radiance * s * f.value(t, inc.to_light, e);
-    }
+    let h = add_lights(ambient * f.albedo(t.dot(e)), lights, p, shadow, |inc, s| {
+        (s > 0.0).then(|| inc.radiance * s * f.value(t, inc.to_light, e))
+    });
     fibre::finite_or_zero(h)
 }
 
