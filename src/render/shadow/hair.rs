@@ -68,8 +68,25 @@ struct HairSegment {
     /// The hair's width in texels at the segment's middle (a texel's size changes
     /// little along one segment).
     width: f32,
-    /// The segment before it in the batch is its predecessor on the same strand.
-    follows: bool,
+    /// Its index in the batch's list order, shifted up by one, and in the low bit
+    /// whether the segment before it in that order is its predecessor on the same
+    /// strand. A batch holds fewer than 2^31 segments: 2^20 and the chunk that
+    /// ends it, whose raw bytes (at most 2^30) hold fewer points than that.
+    tag: u32,
+}
+
+impl HairSegment {
+    const NONE: HairSegment = HairSegment { a: Vec3::ZERO, b: Vec3::ZERO, width: 0.0, tag: 0 };
+
+    /// Its index in the batch's list order.
+    fn index(&self) -> u32 {
+        self.tag >> 1
+    }
+
+    /// Whether the segment before it in list order is its predecessor on the strand.
+    fn follows(&self) -> bool {
+        self.tag & 1 == 1
+    }
 }
 
 /// What the hair drew into one view.
@@ -124,19 +141,23 @@ fn draw_in_batches(
         return Ok(HairDrawing { depth, opacity: None, segments });
     };
     let n = layering.layers as usize;
-    let mut sums = vec![[0.0f64; 3]; w * h * n];
     let mut cells = vec![Layer::CLEAR; w * h * n];
     if let [chunks] = batches.as_slice() {
+        // One batch: each band's sums live only while the band is drawn, in its
+        // worker's reused scratch (in cache, no view-sized buffer to fault in).
         let batch = Batch::project(setup, view, chunks)?;
-        (depth.par_chunks_mut(band), sums.par_chunks_mut(band * n), cells.par_chunks_mut(band * n))
-            .into_par_iter()
-            .enumerate()
-            .for_each_init(Vec::new, |crossings, (b, (rows, sums, cells))| {
+        (depth.par_chunks_mut(band), cells.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
+            || (Vec::new(), Vec::new()),
+            |(crossings, sums), (b, (rows, cells))| {
                 batch.walk_band::<true>(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z));
+                sums.clear();
+                sums.resize(cells.len(), [0.0f64; 3]);
                 deposit(crossings, rows, sums, layering);
                 layering.finish(sums, cells);
-            });
+            },
+        );
     } else {
+        let mut sums = vec![[0.0f64; 3]; w * h * n];
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
             depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| {
@@ -163,8 +184,14 @@ fn draw_in_batches(
 /// A batch of projected segments and, per band of rows, the segments crossing it.
 struct Batch {
     width: usize,
+    /// The segments inside the view's rows, grouped by the band they start in (list
+    /// order within each group), so that a band reads its segments as a few
+    /// forward runs — its own group's and the tails of the groups above — rather
+    /// than gathering them from the whole batch (a cache miss each: measured, the
+    /// walk's hottest load).
     segments: Vec<HairSegment>,
-    /// Band `b`'s segment indices, in list order: `items[starts[b]..starts[b + 1]]`.
+    /// Band `b`'s segments' places in `segments`, in list order:
+    /// `items[starts[b]..starts[b + 1]]`.
     starts: Vec<u32>,
     items: Vec<u32>,
 }
@@ -183,7 +210,7 @@ impl Batch {
                         let r = 0.5 * (s.radii[k - 1] + s.radii[k]);
                         let segment = project(view, s.points[k - 1], s.points[k], r);
                         if let Some(mut segment) = segment {
-                            segment.follows = follows;
+                            segment.tag = u32::from(follows);
                             out.push(segment);
                         }
                         follows = segment.is_some();
@@ -192,7 +219,6 @@ impl Batch {
                 Ok(out)
             })
             .collect::<Result<_, FormatError>>()?;
-        let segments = projected.concat();
         let bands = (view.height as usize).div_ceil(BAND_ROWS);
         let range = |s: &HairSegment| {
             let (lo, hi) = (s.a.y.min(s.b.y), s.a.y.max(s.b.y));
@@ -202,36 +228,52 @@ impl Batch {
             let first = (lo.max(0.0) as usize / BAND_ROWS).min(bands - 1);
             first..(hi as usize / BAND_ROWS).min(bands - 1) + 1
         };
-        let mut starts = vec![0u32; bands + 1];
-        for s in &segments {
-            for b in range(s) {
+        // Counting sorts: the segments by the band they start in (list order within
+        // each), and each band's bins in list order.
+        let (mut placed, mut starts) = (vec![0u32; bands + 1], vec![0u32; bands + 1]);
+        for s in projected.iter().flatten() {
+            let r = range(s);
+            if !r.is_empty() {
+                placed[r.start + 1] += 1;
+            }
+            for b in r {
                 starts[b + 1] += 1;
             }
         }
         for b in 0..bands {
+            placed[b + 1] += placed[b];
             starts[b + 1] += starts[b];
         }
-        let mut fill = starts.clone();
+        let mut segments = vec![HairSegment::NONE; placed[bands] as usize];
         let mut items = vec![0u32; starts[bands] as usize];
-        for (i, s) in segments.iter().enumerate() {
-            for b in range(s) {
-                items[fill[b] as usize] = i as u32;
+        let mut fill = starts.clone();
+        for (i, mut s) in projected.into_iter().flatten().enumerate() {
+            let r = range(&s);
+            if r.is_empty() {
+                continue;
+            }
+            s.tag |= (i as u32) << 1;
+            let at = placed[r.start];
+            placed[r.start] += 1;
+            segments[at as usize] = s;
+            for b in r {
+                items[fill[b] as usize] = at;
                 fill[b] += 1;
             }
         }
         Ok(Batch { width: view.width as usize, segments, starts, items })
     }
 
-    /// The segments crossing band `b`, with their indices.
-    fn band(&self, b: usize) -> impl Iterator<Item = (u32, &HairSegment)> {
+    /// The segments crossing band `b`, in list order.
+    fn band(&self, b: usize) -> impl Iterator<Item = &HairSegment> {
         let items = &self.items[self.starts[b] as usize..self.starts[b + 1] as usize];
-        items.iter().map(|&i| (i, &self.segments[i as usize]))
+        items.iter().map(|&at| &self.segments[at as usize])
     }
 
     /// Draws the depth of band `b`'s segments' axes into its `rows` (binary buffers).
     fn depth_band(&self, b: usize, rows: &mut [f32]) {
         let y0 = (b * BAND_ROWS) as i64;
-        for (_, s) in self.band(b) {
+        for s in self.band(b) {
             draw_axis(s, self.width, y0, rows);
         }
     }
@@ -252,7 +294,8 @@ impl Batch {
         out.clear();
         // The segment whose end the last crossing reached, if it did.
         let mut ended = u32::MAX;
-        for (i, s) in self.band(b) {
+        for s in self.band(b) {
+            let i = s.index();
             let length = s.width * (s.b - s.a).truncate().length();
             let dz = s.b.z - s.a.z;
             let mut portion = |texel: usize, t0: f32, t1: f32| {
@@ -262,7 +305,7 @@ impl Batch {
                     return;
                 }
                 let alpha = length * (t1 - t0);
-                let joint = t0 == 0.0 && s.follows && ended.wrapping_add(1) == i;
+                let joint = t0 == 0.0 && s.follows() && ended.wrapping_add(1) == i;
                 match out.last_mut() {
                     Some(last) if joint && last.texel == texel as u32 => last.alpha += alpha,
                     _ => out.push(Crossing { texel: texel as u32, alpha, depth: z0 }),
@@ -385,13 +428,33 @@ fn cells<const X_MAJOR: bool>(
     for _ in lo..=hi {
         let exit = c as f32 + (1.0 - entry);
         let t1 = ((exit - ma) * inv_dm).min(1.0);
-        let k1 = floor_i64(na + dn * t1);
+        let k1 = floor_near(k0, na + dn * t1);
         // Where the axis crosses into the next minor cell, if it does in this one.
         let tm = if k0 == k1 { t1 } else { ((k0.max(k1) as f32 - na) * inv_dn).max(t0).min(t1) };
         visit(texel(c, k0), t0, tm, texel(c, k1), t1);
         c += if forward { 1 } else { -1 };
         (t0, k0) = (t1, k1);
     }
+}
+
+/// `⌊x⌋`, found by comparison from `k` where it is within one of it — the walk's
+/// minor cell moves by at most one per step — and by conversion elsewhere.
+#[inline(always)]
+fn floor_near(k: i64, x: f32) -> i64 {
+    if k.unsigned_abs() < 1 << 23 {
+        let kf = k as f32;
+        if x >= kf {
+            if x < kf + 1.0 {
+                return k;
+            }
+            if x < kf + 2.0 {
+                return k + 1;
+            }
+        } else if x >= kf - 1.0 {
+            return k - 1;
+        }
+    }
+    floor_i64(x)
 }
 
 /// A hair segment in `view`'s raster space, cut at the near plane; `None` where it
@@ -414,7 +477,7 @@ fn project(view: &View, a: Vec3, b: Vec3, radius: f32) -> Option<HairSegment> {
     }
     // Never negative or NaN, so that every opacity is a number in [0, 1).
     let width = (2.0 * radius / view.texel_size(0.5 * (a.z + b.z))).clamp(0.0, f32::MAX);
-    Some(HairSegment { a: Vec3::new(sa.x, sa.y, a.z), b: Vec3::new(sb.x, sb.y, b.z), width, follows: false })
+    Some(HairSegment { a: Vec3::new(sa.x, sa.y, a.z), b: Vec3::new(sb.x, sb.y, b.z), width, tag: 0 })
 }
 
 /// Writes the depth of a segment's axis into every texel of the band `rows`

@@ -43,12 +43,21 @@ pub const EMPTY: f32 = f32::INFINITY;
 /// One shadow view of a light and its buffers.
 pub struct ShadowMap {
     pub view: View,
-    /// Depth of the hairless scene.
-    pub scene_depth: Vec<f32>,
-    /// Depth of the nearest hair.
-    pub hair_depth: Vec<f32>,
+    /// Per texel, the depths of the hairless scene and of the nearest hair.
+    pub depths: Vec<TexelDepths>,
     /// Per-texel minimum of the two.
     pub composite: Vec<f32>,
+}
+
+/// A shadow texel's two depths, side by side so that a deep opacity lookup reads
+/// both from one cache line (measured: two separate planes were two misses per
+/// texel, the lookups' hottest loads).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TexelDepths {
+    /// Depth of the hairless scene.
+    pub scene: f32,
+    /// Depth of the nearest hair.
+    pub hair: f32,
 }
 
 /// The shadow of one light: its maps and its filter.
@@ -418,9 +427,9 @@ fn draw_map(
     }
     let hair = hair::draw(setup, &view, &work, layering)?;
     stats.hair_segments += hair.segments;
-    let hair_depth = hair.depth;
-    let composite = scene_depth.iter().zip(&hair_depth).map(|(a, b)| a.min(*b)).collect();
-    Ok((ShadowMap { view, scene_depth, hair_depth, composite }, hair.opacity))
+    let composite = scene_depth.iter().zip(&hair.depth).map(|(a, b)| a.min(*b)).collect();
+    let depths = scene_depth.iter().zip(&hair.depth).map(|(&scene, &hair)| TexelDepths { scene, hair }).collect();
+    Ok((ShadowMap { view, depths, composite }, hair.opacity))
 }
 
 impl ShadowMap {

@@ -255,10 +255,11 @@ impl OpacityMap {
     /// scene, else the hair's transmittance.
     #[inline]
     fn transmittance(&self, map: &ShadowMap, index: usize, depth: f32) -> f32 {
-        if depth > map.scene_depth[index] {
+        let depths = map.depths[index];
+        if depth > depths.scene {
             return 0.0;
         }
-        let tau = self.optical_depth_at(map.hair_depth[index], index, depth);
+        let tau = self.optical_depth_at(depths.hair, index, depth);
         if tau > 0.0 { (-tau).exp() } else { 1.0 }
     }
 
@@ -357,6 +358,7 @@ mod tests {
     #[test]
     fn gathered_filtering_equals_one_lookup_per_sample() {
         use crate::render::raster::{Projection, View};
+        use crate::render::shadow::TexelDepths;
         let view = View {
             view_from_render: glam::Mat4::IDENTITY,
             projection: Projection::Orthographic { scale: 1.0, center: Vec2::ZERO },
@@ -368,7 +370,8 @@ mod tests {
         // Hair at depth 1 with texel-varying optical depth; a wall at depth 5 on the right.
         let hair_depth = vec![1.0; n];
         let scene_depth: Vec<f32> = (0..n).map(|i| if i % 12 > 8 { 5.0 } else { f32::INFINITY }).collect();
-        let map = ShadowMap { view, composite: hair_depth.clone(), scene_depth, hair_depth };
+        let depths = scene_depth.iter().zip(&hair_depth).map(|(&scene, &hair)| TexelDepths { scene, hair }).collect();
+        let map = ShadowMap { view, composite: hair_depth.clone(), depths };
         let opacity = OpacityMap {
             layers: 2,
             inv_layer_depth: 1.0,
