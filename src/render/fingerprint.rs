@@ -141,6 +141,10 @@ impl Fingerprinter {
                 if let Some(f) = &layer.fibre {
                     let p = &f.fibre.params;
                     h.u32(1).vec3(p.absorption).f32(p.roughness).f32(p.radial_roughness).f32(p.ior).f32(p.tilt_deg);
+                    // Hashed only when set, so frames without a coat keep their fingerprints.
+                    if p.coat != 0.0 {
+                        h.u32(2).f32(p.coat);
+                    }
                 }
             }
         }
@@ -229,6 +233,15 @@ mod tests {
         assert_ne!(base, f.frame(&scene, None, &half).unwrap());
         let lod = FrameOptions { lod: Some(4.0), ..opts.clone() };
         assert_ne!(base, f.frame(&scene, None, &lod).unwrap());
+        // A physical fibre's coat is in it; no coat hashes as before the key existed.
+        let mut physical = scene.clone();
+        let params = crate::shading::fibre::FibreParams::brown();
+        physical.hair[0].fibre = Some(std::sync::Arc::new(crate::shading::far_field::FarField::new(params)));
+        let uncoated = f.frame(&physical, None, &opts).unwrap();
+        assert_ne!(uncoated, base);
+        let coat = crate::shading::fibre::FibreParams { coat: 0.5, ..params };
+        physical.hair[0].fibre = Some(std::sync::Arc::new(crate::shading::far_field::FarField::new(coat)));
+        assert_ne!(uncoated, f.frame(&physical, None, &opts).unwrap(), "the coat changes the fingerprint");
         let still = f.still(&scene, None, &opts).unwrap();
         assert_ne!(still, base, "a still's parts never pass for a sequence's frame");
         assert_eq!(still, f.still(&scene.clone(), None, &opts).unwrap());

@@ -20,8 +20,15 @@
 //!   azimuthal roughness β and βn (unitless; 0.3 ≈ a 10° longitudinal lobe).
 //! - `ior` > 1 (default 1.55, keratin), at most 3.
 //! - `tilt_deg` ∈ [−15, 15] (default 2): the cuticle scales' tilt α in degrees.
-//! - `coat` ∈ [0, 1] (default 0): reserved for a fur coat layer; only 0 is
-//!   supported (Chiang's human-hair model has none), any other value is an error.
+//! - `coat` ∈ [0, 1] (default 0; a unitless fraction): how much smoother the
+//!   primary reflection R (p = 0) is than the rest of the fibre, as Cycles'
+//!   Principled Hair's Coat (its `m0_roughness = 1 − coat`): R's longitudinal
+//!   roughness is `(1 − coat)·roughness` (clamped to at least 0.001), so its
+//!   longitudinal variance is the paper's fit of that; TT, TRT and the residual,
+//!   and every lobe's azimuthal roughness, keep `roughness` and
+//!   `radial_roughness`. 0 is Chiang et al.'s fibre; 1 a mirror-sharp R (a
+//!   shiny fur coat). The fast path's table and the reference's sampler share the
+//!   one [`crate::shading::fibre::Fibre`], so both see it.
 //! - `multiple_scattering` (default [`DEFAULT_MULTIPLE_SCATTERING`]): the fast
 //!   path adds dual scattering ([`crate::shading::dual`]) — light forward-scattered
 //!   through the hair in front and back-scattered by neighbours. The reference
@@ -181,10 +188,7 @@ impl Ctx<'_> {
         let radial = check("radial_roughness", m.radial_roughness, 0.3, 0.0, 1.0, true, "must lie in (0, 1]")?;
         let ior = check("ior", m.ior, 1.55, 1.0, 3.0, true, "must lie in (1, 3]")?;
         let tilt_deg = check("tilt_deg", m.tilt_deg, 2.0, -15.0, 15.0, false, "must lie in [-15, 15] degrees")?;
-        let coat = check("coat", m.coat, 0.0, 0.0, 1.0, false, "must lie in [0, 1]")?;
-        if coat != 0.0 {
-            return Err(bad("coat", "a coat layer is not supported yet (Chiang et al.'s hair fibre has none): use 0"));
-        }
+        let coat = check("coat", m.coat, 0.0, 0.0, 1.0, false, "must lie in [0, 1] (a fraction of `roughness`)")?;
         let mut absorption = match m.absorption {
             Some(_) if m.melanin.is_some() || m.melanin_redness.is_some() => {
                 return Err(bad("absorption", "give `absorption` or the melanin pair, not both"));
@@ -205,7 +209,7 @@ impl Ctx<'_> {
             }
             absorption += absorption_from_colour(t, radial);
         }
-        Ok(FibreParams { absorption, roughness, radial_roughness: radial, ior, tilt_deg })
+        Ok(FibreParams { absorption, roughness, radial_roughness: radial, ior, tilt_deg, coat })
     }
 }
 
@@ -229,6 +233,22 @@ mod tests {
         let s = parse_material("model = \"physical\", absorption = [0.2, 0.4, 0.8]").unwrap();
         assert_eq!(s.hair[0].fibre.as_ref().unwrap().fibre.params.absorption, glam::Vec3::new(0.2, 0.4, 0.8));
         assert_eq!(s.hair[0].fibre.as_ref().unwrap().multiple_scattering, super::DEFAULT_MULTIPLE_SCATTERING);
+        assert_eq!(s.hair[0].fibre.as_ref().unwrap().fibre.params.coat, 0.0, "coat defaults to 0");
+        // A coat reaches the fibre: R's variance is that of (1 − coat)·β, TT's stays β's.
+        let coated = parse_material("model = \"physical\", roughness = 0.3, coat = 0.7").unwrap();
+        let f = &coated.hair[0].fibre.as_ref().unwrap().fibre;
+        let bare = crate::shading::fibre::Fibre::new(s.hair[0].fibre.as_ref().unwrap().fibre.params);
+        assert_eq!(f.params.coat, 0.7);
+        let fit = |b: f32| (0.726 * b + 0.812 * b * b + 3.7 * b.powi(20)).powi(2);
+        assert!((f.variance(0) - fit((1.0 - 0.7) * 0.3)).abs() < 1e-6, "{}", f.variance(0));
+        assert!((bare.variance(0) - fit(0.3)).abs() < 1e-6);
+        assert_eq!(
+            (f.variance(1), f.variance(2), f.variance(3)),
+            (bare.variance(1), bare.variance(2), bare.variance(3))
+        );
+        for c in [0.0, 1.0] {
+            assert!(parse_material(&format!("model = \"physical\", coat = {c}")).is_ok(), "coat {c} is in range");
+        }
         for on in [true, false] {
             let s = parse_material(&format!("model = \"physical\", multiple_scattering = {on}")).unwrap();
             assert_eq!(s.hair[0].fibre.as_ref().unwrap().multiple_scattering, on);
@@ -254,7 +274,8 @@ mod tests {
             (format!("{p}radial_roughness = 1.01"), "material.radial_roughness"),
             (format!("{p}ior = 1.0"), "material.ior"),
             (format!("{p}coat = 1.5"), "material.coat"),
-            (format!("{p}coat = 0.5"), "not supported"),
+            (format!("{p}coat = -0.1"), "material.coat"),
+            (format!("{p}coat = nan"), "must lie in [0, 1]"),
             (format!("{p}absorption = [0.1, -0.1, 0.2]"), "material.absorption"),
             (format!("{p}absorption = [0.1, 0.1, 0.2], melanin = 0.3"), "not both"),
             (format!("{p}tint = [0, 1, 1]"), "material.tint"),

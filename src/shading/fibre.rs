@@ -3,7 +3,7 @@
 //! azimuthal offset `h`.
 //!
 //! Input: [`FibreParams`] (absorption, roughnesses, index of refraction, cuticle
-//! tilt), validated by the scene file. Output: [`Fibre`], whose [`Fibre::value`]
+//! tilt, coat), validated by the scene file. Output: [`Fibre`], whose [`Fibre::value`]
 //! is `f(wi, wo)·cos θi` for a ray meeting the fibre at offset `h` ∈ [−1, 1] (the
 //! signed distance of the eye ray from the axis in radii), with its lobe sampler
 //! [`Fibre::sample`] and density [`Fibre::pdf`]. The far field the renderers shade
@@ -34,9 +34,17 @@
 //!   is one diameter). With `σ = 0` the four sum to 1.
 //! - `Np`: the logistic of scale `s` trimmed to [−π, π], centred on
 //!   `Φ = 2p·γt − 2γo + pπ`; the residual is uniform, `1/(2π)`.
-//! - Roughness mapping (the paper's fits): `v = (0.726β + 0.812β² + 3.7β²⁰)²` for R
-//!   with β the longitudinal roughness, `v/4` for TT, `4v` for TRT and the
-//!   residual; `s = √(π/8)·(0.265βn + 1.194βn² + 5.372βn²²)`.
+//! - Roughness mapping (the paper's fits): `v(β) = (0.726β + 0.812β² + 3.7β²⁰)²`
+//!   with β the longitudinal roughness: `v(βR)` for R, `v(β)/4` for TT, `4v(β)` for
+//!   TRT and the residual; `s = √(π/8)·(0.265βn + 1.194βn² + 5.372βn²²)`.
+//! - Coat (Cycles' Principled Hair, Chiang parametrization): the R lobe alone has
+//!   the reduced roughness `βR = (1 − coat)·β`, clamped to [0.001, 1] as β is;
+//!   `coat` ∈ [0, 1] is a fraction (unitless), 0 the paper's fibre. Only R's
+//!   longitudinal variance changes: its azimuthal scale `s`, its Fresnel weight and
+//!   every other lobe stay. Cycles' kernel (`bsdf_principled_hair_chiang.h`) evaluates
+//!   R with the coated variance but samples it with the uncoated one; here the sampler draws R's `Mp` with the coated
+//!   variance too, so [`Fibre::pdf`] is the density of [`Fibre::sample`] at any
+//!   coat.
 //! - Melanin: `c = −ln(1 − melanin)` split into eumelanin `c·(1 − redness)` and
 //!   pheomelanin `c·redness`, times d'Eon et al.'s per-radius coefficients
 //!   (0.419, 0.697, 1.37) and (0.187, 0.4, 1.05), doubled to per-diameter. A tint
@@ -80,6 +88,9 @@ pub struct FibreParams {
     pub ior: f32,
     /// Cuticle scale tilt α in degrees (hair: 2–4).
     pub tilt_deg: f32,
+    /// The fraction by which the R lobe's longitudinal roughness is reduced, in
+    /// [0, 1]: R has `(1 − coat)·roughness` (module doc). 0: Chiang et al.'s fibre.
+    pub coat: f32,
 }
 
 impl FibreParams {
@@ -91,6 +102,7 @@ impl FibreParams {
             radial_roughness: 0.3,
             ior: 1.55,
             tilt_deg: 2.0,
+            coat: 0.0,
         }
     }
 }
@@ -149,9 +161,12 @@ pub(crate) struct Paths {
 
 impl Fibre {
     pub fn new(params: FibreParams) -> Fibre {
+        let variance = |b: f32| (0.726 * b + 0.812 * b * b + 3.7 * b.powi(20)).powi(2);
         let b = params.roughness.clamp(1e-3, 1.0);
-        let v0 = (0.726 * b + 0.812 * b * b + 3.7 * b.powi(20)).powi(2);
-        let v = [v0, 0.25 * v0, 4.0 * v0, 4.0 * v0];
+        let coat = if params.coat.is_finite() { params.coat.clamp(0.0, 1.0) } else { 0.0 };
+        let b_r = ((1.0 - coat) * b).clamp(1e-3, 1.0);
+        let v0 = variance(b);
+        let v = [variance(b_r), 0.25 * v0, 4.0 * v0, 4.0 * v0];
         let log_norm = v.map(|v| -v.ln() - (-(-2.0 / v).exp_m1()).ln());
         let alpha = params.tilt_deg.to_radians();
         let shift = [-2.0 * alpha, alpha, 4.0 * alpha, 0.0].map(f32::sin_cos);

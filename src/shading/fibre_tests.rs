@@ -6,7 +6,7 @@ use super::*;
 use crate::shading::far_field::FarField;
 
 fn params(absorption: Vec3, roughness: f32, radial_roughness: f32, tilt_deg: f32) -> FibreParams {
-    FibreParams { absorption, roughness, radial_roughness, ior: 1.55, tilt_deg }
+    FibreParams { absorption, roughness, radial_roughness, ior: 1.55, tilt_deg, coat: 0.0 }
 }
 
 /// `∫ g(θ, φ) dω` over the sphere by the midpoint rule (`dω = cos θ dθ dφ`).
@@ -165,46 +165,52 @@ fn far_field_table_matches_a_fine_h_quadrature() {
 #[test]
 fn fibre_sampler_density_integrates_to_one_and_matches_its_samples() {
     for (beta, beta_n, h) in [(0.2f32, 0.3f32, 0.3f32), (0.5, 0.7, -0.8), (0.3, 0.2, 0.0)] {
-        let f = Fibre::new(params(absorption_from_melanin(0.3, 0.3), beta, beta_n, 2.0));
-        let wo = direction(0.35, 1.0);
-        let pdf_total = sphere_integral(400, 400, |t, p| f64::from(f.pdf(h, direction(t, p), wo)));
-        assert!((pdf_total - 1.0).abs() < 0.01, "∫ pdf = {pdf_total}");
-        let uniform = sphere_integral(400, 400, |t, p| f64::from(f.value(h, direction(t, p), wo).y));
-        // Monte Carlo with the sampler, and a histogram of the samples against the pdf.
-        let (n, bins) = (200_000, 8usize);
-        let mut rng = Rng(7);
-        let mut estimate = 0.0f64;
-        let mut counts = vec![0u32; bins * bins];
-        for _ in 0..n {
-            let s = f.sample(h, wo, [rng.next(), rng.next(), rng.next(), rng.next()]);
-            assert!(s.pdf > 0.0 && s.pdf.is_finite() && s.value.is_finite(), "{s:?}");
-            let pdf = f.pdf(h, s.wi, wo);
-            assert!((pdf - s.pdf).abs() <= 1e-4 * pdf, "returned pdf {} vs {pdf}", s.pdf);
-            estimate += f64::from(s.value.y / s.pdf) / f64::from(n);
-            let (sin, _, phi) = angles(s.wi);
-            let bi = (((sin + 1.0) * 0.5 * bins as f32) as usize).min(bins - 1);
-            let bj = (((phi + PI) / (2.0 * PI) * bins as f32) as usize).min(bins - 1);
-            counts[bi * bins + bj] += 1;
-        }
-        assert!((estimate - uniform).abs() < 0.02 * uniform, "sampled {estimate} vs quadrature {uniform}");
-        for bi in 0..bins {
-            for bj in 0..bins {
-                // The pdf's mass over the bin, by a finer quadrature in (sin θ, φ).
-                let m = 24;
-                let mut mass = 0.0f64;
-                for a in 0..m {
-                    let sin = -1.0 + 2.0 * ((bi * m + a) as f32 + 0.5) / (bins * m) as f32;
-                    for b in 0..m {
-                        let phi = -PI + 2.0 * PI * ((bj * m + b) as f32 + 0.5) / (bins * m) as f32;
-                        let w = direction(sin.asin(), phi);
-                        let cell = (2.0 / (bins * m) as f64) * (2.0 * std::f64::consts::PI / (bins * m) as f64);
-                        mass += f64::from(f.pdf(h, w, wo)) * cell;
-                    }
+        sampler_matches_density(&Fibre::new(params(absorption_from_melanin(0.3, 0.3), beta, beta_n, 2.0)), h);
+    }
+}
+
+/// The sampler against its density for the eye at θo = 0.35, φo = 1: the density
+/// integrates to 1, the samples' estimate of `∫ f cos θi` matches the quadrature,
+/// and an 8 × 8 histogram in (sin θ, φ) matches the density's mass per bin.
+fn sampler_matches_density(f: &Fibre, h: f32) {
+    let wo = direction(0.35, 1.0);
+    let pdf_total = sphere_integral(400, 400, |t, p| f64::from(f.pdf(h, direction(t, p), wo)));
+    assert!((pdf_total - 1.0).abs() < 0.01, "∫ pdf = {pdf_total}");
+    let uniform = sphere_integral(400, 400, |t, p| f64::from(f.value(h, direction(t, p), wo).y));
+    // Monte Carlo with the sampler, and a histogram of the samples against the pdf.
+    let (n, bins) = (200_000, 8usize);
+    let mut rng = Rng(7);
+    let mut estimate = 0.0f64;
+    let mut counts = vec![0u32; bins * bins];
+    for _ in 0..n {
+        let s = f.sample(h, wo, [rng.next(), rng.next(), rng.next(), rng.next()]);
+        assert!(s.pdf > 0.0 && s.pdf.is_finite() && s.value.is_finite(), "{s:?}");
+        let pdf = f.pdf(h, s.wi, wo);
+        assert!((pdf - s.pdf).abs() <= 1e-4 * pdf, "returned pdf {} vs {pdf}", s.pdf);
+        estimate += f64::from(s.value.y / s.pdf) / f64::from(n);
+        let (sin, _, phi) = angles(s.wi);
+        let bi = (((sin + 1.0) * 0.5 * bins as f32) as usize).min(bins - 1);
+        let bj = (((phi + PI) / (2.0 * PI) * bins as f32) as usize).min(bins - 1);
+        counts[bi * bins + bj] += 1;
+    }
+    assert!((estimate - uniform).abs() < 0.02 * uniform, "sampled {estimate} vs quadrature {uniform}");
+    for bi in 0..bins {
+        for bj in 0..bins {
+            // The pdf's mass over the bin, by a finer quadrature in (sin θ, φ).
+            let m = 24;
+            let mut mass = 0.0f64;
+            for a in 0..m {
+                let sin = -1.0 + 2.0 * ((bi * m + a) as f32 + 0.5) / (bins * m) as f32;
+                for b in 0..m {
+                    let phi = -PI + 2.0 * PI * ((bj * m + b) as f32 + 0.5) / (bins * m) as f32;
+                    let w = direction(sin.asin(), phi);
+                    let cell = (2.0 / (bins * m) as f64) * (2.0 * std::f64::consts::PI / (bins * m) as f64);
+                    mass += f64::from(f.pdf(h, w, wo)) * cell;
                 }
-                let got = f64::from(counts[bi * bins + bj]) / f64::from(n);
-                let sigma = (mass / f64::from(n)).sqrt();
-                assert!((got - mass).abs() < 5.0 * sigma + 0.002, "bin ({bi}, {bj}): {got} vs {mass}");
             }
+            let got = f64::from(counts[bi * bins + bj]) / f64::from(n);
+            let sigma = (mass / f64::from(n)).sqrt();
+            assert!((got - mass).abs() < 5.0 * sigma + 0.002, "bin ({bi}, {bj}): {got} vs {mass}");
         }
     }
 }
@@ -293,7 +299,7 @@ fn fibre_hair_shows_two_longitudinal_highlights_and_light_hair_transmits_more() 
 
 #[test]
 fn fibre_values_stay_finite_for_degenerate_directions() {
-    let f = Fibre::new(params(absorption_from_melanin(0.99, 1.0), 0.001, 0.001, 15.0));
+    let f = Fibre::new(coated(absorption_from_melanin(0.99, 1.0), 0.001, 0.001, 15.0, 1.0));
     let ff = FarField::new(f.params);
     let dirs = [Vec3::X, -Vec3::X, Vec3::Y, Vec3::new(1.0, 1e-7, 0.0).normalize(), Vec3::ZERO, Vec3::NAN];
     for &wi in &dirs {
@@ -306,4 +312,128 @@ fn fibre_values_stay_finite_for_degenerate_directions() {
             }
         }
     }
+}
+
+/// The parameters with a coat.
+fn coated(absorption: Vec3, roughness: f32, radial_roughness: f32, tilt_deg: f32, coat: f32) -> FibreParams {
+    FibreParams { coat, ..params(absorption, roughness, radial_roughness, tilt_deg) }
+}
+
+#[test]
+fn a_coated_fibre_conserves_energy_samples_its_density_and_stays_reciprocal() {
+    // White furnace at fixed h and seen from far, coat 0.7 (R's β 0.3 → 0.09).
+    let mut worst = 0.0f64;
+    for (beta, beta_n) in [(0.3f32, 0.3f32), (0.6, 0.5)] {
+        let f = Fibre::new(coated(Vec3::ZERO, beta, beta_n, 2.0, 0.7));
+        for theta_o in [-0.9f32, 0.1, 1.2] {
+            let wo = direction(theta_o, 0.4);
+            for h in [-0.7f32, 0.0, 0.95] {
+                let total = sphere_integral(600, 400, |t, p| f64::from(f.value(h, direction(t, p), wo).x));
+                worst = worst.max((total - 1.0).abs());
+                assert!((total - 1.0).abs() < 0.01, "β {beta} βn {beta_n} θo {theta_o} h {h}: {total}");
+            }
+        }
+        let ff = FarField::new(f.params);
+        for theta_o in [-1.3f32, -0.5, 0.0, 0.8] {
+            let (so, co) = theta_o.sin_cos();
+            let total = sphere_integral(600, 256, |t, p| {
+                let (si, ci) = t.sin_cos();
+                f64::from(ff.value_at(si, ci, so, co, p.abs()).y)
+            });
+            worst = worst.max((total - 1.0).abs());
+            assert!((total - 1.0).abs() < 0.01, "far field β {beta} βn {beta_n} θo {theta_o}: {total}");
+        }
+    }
+    eprintln!("coat 0.7 furnace: worst |∫ f cos θi dωi − 1| = {worst:.5}");
+    // The sampler draws R with the coated variance: its histogram is its density.
+    for h in [0.3f32, -0.8] {
+        sampler_matches_density(&Fibre::new(coated(absorption_from_melanin(0.3, 0.3), 0.3, 0.3, 2.0, 0.7)), h);
+    }
+    // Reciprocal on the specular cone, as without a coat.
+    let ff = FarField::new(coated(absorption_from_melanin(0.4, 0.3), 0.25, 0.3, 0.0, 0.7));
+    let mut rng = Rng(5);
+    for _ in 0..2000 {
+        let ti = (rng.next() - 0.5) * 3.0;
+        let phi = rng.next() * PI;
+        let (si, ci) = ti.sin_cos();
+        let a = ff.value_at(si, ci, -si, ci, phi);
+        let b = ff.value_at(-si, ci, si, ci, phi);
+        assert!((a - b).abs().max_element() <= 1e-5 * a.max_element().max(1e-3), "{ti} {phi}: {a} vs {b}");
+    }
+}
+
+/// The peak and the standard deviation (degrees) of a lobe sampled over θ in degrees.
+fn peak_and_width(lo: f32, hi: f32, step: f32, g: impl Fn(f32) -> f32) -> (f32, f64) {
+    let n = ((hi - lo) / step) as usize;
+    let v: Vec<(f64, f64)> =
+        (0..=n).map(|i| lo + step * i as f32).map(|d| (f64::from(d), f64::from(g(d.to_radians())))).collect();
+    let peak = v.iter().map(|p| p.1).fold(0.0, f64::max) as f32;
+    let sum: f64 = v.iter().map(|p| p.1).sum();
+    let mean = v.iter().map(|p| p.0 * p.1).sum::<f64>() / sum;
+    let var = v.iter().map(|p| (p.0 - mean).powi(2) * p.1).sum::<f64>() / sum;
+    (peak, var.sqrt())
+}
+
+#[test]
+fn a_coat_sharpens_the_r_highlight_alone_by_the_reduced_roughness() {
+    // β = 0.3, coat = 0.7: R's roughness 0.09, its variance the fit of 0.09.
+    let fit = |b: f32| (0.726 * b + 0.812 * b * b + 3.7 * b.powi(20)).powi(2);
+    let (v0, vr) = (fit(0.3), fit(0.09));
+    let bare = Fibre::new(coated(absorption_from_melanin(0.7, 0.2), 0.3, 0.3, 2.0, 0.0));
+    let coat = Fibre::new(coated(absorption_from_melanin(0.7, 0.2), 0.3, 0.3, 2.0, 0.7));
+    assert!((coat.variance(0) - vr).abs() < 1e-7 && (bare.variance(0) - v0).abs() < 1e-6);
+    let theta_i = 30f32.to_radians();
+    let (si, ci) = theta_i.sin_cos();
+    // TT, TRT and the residual are untouched, bit for bit.
+    for p in 1..4 {
+        for k in 0..90 {
+            let t = (-89.0 + 2.0 * k as f32).to_radians();
+            assert_eq!(bare.longitudinal(p, si, ci, t.sin(), t.cos()), coat.longitudinal(p, si, ci, t.sin(), t.cos()));
+        }
+    }
+    // R's longitudinal lobe over θo: narrower and higher by about √(v0/vR) = 4.04
+    // (the lobe is near-Gaussian of variance v where v is small). Measured: peak
+    // 1.614 → 6.412 (×3.97), standard deviation 18.01° → 4.13° (÷4.36; √vR is
+    // 4.12°; the wide uncoated lobe is skewed by cos θ, so its width is not √v0).
+    let lobe = |f: &Fibre| peak_and_width(-89.0, 89.0, 0.02, |t| f.longitudinal(0, si, ci, t.sin(), t.cos()));
+    let ((p0, w0), (p1, w1)) = (lobe(&bare), lobe(&coat));
+    let want = (v0 / vr).sqrt();
+    eprintln!(
+        "R lobe: peak {p0:.4} → {p1:.4} (×{:.3}), width {w0:.3}° → {w1:.3}° (÷{:.3}); √(v0/vR) = {want:.3}, √vR = {:.3}°",
+        p1 / p0,
+        w0 / w1,
+        vr.sqrt().to_degrees()
+    );
+    assert!((w1 - f64::from(vr.sqrt().to_degrees())).abs() < 0.03 * w1, "coated width {w1}° vs √vR");
+    assert!((p1 / p0 - want).abs() < 0.1 * want, "peak ratio {} vs {want}", p1 / p0);
+    assert!((w0 / w1 - f64::from(want)).abs() < 0.1 * f64::from(want), "width ratio {} vs {want}", w0 / w1);
+    // Seen from far (the fast path's table, the reference's camera hit): the
+    // backward highlight at φ = 0 rises where R dominates it, and the table is the
+    // h-average of the coated fibre itself.
+    let (ffb, ffc) = (FarField::new(bare.params), FarField::new(coat.params));
+    let profile = |ff: &FarField| peak_and_width(-89.0, 89.0, 0.05, |t| ff.value_at(si, ci, t.sin(), t.cos(), 0.0).y);
+    let ((q0, _), (q1, _)) = (profile(&ffb), profile(&ffc));
+    eprintln!("far field at φ = 0: peak {q0:.4} → {q1:.4} (×{:.3})", q1 / q0);
+    // Measured 0.0234 → 0.0797 (×3.41: TRT and the residual share the peak).
+    assert!(q1 > 2.5 * q0, "{q0} → {q1}");
+    // The table against ½∫ f(h) dh of the fibre the reference samples, by 1024
+    // midpoint nodes in γ: the coat reaches both paths the same way.
+    let mut worst = 0.0f32;
+    for i in 0..20 {
+        let to = -1.3 + 0.13 * i as f32;
+        for k in 0..10 {
+            let phi = PI * k as f32 / 9.0;
+            let dg = PI / 1024.0;
+            let avg: f32 = (0..1024)
+                .map(|j| {
+                    let g = -FRAC_PI_2 + (j as f32 + 0.5) * dg;
+                    coat.value(g.sin(), direction(theta_i, phi), direction(to, 0.0)).y * 0.5 * g.cos() * dg
+                })
+                .sum();
+            worst = worst.max((ffc.value_at(si, ci, to.sin(), to.cos(), phi).y - avg).abs());
+        }
+    }
+    eprintln!("coated table vs the fibre's h-average: worst {worst:.5} of peak {q1:.4}");
+    // Measured 0.42 % of the peak (the table's φ bins against point values).
+    assert!(worst < 0.01 * q1, "table vs the fibre's h-average: {worst} of {q1}");
 }
