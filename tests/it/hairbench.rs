@@ -135,3 +135,101 @@ fn tradeoff_and_scale_check_their_folders_before_work_and_a_failed_run_leaves_no
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.join("tradeoff.csv").is_file() && cache.is_dir());
 }
+
+/// The rows of `tradeoff.csv` as (knob, value, fields by column name).
+fn csv_rows(csv: &str) -> Vec<(String, String, std::collections::HashMap<String, String>)> {
+    let mut lines = csv.lines();
+    let head: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let map = head.iter().cloned().zip(f.iter().map(|s| (*s).to_string())).collect();
+            (f[0].to_string(), f[1].to_string(), map)
+        })
+        .collect()
+}
+
+fn tradeoff(dir: &std::path::Path, scene: &std::path::Path, knobs: &str, spp: u32) -> (String, String) {
+    let o = hairbench()
+        .arg("tradeoff")
+        .arg(scene)
+        .arg("-o")
+        .arg(dir.join("out"))
+        .arg("--cache")
+        .arg(dir.join("cache"))
+        .args(["--spp", &spp.to_string(), "--runs", "1", "--threads", "2", "--knobs", knobs])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    (std::fs::read_to_string(dir.join("out/tradeoff.csv")).unwrap(), err)
+}
+
+#[test]
+fn tradeoff_sweeps_multiple_scattering_on_physical_hair_and_time_samples_through_a_shutter() {
+    let knobs = "multiple_scattering,time_samples";
+    // A dense blond patch of physical fibres (about 3 deep), lit from the front.
+    let dir = tempfile::tempdir().unwrap();
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = || {
+        seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let strands: Vec<_> = (0..4000)
+        .map(|_| {
+            let (y, z) = (-0.25 + 0.5 * next(), -2.0 - 0.016 * next());
+            (line(Vec3::new(-0.3, y, z), Vec3::new(0.3, y + 0.01, z), 7), 0.0002)
+        })
+        .collect();
+    write_hair(dir.path(), "patch.hsf", &strands);
+    let blond = dir.path().join("blond.toml");
+    std::fs::write(
+        &blond,
+        format!(
+            "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.2, -0.6, -1.0]\nintensity = [1.0, 1.0, 1.0]\n[[hair]]\nfile = \"patch.hsf\"\nmaterial = {{ model = \"physical\", melanin = 0.15 }}\n",
+            camera(24, 24, 16.0)
+        ),
+    )
+    .unwrap();
+    let (csv, err) = tradeoff(dir.path(), &blond, knobs, 4);
+    assert!(err.contains("knob `time_samples`: no rows") && err.contains("shutter"), "{err}");
+    let rows = csv_rows(&csv);
+    let labels: Vec<(&str, &str)> = rows.iter().map(|r| (r.0.as_str(), r.1.as_str())).collect();
+    assert_eq!(labels, [("default", "scene"), ("multiple_scattering", "off"), ("multiple_scattering", "on")]);
+    let lum = |i: usize| rows[i].2["lum_hair_pct"].parse::<f64>().unwrap();
+    eprintln!("blond patch, hair luminance against the reference: off {:+.2} %, on {:+.2} %", lum(1), lum(2));
+    assert_eq!(lum(0), lum(1), "the scene's own setting is off");
+    // Dual scattering brings back the light single scattering misses in blond hair
+    // (measured −76.5 % off, +27.5 % on, against a 4-spp reference).
+    assert!(lum(2) > lum(1) + 10.0, "on is brighter: {} vs {}", lum(2), lum(1));
+
+    // A vertical strand moving one unit (≈ 22 px) per frame, through the shutter
+    // [0, 0.5] of frame 1: an 11 px sweep.
+    let dir = tempfile::tempdir().unwrap();
+    write_hair(dir.path(), "strand.hsf", &[(line(Vec3::new(0.0, -1.0, -2.0), Vec3::new(0.0, 1.0, -2.0), 8), 0.02)]);
+    let moving = dir.path().join("moving.toml");
+    std::fs::write(
+        &moving,
+        format!(
+            "default_lights = false\nambient = [1.0, 1.0, 1.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n[animation]\nstart = 1\nend = 3\n{}shutter = [0.0, 0.5]\n[[hair]]\nfile = \"strand.hsf\"\nmaterial = {{ colour = [1.0, 1.0, 1.0], ka = 1.0 }}\nanimate.translate = {{ keys = [{{ frame = 1, value = [-1.0, 0.0, 0.0] }}, {{ frame = 3, value = [1.0, 0.0, 0.0] }}] }}\n",
+            camera(64, 32, 40.0)
+        ),
+    )
+    .unwrap();
+    // 64 spp: the reference at 64 times, finer than any row.
+    let (csv, err) = tradeoff(dir.path(), &moving, knobs, 64);
+    assert!(err.contains("knob `multiple_scattering`: no rows") && err.contains("physical"), "{err}");
+    assert!(err.contains("times in the shutter"), "the reference is blurred: {err}");
+    let rows = csv_rows(&csv);
+    let values: Vec<&str> = rows.iter().map(|r| r.1.as_str()).collect();
+    assert_eq!(values, ["scene", "1", "2", "4", "8", "16"]);
+    let rmse = |i: usize| rows[i].2["rmse"].parse::<f64>().unwrap();
+    let all: Vec<f64> = (0..rows.len()).map(rmse).collect();
+    eprintln!("moving strand, RMSE against the blurred reference: {all:?}");
+    // One time sample is the unblurred strand, far from the blurred reference;
+    // each doubling comes closer (measured 0.104, 0.071, 0.045, 0.027, 0.021), and
+    // the default row is the scene's own 8.
+    assert!((1..5).all(|i| rmse(i + 1) < rmse(i)), "{all:?}");
+    assert!(rmse(1) > 4.0 * rmse(5), "{all:?}");
+    assert_eq!(rmse(0), rmse(4), "the scene's time_samples are the default 8");
+}

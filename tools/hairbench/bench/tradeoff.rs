@@ -23,21 +23,31 @@
 //! (`layers`, `layer_depth`: multiples of the automatic depth, `opacity_resolution`), geometry
 //! (`subdivide`), tiling (`tile`), level of detail (`lod`: about N layers of
 //! coverage per pixel), front-to-back compositing with early termination
-//! (`opaque_at`: *under*, a pixel done at that alpha) and the exact skips (`skips`:
+//! (`opaque_at`: *under*, a pixel done at that alpha), the exact skips (`skips`:
 //! all off, against the default row's all on — the same image, so the same error,
-//! at a different time).
+//! at a different time), and two knobs only some scenes have ([`Scope`]): the fast
+//! path's dual scattering (`multiple_scattering`: off, on — rows only where a hair
+//! layer is `model = "physical"`) and motion blur's sub-frames (`time_samples`: 1,
+//! 2, 4, 8, 16 — rows only where `[camera]` has a `shutter`). Elsewhere such a knob
+//! yields no rows, and the run says so on stderr.
+//!
+//! The frame measured is the scene's first; with an open shutter both the
+//! reference ([`hairblend::reference::motion`], at `min(spp, 64)` times) and every
+//! row ([`hairblend::render::motion`], at the row's `time_samples`, else the
+//! scene's) render it motion-blurred, every other knob applied to each sub-frame.
 //!
 //! Cost: the reference (minutes, once), then `runs` renders and one FLIP per setting.
 
 use super::plot::{Point, pareto_front, svg};
+use frames::{Shot, render_scenes, subdivided};
 use hairblend::files::destination::Destinations;
 use hairblend::image::Frame;
-use hairblend::ingest::format::{RadiusSpec, SegmentFile, SegmentFileWriter, WriterOptions};
 use hairblend::metrics::{self, Image, Mask};
 use hairblend::reference::ReferenceSettings;
 use hairblend::render::Compositing;
 use hairblend::render::RenderSettings;
 use hairblend::render::Skips;
+use hairblend::scene::motion::Shutter;
 use hairblend::scene::{Scene, ShadowSettings, ShadowTechnique};
 use std::collections::HashMap;
 use std::collections::hash_map::Entry;
@@ -70,9 +80,10 @@ pub struct TradeoffArgs {
     pub frame: super::FrameArgs,
     // The knobs are named as typed on the command line (this is `--help` text).
     #[allow(clippy::doc_markdown)]
-    /// Only these knobs, comma-separated: resolution, filter, samples, technique,
-    /// layers, layer_depth, opacity_resolution, subdivide, tile, lod, opaque_at, skips
-    /// [default: all].
+    /// Only these knobs, comma-separated: resolution, filter, samples, bias, technique,
+    /// buffer_bias, layers, layer_depth, opacity_resolution, subdivide, tile, lod,
+    /// opaque_at, skips, multiple_scattering (physical hair only), time_samples (scenes
+    /// with a [camera] shutter only) [default: all].
     #[arg(long, value_delimiter = ',', value_name = "KNOB,...")]
     pub knobs: Vec<String>,
     /// The error plotted.
@@ -103,7 +114,29 @@ pub struct Setting {
     pub opaque_at: Option<f32>,
     /// Every exact skip off ([`Skips::NONE`]); the default is all on.
     pub no_skips: bool,
+    /// Dual scattering in every physical hair layer's fast path on or off.
+    pub multiple_scattering: Option<bool>,
+    /// Motion blur's sub-frames (the scene's `time_samples` otherwise).
+    pub time_samples: Option<u32>,
 }
+
+/// What a scene offers the knobs that only some scenes have.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Scope {
+    /// A hair layer is `model = "physical"` (`multiple_scattering`).
+    pub physical: bool,
+    /// `[camera]` has an open `shutter` (`time_samples`).
+    pub shutter: bool,
+}
+
+impl Scope {
+    pub fn of(scene: &Scene, shutter: Option<Shutter>) -> Scope {
+        Scope { physical: scene.hair.iter().any(|h| h.fibre.is_some()), shutter: shutter.is_some() }
+    }
+}
+
+/// What a row's image depends on besides the shadow knobs ([`Setting::image_key`]).
+type ImageKey = (u32, Option<u32>, Option<u32>, Option<bool>, Option<u32>);
 
 impl Setting {
     fn base() -> Setting {
@@ -141,8 +174,25 @@ impl Setting {
 
     /// What the image depends on besides the shadow knobs (tiles and skips are
     /// exact): settings with the same key share an unshadowed render.
-    fn image_key(&self) -> (u32, Option<u32>, Option<u32>) {
-        (self.subdivide, self.lod.map(f32::to_bits), self.opaque_at.map(f32::to_bits))
+    fn image_key(&self) -> ImageKey {
+        (
+            self.subdivide,
+            self.lod.map(f32::to_bits),
+            self.opaque_at.map(f32::to_bits),
+            self.multiple_scattering,
+            self.time_samples,
+        )
+    }
+
+    /// Whether the scene has what this setting changes; `None`: it does, else why not.
+    pub fn missing(&self, scope: Scope) -> Option<&'static str> {
+        if self.multiple_scattering.is_some() && !scope.physical {
+            return Some("no hair layer is `model = \"physical\"`: dual scattering is the physical fibre's");
+        }
+        if self.time_samples.is_some() && !scope.shutter {
+            return Some("the scene's `[camera]` has no open `shutter`: nothing to blur");
+        }
+        None
     }
 
     pub fn label(&self) -> String {
@@ -180,12 +230,17 @@ impl Setting {
                 sh.bias = Some(v);
             }
         }
+        if let Some(on) = self.multiple_scattering {
+            for f in s.hair.iter_mut().filter_map(|h| h.fibre.as_mut()) {
+                Arc::make_mut(f).multiple_scattering = on;
+            }
+        }
         s
     }
 }
 
 /// The knobs [`sweep`] knows, in order.
-pub const KNOBS: [&str; 14] = [
+pub const KNOBS: [&str; 16] = [
     "resolution",
     "filter",
     "samples",
@@ -200,6 +255,8 @@ pub const KNOBS: [&str; 14] = [
     "lod",
     "opaque_at",
     "skips",
+    "multiple_scattering",
+    "time_samples",
 ];
 
 /// The settings of one knob, each one step away from the scene's own.
@@ -263,19 +320,31 @@ pub fn knob(name: &str) -> Option<Vec<Setting>> {
             [1.0f32, 0.999, 0.995, 0.99].map(|a| Setting::with(name, &a, |s| s.opaque_at = Some(a))).to_vec()
         }
         "skips" => vec![Setting::with(name, &"none", |s| s.no_skips = true)],
+        // Physical hair only ([`Setting::missing`]).
+        "multiple_scattering" => [("off", false), ("on", true)]
+            .map(|(v, on)| Setting::with(name, &v, |s| s.multiple_scattering = Some(on)))
+            .to_vec(),
+        // Scenes with a shutter only; 1 is the frame without blur.
+        "time_samples" => [1u32, 2, 4, 8, 16].map(|n| Setting::with(name, &n, |s| s.time_samples = Some(n))).to_vec(),
         _ => return None,
     })
 }
 
-/// The scene's own settings followed by every asked knob's settings.
-pub fn sweep(knobs: &[String]) -> Result<Vec<Setting>, String> {
+/// The scene's own settings followed by every asked knob's settings that the
+/// scene has ([`Setting::missing`]), and a note for each knob left without rows.
+pub fn sweep(knobs: &[String], scope: Scope) -> Result<(Vec<Setting>, Vec<String>), String> {
     let names: Vec<String> =
         if knobs.is_empty() { KNOBS.iter().map(std::string::ToString::to_string).collect() } else { knobs.to_vec() };
     let mut out = vec![Setting::base()];
+    let mut notes = Vec::new();
     for n in &names {
-        out.extend(knob(n).ok_or_else(|| format!("unknown knob `{n}`; known: {}", KNOBS.join(", ")))?);
+        let rows = knob(n).ok_or_else(|| format!("unknown knob `{n}`; known: {}", KNOBS.join(", ")))?;
+        if let Some(why) = rows.first().and_then(|r| r.missing(scope)) {
+            notes.push(format!("knob `{n}`: no rows: {why}"));
+        }
+        out.extend(rows.into_iter().filter(|r| r.missing(scope).is_none()));
     }
-    Ok(out)
+    Ok((out, notes))
 }
 
 /// One measured setting.
@@ -322,12 +391,23 @@ fn fnv(hash: &mut u64, bytes: &[u8]) {
 }
 
 /// The cache key of a reference render of `scene` (text `text`).
-fn reference_key(text: &str, scene: &Scene, settings: &ReferenceSettings, shadows: bool) -> String {
+/// `scenes`: the frame's scenes at the reference's times (one without blur, keyed
+/// as before; with blur every time's hair bytes as well, so no unblurred reference
+/// cached under the same text is taken for a blurred one).
+fn reference_key(text: &str, scenes: &[Scene], settings: &ReferenceSettings, shadows: bool) -> String {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     fnv(&mut h, b"hairblend-reference-v1");
     fnv(&mut h, text.as_bytes());
+    let Some(scene) = scenes.first() else { return format!("{h:016x}") };
     for layer in &scene.hair {
         fnv(&mut h, layer.file.bytes());
+    }
+    if scenes.len() > 1 {
+        fnv(&mut h, b"motion-blur");
+        fnv(&mut h, &(scenes.len() as u64).to_le_bytes());
+        for layer in scenes.iter().flat_map(|s| &s.hair) {
+            fnv(&mut h, layer.file.bytes());
+        }
     }
     fnv(&mut h, &scene.camera.width.to_le_bytes());
     fnv(&mut h, &scene.camera.height.to_le_bytes());
@@ -350,9 +430,10 @@ fn without_shadows(scene: &Scene) -> Scene {
 fn cached_reference(
     cache: &Path,
     key: &str,
-    scene: &Scene,
+    scenes: &[Scene],
     settings: &ReferenceSettings,
 ) -> Result<(Image, serde_json::Value), String> {
+    let scene = scenes.first().ok_or("no scene to render")?;
     let exr = cache.join(format!("{key}.exr"));
     let json = cache.join(format!("{key}.json"));
     if let (Ok(img), Ok(text)) = (metrics::read_exr(&exr), std::fs::read_to_string(&json)) {
@@ -360,8 +441,9 @@ fn cached_reference(
         let stats = serde_json::from_str(&text).unwrap_or(serde_json::Value::Null);
         return Ok((img, stats));
     }
-    eprintln!("reference: rendering {}×{} at {} spp…", scene.camera.width, scene.camera.height, settings.spp);
-    let (frame, stats) = hairblend::reference::render(scene, settings).map_err(|e| e.to_string())?;
+    let times = if scenes.len() > 1 { format!(", {} times in the shutter", scenes.len()) } else { String::new() };
+    eprintln!("reference: rendering {}×{} at {} spp{times}…", scene.camera.width, scene.camera.height, settings.spp);
+    let (frame, stats) = hairblend::reference::motion::render_blurred(scenes, settings).map_err(|e| e.to_string())?;
     eprintln!("reference: {:.1} s", stats.seconds.total);
     std::fs::create_dir_all(cache).map_err(|e| format!("{}: {e}", cache.display()))?;
     hairblend::image::sink::write_exr(&frame, &exr, Default::default(), &[]).map_err(|e| e.to_string())?;
@@ -372,45 +454,6 @@ fn cached_reference(
 
 fn write_text(path: &Path, text: &str) -> Result<(), String> {
     hairblend::files::atomic::write(path, text.as_bytes()).map_err(|e| e.to_string())
-}
-
-/// The scene with each segment of every hair layer cut into `n` equal parts.
-fn subdivided(scene: &Scene, n: u32) -> Result<Scene, String> {
-    let mut s = scene.clone();
-    for layer in &mut s.hair {
-        let name = format!("{} (subdivided ×{n})", layer.file.path().display());
-        let options = WriterOptions { preserve_order: true, ..Default::default() };
-        let mut w = SegmentFileWriter::in_memory(&name, options).map_err(|e| e.to_string())?;
-        let mut buf = Vec::new();
-        let (mut points, mut radii) = (Vec::new(), Vec::new());
-        for c in 0..layer.file.chunks().len() {
-            let data = layer.file.chunk(c, &mut buf).map_err(|e| e.to_string())?;
-            for st in data.strands() {
-                points.clear();
-                radii.clear();
-                let idx: Vec<u32> = (st.first..st.first + st.count).collect();
-                for k in 0..idx.len() {
-                    let (p, r) = (data.point(idx[k]), data.radius(idx[k]));
-                    if k + 1 < idx.len() {
-                        let (q, rq) = (data.point(idx[k + 1]), data.radius(idx[k + 1]));
-                        for j in 0..n {
-                            let t = j as f32 / n as f32;
-                            points.push(p.lerp(q, t));
-                            radii.push(r + (rq - r) * t);
-                        }
-                    } else {
-                        points.push(p);
-                        radii.push(r);
-                    }
-                }
-                w.push_strand(&points, RadiusSpec::PerPoint(&radii), data.colour(st.index))
-                    .map_err(|e| e.to_string())?;
-            }
-        }
-        let (bytes, _) = w.finish_to_memory().map_err(|e| e.to_string())?;
-        layer.file = Arc::new(SegmentFile::from_bytes(bytes, &name).map_err(|e| e.to_string())?);
-    }
-    Ok(s)
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -445,7 +488,8 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
     if args.runs == 0 {
         return Err("--runs must be at least 1".into());
     }
-    let settings = sweep(&args.knobs)?;
+    // Unknown knobs are refused before any work; which rows the scene has, once it is read.
+    sweep(&args.knobs, Scope::default())?;
     let cache =
         args.cache.clone().unwrap_or_else(|| args.out.parent().unwrap_or(Path::new(".")).join("hairbench-cache"));
     // Both folders before any work; a failed run removes what it wrote to -o (and
@@ -457,44 +501,59 @@ pub fn run(args: &TradeoffArgs) -> Result<(), String> {
         eprintln!("converted {}", p.display());
     }
     let text = std::fs::read_to_string(&args.scene).map_err(|e| format!("{}: {e}", args.scene.display()))?;
-    let mut scene = hairblend::scene::parse(&text, &args.scene).map_err(|e| e.to_string())?;
-    args.frame.apply(&mut scene)?;
+    let shot = Shot::new(&text, &args.scene, &args.frame)?;
+    let scene = shot.scene.clone();
+    let (settings, notes) = sweep(&args.knobs, Scope::of(&scene, shot.shutter))?;
+    for n in &notes {
+        eprintln!("{n}");
+    }
     let reference = ReferenceSettings {
         spp: args.spp,
         light_radius: args.light_radius,
         threads: args.frame.threads,
         ..Default::default()
     };
-    let key = reference_key(&text, &scene, &reference, true);
-    let (ref_img, ref_stats) = cached_reference(&cache, &key, &scene, &reference)?;
-    let bare = without_shadows(&scene);
+    // With a shutter, the reference traces each sample at its own time.
+    let ref_scenes = shot.scenes(hairblend::reference::motion::times_for(args.spp), &args.frame)?;
+    let key = reference_key(&text, &ref_scenes, &reference, true);
+    let (ref_img, ref_stats) = cached_reference(&cache, &key, &ref_scenes, &reference)?;
+    let bare: Vec<Scene> = ref_scenes.iter().map(without_shadows).collect();
     let key0 = reference_key(&text, &bare, &reference, false);
     let (ref0, _) = cached_reference(&cache, &key0, &bare, &reference)?;
+    drop((ref_scenes, bare));
     let auto_depth = hairblend::render::shadow::opacity::layer_depth(
         &hairblend::render::setup::FrameSetup::new(&scene),
         &scene.lights.first().map(|l| l.shadow.clone()).unwrap_or_default(),
     );
-    let mut subdivisions: HashMap<u32, Scene> = HashMap::new();
-    let mut unshadowed: HashMap<(u32, Option<u32>, Option<u32>), Image> = HashMap::new();
+    // The frame's scenes per (subdivision, time samples): one scene without blur.
+    let mut subdivisions: HashMap<(u32, u32), Vec<Scene>> = HashMap::new();
+    let mut unshadowed: HashMap<ImageKey, Image> = HashMap::new();
     let mut rows = Vec::new();
     for (i, setting) in settings.iter().enumerate() {
-        if let Entry::Vacant(e) = subdivisions.entry(setting.subdivide) {
-            e.insert(if setting.subdivide > 1 { subdivided(&scene, setting.subdivide)? } else { scene.clone() });
+        let at = (setting.subdivide, shot.time_samples(setting.time_samples));
+        if let Entry::Vacant(e) = subdivisions.entry(at) {
+            let scenes = shot.scenes(at.1, &args.frame)?;
+            e.insert(if at.0 > 1 {
+                scenes.iter().map(|s| subdivided(s, at.0)).collect::<Result<_, _>>()?
+            } else {
+                scenes
+            });
         }
-        let base = &subdivisions[&setting.subdivide];
+        let base = &subdivisions[&at];
         let render_settings = setting.render_settings(args.frame.threads);
         if let Entry::Vacant(e) = unshadowed.entry(setting.image_key()) {
-            let (f, _) =
-                hairblend::render::render_frame(&without_shadows(base), &render_settings).map_err(|e| e.to_string())?;
-            e.insert(Image::from(&f));
+            let bare: Vec<Scene> = base.iter().map(|s| without_shadows(&setting.apply(s, auto_depth))).collect();
+            let f = render_scenes(&bare, &render_settings).map_err(|e| e.to_string())?;
+            e.insert(Image::from(&f.ok_or("the unshadowed render made no frame")?));
         }
-        let s = setting.apply(base, auto_depth);
+        let s: Vec<Scene> = base.iter().map(|b| setting.apply(b, auto_depth)).collect();
         let mut times = Vec::new();
         let mut frame: Option<Frame> = None;
         for _ in 0..args.runs {
             let t = Instant::now();
-            match hairblend::render::render_frame(&s, &render_settings) {
-                Ok((f, _)) => frame = Some(f),
+            match render_scenes(&s, &render_settings) {
+                Ok(Some(f)) => frame = Some(f),
+                Ok(None) => return Err(format!("{}: the render made no frame", setting.label())),
                 // A setting the memory plan refuses (a 4096² opacity map of a 1000²
                 // frame) is a row left out, not the end of the sweep.
                 Err(hairblend::render::RenderError::Memory(e)) if i > 0 => {
@@ -636,16 +695,32 @@ fn write_outputs(
     Ok(())
 }
 
+#[path = "tradeoff_frames.rs"]
+mod frames;
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn the_sweep_starts_with_the_scene_and_knows_its_knobs() {
-        let all = sweep(&[]).unwrap();
+        let (all, notes) = sweep(&[], Scope { physical: true, shutter: true }).unwrap();
         assert_eq!(all[0].label(), "default");
         assert!(all.iter().any(|s| s.technique == Some(ShadowTechnique::Opacity)));
-        assert!(sweep(&["nonsense".into()]).is_err());
+        assert!(notes.is_empty(), "{notes:?}");
+        assert!(sweep(&["nonsense".into()], Scope::default()).is_err());
+        // The knobs only some scenes have: no rows elsewhere, and a note saying why.
+        let knobs = ["multiple_scattering".to_string(), "time_samples".to_string()];
+        let (rows, notes) = sweep(&knobs, Scope::default()).unwrap();
+        assert_eq!(rows.len(), 1, "the default row alone");
+        assert!(notes[0].contains("physical") && notes[1].contains("shutter"), "{notes:?}");
+        let (rows, notes) = sweep(&knobs, Scope { physical: true, shutter: false }).unwrap();
+        let labels: Vec<String> = rows.iter().map(Setting::label).collect();
+        assert_eq!(labels, ["default", "multiple_scattering=off", "multiple_scattering=on"]);
+        assert_eq!(notes.len(), 1);
+        let (rows, _) = sweep(&knobs, Scope { physical: false, shutter: true }).unwrap();
+        let samples: Vec<Option<u32>> = rows.iter().map(|r| r.time_samples).collect();
+        assert_eq!(samples, [None, Some(1), Some(2), Some(4), Some(8), Some(16)]);
         for k in KNOBS {
             assert!(knob(k).is_some_and(|v| !v.is_empty()), "{k}");
         }
@@ -654,6 +729,7 @@ mod tests {
         };
         assert!(exact("tile") && exact("skips") && exact("resolution"), "share the default's unshadowed render");
         assert!(!exact("lod") && !exact("opaque_at") && !exact("subdivide"));
+        assert!(!exact("multiple_scattering") && !exact("time_samples"), "their own unshadowed renders");
         let under = knob("opaque_at").unwrap()[1].render_settings(None);
         assert_eq!(under.compositing, Compositing::Under { opaque_at: 0.999 });
         assert_eq!(knob("skips").unwrap()[0].render_settings(Some(2)).skips, Skips::NONE);
