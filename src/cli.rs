@@ -112,7 +112,9 @@ pub struct RenderArgs {
     #[arg(long, value_parser = hairblend::memory::parse_size, value_name = "SIZE")]
     pub spill_limit: Option<u64>,
     /// Render the slow, exact reference instead: supersampled ray tracing of the hair
-    /// as round tubes, with shadow rays.
+    /// as round tubes, with shadow rays; of a sequence (--frames, an animated scene)
+    /// frame by frame, motion-blurred through a [camera] shutter (each sample at its
+    /// own time).
     #[arg(long)]
     pub reference: bool,
     /// With --reference: samples per pixel, 1 to 65536.
@@ -325,6 +327,16 @@ impl RenderArgs {
         Ok(())
     }
 
+    /// With `--reference`, its settings (a still's, or every frame's of a sequence).
+    fn reference_settings(&self) -> Option<ReferenceSettings> {
+        self.reference.then_some(ReferenceSettings {
+            spp: self.spp,
+            light_radius: self.light_radius,
+            threads: self.threads,
+            max_bounces: self.max_bounces,
+        })
+    }
+
     /// The part of the frame asked for, if any.
     fn crop(&self) -> Option<Crop> {
         self.region.map(Crop::Region).or(self.part.map(Crop::Part))
@@ -344,12 +356,7 @@ impl RenderArgs {
             scene.camera.height = h;
         }
         scene.camera.validate().map_err(|e| format!("--width/--height: {e}"))?;
-        let reference = self.reference.then_some(ReferenceSettings {
-            spp: self.spp,
-            light_radius: self.light_radius,
-            threads: self.threads,
-            max_bounces: self.max_bounces,
-        });
+        let reference = self.reference_settings();
         let settings = RenderSettings {
             plate: self.plate.clone(),
             shadow_maps: self.shadow_maps.clone(),
@@ -374,9 +381,6 @@ impl RenderArgs {
         self.check_flags()?;
         if self.stats.is_some() {
             return Err("--stats is for a still: a sequence writes its stats with --log FILE.jsonl".into());
-        }
-        if self.reference {
-            return Err("--reference renders stills".into());
         }
         if self.crop().is_some() {
             return Err("--region and --part split one still frame: not with --frames, --resume, --keep-going, --log or an animated scene".into());
@@ -404,6 +408,7 @@ impl RenderArgs {
             log: self.log.clone(),
             progress: if self.quiet { Progress::Quiet } else { Progress::Auto },
             cancel: crate::cancel().clone(),
+            reference: self.reference_settings(),
             scene,
         })
     }

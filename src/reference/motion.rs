@@ -22,9 +22,12 @@
 //! the reference's time quantization is well below the fast path's (8 samples).
 //!
 //! Invariants: deterministic, as [`super::render`]; one scene renders exactly as
-//! [`super::render`] does.
+//! [`super::render`] does. A cancel token stops it at the next row of pixels
+//! ([`render_blurred_cancellable`], what `hairblend render --reference` of a
+//! sequence calls, frame by frame).
 
 use super::{CameraRays, PixelOut, ReferenceError, ReferenceSettings, ReferenceStats, Scratch, World, hash};
+use crate::cancel::CancelToken;
 use crate::image::Frame;
 use crate::render::setup::FrameSetup;
 use crate::scene::Scene;
@@ -42,9 +45,19 @@ pub fn render_blurred(
     scenes: &[Scene],
     settings: &ReferenceSettings,
 ) -> Result<(Frame, ReferenceStats), ReferenceError> {
+    render_blurred_cancellable(scenes, settings, &CancelToken::new())
+}
+
+/// [`render_blurred`], stopping with [`ReferenceError::Interrupted`] at the next
+/// row of pixels once `cancel` is set (as [`super::render_cancellable`]).
+pub fn render_blurred_cancellable(
+    scenes: &[Scene],
+    settings: &ReferenceSettings,
+    cancel: &CancelToken,
+) -> Result<(Frame, ReferenceStats), ReferenceError> {
     match scenes {
         [] => Err(ReferenceError::NoScenes),
-        [one] => super::render(one, settings),
+        [one] => super::render_cancellable(one, settings, cancel),
         _ => {
             if !(1..=65536).contains(&settings.spp) {
                 return Err(ReferenceError::Spp { spp: settings.spp });
@@ -52,12 +65,15 @@ pub fn render_blurred(
             if !(settings.light_radius.is_finite() && settings.light_radius >= 0.0) {
                 return Err(ReferenceError::LightRadius { radius: settings.light_radius });
             }
+            if !(1..=super::scatter::MAX_BOUNCES).contains(&settings.max_bounces) {
+                return Err(ReferenceError::MaxBounces { bounces: settings.max_bounces });
+            }
             let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .map_err(|source| ReferenceError::ThreadPool { threads, source })?;
-            pool.install(|| on_pool(scenes, settings, threads))
+            pool.install(|| on_pool(scenes, settings, threads, cancel))
         }
     }
 }
@@ -66,6 +82,7 @@ fn on_pool(
     scenes: &[Scene],
     settings: &ReferenceSettings,
     threads: usize,
+    cancel: &CancelToken,
 ) -> Result<(Frame, ReferenceStats), ReferenceError> {
     let start = Instant::now();
     let m = scenes.len();
@@ -86,6 +103,9 @@ fn on_pool(
             .into_par_iter()
             .map_init(Scratch::default, |scratch, y| {
                 let mut rays = 0u64;
+                if cancel.is_cancelled() {
+                    return (Vec::new(), 0);
+                }
                 let row = (0..w)
                     .map(|x| {
                         let offset = (hash(u64::from(y) << 32 | u64::from(x), 0x6d6f_7469_6f6e) % m as u64) as usize;
@@ -96,6 +116,9 @@ fn on_pool(
                 (row, rays)
             })
             .collect();
+        if cancel.is_cancelled() {
+            return Err(ReferenceError::Interrupted);
+        }
         let f = frame.get_or_insert_with(|| Frame {
             width: w,
             height: h,

@@ -25,7 +25,11 @@
 //! motion blur (`[camera] shutter`, something moving within it) is its sub-frames'
 //! scenes ([`AnimatedScene::blur_scenes`]) averaged by
 //! [`crate::render::motion::render_blurred`], which holds one frame of sums; its
-//! fingerprint folds the sub-frames' in order.
+//! fingerprint folds the sub-frames' in order. With [`SequenceJob::reference`]
+//! each frame is the reference instead ([`crate::reference::motion`]: a blurred
+//! frame traced at `min(spp, 64)` times within the shutter, each pixel sample at
+//! its own), held in memory and written PNG first, then EXR; its fingerprint folds
+//! in the reference's settings, so resume never takes a fast frame for it.
 //!
 //! Invariants:
 //! - *Frames are independent.* A frame's pixels depend on the scene file, the
@@ -102,6 +106,9 @@ pub struct SequenceJob {
     /// Cancelled: the frame being rendered stops, the frames not yet begun are not
     /// attempted (the binary cancels it on Ctrl-C and SIGTERM).
     pub cancel: crate::cancel::CancelToken,
+    /// Render each frame with the reference instead of the fast path
+    /// (`--reference`; `settings` then only sizes the up-front checks).
+    pub reference: Option<crate::reference::ReferenceSettings>,
 }
 
 /// What a run did.
@@ -163,6 +170,8 @@ enum FrameError {
     Render(#[from] crate::render::RenderError),
     #[error(transparent)]
     Image(#[from] crate::image::ImageError),
+    #[error(transparent)]
+    Reference(#[from] crate::reference::ReferenceError),
 }
 
 /// Why a frame on disk is not current ([`is_current`]): resume renders it again.
@@ -191,6 +200,7 @@ pub enum NotCurrent {
 /// How one frame ended.
 enum Outcome {
     Rendered { stats: Box<RenderStats>, seconds: f64, fingerprint: String },
+    Reference { stats: Box<crate::reference::ReferenceStats>, seconds: f64, fingerprint: String },
     Skipped { fingerprint: String },
 }
 
@@ -243,6 +253,16 @@ pub fn run(job: &SequenceJob) -> Result<SequenceReport, SequenceError> {
                     "shadow_maps": stats.shadow_maps_reused,
                     "static_hair_layers": static_layers(&job.scene),
                 });
+                line["files_read"] = serde_json::json!(job.scene.files_at(frame));
+                line["stats"] = serde_json::to_value(&*stats).unwrap_or_default();
+                report.rendered.push(frame);
+            }
+            Ok(Outcome::Reference { stats, seconds, fingerprint }) => {
+                let what = format!("rendered {} in {seconds:.3} s (reference, {} spp)", output.display(), stats.spp);
+                display.done(index, frame, &what);
+                line["status"] = "rendered".into();
+                line["reference"] = true.into();
+                line["fingerprint"] = fingerprint.into();
                 line["files_read"] = serde_json::json!(job.scene.files_at(frame));
                 line["stats"] = serde_json::to_value(&*stats).unwrap_or_default();
                 report.rendered.push(frame);
@@ -392,8 +412,12 @@ fn render_frame(
     stage: &mut dyn FnMut(&str),
 ) -> Result<Outcome, FrameError> {
     stage("loading");
-    // Motion blur: the frame's scenes at its shutter's times (one without blur).
-    let mut scenes: Vec<Scene> = job.scene.blur_scenes(frame)?;
+    // Motion blur: the frame's scenes at its shutter's times (one without blur);
+    // the reference's times are its own.
+    let mut scenes: Vec<Scene> = match &job.reference {
+        Some(r) => job.scene.shutter_scenes(frame, crate::reference::motion::times_for(r.spp))?,
+        None => job.scene.blur_scenes(frame)?,
+    };
     for scene in &mut scenes {
         scene.camera.width = job.width.unwrap_or(scene.camera.width);
         scene.camera.height = job.height.unwrap_or(scene.camera.height);
@@ -412,6 +436,11 @@ fn render_frame(
         // One scene keeps its own fingerprint; sub-frames fold theirs in order.
         fingerprint = if i == 0 { f } else { crate::hash::Fnv64::new().u64(fingerprint).u64(f).finish() };
     }
+    if let Some(r) = &job.reference {
+        let mut h = crate::hash::Fnv64::new();
+        h.u64(fingerprint).str("reference").u32(r.spp).f64(r.light_radius).u32(r.max_bounces);
+        fingerprint = h.finish();
+    }
     let fingerprint = fingerprint::to_text(fingerprint);
     let exr = job.output.path(frame);
     let png = job.png.as_ref().map(|p| p.path(frame));
@@ -423,9 +452,25 @@ fn render_frame(
     }
     stage("rendering");
     let t = Instant::now();
+    let tag = [(fingerprint::ATTRIBUTE.to_string(), fingerprint.clone())];
+    // The reference's frame is whole in memory when written: the PNG first, so
+    // that the EXR, renamed into place last, marks a finished frame.
+    if let Some(r) = &job.reference {
+        let (image, stats) = crate::reference::motion::render_blurred_cancellable(&scenes, r, &job.cancel)?;
+        let tag = [(fingerprint::ATTRIBUTE, fingerprint.clone())];
+        if let Some(png) = &png {
+            crate::image::sink::write_png(&image, png, job.preview, &tag)?;
+        }
+        if let Err(e) = crate::image::sink::write_exr(&image, &exr, job.exr, &tag) {
+            if let Some(png) = &png {
+                let _ = std::fs::remove_file(png);
+            }
+            return Err(e.into());
+        }
+        return Ok(Outcome::Reference { stats: Box::new(stats), seconds: t.elapsed().as_secs_f64(), fingerprint });
+    }
     // Rows stream into the files as they are blended, as a still's do: the PNG
     // first, so that the EXR, renamed into place last, marks a finished frame.
-    let tag = [(fingerprint::ATTRIBUTE.to_string(), fingerprint.clone())];
     let mut sinks: Vec<Box<dyn FrameSink>> = Vec::new();
     if let Some(png) = &png {
         sinks.push(Box::new(PngStream::create(png, job.preview, &tag)));

@@ -215,3 +215,52 @@ fn hairblend_render_blurs_an_animated_frame_as_the_library_does() {
     let f = Frame { hair_alpha: alpha, ..want };
     assert!(width_and_coverage(&f).0 >= 9.0, "the written frame is blurred: {:?}", width_and_coverage(&f));
 }
+
+#[test]
+fn hairblend_render_reference_renders_the_blurred_frames_of_a_sequence() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = keyed_scene(dir.path(), "shutter = [-0.25, 0.25]");
+    let path = dir.path().join("scene.toml");
+    std::fs::write(&path, &text).unwrap();
+    let run = |extra: &[&str]| {
+        let o = hairblend()
+            .arg("render")
+            .arg(&path)
+            .args(["--frames", "2", "-o"])
+            .arg(dir.path().join("out/f.{frame:04}.exr"))
+            .arg("--png")
+            .arg(dir.path().join("out/f.{frame:04}.png"))
+            .arg("--log")
+            .arg(dir.path().join("run.jsonl"))
+            .args(["--threads", "2", "--quiet", "--resume"])
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{err}");
+        let log = std::fs::read_to_string(dir.path().join("run.jsonl")).unwrap();
+        let last: serde_json::Value = serde_json::from_str(log.lines().rev().nth(1).unwrap()).unwrap();
+        (hairblend::metrics::read_exr(&dir.path().join("out/f.0002.exr")).unwrap(), last)
+    };
+    let flags = ["--reference", "--spp", "16"];
+    let (img, line) = run(&flags);
+    assert_eq!((line["status"].as_str(), line["reference"].as_bool()), (Some("rendered"), Some(true)), "{line}");
+    assert!(dir.path().join("out/f.0002.png").is_file());
+    // The library's blurred reference of frame 2, bit for bit.
+    let shot = animated(dir.path(), &text);
+    let want = reference(&shot.shutter_scenes(2, times_for(16)).unwrap(), 16);
+    assert_eq!(img.rgba, want.rgba);
+    assert_eq!(img.hair_alpha.as_deref(), Some(&want.hair_alpha[..]));
+    // Blurred: the 11 px sweep, not the ~2 px strand.
+    let (width, _) = width_and_coverage(&want);
+    assert!(width > 9.0, "the reference blurs: {width} px");
+    // Resumed with the same settings it is current; the fast path's frame is
+    // another frame (the fingerprint folds the reference's settings in).
+    let (_, line) = run(&flags);
+    assert_eq!(line["status"].as_str(), Some("skipped"), "{line}");
+    let (_, line) = run(&["--reference", "--spp", "4"]);
+    assert_eq!(line["status"].as_str(), Some("rendered"), "other spp: {line}");
+    let (fast, line) = run(&[]);
+    assert_eq!((line["status"].as_str(), line.get("reference")), (Some("rendered"), None), "{line}");
+    assert_ne!(fast.rgba, want.rgba);
+}
