@@ -145,6 +145,10 @@ impl Fingerprinter {
                     if p.coat != 0.0 {
                         h.u32(2).f32(p.coat);
                     }
+                    // Likewise dual scattering, off by default.
+                    if f.multiple_scattering {
+                        h.u32(3);
+                    }
                 }
             }
         }
@@ -242,6 +246,10 @@ mod tests {
         let coat = crate::shading::fibre::FibreParams { coat: 0.5, ..params };
         physical.hair[0].fibre = Some(std::sync::Arc::new(crate::shading::far_field::FarField::new(coat)));
         assert_ne!(uncoated, f.frame(&physical, None, &opts).unwrap(), "the coat changes the fingerprint");
+        let mut dual = crate::shading::far_field::FarField::new(params);
+        dual.multiple_scattering = true;
+        physical.hair[0].fibre = Some(std::sync::Arc::new(dual));
+        assert_ne!(uncoated, f.frame(&physical, None, &opts).unwrap(), "dual scattering changes the fingerprint");
         let still = f.still(&scene, None, &opts).unwrap();
         assert_ne!(still, base, "a still's parts never pass for a sequence's frame");
         assert_eq!(still, f.still(&scene.clone(), None, &opts).unwrap());

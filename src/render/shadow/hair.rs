@@ -524,6 +524,20 @@ fn band_samples(ya: f32, yb: f32, steps: u32, y0: i64, h: usize) -> (u32, u32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The walk's floor from a nearby cell is the floor, wherever it starts.
+    #[test]
+    fn the_floor_from_a_nearby_cell_is_the_floor() {
+        let xs = [-3.0f32, -2.5, -1.0, -1e-7, 0.0, 1e-7, 0.999_999_9, 1.0, 2.0, 2.999_999_8, 1023.5, 1e7, 3e9, -3e9];
+        for x in xs.into_iter().chain((0..2000).map(|i| i as f32 * 0.013 - 7.0)) {
+            for dk in -3..=3 {
+                let k = floor_i64(x) + dk;
+                assert_eq!(floor_near(k, x), floor_i64(x), "x {x}, from {k}");
+            }
+        }
+        assert_eq!(floor_near(i64::MAX, 1.5), 1);
+        assert_eq!(floor_near(0, f32::NAN), floor_i64(f32::NAN));
+    }
     use crate::render::raster::Projection;
     use glam::{Mat4, Vec2};
 
