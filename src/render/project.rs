@@ -24,7 +24,7 @@ use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
 use crate::render::shadow::{LightShadow, Receiver};
 use crate::render::tiles::{TileSpan, Tiles};
-use crate::shading::dual::shade_fibre_dual;
+use crate::shading::dual::{LightThroughHair, shade_fibre_dual};
 use crate::shading::{shade_fibre, shade_hair};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -286,7 +286,13 @@ fn shade_strand(
         out[i].colour = match layer.fibre.as_deref() {
             None => shade_hair(&material, setup.ambient, t, e, p, &setup.lights, shadow),
             Some(fibre) if fibre.multiple_scattering => {
-                shade_fibre_dual(fibre, setup.ambient, t, e, p, &setup.lights, shadow)
+                let light = |l: usize| {
+                    let (transmittance, behind) = input.shadows[l]
+                        .as_ref()
+                        .map_or((1.0, 1.0), |sh| sh.visibility_and_behind(p, Receiver::Hair { radius: s.radii[i] }));
+                    LightThroughHair { transmittance, behind }
+                };
+                shade_fibre_dual(fibre, setup.ambient, t, e, p, &setup.lights, light)
             }
             Some(fibre) => shade_fibre(fibre, setup.ambient, t, e, p, &setup.lights, shadow),
         };

@@ -29,10 +29,12 @@
 //!   `radial_roughness`. 0 is Chiang et al.'s fibre; 1 a mirror-sharp R (a
 //!   shiny fur coat). The fast path's table and the reference's sampler share the
 //!   one [`crate::shading::fibre::Fibre`], so both see it.
-//! - `multiple_scattering` (default [`DEFAULT_MULTIPLE_SCATTERING`]): the fast
+//! - `multiple_scattering` (default [`DEFAULT_MULTIPLE_SCATTERING`], on): the fast
 //!   path adds dual scattering ([`crate::shading::dual`]) — light forward-scattered
-//!   through the hair in front and back-scattered by neighbours. The reference
-//!   path-traces multiple scattering whatever this says (`--max-bounces`).
+//!   through the hair in front and back-scattered by neighbours; `false` leaves
+//!   single scattering (too dark for light hair: blond harolongo −8.3 % against
+//!   the reference, −0.0 % with it). The reference path-traces multiple
+//!   scattering whatever this says (`--max-bounces`).
 //!
 //! Keys of the other model are errors (`kd` in a physical material, `melanin` in a
 //! Kajiya–Kay one).
@@ -46,8 +48,10 @@ use glam::Vec3;
 use serde::Deserialize;
 use std::sync::Arc;
 
-/// `multiple_scattering` when the material does not say.
-pub const DEFAULT_MULTIPLE_SCATTERING: bool = false;
+/// `multiple_scattering` when the material does not say: on, since it measured
+/// closer to the reference on all four real scenes of docs/accuracy.md (and
+/// equal on the dark one) for about 1.2–1.4× the single-scattering frame.
+pub const DEFAULT_MULTIPLE_SCATTERING: bool = true;
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]

@@ -131,12 +131,12 @@ fn smoothstep(e0: f32, e1: f32, x: f32) -> f32 {
 /// `h` plus, for each light that delivers light at `p`, in order, what `term`
 /// makes of it and its shadow factor `shadow(i)` (asked only of those lights).
 #[inline]
-pub(crate) fn add_lights(
+pub(crate) fn add_lights<S>(
     mut h: Vec3,
     lights: &[LightSource],
     p: Vec3,
-    mut shadow: impl FnMut(usize) -> f32,
-    mut term: impl FnMut(&Incident, f32) -> Option<Vec3>,
+    mut shadow: impl FnMut(usize) -> S,
+    mut term: impl FnMut(&Incident, S) -> Option<Vec3>,
 ) -> Vec3 {
     for (i, light) in lights.iter().enumerate() {
         let inc = light.incident(p);

@@ -198,9 +198,10 @@ fn tradeoff_sweeps_multiple_scattering_on_physical_hair_and_time_samples_through
     assert_eq!(labels, [("default", "scene"), ("multiple_scattering", "off"), ("multiple_scattering", "on")]);
     let lum = |i: usize| rows[i].2["lum_hair_pct"].parse::<f64>().unwrap();
     eprintln!("blond patch, hair luminance against the reference: off {:+.2} %, on {:+.2} %", lum(1), lum(2));
-    assert_eq!(lum(0), lum(1), "the scene's own setting is off");
+    assert_eq!(lum(0), lum(2), "the scene's own setting is the default, on");
     // Dual scattering brings back the light single scattering misses in blond hair
-    // (measured −76.5 % off, +27.5 % on, against a 4-spp reference).
+    // (measured −76.5 % off, +27.5 % on, against a 4-spp reference, with the back
+    // term at full strength everywhere; now −76.5 % and −20.2 %).
     assert!(lum(2) > lum(1) + 10.0, "on is brighter: {} vs {}", lum(2), lum(1));
 
     // A vertical strand moving one unit (≈ 22 px) per frame, through the shutter

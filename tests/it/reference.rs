@@ -367,6 +367,64 @@ fn one_bounce_is_single_scattering_and_a_lone_strand_gains_nothing() {
 }
 
 #[test]
+fn dual_scattering_scatters_nothing_back_onto_a_lone_strand() {
+    // Local back scattering comes from the hair behind a point; a lone strand has
+    // none, so dual scattering may add only the (absent) forward part. With the
+    // paper's back term at full strength it was 70 % brighter here (0.0254 against
+    // 0.0149).
+    let dir = tempfile::tempdir().unwrap();
+    write_hair(dir.path(), "one.hsf", &[(line(Vec3::new(-0.6, 0.0, -2.0), Vec3::new(0.6, 0.05, -2.1), 9), 0.002)]);
+    let lum = |dual: bool| {
+        let text = format!(
+            "ambient = [0.0, 0.0, 0.0]\nbackground = [0.0, 0.0, 0.0, 0.0]\n{}[[light]]\ntype = \"directional\"\ndirection = [0.3, -0.5, -1.0]\nintensity = [1.0, 1.0, 1.0]\n[[hair]]\nfile = \"one.hsf\"\nmaterial = {{ model = \"physical\", melanin = 0.15, multiple_scattering = {dual} }}\n",
+            camera(96, 48, 50.0)
+        );
+        hair_luminance(&render(&scene(dir.path(), &text)).0)
+    };
+    let (single, dual) = (lum(false), lum(true));
+    eprintln!("lone blond strand: single {single:.6}, dual {dual:.6}");
+    assert!(single > 0.0);
+    assert!(dual >= single && dual < 1.005 * single, "single {single}, dual {dual}");
+}
+
+/// Mean luminance over the pixels where `mask` has hair (alpha over 0.5).
+fn masked_luminance(f: &hairblend::image::Frame, mask: &hairblend::image::Frame) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0u32);
+    for (p, &a) in f.rgba.iter().zip(&mask.hair_alpha) {
+        if a > 0.5 {
+            sum += 0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2]);
+            n += 1;
+        }
+    }
+    assert!(n > 100, "{n} hair pixels");
+    sum / f64::from(n)
+}
+
+#[test]
+fn dual_scattering_brings_real_blond_hair_to_the_multiple_scattering_reference() {
+    // USC-HairSalon's harolongo, blond physical hair on a head (the scene of
+    // docs/accuracy.md's table, at 384² and 256 spp: off −8.3 %, on −0.0 %), here
+    // at 96² and 16 spp over the pixels the reference's hair covers more than half
+    // (the dense ones): measured off −28.1 %, on −0.04 %.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/scenes/harolongo_blond.toml");
+    let mut s = hairblend::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    (s.camera.width, s.camera.height) = (96, 96);
+    let truth = bounces_render(&s, 16, 16);
+    let on = masked_luminance(&render(&s).0, &truth);
+    s.hair[0].fibre = s.hair[0].fibre.as_deref().map(|f| {
+        let mut single = f.clone();
+        single.multiple_scattering = false;
+        std::sync::Arc::new(single)
+    });
+    let off = masked_luminance(&render(&s).0, &truth);
+    let t = masked_luminance(&truth, &truth);
+    let pct = |v: f64| 100.0 * (v / t - 1.0);
+    eprintln!("harolongo blond at 96²: single {:+.2} %, dual {:+.2} %", pct(off), pct(on));
+    assert!(pct(off) < -10.0, "single scattering is too dark: {:+.2} %", pct(off));
+    assert!(pct(on).abs() < 3.0, "dual scattering within 3 %: {:+.2} %", pct(on));
+}
+
+#[test]
 fn dual_scattering_brings_the_fast_path_to_the_multiple_scattering_reference() {
     let dir = tempfile::tempdir().unwrap();
     let mut rows = Vec::new();
@@ -381,12 +439,16 @@ fn dual_scattering_brings_the_fast_path_to_the_multiple_scattering_reference() {
         );
         rows.push((single, dual, truth));
     }
-    // Measured: blond single −51.9 %, dual −0.9 %; dark (0.8) +1.9 %, +13.9 % (the
+    // Measured: blond single −51.9 %, dual −19.7 %; dark (0.8) +1.9 %, +10.1 % (the
     // fast path's single scattering is already brighter than the reference's
-    // there; dual scattering adds +12 %, the reference's bounces +15 %).
+    // there; dual scattering adds +8 %, the reference's bounces +15 %). This
+    // uniform slab of random strands is harder than real hair: on the four real
+    // scenes of docs/accuracy.md dual scattering is within 1.3 % (a test below
+    // checks one), and with Zinke et al.'s back term at full strength (which put
+    // this slab at −0.9 %) real blond hair came out 9 % too bright.
     let (s, d, t) = rows[0];
-    assert!(d > 1.8 * s, "dual scattering brightens blond hair: {rows:?}");
-    assert!((d - t).abs() < 0.05 * t, "within 5 % of the reference: {rows:?}");
+    assert!(d > 1.5 * s, "dual scattering brightens blond hair: {rows:?}");
+    assert!((d - t).abs() < 0.2 * t, "within 20 % of the reference: {rows:?}");
     let (s, d, _) = rows[1];
     assert!(d >= s && d < 1.2 * s, "dark hair gains little: {rows:?}");
 }

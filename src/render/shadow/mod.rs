@@ -197,9 +197,48 @@ impl LightShadow {
     /// the light: 1 lit, 0 in full shadow. The lookup moves towards the light by the
     /// bias, and by what the receiver needs to miss itself ([`Receiver`]).
     pub fn visibility(&self, p: Vec3, receiver: Receiver) -> f32 {
-        let Some((index, map)) = self.pick(p) else {
+        let Some((index, map, s, depth)) = self.lookup(p, receiver) else {
             return 1.0;
         };
+        if let Some(opacity) = self.opacity.get(index) {
+            return opacity.visibility(map, s, depth, &self.pattern, self.pattern_bounds);
+        }
+        let view = &map.view;
+        let (w, h) = (i64::from(view.width), i64::from(view.height));
+        let mut lit = 0u32;
+        for o in &self.pattern {
+            let x = floor_i64(s.x + o.x);
+            let y = floor_i64(s.y + o.y);
+            if x < 0 || y < 0 || x >= w || y >= h || depth <= map.composite[(y * w + x) as usize] {
+                lit += 1;
+            }
+        }
+        lit as f32 / self.pattern.len() as f32
+    }
+
+    /// [`LightShadow::visibility`] and the chance that hair lies behind the point,
+    /// away from the light ([`OpacityMap::visibility_and_behind`]); a binary buffer
+    /// knows nothing of what is behind its first hair and gives 1.
+    pub fn visibility_and_behind(&self, p: Vec3, receiver: Receiver) -> (f32, f32) {
+        let Some((index, map, s, depth)) = self.lookup(p, receiver) else {
+            return (1.0, 0.0);
+        };
+        let Some(opacity) = self.opacity.get(index) else {
+            return (self.visibility(p, receiver), 1.0);
+        };
+        // The receiving hair itself lies behind its lookup (made on its near side);
+        // it is no neighbour to scatter back from.
+        let own = match receiver {
+            Receiver::Hair { radius } => 2.0 * radius,
+            Receiver::Surface { .. } => 0.0,
+        };
+        opacity.visibility_and_behind(map, s, depth, own, &self.pattern, self.pattern_bounds)
+    }
+
+    /// Where a lookup for `p` goes: the map (and its index), the screen position in
+    /// it and the biased depth; `None` where no map sees the point.
+    fn lookup(&self, p: Vec3, receiver: Receiver) -> Option<(usize, &ShadowMap, Vec3, f32)> {
+        let (index, map) = self.pick(p)?;
         let view = &map.view;
         let mut q = view.view_from_render.transform_point3(p);
         let mut own = 0.0;
@@ -217,23 +256,10 @@ impl LightShadow {
             Receiver::Hair { radius } => own = radius,
         }
         if q.z <= view.near || !q.is_finite() {
-            return 1.0;
+            return None;
         }
         let s = view.to_screen(q);
-        let depth = q.z - self.bias.at(view, q.z) - own;
-        if let Some(opacity) = self.opacity.get(index) {
-            return opacity.visibility(map, s, depth, &self.pattern, self.pattern_bounds);
-        }
-        let (w, h) = (i64::from(view.width), i64::from(view.height));
-        let mut lit = 0u32;
-        for o in &self.pattern {
-            let x = floor_i64(s.x + o.x);
-            let y = floor_i64(s.y + o.y);
-            if x < 0 || y < 0 || x >= w || y >= h || depth <= map.composite[(y * w + x) as usize] {
-                lit += 1;
-            }
-        }
-        lit as f32 / self.pattern.len() as f32
+        Some((index, map, s, q.z - self.bias.at(view, q.z) - own))
     }
 
     /// The map whose view axis points most directly at `p` (the only one, or a cube face).

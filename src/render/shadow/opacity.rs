@@ -221,6 +221,58 @@ fn floor(v: Vec2) -> Vec2 {
     Vec2::new(floor_i64(v.x) as f32, floor_i64(v.y) as f32)
 }
 
+/// A filter's average of `texel(x, y)` around screen position `s`: bilinear
+/// between texel centres at every sample of `pattern` (offsets in texels, within
+/// `bounds`, see [`pattern_bounds`]), `outside` beyond the view. The samples'
+/// bilinear weights are gathered per texel first, so that each texel of the
+/// footprint is evaluated once (a 16-sample footprint of radius 1.5 touches 25
+/// texels, against 64 lookups one sample at a time).
+#[inline]
+fn gather<T>(s: Vec3, pattern: &[Vec2], bounds: [Vec2; 2], outside: T, texel: impl Fn(i64, i64) -> T) -> T
+where
+    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<f32, Output = T> + std::ops::Div<f32, Output = T>,
+{
+    if !(s.x.is_finite() && s.y.is_finite()) {
+        return outside;
+    }
+    let n = pattern.len() as f32;
+    // Texel centres sit at +0.5; the gathered square starts at the texel left of
+    // and above the footprint's lowest sample.
+    let centre = Vec2::new(s.x, s.y);
+    let origin = floor(centre + bounds[0] - 0.5);
+    let span = floor(centre + bounds[1] - 0.5) - origin + 2.0;
+    let bilinear = |f: Vec2| {
+        let f = f - 0.5;
+        let cell = floor(f);
+        let (x0, y0) = (cell.x as i64, cell.y as i64);
+        let [a, b, c, d] = corners(f - cell).map(|(dx, dy, weight)| texel(x0 + dx as i64, y0 + dy as i64) * weight);
+        a + b + c + d
+    };
+    if span.max_element() > GATHER as f32 {
+        return pattern.iter().fold(T::default(), |sum, o| sum + bilinear(centre + *o)) / n;
+    }
+    let mut weights = [[0.0f32; GATHER]; GATHER];
+    for o in pattern {
+        let f = centre + *o - 0.5 - origin;
+        // In range by construction; the clamp only guards against rounding.
+        let cell = floor(f);
+        let (x, y) = ((cell.x as usize).min(GATHER - 2), (cell.y as usize).min(GATHER - 2));
+        for (dx, dy, weight) in corners(f - cell) {
+            weights[y + dy][x + dx] += weight;
+        }
+    }
+    let (x0, y0) = (origin.x as i64, origin.y as i64);
+    let mut sum = T::default();
+    for (dy, row) in weights.iter().enumerate().take(span.y as usize) {
+        for (dx, &weight) in row.iter().enumerate().take(span.x as usize) {
+            if weight != 0.0 {
+                sum = sum + texel(x0 + dx as i64, y0 + dy as i64) * weight;
+            }
+        }
+    }
+    sum / n
+}
+
 /// The lowest and highest offsets of a filter pattern: the footprint
 /// [`OpacityMap::visibility`] gathers, computed once per light.
 pub fn pattern_bounds(pattern: &[Vec2]) -> [Vec2; 2] {
@@ -271,41 +323,41 @@ impl OpacityMap {
     /// evaluated once (a 16-sample footprint of radius 1.5 touches 25 texels, against
     /// 64 lookups one sample at a time).
     pub fn visibility(&self, map: &ShadowMap, s: Vec3, depth: f32, pattern: &[Vec2], bounds: [Vec2; 2]) -> f32 {
-        if !(s.x.is_finite() && s.y.is_finite()) {
-            return 1.0;
-        }
-        // Texel centres sit at +0.5; the gathered square starts at the texel left of
-        // and above the footprint's lowest sample.
-        let centre = Vec2::new(s.x, s.y);
-        let origin = floor(centre + bounds[0] - 0.5);
-        let span = floor(centre + bounds[1] - 0.5) - origin + 2.0;
-        if span.max_element() > GATHER as f32 {
-            let lit: f32 = pattern.iter().map(|o| self.bilinear(map, centre + *o, depth)).sum();
-            return lit / pattern.len() as f32;
-        }
-        let mut weights = [[0.0f32; GATHER]; GATHER];
-        for o in pattern {
-            let f = centre + *o - 0.5 - origin;
-            // In range by construction; the clamp only guards against rounding.
-            let cell = floor(f);
-            let (x, y) = ((cell.x as usize).min(GATHER - 2), (cell.y as usize).min(GATHER - 2));
-            for (dx, dy, weight) in corners(f - cell) {
-                weights[y + dy][x + dx] += weight;
-            }
-        }
-        let (x0, y0) = (origin.x as i64, origin.y as i64);
-        let mut lit = 0.0f32;
-        for (dy, row) in weights.iter().enumerate().take(span.y as usize) {
-            for (dx, &weight) in row.iter().enumerate().take(span.x as usize) {
-                if weight != 0.0 {
-                    lit += weight * self.texel(map, x0 + dx as i64, y0 + dy as i64, depth);
-                }
-            }
-        }
-        lit / pattern.len() as f32
+        gather(s, pattern, bounds, 1.0, |x, y| self.texel(map, x, y, depth))
     }
 
-    /// The transmittance at `f` (texel units), bilinear between texel centres.
+    /// [`OpacityMap::visibility`] and, filtered with the same weights, the chance
+    /// that other hair lies behind the point in its texel, `1 − exp(−τ_behind)`
+    /// with `τ_behind` the optical depth from `own` beyond the point — the
+    /// receiving hair's own thickness — and a depth step of the layers (where its
+    /// own deposit has risen) to the texel's last layer (0 outside the view).
+    #[allow(clippy::too_many_arguments)]
+    pub fn visibility_and_behind(
+        &self,
+        map: &ShadowMap,
+        s: Vec3,
+        depth: f32,
+        own: f32,
+        pattern: &[Vec2],
+        bounds: [Vec2; 2],
+    ) -> (f32, f32) {
+        let beyond = depth + own.max(0.0) + 1.0 / (self.inv_layer_depth * STEPS_PER_LAYER);
+        let both = gather(s, pattern, bounds, Vec2::new(1.0, 0.0), |x, y| {
+            let (w, h) = (i64::from(map.view.width), i64::from(map.view.height));
+            if !(x >= 0 && y >= 0 && x < w && y < h) {
+                return Vec2::new(1.0, 0.0);
+            }
+            let index = (y * w + x) as usize;
+            let total = self.cells[(index + 1) * self.layers as usize - 1].optical_depth;
+            let before = self.optical_depth_at(map.depths[index].hair, index, beyond);
+            Vec2::new(self.transmittance(map, index, depth), -(-(total - before).max(0.0)).exp_m1())
+        });
+        (both.x, both.y)
+    }
+
+    /// The transmittance at `f` (texel units), bilinear between texel centres: one
+    /// sample's lookup, which the gathered filter must equal.
+    #[cfg(test)]
     fn bilinear(&self, map: &ShadowMap, f: Vec2, depth: f32) -> f32 {
         let f = f - 0.5;
         let cell = floor(f);
