@@ -231,6 +231,7 @@ impl RenderArgs {
             lod: self.lod,
             verify_checksums: !self.no_verify,
             crop: None,
+            blur_sub_frame: false,
         }
     }
 

@@ -168,6 +168,8 @@ pub enum Kind {
     BlendTiles,
     /// The finished frame held in memory.
     FrameInMemory,
+    /// A motion-blurred frame's sums of its sub-frames.
+    BlurAccumulator,
 }
 
 impl Kind {
@@ -187,6 +189,7 @@ impl Kind {
             Kind::RowsInFlight => "tile rows in flight",
             Kind::BlendTiles => "blend workers' tiles",
             Kind::FrameInMemory => "frame in memory",
+            Kind::BlurAccumulator => "motion blur's sums of the sub-frames",
         }
     }
 
@@ -199,7 +202,12 @@ impl Kind {
             Kind::GeneratedHair | Kind::HairGeneration => {
                 "generate fewer strands or points, or write them once with `hairgen -o hair.hsf` and name that file (`file = \"hair.hsf\"`: read from disk as needed), or raise --mem-budget"
             }
-            Kind::Plate | Kind::PlateRead | Kind::SceneDepth | Kind::PlateShading | Kind::FrameInMemory => {
+            Kind::Plate
+            | Kind::PlateRead
+            | Kind::SceneDepth
+            | Kind::PlateShading
+            | Kind::FrameInMemory
+            | Kind::BlurAccumulator => {
                 "render a smaller image (`[camera] width`/`height`, --width/--height, or a smaller --plate), or raise --mem-budget"
             }
             Kind::TileTables => "use a larger --tile-size, or raise --mem-budget",

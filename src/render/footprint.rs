@@ -133,6 +133,11 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     if frame_use == FrameUse::InMemory {
         items.push(Item::new(Kind::FrameInMemory, Stages::from_to(Stage::Blend, last), pixels * ROW_BYTES, &image));
     }
+    if settings.blur_sub_frame {
+        let setting = format!("[camera] shutter: the sub-frames' sums, {image}");
+        let all = Stages::from_to(Stage::Load, last);
+        items.push(Item::new(Kind::BlurAccumulator, all, pixels * crate::render::motion::ACCUMULATOR_BYTES, setting));
+    }
     Footprint::new(&scene.source, items)
 }
 

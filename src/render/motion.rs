@@ -22,8 +22,8 @@
 //! hair rebuilds them per sample. Without a cache given, one is made for the frame
 //! (so every sub-frame's shadows are fitted to the whole scene, as in a sequence).
 //!
-//! Cost: `n` renders per frame, plus 48 bytes per pixel of accumulator (not in the
-//! memory plan: the plan is that of one sub-frame). Rejected: blurring in the
+//! Cost: `n` renders per frame, plus [`ACCUMULATOR_BYTES`] per pixel of accumulator
+//! (in each sub-frame's memory plan, `Kind::BlurAccumulator`). Rejected: blurring in the
 //! blender (per-fragment times, as in stochastic rasterization), which would touch
 //! every stage for one feature and lose *over*'s exact per-tile order.
 
@@ -56,10 +56,11 @@ pub fn render_blurred(
             let cache = cache.unwrap_or(&mut own);
             let mut acc = Accumulator::default();
             let mut stats: Option<RenderStats> = None;
+            let sub_frame = RenderSettings { blur_sub_frame: true, ..settings.clone() };
             for (i, scene) in scenes.iter().enumerate() {
                 acc.sample = i;
                 acc.middle = scenes.len() / 2;
-                let s = render(scene, settings, Some(&mut *cache), &mut acc, cancel)?;
+                let s = render(scene, &sub_frame, Some(&mut *cache), &mut acc, cancel)?;
                 stats = Some(match stats {
                     None => s,
                     Some(total) => add(total, &s),
@@ -89,6 +90,10 @@ fn add(mut total: RenderStats, s: &RenderStats) -> RenderStats {
     total.project.segments_drawn = total.project.segments_drawn.max(s.project.segments_drawn);
     total
 }
+
+/// Bytes per pixel of the [`Accumulator`]: colour and hair alpha in `f64`, the two
+/// depths in `f32`.
+pub const ACCUMULATOR_BYTES: u64 = 4 * 8 + 8 + 2 * 4;
 
 /// Sums the sub-frames' rows.
 #[derive(Default)]

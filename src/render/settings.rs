@@ -72,6 +72,9 @@ pub struct RenderSettings {
     /// Render only this part of the frame (`None`: all of it); its pixels are
     /// bit-identical to the same pixels of the whole frame.
     pub crop: Option<Crop>,
+    /// This render is a sub-frame of a motion-blurred frame, whose sums of the
+    /// sub-frames stay alive beside it (counted in its memory plan).
+    pub blur_sub_frame: bool,
 }
 
 impl Default for RenderSettings {
@@ -89,6 +92,7 @@ impl Default for RenderSettings {
             lod: None,
             verify_checksums: true,
             crop: None,
+            blur_sub_frame: false,
         }
     }
 }

@@ -379,6 +379,8 @@ fn check(job: &SequenceJob) -> Result<(), SequenceError> {
     let settings = RenderSettings {
         plate: job.plate.as_ref().map(|p| p.path(job.frames[0])),
         shadow_maps: job.shadow_maps.as_ref().map(|p| p.path(job.frames[0])),
+        // A frame the shutter blurs holds its sub-frames' sums beside each of them.
+        blur_sub_frame: job.scene.shutter().is_some_and(|s| s.time_samples > 1),
         ..job.settings.clone()
     };
     let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);

@@ -264,3 +264,32 @@ fn hairblend_render_reference_renders_the_blurred_frames_of_a_sequence() {
     assert_eq!((line["status"].as_str(), line.get("reference")), (Some("rendered"), None), "{line}");
     assert_ne!(fast.rgba, want.rgba);
 }
+
+#[test]
+fn a_blurred_frame_plans_the_sums_of_its_sub_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = animated(dir.path(), &keyed_scene(dir.path(), "shutter = [-0.25, 0.25]"));
+    let scenes = shot.blur_scenes(2).unwrap();
+    assert_eq!(scenes.len(), 8);
+    let accumulator = |stats: &hairblend::render::RenderStats| {
+        let plan = stats.plan.as_ref().expect("a plan");
+        plan.items
+            .iter()
+            .filter(|i| i.kind == hairblend::memory::plan::Kind::BlurAccumulator)
+            .map(|i| i.bytes)
+            .sum::<u64>()
+    };
+    let settings = hairblend::render::RenderSettings::default();
+    let cancel = hairblend::cancel::CancelToken::new();
+    let mut sink = hairblend::image::sink::FrameAssembler::default();
+    let blurred = render_blurred(&scenes, &settings, None, &mut sink, &cancel).unwrap();
+    // 64 × 32 pixels of colour and alpha in f64 and two depths in f32.
+    assert_eq!(accumulator(&blurred), 64 * 32 * 48);
+    let mut sink = hairblend::image::sink::FrameAssembler::default();
+    let still = render_blurred(&scenes[..1], &settings, None, &mut sink, &cancel).unwrap();
+    assert_eq!(accumulator(&still), 0, "one scene renders straight into the sink");
+    // Alive at the sub-frame's peak, whichever stage that is.
+    let plan = blurred.plan.unwrap();
+    let item = plan.items.iter().find(|i| i.kind == hairblend::memory::plan::Kind::BlurAccumulator).unwrap();
+    assert!(item.stages.contains(plan.peak_stage), "{:?}", plan.peak_stage);
+}
