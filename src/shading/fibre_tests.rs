@@ -76,20 +76,45 @@ fn mp_integrates_to_one_and_is_symmetric_down_to_low_variance() {
     }
 }
 
+/// The worst |∫ f cos θi dωi − 1| of a non-absorbing fibre at fixed offsets `h`
+/// over a few outgoing directions (`n_theta` rows of the sphere), each within 1 %.
+fn fixed_h_furnace(f: &Fibre, n_theta: usize) -> f64 {
+    let mut worst = 0.0f64;
+    for theta_o in [-0.9f32, 0.1, 1.2] {
+        let wo = direction(theta_o, 0.4);
+        for h in [-0.7f32, 0.0, 0.95] {
+            let total = sphere_integral(n_theta, 400, |t, p| f64::from(f.value(h, direction(t, p), wo).x));
+            worst = worst.max((total - 1.0).abs());
+            assert!((total - 1.0).abs() < 0.01, "{:?} θo {theta_o} h {h}: {total}", f.params);
+        }
+    }
+    worst
+}
+
+/// [`fixed_h_furnace`] for the far field (averaged over `h`), whose albedo must be 1
+/// too.
+fn far_field_furnace(ff: &FarField, n_theta: usize) -> f64 {
+    let mut worst = 0.0f64;
+    for theta_o in [-1.3f32, -0.5, 0.0, 0.8] {
+        let (so, co) = theta_o.sin_cos();
+        let total = sphere_integral(n_theta, 256, |t, p| {
+            let (si, ci) = t.sin_cos();
+            f64::from(ff.value_at(si, ci, so, co, p.abs()).y)
+        });
+        worst = worst.max((total - 1.0).abs());
+        assert!((total - 1.0).abs() < 0.01, "far field {:?} θo {theta_o}: {total}", ff.fibre.params);
+        assert!((ff.albedo(so).y - 1.0).abs() < 1e-3, "albedo {}", ff.albedo(so));
+    }
+    worst
+}
+
 #[test]
 fn fibre_white_furnace_at_fixed_h_conserves_energy() {
     let mut worst = 0.0f64;
     for beta in [0.15f32, 0.3, 0.7] {
         for beta_n in [0.2f32, 0.5, 0.9] {
             let f = Fibre::new(params(Vec3::ZERO, beta, beta_n, 0.0));
-            for theta_o in [-0.9f32, 0.1, 1.2] {
-                let wo = direction(theta_o, 0.4);
-                for h in [-0.7f32, 0.0, 0.95] {
-                    let total = sphere_integral(400, 400, |t, p| f64::from(f.value(h, direction(t, p), wo).x));
-                    worst = worst.max((total - 1.0).abs());
-                    assert!((total - 1.0).abs() < 0.01, "β {beta} βn {beta_n} θo {theta_o} h {h}: {total}");
-                }
-            }
+            worst = worst.max(fixed_h_furnace(&f, 400));
         }
     }
     eprintln!("fixed-h furnace: worst |∫ f cos θi dωi − 1| = {worst:.5}");
@@ -101,16 +126,7 @@ fn far_field_white_furnace_conserves_energy_and_the_albedo_matches() {
     for beta in [0.15f32, 0.3, 0.7] {
         for beta_n in [0.2f32, 0.5, 0.9] {
             let ff = FarField::new(params(Vec3::ZERO, beta, beta_n, 0.0));
-            for theta_o in [-1.3f32, -0.5, 0.0, 0.8] {
-                let (so, co) = theta_o.sin_cos();
-                let total = sphere_integral(500, 256, |t, p| {
-                    let (si, ci) = t.sin_cos();
-                    f64::from(ff.value_at(si, ci, so, co, p.abs()).y)
-                });
-                worst = worst.max((total - 1.0).abs());
-                assert!((total - 1.0).abs() < 0.01, "β {beta} βn {beta_n} θo {theta_o}: {total}");
-                assert!((ff.albedo(so).y - 1.0).abs() < 1e-3, "albedo {}", ff.albedo(so));
-            }
+            worst = worst.max(far_field_furnace(&ff, 500));
         }
     }
     eprintln!("far-field furnace: worst |∫ f̄ cos θi dωi − 1| = {worst:.5}");
@@ -215,19 +231,24 @@ fn sampler_matches_density(f: &Fibre, h: f32) {
     }
 }
 
-#[test]
-fn fibre_far_field_is_reciprocal_on_the_specular_cone() {
-    let ff = FarField::new(params(absorption_from_melanin(0.4, 0.3), 0.25, 0.3, 0.0));
-    let mut rng = Rng(3);
+/// `f̄(θi, θo) = f̄(θo, θi)` on the specular cone θo = −θi (where |θi| = |θo|, so
+/// Ap(θo) = Ap(θi), and Mp is symmetric), at 2000 random angles.
+fn reciprocal_on_the_specular_cone(ff: &FarField, rng: &mut Rng) {
     for _ in 0..2000 {
         let ti = (rng.next() - 0.5) * 3.0;
         let phi = rng.next() * PI;
         let (si, ci) = ti.sin_cos();
-        // θo = −θi: |θi| = |θo|, where Ap(θo) = Ap(θi) and Mp is symmetric.
         let a = ff.value_at(si, ci, -si, ci, phi);
         let b = ff.value_at(-si, ci, si, ci, phi);
         assert!((a - b).abs().max_element() <= 1e-5 * a.max_element().max(1e-3), "{ti} {phi}: {a} vs {b}");
     }
+}
+
+#[test]
+fn fibre_far_field_is_reciprocal_on_the_specular_cone() {
+    let ff = FarField::new(params(absorption_from_melanin(0.4, 0.3), 0.25, 0.3, 0.0));
+    let mut rng = Rng(3);
+    reciprocal_on_the_specular_cone(&ff, &mut rng);
     // Off the cone Ap follows θo only; the asymmetry stays bounded (measured).
     let mut worst = 0.0f32;
     for _ in 0..2000 {
@@ -325,24 +346,8 @@ fn a_coated_fibre_conserves_energy_samples_its_density_and_stays_reciprocal() {
     let mut worst = 0.0f64;
     for (beta, beta_n) in [(0.3f32, 0.3f32), (0.6, 0.5)] {
         let f = Fibre::new(coated(Vec3::ZERO, beta, beta_n, 2.0, 0.7));
-        for theta_o in [-0.9f32, 0.1, 1.2] {
-            let wo = direction(theta_o, 0.4);
-            for h in [-0.7f32, 0.0, 0.95] {
-                let total = sphere_integral(600, 400, |t, p| f64::from(f.value(h, direction(t, p), wo).x));
-                worst = worst.max((total - 1.0).abs());
-                assert!((total - 1.0).abs() < 0.01, "β {beta} βn {beta_n} θo {theta_o} h {h}: {total}");
-            }
-        }
-        let ff = FarField::new(f.params);
-        for theta_o in [-1.3f32, -0.5, 0.0, 0.8] {
-            let (so, co) = theta_o.sin_cos();
-            let total = sphere_integral(600, 256, |t, p| {
-                let (si, ci) = t.sin_cos();
-                f64::from(ff.value_at(si, ci, so, co, p.abs()).y)
-            });
-            worst = worst.max((total - 1.0).abs());
-            assert!((total - 1.0).abs() < 0.01, "far field β {beta} βn {beta_n} θo {theta_o}: {total}");
-        }
+        worst = worst.max(fixed_h_furnace(&f, 600));
+        worst = worst.max(far_field_furnace(&FarField::new(f.params), 600));
     }
     eprintln!("coat 0.7 furnace: worst |∫ f cos θi dωi − 1| = {worst:.5}");
     // The sampler draws R with the coated variance: its histogram is its density.
@@ -351,15 +356,7 @@ fn a_coated_fibre_conserves_energy_samples_its_density_and_stays_reciprocal() {
     }
     // Reciprocal on the specular cone, as without a coat.
     let ff = FarField::new(coated(absorption_from_melanin(0.4, 0.3), 0.25, 0.3, 0.0, 0.7));
-    let mut rng = Rng(5);
-    for _ in 0..2000 {
-        let ti = (rng.next() - 0.5) * 3.0;
-        let phi = rng.next() * PI;
-        let (si, ci) = ti.sin_cos();
-        let a = ff.value_at(si, ci, -si, ci, phi);
-        let b = ff.value_at(-si, ci, si, ci, phi);
-        assert!((a - b).abs().max_element() <= 1e-5 * a.max_element().max(1e-3), "{ti} {phi}: {a} vs {b}");
-    }
+    reciprocal_on_the_specular_cone(&ff, &mut Rng(5));
 }
 
 /// The peak and the standard deviation (degrees) of a lobe sampled over θ in degrees.
