@@ -145,7 +145,8 @@ impl Fingerprinter {
                     if p.coat != 0.0 {
                         h.u32(2).f32(p.coat);
                     }
-                    // Likewise dual scattering, off by default.
+                    // Dual scattering (on by default) is hashed when on: single-scattered
+                    // frames keep the fingerprints they had before the key existed.
                     if f.multiple_scattering {
                         h.u32(3);
                     }
