@@ -406,8 +406,22 @@ fn dual_scattering_brings_real_blond_hair_to_the_multiple_scattering_reference()
     // docs/accuracy.md's table, at 384² and 256 spp: off −8.3 %, on −0.0 %), here
     // at 96² and 16 spp over the pixels the reference's hair covers more than half
     // (the dense ones): measured off −28.1 %, on −0.04 %.
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/scenes/harolongo_blond.toml");
-    let mut s = hairblend::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    // The scene file as it is, beside its hair converted as its `hairbench-source`
+    // line says (`bench/scenes/*.hsf` are made by the tool, not kept).
+    let dir = tempfile::tempdir().unwrap();
+    let bench = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bench/scenes");
+    let req = hairblend::ingest::convert::ConvertRequest {
+        inputs: vec![data("usc/harolongo.data")],
+        output: dir.path().join("harolongo.hsf"),
+        format: Some("usc".into()),
+        force_radius: Some("0.004".into()),
+        ..Default::default()
+    };
+    let settings = hairblend::ingest::convert::ConvertSettings::from_request(&req).unwrap_or_else(|e| panic!("{e}"));
+    hairblend::ingest::convert::convert(&settings).unwrap_or_else(|e| panic!("{e}"));
+    let text = std::fs::read_to_string(bench.join("harolongo_blond.toml")).unwrap();
+    assert!(text.contains("# hairbench-source: ../../data/usc/harolongo.data usc harolongo.hsf radius=0.004"));
+    let mut s = scene(dir.path(), &text);
     (s.camera.width, s.camera.height) = (96, 96);
     let truth = bounces_render(&s, 16, 16);
     let on = masked_luminance(&render(&s).0, &truth);
