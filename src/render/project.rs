@@ -286,6 +286,8 @@ fn shade_strand(
         out[i].colour = match layer.fibre.as_deref() {
             None => shade_hair(&material, setup.ambient, t, e, p, &setup.lights, shadow),
             Some(fibre) if fibre.multiple_scattering => {
+                // A light without shadow maps knows nothing of the hair behind:
+                // the back term at full strength, as the paper has it.
                 let light = |l: usize| {
                     let (transmittance, behind) = input.shadows[l]
                         .as_ref()
