@@ -185,6 +185,12 @@ pub fn render_cancellable(
     settings: &ReferenceSettings,
     cancel: &CancelToken,
 ) -> Result<(Frame, ReferenceStats), ReferenceError> {
+    let (pool, threads) = checked_pool(settings)?;
+    pool.install(|| render_on_pool(scene, settings, threads, cancel))
+}
+
+/// The settings checked, and the pool of their threads (and its size) to render on.
+fn checked_pool(settings: &ReferenceSettings) -> Result<(rayon::ThreadPool, usize), ReferenceError> {
     if !(1..=65536).contains(&settings.spp) {
         return Err(ReferenceError::Spp { spp: settings.spp });
     }
@@ -199,7 +205,7 @@ pub fn render_cancellable(
         .num_threads(threads)
         .build()
         .map_err(|source| ReferenceError::ThreadPool { threads, source })?;
-    pool.install(|| render_on_pool(scene, settings, threads, cancel))
+    Ok((pool, threads))
 }
 
 fn render_on_pool(

@@ -59,20 +59,7 @@ pub fn render_blurred_cancellable(
         [] => Err(ReferenceError::NoScenes),
         [one] => super::render_cancellable(one, settings, cancel),
         _ => {
-            if !(1..=65536).contains(&settings.spp) {
-                return Err(ReferenceError::Spp { spp: settings.spp });
-            }
-            if !(settings.light_radius.is_finite() && settings.light_radius >= 0.0) {
-                return Err(ReferenceError::LightRadius { radius: settings.light_radius });
-            }
-            if !(1..=super::scatter::MAX_BOUNCES).contains(&settings.max_bounces) {
-                return Err(ReferenceError::MaxBounces { bounces: settings.max_bounces });
-            }
-            let threads = settings.threads.unwrap_or_else(rayon::current_num_threads).max(1);
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .map_err(|source| ReferenceError::ThreadPool { threads, source })?;
+            let (pool, threads) = super::checked_pool(settings)?;
             pool.install(|| on_pool(scenes, settings, threads, cancel))
         }
     }

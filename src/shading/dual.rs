@@ -60,8 +60,8 @@ pub const FORWARD_DENSITY: f32 = 0.7;
 pub const BACK_DENSITY: f32 = 0.7;
 
 /// Physical hair radiance with dual scattering: [`super::shade_fibre`] with each
-/// light's transmittance `shadow(i)` read as the optical depth of the hair in
-/// front (module doc).
+/// light's `shadow(i)` giving the transmittance of the hair in front, read as its
+/// optical depth, and the chance of hair behind (module doc).
 #[inline]
 pub fn shade_fibre_dual(
     f: &FarField,

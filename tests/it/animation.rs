@@ -2,23 +2,12 @@
 //! shadow reuse that changes no pixel.
 
 use crate::common;
+use common::{animated, animated_error};
 
 use glam::{DQuat, DVec3};
 use hairblend::render::reuse::FrameCache;
-use hairblend::scene::{AnimatedScene, LightKind, parse_sequence};
-use std::path::Path;
+use hairblend::scene::LightKind;
 use std::sync::Arc;
-
-fn animated(dir: &Path, text: &str) -> AnimatedScene {
-    parse_sequence(text, &dir.join("scene.toml")).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn error(dir: &Path, text: &str) -> String {
-    match parse_sequence(text, &dir.join("scene.toml")) {
-        Ok(_) => panic!("should fail:\n{text}"),
-        Err(e) => e.to_string(),
-    }
-}
 
 const CAMERA: &str =
     "[camera]\norigin = [0.0, 0.0, 1.0]\ntarget = [0.0, 0.0, 0.0]\nfov_y_deg = 40.0\nwidth = 32\nheight = 32\n";
@@ -101,7 +90,7 @@ fn a_cache_pattern_opens_each_frames_file_and_static_layers_are_shared() {
     assert_eq!(a.files_at(2), [dir.path().join("sim/hair.0002.hsf")]);
     // A missing frame is found when the scene is loaded, with line and path.
     std::fs::remove_file(dir.path().join("sim/hair.0002.hsf")).unwrap();
-    let e = error(dir.path(), &text);
+    let e = animated_error(dir.path(), &text);
     assert!(e.contains("line 10") && e.contains("frame 2") && e.contains("sim/hair.0002.hsf"), "{e}");
 }
 
@@ -168,7 +157,7 @@ fn animation_tables_are_strict_and_errors_name_the_line() {
             vec!["camera.origin", "missing"],
         ),
     ] {
-        let e = error(dir.path(), &text);
+        let e = animated_error(dir.path(), &text);
         for w in wants {
             assert!(e.contains(w), "{e:?} should name {w:?} in\n{text}");
         }
@@ -181,7 +170,7 @@ fn values_that_go_wrong_between_keys_are_found_at_load_naming_line_and_frame() {
     let text = format!(
         "[animation]\nstart = 1\nend = 5\n{CAMERA}[[light]]\ntype = \"directional\"\nintensity = [1, 1, 1]\n[light.animate.direction]\nkeys = [{{ frame = 1, value = [1, 0, 0] }}, {{ frame = 5, value = [-1, 0, 0] }}]\n"
     );
-    let e = error(dir.path(), &text);
+    let e = animated_error(dir.path(), &text);
     assert!(e.contains("line 13") && e.contains("at frame 3") && e.contains("direction"), "{e}");
 }
 

@@ -9,19 +9,8 @@ use hairblend::image::Frame;
 use hairblend::reference::ReferenceSettings;
 use hairblend::reference::motion::{render_blurred as reference_blurred, times_for};
 use hairblend::render::motion::render_blurred;
-use hairblend::scene::{AnimatedScene, Scene, parse_sequence};
+use hairblend::scene::Scene;
 use std::path::Path;
-
-fn animated(dir: &Path, text: &str) -> AnimatedScene {
-    parse_sequence(text, &dir.join("scene.toml")).unwrap_or_else(|e| panic!("{e}"))
-}
-
-fn error(dir: &Path, text: &str) -> String {
-    match parse_sequence(text, &dir.join("scene.toml")) {
-        Ok(_) => panic!("should fail:\n{text}"),
-        Err(e) => e.to_string(),
-    }
-}
 
 fn fast(scenes: &[Scene]) -> Frame {
     let mut sink = hairblend::image::sink::FrameAssembler::default();
@@ -181,15 +170,15 @@ fn a_frame_in_which_nothing_moves_renders_bit_identically_with_and_without_a_shu
 fn bad_shutters_are_errors_naming_their_line() {
     let dir = tempfile::tempdir().unwrap();
     let with = |extra: &str| format!("{}{extra}\n", camera(8, 8, 40.0));
-    let e = error(dir.path(), &with("shutter = [0.25, -0.25]"));
+    let e = animated_error(dir.path(), &with("shutter = [0.25, -0.25]"));
     assert!(e.contains("line 8") && e.contains("camera.shutter") && e.contains("before open"), "{e}");
-    let e = error(dir.path(), &with("shutter = [nan, 0.25]"));
+    let e = animated_error(dir.path(), &with("shutter = [nan, 0.25]"));
     assert!(e.contains("line 8") && e.contains("finite"), "{e}");
-    let e = error(dir.path(), &with("shutter = [-inf, 0.25]"));
+    let e = animated_error(dir.path(), &with("shutter = [-inf, 0.25]"));
     assert!(e.contains("line 8") && e.contains("finite"), "{e}");
-    let e = error(dir.path(), &with("shutter = [0.0, 0.5]\ntime_samples = 0"));
+    let e = animated_error(dir.path(), &with("shutter = [0.0, 0.5]\ntime_samples = 0"));
     assert!(e.contains("line 9") && e.contains("camera.time_samples"), "{e}");
-    let e = error(dir.path(), &with("shutter = [0.0]"));
+    let e = animated_error(dir.path(), &with("shutter = [0.0]"));
     assert!(e.contains("shutter"), "{e}");
 }
 

@@ -200,9 +200,14 @@ impl LightShadow {
         let Some((index, map, s, depth)) = self.lookup(p, receiver) else {
             return 1.0;
         };
-        if let Some(opacity) = self.opacity.get(index) {
-            return opacity.visibility(map, s, depth, &self.pattern, self.pattern_bounds);
+        match self.opacity.get(index) {
+            Some(opacity) => opacity.visibility(map, s, depth, &self.pattern, self.pattern_bounds),
+            None => self.binary_visibility(map, s, depth),
         }
+    }
+
+    /// Percentage-closer filtering of the binary buffer at screen position `s`.
+    fn binary_visibility(&self, map: &ShadowMap, s: Vec3, depth: f32) -> f32 {
         let view = &map.view;
         let (w, h) = (i64::from(view.width), i64::from(view.height));
         let mut lit = 0u32;
@@ -224,7 +229,7 @@ impl LightShadow {
             return (1.0, 0.0);
         };
         let Some(opacity) = self.opacity.get(index) else {
-            return (self.visibility(p, receiver), 1.0);
+            return (self.binary_visibility(map, s, depth), 1.0);
         };
         // The receiving hair itself lies behind its lookup (made on its near side);
         // it is no neighbour to scatter back from.

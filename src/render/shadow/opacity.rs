@@ -273,6 +273,13 @@ where
     sum / n
 }
 
+/// The index of texel `(x, y)` of `map`'s view; `None` outside it.
+#[inline]
+fn texel_index(map: &ShadowMap, x: i64, y: i64) -> Option<usize> {
+    let (w, h) = (i64::from(map.view.width), i64::from(map.view.height));
+    (x >= 0 && y >= 0 && x < w && y < h).then(|| (y * w + x) as usize)
+}
+
 /// The lowest and highest offsets of a filter pattern: the footprint
 /// [`OpacityMap::visibility`] gathers, computed once per light.
 pub fn pattern_bounds(pattern: &[Vec2]) -> [Vec2; 2] {
@@ -343,11 +350,9 @@ impl OpacityMap {
     ) -> (f32, f32) {
         let beyond = depth + own.max(0.0) + 1.0 / (self.inv_layer_depth * STEPS_PER_LAYER);
         let both = gather(s, pattern, bounds, Vec2::new(1.0, 0.0), |x, y| {
-            let (w, h) = (i64::from(map.view.width), i64::from(map.view.height));
-            if !(x >= 0 && y >= 0 && x < w && y < h) {
+            let Some(index) = texel_index(map, x, y) else {
                 return Vec2::new(1.0, 0.0);
-            }
-            let index = (y * w + x) as usize;
+            };
             let total = self.cells[(index + 1) * self.layers as usize - 1].optical_depth;
             let before = self.optical_depth_at(map.depths[index].hair, index, beyond);
             Vec2::new(self.transmittance(map, index, depth), -(-(total - before).max(0.0)).exp_m1())
@@ -371,8 +376,7 @@ impl OpacityMap {
     /// The transmittance of texel `(x, y)`; 1 outside the view.
     #[inline]
     fn texel(&self, map: &ShadowMap, x: i64, y: i64, depth: f32) -> f32 {
-        let (w, h) = (i64::from(map.view.width), i64::from(map.view.height));
-        if x >= 0 && y >= 0 && x < w && y < h { self.transmittance(map, (y * w + x) as usize, depth) } else { 1.0 }
+        texel_index(map, x, y).map_or(1.0, |index| self.transmittance(map, index, depth))
     }
 
     pub fn bytes(&self) -> u64 {

@@ -117,6 +117,19 @@ pub fn scene(dir: &Path, text: &str) -> Scene {
     hairblend::scene::parse(text, &dir.join("scene.toml")).unwrap_or_else(|e| panic!("{e}"))
 }
 
+/// Parses animated scene text as if it were `dir/scene.toml`.
+pub fn animated(dir: &Path, text: &str) -> hairblend::scene::AnimatedScene {
+    hairblend::scene::parse_sequence(text, &dir.join("scene.toml")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The error animated scene text `dir/scene.toml` must give.
+pub fn animated_error(dir: &Path, text: &str) -> String {
+    match hairblend::scene::parse_sequence(text, &dir.join("scene.toml")) {
+        Ok(_) => panic!("should fail:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
 pub fn render(scene: &Scene) -> (Frame, RenderStats) {
     render_with(scene, &RenderSettings::default())
 }
