@@ -160,7 +160,8 @@ pub enum Kind {
     PlateShading,
     /// Per-tile tables of the cull and the sort.
     TileTables,
-    /// Record batches being filled by the project workers.
+    /// Record batches being filled, and groups of points being shaded, by the
+    /// project workers.
     RecordBatches,
     /// Tile rows being blended, waiting for the writer, or in the writers.
     RowsInFlight,
@@ -185,7 +186,7 @@ impl Kind {
             Kind::SceneDepth => "objects' depth pass",
             Kind::PlateShading => "plate shading bands",
             Kind::TileTables => "per-tile tables",
-            Kind::RecordBatches => "record batches being filled",
+            Kind::RecordBatches => "record batches and shading groups being filled",
             Kind::RowsInFlight => "tile rows in flight",
             Kind::BlendTiles => "blend workers' tiles",
             Kind::FrameInMemory => "frame in memory",

@@ -119,8 +119,14 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     let setting = format!("--tile-size {size}: {tiles} tiles of the {w}×{h} image");
     let project_to_blend = Stages::from_to(Stage::Project, Stage::Blend);
     items.push(Item::new(Kind::TileTables, project_to_blend, tiles * TILE_TABLE_BYTES, setting));
-    let batch = (crate::render::project::BATCH_RECORDS * crate::render::record::RECORD_BYTES) as u64;
-    let setting = format!("--threads {t}: a batch of {} records each", crate::render::project::BATCH_RECORDS);
+    // Each worker fills a batch of records and shades a group of points.
+    let batch = (crate::render::project::BATCH_RECORDS * crate::render::record::RECORD_BYTES) as u64
+        + crate::render::shade::group_bytes(scene.lights.len());
+    let setting = format!(
+        "--threads {t}: a batch of {} records and a group of {} points to shade each",
+        crate::render::project::BATCH_RECORDS,
+        crate::render::shade::GROUP_POINTS
+    );
     items.push(Item::new(Kind::RecordBatches, Stages::of(&[Stage::Project]), t * batch, setting));
     // The blend's window of rows, one more in the writer's hand and one cloned for a
     // second file, and the EXR stream's block.

@@ -64,6 +64,7 @@ pub mod reuse;
 pub mod settings;
 #[doc(hidden)]
 pub mod setup;
+mod shade;
 #[doc(hidden)]
 pub mod shadow;
 #[doc(hidden)]

@@ -22,10 +22,9 @@ use crate::render::error::RenderError;
 use crate::render::record::{Drawn, MAX_HALF_WIDTH, MAX_PIECE_PIXELS, Record, Segment};
 use crate::render::settings::Skips;
 use crate::render::setup::{FrameSetup, StrandRef, StrandScratch};
-use crate::render::shadow::{LightShadow, Receiver};
+use crate::render::shade::{GROUP_POINTS, ShadeGroup};
+use crate::render::shadow::LightShadow;
 use crate::render::tiles::{TileSpan, Tiles};
-use crate::shading::dual::{LightThroughHair, shade_fibre_dual};
-use crate::shading::{shade_fibre, shade_hair};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
@@ -71,12 +70,21 @@ struct CameraPoint {
     radius: f32,
 }
 
+/// A worker's buffers, reused from chunk to chunk.
+#[derive(Default)]
 struct Worker {
     scratch: StrandScratch,
+    /// The group's strands' points in camera space, one strand after another
+    /// (`strands`), and per point whether the segment from it to the next can
+    /// draw (false at a strand's last point).
     points: Vec<CameraPoint>,
+    drawable: Vec<bool>,
+    strands: Vec<std::ops::Range<usize>>,
+    /// The points the group shades, and each one's place in `points`.
+    group: ShadeGroup,
+    shaded_at: Vec<u32>,
     batch: Vec<Record>,
     tangents: Vec<Vec3>,
-    drawable: Vec<bool>,
 }
 
 /// Records per batch handed to the sorter.
@@ -115,46 +123,39 @@ pub fn project(
         stats.chunks_skipped += (hair.chunk_bounds.len() - chunks.len()) as u64;
         let layer_stats = chunks
             .par_iter()
-            .map_init(
-                || Worker {
-                    scratch: StrandScratch::default(),
-                    points: Vec::new(),
-                    batch: Vec::new(),
-                    tangents: Vec::new(),
-                    drawable: Vec::new(),
-                },
-                |w, &c| -> Result<ProjectStats, RenderError> {
-                    crate::render::error::check(input.cancel)?;
-                    let mut st = ProjectStats::default();
-                    let Worker { scratch, points, batch, tangents, drawable } = w;
-                    let keep = match input.lod {
-                        Some(target) => lod_fraction(input.setup, hair, c, scratch, target)?,
-                        None => 1.0,
-                    };
-                    let mut failed = None;
-                    hair.for_each_strand(c, scratch, |s| {
-                        if failed.is_some() {
-                            return;
-                        }
-                        if keep < 1.0 && !lod_keeps(s.first_point, keep) {
-                            st.lod_strands_dropped += 1;
-                            return;
-                        }
-                        shade_strand(input, hair.layer, &s, keep, points, drawable, tangents, &mut st);
-                        emit_segments(input, points, drawable, batch, &mut st);
-                        if batch.len() >= BATCH_RECORDS {
-                            failed = emit(std::mem::take(batch)).err();
-                        }
-                    })?;
-                    if let Some(e) = failed {
-                        return Err(e);
+            .map_init(Worker::default, |w, &c| -> Result<ProjectStats, RenderError> {
+                crate::render::error::check(input.cancel)?;
+                let mut st = ProjectStats::default();
+                let keep = match input.lod {
+                    Some(target) => lod_fraction(input.setup, hair, c, &mut w.scratch, target)?,
+                    None => 1.0,
+                };
+                let mut failed = None;
+                let mut scratch = std::mem::take(&mut w.scratch);
+                let read = hair.for_each_strand(c, &mut scratch, |s| {
+                    if failed.is_some() {
+                        return;
                     }
-                    if !batch.is_empty() {
-                        emit(std::mem::take(batch))?;
+                    if keep < 1.0 && !lod_keeps(s.first_point, keep) {
+                        st.lod_strands_dropped += 1;
+                        return;
                     }
-                    Ok(st)
-                },
-            )
+                    gather_strand(input, hair.layer, &s, keep, w);
+                    if w.group.len() >= GROUP_POINTS {
+                        failed = shade_and_emit(input, hair.layer, w, emit, &mut st).err();
+                    }
+                });
+                w.scratch = scratch;
+                read?;
+                if let Some(e) = failed {
+                    return Err(e);
+                }
+                shade_and_emit(input, hair.layer, w, emit, &mut st)?;
+                if !w.batch.is_empty() {
+                    emit(std::mem::take(&mut w.batch))?;
+                }
+                Ok(st)
+            })
             .try_reduce(ProjectStats::default, |a, b| Ok(a.add(b)))?;
         stats = stats.add(layer_stats);
     }
@@ -234,72 +235,81 @@ fn tangents(points: &[Vec3], out: &mut Vec<Vec3>) {
     }
 }
 
-/// Shades the points of a strand that a drawable segment uses, after moving them
-/// to camera space. With the skips on, a segment that cannot draw — off screen, or
-/// behind the scene in every tile its box covers — does not ask for its points to
-/// be shaded (shading is the expensive part), and is not emitted.
-#[allow(clippy::too_many_arguments)]
-fn shade_strand(
+/// Adds a strand to the worker's group: its points moved to camera space, which
+/// of its segments can draw, and, for shading, the points a drawable segment
+/// uses. With the skips on, a segment that cannot draw — off screen, or behind
+/// the scene in every tile its box covers — does not ask for its points to be
+/// shaded (shading is the expensive part), and is not emitted.
+fn gather_strand(
     input: &ProjectInput<'_>,
     layer: &crate::scene::HairLayer,
     s: &StrandRef<'_>,
     keep: f32,
-    out: &mut Vec<CameraPoint>,
-    drawable: &mut Vec<bool>,
-    tangent_buf: &mut Vec<Vec3>,
-    stats: &mut ProjectStats,
+    w: &mut Worker,
 ) {
     let setup = input.setup;
     // Level of detail widens the strands it keeps so coverage is preserved.
     let widen = 1.0 / keep;
-    out.clear();
+    let start = w.points.len();
     for (p, r) in s.points.iter().zip(s.radii) {
         let p_cam = setup.view.view_from_render.transform_point3(*p);
-        out.push(CameraPoint { p: p_cam, colour: Vec3::ZERO, radius: r * widen });
+        w.points.push(CameraPoint { p: p_cam, colour: Vec3::ZERO, radius: r * widen });
     }
-    drawable.clear();
-    drawable.extend((1..out.len()).map(|k| may_draw(input, out[k - 1], out[k])));
-    let mut material = layer.material;
-    if layer.use_file_colours
-        && let Some(c) = s.colour
-    {
-        material.colour = Vec3::from(c);
+    let points = &w.points[start..];
+    w.drawable.extend((1..points.len()).map(|k| may_draw(input, points[k - 1], points[k])));
+    if !points.is_empty() {
+        w.drawable.push(false);
     }
-    tangents(s.points, tangent_buf);
+    w.strands.push(start..w.points.len());
+    let drawable = &w.drawable[start..];
+    let colour = match s.colour {
+        Some(c) if layer.use_file_colours => Vec3::from(c),
+        _ => layer.material.colour,
+    };
+    tangents(s.points, &mut w.tangents);
     let mut last_tangent = Vec3::X;
     for (i, &p) in s.points.iter().enumerate() {
-        let mut t = tangent_buf[i];
+        let mut t = w.tangents[i];
         if t == Vec3::ZERO {
             // A strand that is one point, or opposite segments: keep the last
             // direction (finite shading).
             t = last_tangent;
         }
         last_tangent = t;
-        let needed = (i > 0 && drawable[i - 1]) || (i < drawable.len() && drawable[i]);
-        if !needed {
-            continue;
+        let needed = (i > 0 && drawable[i - 1]) || drawable[i];
+        if needed {
+            w.group.push(p, t, s.radii[i], colour);
+            w.shaded_at.push((start + i) as u32);
         }
-        let e = (-p).normalize_or(Vec3::Z);
-        let shadow = |l: usize| {
-            input.shadows[l].as_ref().map_or(1.0, |sh| sh.visibility(p, Receiver::Hair { radius: s.radii[i] }))
-        };
-        out[i].colour = match layer.fibre.as_deref() {
-            None => shade_hair(&material, setup.ambient, t, e, p, &setup.lights, shadow),
-            Some(fibre) if fibre.multiple_scattering => {
-                // A light without shadow maps knows nothing of the hair behind:
-                // the back term at full strength, as the paper has it.
-                let light = |l: usize| {
-                    let (transmittance, behind) = input.shadows[l]
-                        .as_ref()
-                        .map_or((1.0, 1.0), |sh| sh.visibility_and_behind(p, Receiver::Hair { radius: s.radii[i] }));
-                    LightThroughHair { transmittance, behind }
-                };
-                shade_fibre_dual(fibre, setup.ambient, t, e, p, &setup.lights, light)
-            }
-            Some(fibre) => shade_fibre(fibre, setup.ambient, t, e, p, &setup.lights, shadow),
-        };
-        stats.points_shaded += 1;
     }
+}
+
+/// Shades the worker's group ([`ShadeGroup`]: the lights' lookups in texel order)
+/// and emits its strands' segments, handing full batches to `emit`; empties the
+/// group.
+fn shade_and_emit(
+    input: &ProjectInput<'_>,
+    layer: &crate::scene::HairLayer,
+    w: &mut Worker,
+    emit: &(dyn Fn(Vec<Record>) -> Result<(), RenderError> + Sync),
+    stats: &mut ProjectStats,
+) -> Result<(), RenderError> {
+    let (points, shaded_at) = (&mut w.points, &w.shaded_at);
+    w.group.shade(input.setup, input.shadows, layer, |j, c| points[shaded_at[j] as usize].colour = c);
+    stats.points_shaded += w.group.len() as u64;
+    let mut result = Ok(());
+    for strand in w.strands.drain(..) {
+        let drawable = &w.drawable[strand.start..strand.end.saturating_sub(1).max(strand.start)];
+        emit_segments(input, &w.points[strand], drawable, &mut w.batch, stats);
+        if result.is_ok() && w.batch.len() >= BATCH_RECORDS {
+            result = emit(std::mem::take(&mut w.batch));
+        }
+    }
+    w.points.clear();
+    w.drawable.clear();
+    w.shaded_at.clear();
+    w.group.clear();
+    result
 }
 
 /// Whether the segment `a`–`b` can put a fragment on screen (always, with the

@@ -240,6 +240,20 @@ impl LightShadow {
         opacity.visibility_and_behind(map, s, depth, own, &self.pattern, self.pattern_bounds)
     }
 
+    /// A key that orders lookups by the texels they read: the map that sees `p`,
+    /// then the Morton order of the 4×4-texel block it projects into (clamped
+    /// to the view). Lookups in key order revisit cache lines; the key orders
+    /// only, every lookup is the same whatever the order.
+    pub fn texel_order(&self, p: Vec3) -> u32 {
+        let Some((index, map)) = self.pick(p) else {
+            return u32::MAX;
+        };
+        let s = map.view.to_screen(map.view.view_from_render.transform_point3(p));
+        // Blocks of 4 texels, 12 bits a side (views up to 16384 texels); NaN is 0.
+        let block = |x: f32| (x * 0.25).clamp(0.0, 4095.0) as u32;
+        (index as u32) << 24 | morton_spread(block(s.x)) | morton_spread(block(s.y)) << 1
+    }
+
     /// Where a lookup for `p` goes: the map (and its index), the screen position in
     /// it and the biased depth; `None` where no map sees the point.
     fn lookup(&self, p: Vec3, receiver: Receiver) -> Option<(usize, &ShadowMap, Vec3, f32)> {
@@ -275,6 +289,15 @@ impl LightShadow {
             (za.z / za.length()).total_cmp(&(zb.z / zb.length()))
         })
     }
+}
+
+/// The bits of a 12-bit `x` spread to the even bits of the result.
+fn morton_spread(x: u32) -> u32 {
+    let mut x = x & 0xfff;
+    x = (x | x << 8) & 0x00ff_00ff;
+    x = (x | x << 4) & 0x0f0f_0f0f;
+    x = (x | x << 2) & 0x3333_3333;
+    (x | x << 1) & 0x5555_5555
 }
 
 /// What a light's views must cover, in render space.
