@@ -23,7 +23,12 @@
 //!
 //! Cost: per segment, its projection (32 bytes) and a bin entry (4 bytes) per band
 //! it crosses; per band, one walk of one step per texel of each segment's major
-//! axis, and 12 bytes per crossing recorded (one worker's buffer, reused). Measured
+//! axis, and 12 bytes per crossing recorded (one worker's buffer, reused; with more
+//! than one batch the deposits are made every [`FLUSH_CROSSINGS`], so the buffer
+//! stays in cache and bounded). Rejected: one batch's deposits made the same way,
+//! from a second walk after the depth walk — 1.34× the shadow pass (one thread,
+//! alternating: 2.75 / 2.75 s against 2.05 / 2.07 s), so holding the band's
+//! crossings costs less than walking them again. Measured
 //! on `bench/scenes/paper_full_default.toml` with one light (200², one thread,
 //! instructions counted by `valgrind --tool=cachegrind`, which the steal time of a
 //! shared machine does not disturb): the whole render 13.9 G instructions, against
@@ -149,7 +154,12 @@ fn draw_in_batches(
         (depth.par_chunks_mut(band), cells.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
             || (Vec::new(), Vec::new()),
             |(crossings, sums), (b, (rows, cells))| {
-                batch.walk_band::<true>(b, rows.len() / w, crossings, |t, z| rows[t] = nearer(rows[t], z));
+                // The depth is final only once the whole band is walked: every
+                // crossing is held (measured and rejected: a second walk for the
+                // deposits, in pieces that stay in cache, 1.34× the shadow pass).
+                let h = rows.len() / w;
+                let depth = |t: usize, z: f32| rows[t] = nearer(rows[t], z);
+                batch.walk_band::<true>(b, h, crossings, usize::MAX, depth, |_| ());
                 sums.clear();
                 sums.resize(cells.len(), [0.0f64; 3]);
                 deposit(crossings, rows, sums, layering);
@@ -161,7 +171,9 @@ fn draw_in_batches(
         for chunks in &batches {
             let batch = Batch::project(setup, view, chunks)?;
             depth.par_chunks_mut(band).enumerate().for_each(|(b, rows)| {
-                batch.walk_band::<false>(b, rows.len() / w, &mut Vec::new(), |t, z| rows[t] = nearer(rows[t], z));
+                let h = rows.len() / w;
+                let depth = |t: usize, z: f32| rows[t] = nearer(rows[t], z);
+                batch.walk_band::<false>(b, h, &mut Vec::new(), 0, depth, |_| ());
             });
         }
         for chunks in &batches {
@@ -169,8 +181,8 @@ fn draw_in_batches(
             (depth.par_chunks(band), sums.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
                 Vec::new,
                 |crossings, (b, (rows, sums))| {
-                    batch.walk_band::<true>(b, rows.len() / w, crossings, |_, _| ());
-                    deposit(crossings, rows, sums, layering);
+                    let deposit = |c: &[Crossing]| deposit(c, rows, sums, layering);
+                    batch.walk_band::<true>(b, rows.len() / w, crossings, FLUSH_CROSSINGS, |_, _| (), deposit);
                 },
             );
         }
@@ -280,15 +292,18 @@ impl Batch {
 
     /// Walks band `b`'s segments (the band `h` rows high): `depth(texel, z)` with
     /// the nearest depth of every crossing and, with `RECORD`, `out` the crossings,
-    /// in order. A strand's crossing of a texel continues across its joints: a
-    /// segment's first crossing adds to the last one when that ended its
-    /// predecessor on the strand, in the same texel.
+    /// in order, handed to `flush` whenever about `flush_at` are held and at the
+    /// end (the last stays in `out`). A strand's crossing of a texel continues
+    /// across its joints: a segment's first crossing adds to the last one when
+    /// that ended its predecessor on the strand, in the same texel.
     fn walk_band<const RECORD: bool>(
         &self,
         b: usize,
         h: usize,
         out: &mut Vec<Crossing>,
+        flush_at: usize,
         mut depth: impl FnMut(usize, f32),
+        mut flush: impl FnMut(&[Crossing]),
     ) {
         let (w, y0) = (self.width, (b * BAND_ROWS) as i64);
         out.clear();
@@ -321,9 +336,23 @@ impl Batch {
                     portion(b, tm, t1);
                 }
             });
+            // The last crossing may still grow across the next joint: it stays.
+            if RECORD && out.len() >= flush_at {
+                let last = out[out.len() - 1];
+                flush(&out[..out.len() - 1]);
+                out.clear();
+                out.push(last);
+            }
+        }
+        if RECORD {
+            flush(out);
         }
     }
 }
+
+/// Crossings a walk holds before handing them on: 48 KiB, in a core's L2 cache
+/// while they are written and read back.
+const FLUSH_CROSSINGS: usize = 4096;
 
 /// A strand's crossing of a texel of its band: the opacity it gathers there and the
 /// depth where it enters.
