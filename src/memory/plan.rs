@@ -50,6 +50,10 @@ pub const OPACITY_SUM_BYTES: u64 = 24;
 /// once or twice). A batch may run over by the one chunk that ends it.
 pub const SHADOW_BATCH_BYTES: u64 = (1 << 20) * 72;
 
+/// The bytes of the crossings one shadow-pass worker holds for a band of rows
+/// (`shadow/hair.rs`): at most 2^21 of 12 bytes.
+pub const SHADOW_CROSSING_BYTES: u64 = (1 << 21) * 12;
+
 /// The bytes one shadow view of `resolution`² texels keeps (its depth buffers and,
 /// with `layers`, its finished opacity layers), and the bytes it needs on top of
 /// that while it is drawn: the layer sums and the hair's own depth buffer, less the

@@ -79,7 +79,7 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
         }
     }
     let kept = Stages::from_to(Stage::Shadows, last);
-    items.extend(crate::scene::budget::shadow_items(&scene.lights, kept, !scene.hair.is_empty()));
+    items.extend(crate::scene::budget::shadow_items(&scene.lights, kept, !scene.hair.is_empty(), t));
     if settings.shadow_maps.is_some() {
         let texels =
             scene.lights.iter().filter(|l| l.shadow.enabled).map(|l| u64::from(l.shadow.resolution).pow(2)).max();

@@ -33,8 +33,9 @@ pub fn shadow_views(light: &Light) -> u64 {
 
 /// The lights' shadow items: per shadowed light its buffers, alive in `kept`; and
 /// the shadow pass's scratch — the largest view's drawing scratch and, with hair, a
-/// batch of projected hair — alive in [`Stage::Shadows`].
-pub fn shadow_items(lights: &[Light], kept: Stages, has_hair: bool) -> Vec<Item> {
+/// batch of projected hair and each of `threads` workers' crossings of a band —
+/// alive in [`Stage::Shadows`].
+pub fn shadow_items(lights: &[Light], kept: Stages, has_hair: bool, threads: u64) -> Vec<Item> {
     let mut items = Vec::new();
     let mut scratch: Option<(u64, &Light)> = None;
     for light in lights {
@@ -56,10 +57,10 @@ pub fn shadow_items(lights: &[Light], kept: Stages, has_hair: bool) -> Vec<Item>
         let setting = format!("shadow.resolution = {}, {how}{cube}", s.resolution);
         items.push(Item::new(Kind::ShadowBuffers, kept, views * view, setting).owned_by(owner(light), light.line));
     }
-    let batch = if has_hair { plan::SHADOW_BATCH_BYTES } else { 0 };
+    let batch = if has_hair { plan::SHADOW_BATCH_BYTES + threads * plan::SHADOW_CROSSING_BYTES } else { 0 };
     if let Some((drawing, light)) = scratch.filter(|(d, _)| d + batch > 0) {
         let setting = format!(
-            "the largest view's layer sums while drawn, shadow.resolution = {}, and a batch of projected hair",
+            "the largest view's layer sums while drawn, shadow.resolution = {}, a batch of projected hair, and each of {threads} workers' crossings of a band",
             light.shadow.resolution
         );
         let item = Item::new(Kind::ShadowScratch, Stages::of(&[Stage::Shadows]), drawing + batch, setting);
@@ -117,7 +118,8 @@ pub(super) fn check_before_generating(
     has_hair: bool,
     budget: u64,
 ) -> Result<(), Box<plan::OverBudget>> {
-    let mut items = shadow_items(lights, Stages::from_to(Stage::Shadows, Stage::Write), has_hair);
+    let threads = rayon::current_num_threads() as u64;
+    let mut items = shadow_items(lights, Stages::from_to(Stage::Shadows, Stage::Write), has_hair, threads);
     for l in layers {
         items.extend(generated_items(l.params, &l.name, &l.key, l.line));
     }
@@ -146,7 +148,7 @@ mod tests {
                 9,
             ),
         ];
-        let items = shadow_items(&lights, Stages::of(&[Stage::Shadows]), false);
+        let items = shadow_items(&lights, Stages::of(&[Stage::Shadows]), false, 1);
         assert_eq!(items.len(), 2, "the point light's buffers and the pass's scratch");
         let (view, drawing) = plan::shadow_view_bytes(256, Some(s.layers));
         assert_eq!(items[0].bytes, 6 * view);

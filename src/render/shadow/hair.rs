@@ -110,16 +110,18 @@ pub(super) fn draw(
     work: &[(usize, usize)],
     layering: Option<Layering>,
 ) -> Result<HairDrawing, FormatError> {
-    draw_in_batches(setup, view, work, layering, HAIR_BATCH_SEGMENTS)
+    draw_in_batches(setup, view, work, layering, HAIR_BATCH_SEGMENTS, BAND_CROSSINGS)
 }
 
-/// [`draw`] with batches of about `batch_segments` segments (at least a chunk).
+/// [`draw`] with batches of about `batch_segments` segments (at least a chunk),
+/// a band holding at most `band_crossings` crossings.
 fn draw_in_batches(
     setup: &FrameSetup<'_>,
     view: &View,
     work: &[(usize, usize)],
     layering: Option<Layering>,
     batch_segments: u64,
+    band_crossings: usize,
 ) -> Result<HairDrawing, FormatError> {
     let (w, h) = (view.width as usize, view.height as usize);
     let segments_of = |&(l, c): &(usize, usize)| u64::from(setup.hair[l].layer.file.chunks()[c].segment_count());
@@ -154,14 +156,22 @@ fn draw_in_batches(
         (depth.par_chunks_mut(band), cells.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
             || (Vec::new(), Vec::new()),
             |(crossings, sums), (b, (rows, cells))| {
-                // The depth is final only once the whole band is walked: every
-                // crossing is held (measured and rejected: a second walk for the
-                // deposits, in pieces that stay in cache, 1.34× the shadow pass).
+                // The depth is final only once the whole band is walked: its
+                // crossings are held (measured and rejected: a second walk for the
+                // deposits, in pieces that stay in cache, 1.34× the shadow pass),
+                // up to what a band may hold; a band with more is walked again.
                 let h = rows.len() / w;
+                // A segment adds at most two crossings per texel of its major axis.
+                let hold = band_crossings.saturating_sub(2 * (w + BAND_ROWS) + 4);
+                let mut held = true;
                 let depth = |t: usize, z: f32| rows[t] = nearer(rows[t], z);
-                batch.walk_band::<true>(b, h, crossings, usize::MAX, depth, |_| ());
+                batch.walk_band::<true>(b, h, crossings, hold, depth, |_| held = false);
                 sums.clear();
                 sums.resize(cells.len(), [0.0f64; 3]);
+                if !held {
+                    let deposit = |c: &[Crossing]| deposit(c, rows, sums, layering);
+                    batch.walk_band::<true>(b, h, crossings, FLUSH_CROSSINGS, |_, _| (), deposit);
+                }
                 deposit(crossings, rows, sums, layering);
                 layering.finish(sums, cells);
             },
@@ -181,8 +191,9 @@ fn draw_in_batches(
             (depth.par_chunks(band), sums.par_chunks_mut(band * n)).into_par_iter().enumerate().for_each_init(
                 Vec::new,
                 |crossings, (b, (rows, sums))| {
-                    let deposit = |c: &[Crossing]| deposit(c, rows, sums, layering);
-                    batch.walk_band::<true>(b, rows.len() / w, crossings, FLUSH_CROSSINGS, |_, _| (), deposit);
+                    let flush = |c: &[Crossing]| deposit(c, rows, sums, layering);
+                    batch.walk_band::<true>(b, rows.len() / w, crossings, FLUSH_CROSSINGS, |_, _| (), flush);
+                    deposit(crossings, rows, sums, layering);
                 },
             );
         }
@@ -292,8 +303,8 @@ impl Batch {
 
     /// Walks band `b`'s segments (the band `h` rows high): `depth(texel, z)` with
     /// the nearest depth of every crossing and, with `RECORD`, `out` the crossings,
-    /// in order, handed to `flush` whenever about `flush_at` are held and at the
-    /// end (the last stays in `out`). A strand's crossing of a texel continues
+    /// in order, handed to `flush` whenever more than `flush_at` are held (all but
+    /// the last, which may still grow); the rest are in `out` at the end. A strand's crossing of a texel continues
     /// across its joints: a segment's first crossing adds to the last one when
     /// that ended its predecessor on the strand, in the same texel.
     fn walk_band<const RECORD: bool>(
@@ -337,22 +348,27 @@ impl Batch {
                 }
             });
             // The last crossing may still grow across the next joint: it stays.
-            if RECORD && out.len() >= flush_at {
+            if RECORD && out.len() > flush_at {
                 let last = out[out.len() - 1];
                 flush(&out[..out.len() - 1]);
                 out.clear();
                 out.push(last);
             }
         }
-        if RECORD {
-            flush(out);
-        }
     }
 }
 
-/// Crossings a walk holds before handing them on: 48 KiB, in a core's L2 cache
-/// while they are written and read back.
+/// Crossings a walk holds before handing them on when the band's depth is final:
+/// 48 KiB, in a core's L2 cache while they are written and read back.
 const FLUSH_CROSSINGS: usize = 4096;
+
+/// The most crossings a band holds while its first-hair depth is drawn (24 MiB a
+/// worker, in the memory plan; the paper scene's densest band has 1.8 million).
+/// A band with more is walked twice: its depth, then its deposits every
+/// [`FLUSH_CROSSINGS`].
+const BAND_CROSSINGS: usize = 1 << 21;
+const _: () =
+    assert!((BAND_CROSSINGS * std::mem::size_of::<Crossing>()) as u64 == crate::memory::plan::SHADOW_CROSSING_BYTES);
 
 /// A strand's crossing of a texel of its band: the opacity it gathers there and the
 /// depth where it enters.
@@ -590,14 +606,17 @@ mod tests {
         let work: Vec<(usize, usize)> = (0..setup.hair[0].chunk_bounds.len()).map(|c| (0, c)).collect();
         assert!(work.len() >= 3, "{} chunks", work.len());
         let layering = Some(Layering { layers: 4, inv_layer_depth: 96.0 / bounds.extent().length() });
-        let one = draw_in_batches(&setup, &view, &work, layering, u64::MAX).unwrap();
-        let many = draw_in_batches(&setup, &view, &work, layering, 1).unwrap();
+        let one = draw_in_batches(&setup, &view, &work, layering, u64::MAX, BAND_CROSSINGS).unwrap();
+        let many = draw_in_batches(&setup, &view, &work, layering, 1, BAND_CROSSINGS).unwrap();
+        // Bands holding almost nothing: each walked twice, the same bits.
+        let twice = draw_in_batches(&setup, &view, &work, layering, u64::MAX, 1).unwrap();
         let bits = |d: &HairDrawing| {
             let o = d.opacity.as_ref().unwrap();
             let layers: Vec<(u32, [u16; 2])> = o.cells.iter().map(|l| (l.optical_depth.to_bits(), l.rise)).collect();
             (d.depth.iter().map(|z| z.to_bits()).collect::<Vec<_>>(), layers)
         };
         assert_eq!(bits(&one), bits(&many));
+        assert_eq!(bits(&one), bits(&twice));
         // Real hair was drawn: most texels under the hair hold some.
         let covered = one.depth.iter().filter(|z| z.is_finite()).count();
         assert!(covered > 200 * 200 / 4, "{covered} texels");
