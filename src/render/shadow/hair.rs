@@ -70,9 +70,10 @@ struct HairSegment {
     /// Raster x, y and view depth of its ends (cut at the near plane).
     a: Vec3,
     b: Vec3,
-    /// The hair's width in texels at the segment's middle (a texel's size changes
-    /// little along one segment).
-    width: f32,
+    /// The opacity its axis gathers per unit of its parameter: the hair's width
+    /// in texels at the segment's middle (a texel's size changes little along one
+    /// segment) times its length in texels.
+    opacity: f32,
     /// Its index in the batch's list order, shifted up by one, and in the low bit
     /// whether the segment before it in that order is its predecessor on the same
     /// strand. A batch holds fewer than 2^31 segments: 2^20 and the chunk that
@@ -81,7 +82,7 @@ struct HairSegment {
 }
 
 impl HairSegment {
-    const NONE: HairSegment = HairSegment { a: Vec3::ZERO, b: Vec3::ZERO, width: 0.0, tag: 0 };
+    const NONE: HairSegment = HairSegment { a: Vec3::ZERO, b: Vec3::ZERO, opacity: 0.0, tag: 0 };
 
     /// Its index in the batch's list order.
     fn index(&self) -> u32 {
@@ -322,7 +323,6 @@ impl Batch {
         let mut ended = u32::MAX;
         for s in self.band(b) {
             let i = s.index();
-            let length = s.width * (s.b - s.a).truncate().length();
             let dz = s.b.z - s.a.z;
             let mut portion = |texel: usize, t0: f32, t1: f32| {
                 let (z0, z1) = (s.a.z + dz * t0, s.a.z + dz * t1);
@@ -330,7 +330,7 @@ impl Batch {
                 if !RECORD {
                     return;
                 }
-                let alpha = length * (t1 - t0);
+                let alpha = s.opacity * (t1 - t0);
                 let joint = t0 == 0.0 && s.follows() && ended.wrapping_add(1) == i;
                 match out.last_mut() {
                     Some(last) if joint && last.texel == texel as u32 => last.alpha += alpha,
@@ -522,7 +522,8 @@ fn project(view: &View, a: Vec3, b: Vec3, radius: f32) -> Option<HairSegment> {
     }
     // Never negative or NaN, so that every opacity is a number in [0, 1).
     let width = (2.0 * radius / view.texel_size(0.5 * (a.z + b.z))).clamp(0.0, f32::MAX);
-    Some(HairSegment { a: Vec3::new(sa.x, sa.y, a.z), b: Vec3::new(sb.x, sb.y, b.z), width, tag: 0 })
+    let (a, b) = (Vec3::new(sa.x, sa.y, a.z), Vec3::new(sb.x, sb.y, b.z));
+    Some(HairSegment { a, b, opacity: width * (b - a).truncate().length(), tag: 0 })
 }
 
 /// Writes the depth of a segment's axis into every texel of the band `rows`
