@@ -8,7 +8,9 @@
 //! Per strand: each point is shaded once (Kajiya–Kay with ambient, or the
 //! physical fibre's far field for `model = "physical"`, per-light shadow factor
 //! from percentage-closer filtering) with the tangent the normalized
-//! mean of its two segments' directions; then each segment is moved to camera
+//! mean of its two segments' directions — a group of strands at a time, their
+//! lookups in each light's texel order ([`crate::render::shade`]); then each
+//! segment is moved to camera
 //! space, cut at the near plane (a crossing segment keeps its visible part, with
 //! colour and radius interpolated at the cut), projected, given its width in pixels
 //! (`2r·f/z` at each end), clipped to a guard band around the image, and binned into

@@ -13,15 +13,16 @@
 //! light's view, so in strand order nearly every texel read is a cache miss
 //! (measured with `perf annotate` on the paper scene: three quarters of the
 //! lookups' samples on the two loads of a texel's depths and layers, the lookups a
-//! quarter of the frame). Sorted by the 4×4-texel block they start in (Morton
-//! order, so that neighbouring blocks stay near), lookups of nearby points of the
-//! group share their texels' cache lines.
+//! quarter of the frame). Sorted by the block of the light's view they fall in
+//! (128 × 128 blocks, in Morton order so that neighbouring blocks stay near),
+//! lookups of nearby points of the group share their texels' cache lines.
 //!
-//! Cost: per light and group, a sort of one 64-bit key per point that light
-//! reaches; `lights × 8` bytes per point for the light values.
+//! Cost: per light and group, a counting sort of the points that light reaches
+//! by their block (two passes over the points and one over the blocks' counts);
+//! `lights × 8 + 12` bytes per point.
 
 use crate::render::setup::FrameSetup;
-use crate::render::shadow::{LightShadow, Receiver};
+use crate::render::shadow::{LightShadow, ORDER_KEYS_PER_MAP, Receiver};
 use crate::scene::HairLayer;
 use crate::shading::dual::{LightThroughHair, shade_fibre_dual};
 use crate::shading::{Material, shade_fibre, shade_hair};
@@ -32,12 +33,13 @@ use glam::Vec3;
 /// enough that a worker's group stays a few megabytes.
 pub const GROUP_POINTS: usize = 32_768;
 
-/// Bytes of a group's point, its light values and its sort key, per light; the
-/// memory plan counts [`GROUP_POINTS`] of these per worker.
+/// Bytes of a worker's group: [`GROUP_POINTS`] points with their light values
+/// and sort keys, and the counts of the sort (at most six maps, a point light's
+/// cube); the memory plan counts one per worker.
 pub const fn group_bytes(lights: usize) -> u64 {
-    let point = std::mem::size_of::<ShadePoint>();
-    let per_light = std::mem::size_of::<LightThroughHair>() + std::mem::size_of::<u64>();
-    ((point + lights * per_light) * GROUP_POINTS) as u64
+    let point = std::mem::size_of::<ShadePoint>() + std::mem::size_of::<(u32, u32)>() + 4;
+    let lit = lights * std::mem::size_of::<LightThroughHair>();
+    ((point + lit) * GROUP_POINTS + 4 * (6 * ORDER_KEYS_PER_MAP + 1)) as u64
 }
 
 /// A point to shade, in render space.
@@ -57,8 +59,10 @@ pub struct ShadeGroup {
     points: Vec<ShadePoint>,
     /// Per light, then per point: what reaches the point.
     lit: Vec<LightThroughHair>,
-    /// A light's lookups in texel order: key in the high half, point in the low.
-    order: Vec<u64>,
+    /// A light's lookups in texel order: each point's key, then the points.
+    keys: Vec<(u32, u32)>,
+    starts: Vec<u32>,
+    order: Vec<u32>,
 }
 
 impl ShadeGroup {
@@ -111,28 +115,107 @@ impl ShadeGroup {
         }
     }
 
-    /// Light `l`'s lookups for the points it reaches, in the order of its texels.
+    /// Light `l`'s lookups for the points it reaches, in the order of its texels:
+    /// a counting sort by [`LightShadow::texel_order`] (measured with cachegrind
+    /// on the paper scene, one light: about 9 million instructions, against 80
+    /// million for a comparison sort of 64-bit keys of 4×4-texel blocks, which
+    /// ordered the lookups no better).
     fn look_up(&mut self, setup: &FrameSetup<'_>, l: usize, shadow: &LightShadow, dual: bool) {
         let n = self.points.len();
         let light = &setup.lights[l];
-        self.order.clear();
+        self.keys.clear();
+        self.starts.clear();
+        self.starts.resize(shadow.texel_order_keys() + 1, 0);
         for (j, pt) in self.points.iter().enumerate() {
             // Shading asks for a shadow only where the light delivers light.
             if light.incident(pt.p).radiance != Vec3::ZERO {
-                self.order.push(u64::from(shadow.texel_order(pt.p)) << 32 | j as u64);
+                let key = shadow.texel_order(pt.p);
+                self.keys.push((key, j as u32));
+                self.starts[key as usize + 1] += 1;
             }
         }
-        self.order.sort_unstable();
+        for k in 1..self.starts.len() {
+            self.starts[k] += self.starts[k - 1];
+        }
+        self.order.clear();
+        self.order.resize(self.keys.len(), 0);
+        for &(key, j) in &self.keys {
+            self.order[self.starts[key as usize] as usize] = j;
+            self.starts[key as usize] += 1;
+        }
         let lit = &mut self.lit[l * n..(l + 1) * n];
-        for &key in &self.order {
-            let pt = &self.points[key as u32 as usize];
+        for &j in &self.order {
+            let pt = &self.points[j as usize];
             let receiver = Receiver::Hair { radius: pt.radius };
-            lit[key as u32 as usize] = if dual {
+            lit[j as usize] = if dual {
                 let (transmittance, behind) = shadow.visibility_and_behind(pt.p, receiver);
                 LightThroughHair { transmittance, behind }
             } else {
                 LightThroughHair { transmittance: shadow.visibility(pt.p, receiver), behind: 1.0 }
             };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::shadow::{Receivers, ShadowStats};
+
+    /// A group shades its points as each point shaded alone, in strand order,
+    /// would: the same bits, with real shadows of two lights (one a spot whose
+    /// cone leaves some points unlit), for Kajiya–Kay and the physical fibre.
+    #[test]
+    fn a_group_shades_each_point_as_it_would_alone() {
+        let lights = "[[light]]\ntype = \"spot\"\nposition = [0.3, 0.4, 0.5]\ndirection = [-0.3, -0.4, -0.5]\n\
+                      cone_deg = 8\nintensity = [3, 3, 3]\n\
+                      [[light]]\ntype = \"directional\"\ndirection = [0.5, -0.3, -0.6]\nintensity = [1, 1, 1]\n";
+        for material in ["", "material = { model = \"physical\", melanin = 0.3 }\n"] {
+            let text = format!(
+                "[camera]\norigin = [0, 0, 0.6]\ntarget = [0, 0, 0]\nfov_y_deg = 40\nwidth = 32\nheight = 32\n\
+                 {lights}[[hair]]\ngenerate = {{ preset = \"paper\", strands = 400 }}\n{material}"
+            );
+            let scene = crate::scene::parse(&text, std::path::Path::new("group.toml")).unwrap();
+            let setup = FrameSetup::new(&scene);
+            let settings: Vec<_> = scene.lights.iter().map(|l| l.shadow.clone()).collect();
+            let shadows =
+                crate::render::shadow::build(&setup, &settings, Receivers::Scene, false, &mut ShadowStats::default())
+                    .unwrap();
+            let layer = &scene.hair[0];
+            let mut group = ShadeGroup::default();
+            let mut points = Vec::new();
+            setup.hair[0]
+                .for_each_strand(0, &mut Default::default(), |s| {
+                    for (i, (&p, &r)) in s.points.iter().zip(s.radii).enumerate() {
+                        let t = (s.points[(i + 1).min(s.points.len() - 1)] - s.points[i.saturating_sub(1)]).normalize();
+                        group.push(p, t, r, layer.material.colour);
+                        points.push((p, t, r));
+                    }
+                })
+                .unwrap();
+            let mut colours = vec![Vec3::NAN; points.len()];
+            group.shade(&setup, &shadows, layer, |j, c| colours[j] = c);
+            let mut unlit = 0;
+            for (&(p, t, r), got) in points.iter().zip(&colours) {
+                let e = (-p).normalize_or(Vec3::Z);
+                let receiver = Receiver::Hair { radius: r };
+                let alone = match layer.fibre.as_deref() {
+                    None => shade_hair(&layer.material, setup.ambient, t, e, p, &setup.lights, |l| {
+                        shadows[l].as_ref().unwrap().visibility(p, receiver)
+                    }),
+                    Some(fibre) => shade_fibre_dual(fibre, setup.ambient, t, e, p, &setup.lights, |l| {
+                        let (transmittance, behind) = shadows[l].as_ref().unwrap().visibility_and_behind(p, receiver);
+                        LightThroughHair { transmittance, behind }
+                    }),
+                };
+                assert_eq!(got.to_array().map(f32::to_bits), alone.to_array().map(f32::to_bits), "{p}");
+                unlit += usize::from(setup.lights[0].incident(p).radiance == Vec3::ZERO);
+            }
+            assert!(
+                points.len() > 1000 && unlit > 0 && unlit < points.len(),
+                "{} points, {unlit} outside the cone",
+                points.len()
+            );
         }
     }
 }

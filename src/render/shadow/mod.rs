@@ -241,17 +241,26 @@ impl LightShadow {
     }
 
     /// A key that orders lookups by the texels they read: the map that sees `p`,
-    /// then the Morton order of the 4×4-texel block it projects into (clamped
-    /// to the view). Lookups in key order revisit cache lines; the key orders
-    /// only, every lookup is the same whatever the order.
+    /// then the Morton order of the block of its view it projects into, the view
+    /// cut into 128 × 128 blocks (8 × 8 texels at 1024²); below
+    /// [`LightShadow::texel_order_keys`]. Lookups in key order revisit cache
+    /// lines; the key orders only, every lookup is the same whatever the order.
     pub fn texel_order(&self, p: Vec3) -> u32 {
         let Some((index, map)) = self.pick(p) else {
-            return u32::MAX;
+            return 0;
         };
-        let s = map.view.to_screen(map.view.view_from_render.transform_point3(p));
-        // Blocks of 4 texels, 12 bits a side (views up to 16384 texels); NaN is 0.
-        let block = |x: f32| (x * 0.25).clamp(0.0, 4095.0) as u32;
-        (index as u32) << 24 | morton_spread(block(s.x)) | morton_spread(block(s.y)) << 1
+        let view = &map.view;
+        let s = view.to_screen(view.view_from_render.transform_point3(p));
+        // NaN is block 0.
+        let block =
+            |x: f32, size: u32| (x * (ORDER_BLOCKS as f32 / size as f32)).clamp(0.0, ORDER_BLOCKS as f32 - 1.0) as u32;
+        let (bx, by) = (block(s.x, view.width), block(s.y, view.height));
+        (index as u32) << (2 * ORDER_BITS) | morton_spread(bx) | morton_spread(by) << 1
+    }
+
+    /// The number of keys [`LightShadow::texel_order`] gives.
+    pub fn texel_order_keys(&self) -> usize {
+        self.maps.len() * ORDER_KEYS_PER_MAP
     }
 
     /// Where a lookup for `p` goes: the map (and its index), the screen position in
@@ -291,10 +300,15 @@ impl LightShadow {
     }
 }
 
-/// The bits of a 12-bit `x` spread to the even bits of the result.
+/// Blocks a side of a view in the lookups' order ([`LightShadow::texel_order`]).
+const ORDER_BITS: u32 = 7;
+const ORDER_BLOCKS: u32 = 1 << ORDER_BITS;
+/// The keys of the lookups' order per map.
+pub const ORDER_KEYS_PER_MAP: usize = 1 << (2 * ORDER_BITS);
+
+/// The bits of a 7-bit `x` spread to the even bits of the result.
 fn morton_spread(x: u32) -> u32 {
-    let mut x = x & 0xfff;
-    x = (x | x << 8) & 0x00ff_00ff;
+    let mut x = x & (ORDER_BLOCKS - 1);
     x = (x | x << 4) & 0x0f0f_0f0f;
     x = (x | x << 2) & 0x3333_3333;
     (x | x << 1) & 0x5555_5555
