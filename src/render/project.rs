@@ -89,6 +89,22 @@ struct Worker {
     tangents: Vec<Vec3>,
 }
 
+/// Bytes a worker holds per point gathered, beside the group's own
+/// ([`crate::render::shade::group_bytes`]): its camera point, whether its segment
+/// draws, its place in the group, and at most one strand.
+pub const GATHERED_POINT_BYTES: u64 =
+    (std::mem::size_of::<CameraPoint>() + 1 + 4 + std::mem::size_of::<std::ops::Range<usize>>()) as u64;
+
+impl Worker {
+    fn clear_group(&mut self) {
+        self.points.clear();
+        self.drawable.clear();
+        self.strands.clear();
+        self.group.clear();
+        self.shaded_at.clear();
+    }
+}
+
 /// Records per batch handed to the sorter.
 pub const BATCH_RECORDS: usize = 8192;
 
@@ -127,6 +143,8 @@ pub fn project(
             .par_iter()
             .map_init(Worker::default, |w, &c| -> Result<ProjectStats, RenderError> {
                 crate::render::error::check(input.cancel)?;
+                // A chunk that failed part way leaves its group behind.
+                w.clear_group();
                 let mut st = ProjectStats::default();
                 let keep = match input.lod {
                     Some(target) => lod_fraction(input.setup, hair, c, &mut w.scratch, target)?,
@@ -143,7 +161,7 @@ pub fn project(
                         return;
                     }
                     gather_strand(input, hair.layer, &s, keep, w);
-                    if w.group.len() >= GROUP_POINTS {
+                    if w.points.len() >= GROUP_POINTS {
                         failed = shade_and_emit(input, hair.layer, w, emit, &mut st).err();
                     }
                 });
@@ -307,10 +325,7 @@ fn shade_and_emit(
             result = emit(std::mem::take(&mut w.batch));
         }
     }
-    w.points.clear();
-    w.drawable.clear();
-    w.shaded_at.clear();
-    w.group.clear();
+    w.clear_group();
     result
 }
 

@@ -28,7 +28,8 @@ use crate::shading::dual::{LightThroughHair, shade_fibre_dual};
 use crate::shading::{Material, shade_fibre, shade_hair};
 use glam::Vec3;
 
-/// Points gathered before a group is shaded: enough that a light's lookups
+/// Points gathered (whole strands, the group's and those no drawable segment
+/// needs) before a group is shaded: enough that a light's lookups
 /// revisit the texels they read (about 1,800 strands of the paper's hair), few
 /// enough that a worker's group stays a few megabytes.
 pub const GROUP_POINTS: usize = 32_768;
