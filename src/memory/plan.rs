@@ -15,7 +15,7 @@
 //! every tile reads the plate — so it is counted up front and refused when its peak
 //! exceeds the budget plus a fixed 2 GiB. The allowance lets a tiny budget (1 MiB,
 //! to force spills) still render ordinary scenes — the default scene's settings need
-//! about 270 MiB at its peak, the shadow pass — and holds some forty 1024² deep
+//! about 315 MiB at its peak, the shadow pass — and holds some forty 1024² deep
 //! opacity views (44 MiB each) whatever the budget. A frame's planned peak is therefore the budget plus the
 //! footprint's peak: at most twice the budget plus 2 GiB.
 //!
