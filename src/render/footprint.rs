@@ -119,10 +119,7 @@ pub fn footprint(scene: &Scene, settings: &RenderSettings, threads: usize, frame
     let setting = format!("--tile-size {size}: {tiles} tiles of the {w}×{h} image");
     let project_to_blend = Stages::from_to(Stage::Project, Stage::Blend);
     items.push(Item::new(Kind::TileTables, project_to_blend, tiles * TILE_TABLE_BYTES, setting));
-    // Each worker fills a batch of records and shades a group of points.
-    let batch = (crate::render::project::BATCH_RECORDS * crate::render::record::RECORD_BYTES) as u64
-        + crate::render::shade::group_bytes(scene.lights.len())
-        + crate::render::shade::GROUP_POINTS as u64 * crate::render::project::GATHERED_POINT_BYTES;
+    let batch = crate::render::project::worker_bytes(scene.lights.len());
     let setting = format!(
         "--threads {t}: a batch of {} records and a group of {} points to shade each",
         crate::render::project::BATCH_RECORDS,

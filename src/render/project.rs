@@ -89,11 +89,16 @@ struct Worker {
     tangents: Vec<Vec3>,
 }
 
-/// Bytes a worker holds per point gathered, beside the group's own
-/// ([`crate::render::shade::group_bytes`]): its camera point, whether its segment
-/// draws, its place in the group, and at most one strand.
-pub const GATHERED_POINT_BYTES: u64 =
-    (std::mem::size_of::<CameraPoint>() + 1 + 4 + std::mem::size_of::<std::ops::Range<usize>>()) as u64;
+/// The bytes one worker holds for a scene of `lights` lights, which the memory
+/// plan counts per worker: its batch of records, and its group of points — per
+/// point gathered its camera point, whether its segment draws, its place in the
+/// group and at most one strand, beside the group's own
+/// ([`crate::render::shade::group_bytes`]).
+pub fn worker_bytes(lights: usize) -> u64 {
+    let gathered = std::mem::size_of::<CameraPoint>() + 1 + 4 + std::mem::size_of::<std::ops::Range<usize>>();
+    (BATCH_RECORDS * crate::render::record::RECORD_BYTES + GROUP_POINTS * gathered) as u64
+        + crate::render::shade::group_bytes(lights)
+}
 
 impl Worker {
     fn clear_group(&mut self) {
@@ -319,8 +324,8 @@ fn shade_and_emit(
     stats.points_shaded += w.group.len() as u64;
     let mut result = Ok(());
     for strand in w.strands.drain(..) {
-        let drawable = &w.drawable[strand.start..strand.end.saturating_sub(1).max(strand.start)];
-        emit_segments(input, &w.points[strand], drawable, &mut w.batch, stats);
+        // The strand's last entry (false) is past its last segment, unread.
+        emit_segments(input, &w.points[strand.clone()], &w.drawable[strand], &mut w.batch, stats);
         if result.is_ok() && w.batch.len() >= BATCH_RECORDS {
             result = emit(std::mem::take(&mut w.batch));
         }

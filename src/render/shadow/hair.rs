@@ -23,9 +23,10 @@
 //!
 //! Cost: per segment, its projection (32 bytes) and a bin entry (4 bytes) per band
 //! it crosses; per band, one walk of one step per texel of each segment's major
-//! axis, and 12 bytes per crossing recorded (one worker's buffer, reused; with more
+//! axis, and 12 bytes per crossing recorded (one worker's buffer, reused, at most
+//! [`BAND_CROSSINGS`]: a denser band is walked again for its deposits; with more
 //! than one batch the deposits are made every [`FLUSH_CROSSINGS`], so the buffer
-//! stays in cache and bounded). Rejected: one batch's deposits made the same way,
+//! stays in cache). Rejected: one batch's deposits made the same way,
 //! from a second walk after the depth walk — 1.34× the shadow pass (one thread,
 //! alternating: 2.75 / 2.75 s against 2.05 / 2.07 s), so holding the band's
 //! crossings costs less than walking them again. Measured
@@ -162,8 +163,11 @@ fn draw_in_batches(
                 // deposits, in pieces that stay in cache, 1.34× the shadow pass),
                 // up to what a band may hold; a band with more is walked again.
                 let h = rows.len() / w;
-                // A segment adds at most two crossings per texel of its major axis.
+                // Checked after each segment, which adds at most two crossings per
+                // texel of its major axis: the buffer never outgrows the bound.
                 let hold = band_crossings.saturating_sub(2 * (w + BAND_ROWS) + 4);
+                // Past it the held crossings are dropped and the walk only draws
+                // the depth; the deposits come from a second walk.
                 let mut held = true;
                 let depth = |t: usize, z: f32| rows[t] = nearer(rows[t], z);
                 batch.walk_band::<true>(b, h, crossings, hold, depth, |_| held = false);
@@ -305,9 +309,10 @@ impl Batch {
     /// Walks band `b`'s segments (the band `h` rows high): `depth(texel, z)` with
     /// the nearest depth of every crossing and, with `RECORD`, `out` the crossings,
     /// in order, handed to `flush` whenever more than `flush_at` are held (all but
-    /// the last, which may still grow); the rest are in `out` at the end. A strand's crossing of a texel continues
-    /// across its joints: a segment's first crossing adds to the last one when
-    /// that ended its predecessor on the strand, in the same texel.
+    /// the last, which may still grow); the rest are in `out` at the end. A
+    /// strand's crossing of a texel continues across its joints: a segment's first
+    /// crossing adds to the last one when that ended its predecessor on the
+    /// strand, in the same texel.
     fn walk_band<const RECORD: bool>(
         &self,
         b: usize,
