@@ -108,7 +108,9 @@ pub struct RenderArgs {
     /// [default: off, every strand drawn].
     #[arg(long, value_name = "LAYERS")]
     pub lod: Option<f32>,
-    /// Fail rather than spill more than this many bytes, e.g. 10G [default: no limit].
+    /// The most bytes spilled at once, e.g. 10G: a frame whose records would spill more
+    /// is rendered in bands of tile rows planned to spill less each, and a band that
+    /// spills more fails [default: half the free disk plans the bands; no limit].
     #[arg(long, value_parser = hairblend::memory::parse_size, value_name = "SIZE")]
     pub spill_limit: Option<u64>,
     /// Render the slow, exact reference instead: supersampled ray tracing of the hair

@@ -103,7 +103,7 @@ ORDER = [
     "scene",
     "render::settings", "render::coverage", "render::tiles", "render::record", "render::spill",
     "render::error", "render::raster", "render::setup", "render::frustum", "render::cull", "render::shadow",
-    "render::fingerprint", "render::reuse", "render::plate", "render::shade", "render::project", "render::sort",
+    "render::fingerprint", "render::reuse", "render::plate", "render::shade", "render::project", "render::bands", "render::sort",
     "render::blend", "render::footprint", "render", "render::motion",
     "sequence", "reference", "metrics", "fuzz",
 ]

@@ -55,7 +55,8 @@ pub struct MemoryBudget {
     pub sort_buffer: u64,
     /// Record batches travelling from the project workers to the sorter.
     pub in_flight: u64,
-    /// Read buffers of the merge over spilled runs.
+    /// What reading spilled runs back holds: the runs' block indexes and each
+    /// merging worker's decoded block of every run (16 KiB a run).
     pub merge_buffers: u64,
 }
 

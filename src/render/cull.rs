@@ -137,10 +137,7 @@ pub fn visible_bounds(setup: &FrameSetup<'_>, states: &[Vec<ChunkState>]) -> Bou
 }
 
 /// Marks `OutsideRegion` each visible chunk none of whose records can fall in a
-/// tile of `span`: its box's image, grown by the widest footprint any of its
-/// segments can have (`f·r/z` at the box's nearest depth, with `r` its largest
-/// radius) and a margin, misses the span's pixels. A box reaching behind the near
-/// plane, or a light-like projection, is kept.
+/// tile of `span`: its [`screen_reach`] misses the span's pixels.
 pub fn restrict_to_span(
     setup: &FrameSetup<'_>,
     states: &mut [Vec<ChunkState>],
@@ -148,8 +145,6 @@ pub fn restrict_to_span(
     span: TileSpan,
     stats: &mut CullStats,
 ) {
-    let view = &setup.view;
-    let Projection::Perspective { focal, .. } = view.projection else { return };
     let px = span.pixels(tiles.size);
     for (h, layer) in setup.hair.iter().zip(states.iter_mut()) {
         let chunks = h.layer.file.chunks();
@@ -157,28 +152,36 @@ pub fn restrict_to_span(
             if *st != ChunkState::Visible {
                 continue;
             }
-            let corners = b.corners().map(|c| view.view_from_render.transform_point3(c));
-            let nearest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
-            if !(nearest >= view.near) {
-                continue;
-            }
-            let (mut lo, mut hi) = (glam::Vec2::splat(f32::INFINITY), glam::Vec2::splat(f32::NEG_INFINITY));
-            for c in corners {
-                let s = view.to_screen(c).truncate();
-                (lo, hi) = (lo.min(s), hi.max(s));
-            }
-            // The bin's reach (half-width + 0.5 px) and 2 px for rounding.
-            let g = focal * entry.max_radius * h.radius_scale / nearest + 2.5;
-            let misses = hi.x + g < px.x0 as f32
-                || hi.y + g < px.y0 as f32
-                || lo.x - g >= px.x1 as f32
-                || lo.y - g >= px.y1 as f32;
-            if misses && g.is_finite() {
+            let Some((lo, hi)) = screen_reach(&setup.view, b, entry.max_radius * h.radius_scale) else { continue };
+            let misses = hi.x < px.x0 as f32 || hi.y < px.y0 as f32 || lo.x >= px.x1 as f32 || lo.y >= px.y1 as f32;
+            if misses {
                 *st = ChunkState::OutsideRegion;
                 stats.outside_region += 1;
             }
         }
     }
+}
+
+/// The screen box a chunk's records can reach: its box's image, grown by the
+/// widest footprint any of its segments can have (`f·r/z` at the box's nearest
+/// depth, with `r` its largest radius `max_radius`) and a margin. `None` (it may
+/// reach anywhere) for a box reaching behind the near plane or a light-like
+/// projection.
+pub fn screen_reach(view: &View, b: &Bounds, max_radius: f32) -> Option<(glam::Vec2, glam::Vec2)> {
+    let Projection::Perspective { focal, .. } = view.projection else { return None };
+    let corners = b.corners().map(|c| view.view_from_render.transform_point3(c));
+    let nearest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);
+    if !(nearest >= view.near) {
+        return None;
+    }
+    let (mut lo, mut hi) = (glam::Vec2::splat(f32::INFINITY), glam::Vec2::splat(f32::NEG_INFINITY));
+    for c in corners {
+        let s = view.to_screen(c).truncate();
+        (lo, hi) = (lo.min(s), hi.max(s));
+    }
+    // The bin's reach (half-width + 0.5 px) and 2 px for rounding.
+    let g = focal * max_radius / nearest + 2.5;
+    g.is_finite().then(|| (lo - glam::Vec2::splat(g), hi + glam::Vec2::splat(g)))
 }
 
 fn chunk_state(view: &View, b: &Bounds, depths: Option<&TileDepths>) -> ChunkState {

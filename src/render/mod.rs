@@ -21,6 +21,11 @@
 //! stages write disjoint outputs or merge order-independently, and fragments
 //! compose in the total order of [`crate::render::record::Record::order`].
 //!
+//! Out of core: records beyond the sort buffer spill to disk, compressed
+//! ([`spill`]). A frame whose spill would not fit the disk's room is made in bands
+//! of tile rows ([`bands`]): project, sort and blend run once per band, each band
+//! restricted like a cropped render (below), and the sink is finished after the last.
+//!
 //! A cropped render ([`RenderSettings::crop`], one machine's part of a frame) keeps
 //! the whole frame's tile grid and does the camera pass for its region only: chunks
 //! whose footprint misses the region's tiles are not read ([`cull::restrict_to_span`]),
@@ -36,6 +41,8 @@
 // public for the stage benches (benches/stages.rs), the tests and the fuzz crate,
 // and hidden from the documentation: the API is what this module re-exports and
 // defines (`render`, `render_frame`, the settings, stats and errors).
+#[doc(hidden)]
+pub mod bands;
 #[doc(hidden)]
 pub mod blend;
 #[doc(hidden)]
@@ -150,6 +157,10 @@ pub struct RenderStats {
     /// Shadow buffers taken from the previous frame instead of built
     /// (a render given a [`FrameCache`]).
     pub shadow_maps_reused: u32,
+    /// Bands of tile rows the camera pass made, sorted and blended one after another
+    /// ([`bands`]); 1 where the frame's records fit the sort buffer and the disk.
+    /// The project and sort counts are summed over the bands.
+    pub bands: u32,
 }
 
 /// Renders one frame of `scene` with `settings`, streaming finished rows into
@@ -236,7 +247,7 @@ fn render_on_pool(
     let mut stats = RenderStats { threads, ..Default::default() };
     let mut clock = Instant::now();
     let mut lap = |slot: &mut f64| {
-        *slot = clock.elapsed().as_secs_f64();
+        *slot += clock.elapsed().as_secs_f64();
         clock = Instant::now();
     };
     let (camera, loaded_plate) = output_camera(scene, settings)?;
@@ -310,49 +321,85 @@ fn render_on_pool(
     check(cancel)?;
 
     stats.budget = Some(budget);
-    let back_to_front = settings.compositing == Compositing::Over;
     let spill =
         SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
     // Spill folders of killed runs go now, whether or not this frame spills.
     crate::files::litter::clean_spills(&spill.dir);
-    let input = crate::render::project::ProjectInput {
+    let capacity = bands::capacity(budget.sort_buffer, &spill.dir, spill.limit);
+    let frame = crate::render::project::ProjectInput {
         setup: &setup,
         shadows,
         tiles,
         span,
-        back_to_front,
+        back_to_front: settings.compositing == Compositing::Over,
         chunks: &chunk_states,
         tile_depths: tile_depths.as_ref(),
         skips: settings.skips,
         lod: settings.lod,
         cancel,
     };
-    let (sorter, project_stats) = project_and_collect(&input, budget, spill)?;
-    stats.project = project_stats;
+    let bands = bands::plan(&frame, capacity)?;
+    stats.bands = bands.len() as u32;
+    // Planning bands bins a sample of the strands: the project stage's work.
+    lap(&mut stats.seconds.project);
+    for band in bands {
+        let mut states = chunk_states.clone();
+        if band != span && settings.lod.is_none() {
+            // Counted once, for the frame's region above; a band's are not the frame's.
+            let mut scratch = crate::render::cull::CullStats::default();
+            crate::render::cull::restrict_to_span(&setup, &mut states, tiles, band, &mut scratch);
+        }
+        let input = crate::render::project::ProjectInput { span: band, chunks: &states, ..frame };
+        camera_band(job, &input, &plate, region, &spill, &mut stats, sink)?;
+    }
     // The hair's last read is done: a file changed before now fails the frame, so a
     // frame that is written was made from one version of each file.
     for layer in &scene.hair {
         layer.file.check_unchanged()?;
     }
+    sink.finish()?;
+    stats.tiles = span.count();
+    stats.seconds.total = start.elapsed().as_secs_f64();
+    Ok(stats)
+}
+
+/// Projects, sorts and blends one band of tile rows (all of the span's in a frame
+/// of one band), handing its rows to `sink` and adding its counts and times to `stats`.
+fn camera_band(
+    job: &Job<'_>,
+    input: &crate::render::project::ProjectInput<'_>,
+    plate: &Plate,
+    region: Region,
+    spill: &SpillSettings,
+    stats: &mut RenderStats,
+    sink: &mut dyn FrameSink,
+) -> Result<(), RenderError> {
+    let Job { settings, threads, budget, cancel, .. } = *job;
+    let mut clock = Instant::now();
+    let mut lap = |slot: &mut f64| {
+        *slot += clock.elapsed().as_secs_f64();
+        clock = Instant::now();
+    };
+    let (sorter, project_stats) = project_and_collect(input, budget, spill.clone())?;
+    stats.project = stats.project + project_stats;
     lap(&mut stats.seconds.project);
 
     let sorted = sorter.finish();
-    stats.sort = sorted.stats;
+    stats.sort = stats.sort + sorted.stats;
     lap(&mut stats.seconds.sort);
 
+    let (tiles, band) = (input.tiles, input.span);
     let window = 2 * threads + 2;
     stats.fixed.rows_in_flight = (window as u64) * u64::from(region.width()) * u64::from(tiles.size) * 28;
     let mode = BlendMode { compositing: settings.compositing, skip_opaque_tiles: settings.skips.opaque_tiles };
-    let rows = RowJob { sorted: &sorted, plate: &plate, tiles, span, region, mode, cancel };
-    let blended = blend_rows(&rows, threads, window, budget, sink)?;
-    stats.tiles = span.count();
-    stats.tiles_with_hair = blended.tiles_with_hair;
-    stats.fragments = blended.fragments;
-    stats.nonfinite_values = blended.nonfinite;
-    stats.records_skipped_opaque = blended.records_skipped;
+    let rows = RowJob { sorted: &sorted, plate, tiles, span: band, region, mode, cancel };
+    let blended = blend_rows(&rows, threads, window, sink)?;
+    stats.tiles_with_hair += blended.tiles_with_hair;
+    stats.fragments += blended.fragments;
+    stats.nonfinite_values += blended.nonfinite;
+    stats.records_skipped_opaque += blended.records_skipped;
     lap(&mut stats.seconds.blend);
-    stats.seconds.total = start.elapsed().as_secs_f64();
-    Ok(stats)
+    Ok(())
 }
 
 /// Runs the project stage, feeding a sorter on its own thread.
@@ -388,11 +435,9 @@ fn blend_rows(
     job: &RowJob<'_>,
     threads: usize,
     window: usize,
-    budget: MemoryBudget,
     sink: &mut dyn FrameSink,
 ) -> Result<RowCounts, RenderError> {
-    let (sorted, span) = (job.sorted, job.span);
-    let buffer = (budget.merge_buffers / ((sorted.runs().max(1) * window) as u64)).clamp(16 << 10, 1 << 20) as usize;
+    let span = job.span;
     let (tokens_tx, tokens_rx) = crossbeam::channel::bounded::<()>(window);
     for _ in 0..window {
         tokens_tx.send(()).expect("room for every token");
@@ -410,7 +455,7 @@ fn blend_rows(
                     if row >= span.rows() {
                         break;
                     }
-                    let result = check(job.cancel).and_then(|()| blend_row(span.ty0 + row, job, buffer));
+                    let result = check(job.cancel).and_then(|()| blend_row(span.ty0 + row, job));
                     if result.is_err() {
                         failed.store(true, Ordering::Relaxed);
                     }
@@ -451,7 +496,8 @@ struct RowCounts {
     records_skipped: u64,
 }
 
-/// Receives rows in any order and hands them to the sink in order.
+/// Receives rows in any order and hands them to the sink in order (the sink is
+/// finished by the caller, after the frame's last band).
 // Takes the receiver: when this returns (an error included) the channel closes,
 // and the workers' sends fail instead of blocking.
 #[allow(clippy::needless_pass_by_value)]
@@ -480,13 +526,12 @@ fn write_in_order(
             let _ = tokens.try_send(());
         }
     }
-    sink.finish()?;
     Ok(counts)
 }
 
 /// Blends the span's tiles of one tile row from the merged record stream; the row
 /// handed on is their pixels inside the region.
-fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowCounts), RenderError> {
+fn blend_row(row: u32, job: &RowJob<'_>) -> Result<(TileRow, RowCounts), RenderError> {
     let RowJob { sorted, plate, tiles, span, region, mode, .. } = *job;
     let (t0, t1) = (row * tiles.columns + span.tx0, row * tiles.columns + span.tx1);
     let y0 = (row * tiles.size).max(region.y0);
@@ -509,7 +554,7 @@ fn blend_row(row: u32, job: &RowJob<'_>, buffer: usize) -> Result<(TileRow, RowC
         },
     };
     let mut counts = RowCounts::default();
-    let mut merge = sorted.merge(t0..t1, buffer)?;
+    let mut merge = sorted.merge(t0..t1)?;
     let mut next = merge.next_record()?;
     for t in t0..t1 {
         let mut blender = TileBlender::new(tiles.rect(t), plate, mode);
@@ -642,7 +687,7 @@ mod tests {
         let mut sink = Rows::default();
         let c = write_in_order(rx, 4, &tokens_tx, &mut sink).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(sink.y0s, [0, 4, 8, 12]);
-        assert_eq!(sink.finished, 1);
+        assert_eq!(sink.finished, 0, "the sink is finished after the last band, by the caller");
         assert_eq!((c.tiles_with_hair, c.fragments, c.nonfinite, c.records_skipped), (10, 100, 1000, 10_000));
         assert_eq!(tokens_rx.try_iter().count(), 4, "a token back for every row written");
     }
@@ -711,7 +756,7 @@ mod tests {
         let cancel = CancelToken::new();
         let (region, span) = (Region::whole(20, 12), tiles.span(Region::whole(20, 12)));
         let job = RowJob { sorted: &sorted, plate: &plate, tiles, span, region, mode, cancel: &cancel };
-        let (row, counts) = blend_row(1, &job, 1 << 16).unwrap_or_else(|e| panic!("{e}"));
+        let (row, counts) = blend_row(1, &job).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!((row.y0, row.y1, row.planes.rgba.len()), (8, 12, 20 * 4));
         assert_eq!(row.planes.scene_depth, plate.depth[8 * 20..12 * 20]);
         assert_eq!(counts.tiles_with_hair, 2, "tiles 3 and 5; tile 0's record is the other row's");

@@ -49,7 +49,9 @@ pub struct ProjectStats {
     pub lod_strands_dropped: u64,
 }
 
-impl ProjectStats {
+impl std::ops::Add for ProjectStats {
+    type Output = ProjectStats;
+
     fn add(mut self, o: ProjectStats) -> ProjectStats {
         self.points_shaded += o.points_shaded;
         self.segments_read += o.segments_read;
@@ -114,6 +116,7 @@ impl Worker {
 pub const BATCH_RECORDS: usize = 8192;
 
 /// Everything the project stage reads.
+#[derive(Clone, Copy)]
 pub struct ProjectInput<'a> {
     pub setup: &'a FrameSetup<'a>,
     pub shadows: &'a [Option<LightShadow>],
@@ -181,8 +184,8 @@ pub fn project(
                 }
                 Ok(st)
             })
-            .try_reduce(ProjectStats::default, |a, b| Ok(a.add(b)))?;
-        stats = stats.add(layer_stats);
+            .try_reduce(ProjectStats::default, |a, b| Ok(a + b))?;
+        stats = stats + layer_stats;
     }
     Ok(stats)
 }
@@ -334,19 +337,29 @@ fn shade_and_emit(
     result
 }
 
-/// Whether the segment `a`–`b` can put a fragment on screen (always, with the
-/// chunk skip off): it reaches the image's guard band, and, with the behind-scene
-/// skip on, its nearest end is in front of the farthest scene depth of the tiles
-/// its box covers.
+/// Whether the segment `a`–`b` can put a fragment in the span (always, with the
+/// chunk skip off): it reaches the image's guard band and the span's tiles (a
+/// cropped render's region, or one band of a frame rendered in bands), and, with
+/// the behind-scene skip on, its nearest end is in front of the farthest scene
+/// depth of the tiles its box covers.
 fn may_draw(input: &ProjectInput<'_>, a: CameraPoint, b: CameraPoint) -> bool {
     if !input.skips.chunks {
         return true;
     }
     let Some(seg) = screen_segment(input, a, b) else { return false };
-    let (Some(depths), true) = (input.tile_depths, input.skips.behind_scene) else { return true };
+    // The box `bin` reaches, and a pixel more than its pieces' rounding can move it.
     let g = seg.h0.max(seg.h1) + 0.5;
     let lo = seg.p0.min(seg.p1) - Vec2::splat(g);
     let hi = seg.p0.max(seg.p1) + Vec2::splat(g);
+    let px = input.span.pixels(input.tiles.size);
+    if hi.x + 1.0 < px.x0 as f32
+        || hi.y + 1.0 < px.y0 as f32
+        || lo.x - 1.0 >= px.x1 as f32
+        || lo.y - 1.0 >= px.y1 as f32
+    {
+        return false;
+    }
+    let (Some(depths), true) = (input.tile_depths, input.skips.behind_scene) else { return true };
     let nearest = (1.0 / seg.inv_z0).min(1.0 / seg.inv_z1);
     nearest <= depths.max_over(lo.x, lo.y, hi.x, hi.y)
 }
@@ -409,12 +422,7 @@ fn emit_segments(
             continue;
         };
         let before = out.len();
-        // Records hold positions relative to their tile in 16 bits: long segments go
-        // in pieces (cut where the whole segment's linear values are, so the pieces
-        // draw what it would, tile-independently).
-        let pieces = ((seg.p1 - seg.p0).length() / MAX_PIECE_PIXELS).ceil().max(1.0);
-        for i in 0..pieces as u32 {
-            let piece = if pieces == 1.0 { seg } else { seg.between(i as f32 / pieces, (i + 1) as f32 / pieces) };
+        seg.for_each_piece(|i, piece| {
             let segment = Segment::of(&piece.drawn(k == 1 && i == 0));
             let nearest = (1.0 / piece.inv_z0).min(1.0 / piece.inv_z1);
             piece.bin(tiles, |tile| {
@@ -427,13 +435,40 @@ fn emit_segments(
                 }
                 out.push(segment.in_tile(tile, tiles.origin(tile), back_to_front));
             });
-        }
+        });
         stats.records += (out.len() - before) as u64;
         if out.len() > before {
             stats.segments_drawn += 1;
         } else {
             stats.segments_culled += 1;
         }
+    }
+}
+
+/// Adds to `rows` (one count per tile row of the span, from its first) the records
+/// strand `s` would make in the span's tiles, without shading it or testing it
+/// against the scene (so at least as many as it makes): how bands are planned
+/// ([`crate::render::bands`]).
+pub fn count_records(input: &ProjectInput<'_>, s: &StrandRef<'_>, rows: &mut [u64]) {
+    let (view, span, columns) = (&input.setup.view, input.span, input.tiles.columns);
+    let at = |(p, r): (&Vec3, &f32)| CameraPoint {
+        p: view.view_from_render.transform_point3(*p),
+        colour: Vec3::ZERO,
+        radius: *r,
+    };
+    let mut points = s.points.iter().zip(s.radii).map(at);
+    let Some(mut a) = points.next() else { return };
+    for b in points {
+        if let Some(seg) = screen_segment(input, a, b) {
+            seg.for_each_piece(|_, piece| {
+                piece.bin(input.tiles, |tile| {
+                    if span.contains(tile) {
+                        rows[(tile / columns - span.ty0) as usize] += 1;
+                    }
+                });
+            });
+        }
+        a = b;
     }
 }
 
@@ -477,6 +512,17 @@ impl ScreenSegment {
         };
         let ((p0, inv_z0, h0, c0), (p1, inv_z1, h1, c1)) = (at(t0), at(t1));
         ScreenSegment { p0, p1, inv_z0, inv_z1, h0, h1, c0, c1 }
+    }
+
+    /// Calls `f(index, piece)` for each piece a record holds: records hold positions
+    /// relative to their tile in 16 bits, so long segments go in pieces (cut where
+    /// the whole segment's linear values are, so the pieces draw what it would,
+    /// tile-independently).
+    fn for_each_piece(&self, mut f: impl FnMut(u32, ScreenSegment)) {
+        let pieces = ((self.p1 - self.p0).length() / MAX_PIECE_PIXELS).ceil().max(1.0);
+        for i in 0..pieces as u32 {
+            f(i, if pieces == 1.0 { *self } else { self.between(i as f32 / pieces, (i + 1) as f32 / pieces) });
+        }
     }
 
     /// What a record of the segment draws.
@@ -605,7 +651,7 @@ mod tests {
             records_behind_scene: 88,
             lod_strands_dropped: 99,
         };
-        assert_eq!(a.add(b), want);
+        assert_eq!(a + b, want);
     }
 
     #[test]

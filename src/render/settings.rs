@@ -59,7 +59,7 @@ pub struct RenderSettings {
     pub mem_budget: u64,
     /// Where sort spills go (default: the system temporary folder).
     pub tmp_dir: Option<PathBuf>,
-    /// The most bytes the sort may spill.
+    /// The most bytes the sort may have spilled at once (per band, [`crate::render::bands`]).
     pub spill_limit: Option<u64>,
     /// The exact skips (all on by default).
     pub skips: Skips,

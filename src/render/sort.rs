@@ -12,8 +12,10 @@
 //! sorted by (depth, the rest) in parallel — and written to disk as one sorted run with
 //! the offset of each tile. At the end the last buffer is sorted the same way and
 //! kept in memory; reading a tile row k-way merges the memory run with the row's
-//! part of every spilled run, through small read buffers. With no spill, the merge
-//! has one source and costs nothing.
+//! part of every spilled run, a compressed block of each at a time
+//! ([`crate::render::spill`]). With no spill, the merge has one source and costs
+//! nothing. A frame whose spill would not fit the disk is sorted in bands of tile
+//! rows, one sorter each ([`crate::render::bands`]).
 //!
 //! Rejected alternative: partitioning spills into one bucket file per tile group and
 //! sorting each bucket in memory at the end. It needs every bucket to fit the
@@ -21,7 +23,7 @@
 //! Cost: O(n log(n / tiles)) compute, each record written and read once when spilled.
 
 use crate::render::record::{Order, RECORD_BYTES, Record, key_tile};
-use crate::render::spill::{Run, RunReader, SpillDir, SpillError};
+use crate::render::spill::{BlockScratch, Run, RunReader, SpillDir, SpillError};
 use rayon::prelude::*;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -38,11 +40,25 @@ pub struct SortStats {
     pub buffer_records: u64,
 }
 
+/// The counts of two sorts one after another (of two bands of a frame).
+impl std::ops::Add for SortStats {
+    type Output = SortStats;
+
+    fn add(self, o: SortStats) -> SortStats {
+        SortStats {
+            records: self.records + o.records,
+            runs_spilled: self.runs_spilled + o.runs_spilled,
+            bytes_spilled: self.bytes_spilled + o.bytes_spilled,
+            buffer_records: self.buffer_records.max(o.buffer_records),
+        }
+    }
+}
+
 /// Where spills go.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SpillSettings {
     pub dir: PathBuf,
-    /// The most bytes that may be spilled.
+    /// The most bytes (compressed) that may be spilled.
     pub limit: Option<u64>,
 }
 
@@ -175,15 +191,15 @@ impl SortedRecords {
         self.runs.len()
     }
 
-    /// The records of `tiles` in drawing order; each spilled run is read through a
-    /// buffer of `buffer` bytes.
-    pub fn merge(&self, tiles: Range<u32>, buffer: usize) -> Result<Merge<'_>, SpillError> {
+    /// The records of `tiles` in drawing order; each spilled run is read a block
+    /// at a time ([`crate::render::spill::BLOCK_RECORDS`] records).
+    pub fn merge(&self, tiles: Range<u32>) -> Result<Merge<'_>, SpillError> {
         let a = self.memory_starts[tiles.start as usize] as usize;
         let b = self.memory_starts[tiles.end as usize] as usize;
         let mut readers = Vec::new();
         for run in &self.runs {
             if run.count(tiles.clone()) > 0 {
-                readers.push(run.reader(tiles.clone(), buffer)?);
+                readers.push(run.reader(tiles.clone())?);
             }
         }
         Merge::new(&self.memory[a..b], readers)
@@ -193,16 +209,22 @@ impl SortedRecords {
 /// A k-way merge of sorted sources.
 pub struct Merge<'a> {
     memory: std::slice::Iter<'a, Record>,
-    readers: Vec<RunReader>,
+    readers: Vec<RunReader<'a>>,
+    scratch: BlockScratch,
     /// The current record of each source (0 = memory, 1.. = readers).
     heads: Vec<Option<Record>>,
     heap: BinaryHeap<Reverse<(Order, usize)>>,
 }
 
 impl<'a> Merge<'a> {
-    fn new(memory: &'a [Record], readers: Vec<RunReader>) -> Result<Merge<'a>, SpillError> {
-        let mut m =
-            Merge { memory: memory.iter(), heads: vec![None; readers.len() + 1], readers, heap: BinaryHeap::new() };
+    fn new(memory: &'a [Record], readers: Vec<RunReader<'a>>) -> Result<Merge<'a>, SpillError> {
+        let mut m = Merge {
+            memory: memory.iter(),
+            heads: vec![None; readers.len() + 1],
+            readers,
+            scratch: BlockScratch::default(),
+            heap: BinaryHeap::new(),
+        };
         // A single source is read straight through; only a real merge primes the heap.
         if !m.readers.is_empty() {
             for source in 0..m.heads.len() {
@@ -213,7 +235,11 @@ impl<'a> Merge<'a> {
     }
 
     fn advance(&mut self, source: usize) -> Result<(), SpillError> {
-        let next = if source == 0 { self.memory.next().copied() } else { self.readers[source - 1].next_record()? };
+        let next = if source == 0 {
+            self.memory.next().copied()
+        } else {
+            self.readers[source - 1].next_record(&mut self.scratch)?
+        };
         if let Some(r) = next {
             self.heap.push(Reverse((r.order(), source)));
         }
@@ -285,7 +311,7 @@ mod tests {
     }
 
     fn drain(s: &SortedRecords, tiles: Range<u32>) -> Vec<Record> {
-        let mut m = s.merge(tiles, 4096).unwrap();
+        let mut m = s.merge(tiles).unwrap();
         let mut out = Vec::new();
         while let Some(r) = m.next_record().unwrap() {
             out.push(r);
@@ -336,7 +362,7 @@ mod tests {
     #[test]
     fn a_spill_past_the_limit_is_a_clean_error() {
         let dir = tempfile::tempdir().unwrap();
-        let settings = SpillSettings { dir: dir.path().to_path_buf(), limit: Some(100_000) };
+        let settings = SpillSettings { dir: dir.path().to_path_buf(), limit: Some(10_000) };
         let mut sorter = Sorter::new(4, 1024 * RECORD_BYTES as u64, settings);
         let e = pseudo_random(10_000, 4).chunks(100).try_for_each(|b| sorter.push(b)).unwrap_err();
         assert!(e.to_string().contains("spill limit"), "{e}");
@@ -416,7 +442,7 @@ mod partition_and_merge_tests {
         for tiles in [1..3, 2..7, 3..6, 0..7] {
             let mut want: Vec<Record> = input.iter().filter(|r| tiles.contains(&key_tile(r.key))).copied().collect();
             want.sort_by_key(Record::order);
-            let mut merge = sorted.merge(tiles.clone(), 4096).unwrap();
+            let mut merge = sorted.merge(tiles.clone()).unwrap();
             let mut got = Vec::new();
             while let Some(r) = merge.next_record().unwrap() {
                 got.push(r);

@@ -63,7 +63,9 @@ fn a_failing_spill_is_a_clean_error_that_leaves_nothing_behind() {
     let spills = dir.path().join("spills");
     std::fs::create_dir(&spills).unwrap();
     let o = hairblend()
-        .args(["render", "--width", "96", "--height", "96", "--mem-budget", "1MiB", "--spill-limit", "2MiB", "-o"])
+        .args(["render", "--width", "96", "--height", "96", "--mem-budget", "1MiB", "--spill-limit", "2MiB"])
+        // One tile row: a band cannot be cut smaller than it, so the limit is reached.
+        .args(["--tile-size", "128", "-o"])
         .arg(&out)
         .arg("--tmp-dir")
         .arg(&spills)
@@ -172,12 +174,44 @@ fn real_data_renders_bit_identically_across_threads_and_spills() {
             "3 threads, 1 MiB",
             RenderSettings { threads: Some(3), mem_budget: 1 << 20, tmp_dir: Some(spills.clone()), ..base.clone() },
         ),
+        (
+            "16-pixel tiles, 1 MiB, 2 MiB of spill: bands",
+            RenderSettings {
+                tile_size: 16,
+                mem_budget: 1 << 20,
+                tmp_dir: Some(spills.clone()),
+                spill_limit: Some(2 << 20),
+                ..base.clone()
+            },
+        ),
+        (
+            "3 threads, 16-pixel tiles, 1 MiB, 3 MiB of spill: bands",
+            RenderSettings {
+                threads: Some(3),
+                tile_size: 16,
+                mem_budget: 1 << 20,
+                tmp_dir: Some(spills.clone()),
+                spill_limit: Some(3 << 20),
+                ..base.clone()
+            },
+        ),
     ] {
         let (got, stats) = common::render_with(&scene, &settings);
-        if settings.mem_budget == 1 << 20 {
-            assert!(stats.sort.runs_spilled > 0, "{name}: the small budget spills: {:?}", stats.sort);
+        match settings.spill_limit {
+            // Bands that hold a sort buffer and the spill limit each, at most.
+            Some(limit) => {
+                assert!(stats.bands >= 2, "{name}: {} bands", stats.bands);
+                assert!(stats.sort.bytes_spilled <= u64::from(stats.bands) * limit, "{name}: {:?}", stats.sort);
+            }
+            None if settings.mem_budget == 1 << 20 => {
+                assert_eq!(stats.bands, 1, "{name}: the disk holds the spill");
+                assert!(stats.sort.runs_spilled > 0, "{name}: the small budget spills: {:?}", stats.sort);
+            }
+            None => assert_eq!(stats.bands, 1, "{name}"),
         }
-        assert_eq!(stats.sort.records, s0.sort.records, "{name}");
+        if settings.tile_size == base.tile_size {
+            assert_eq!(stats.sort.records, s0.sort.records, "{name}");
+        }
         assert!(got.rgba == want.rgba, "{name}: rgba differs");
         assert!(got.hair_alpha == want.hair_alpha, "{name}: hair_alpha differs");
         assert!(got.hair_depth == want.hair_depth, "{name}: hair_depth differs");

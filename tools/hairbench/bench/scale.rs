@@ -3,8 +3,8 @@
 //! Input: sizes (segments) and [`ScaleArgs`]. Output: per size, the wall time of a
 //! `hairblend render` of generated hair (the paper preset, scaled to the size, on
 //! a head, at 1920×1080 with one shadowed light), segments per second, peak total
-//! and anonymous resident memory, bytes spilled and the fixed costs the renderer
-//! reports — a table on stdout and `scale.json` in the work folder.
+//! and anonymous resident memory, bytes spilled, the fixed costs the renderer
+//! reports and the bands of tile rows it made the frame in — a table on stdout and `scale.json` in the work folder.
 //!
 //! Each size renders in a child process, so each peak is its own (a process's
 //! high-water mark never goes down). The hair is generated once per size and kept
@@ -54,6 +54,8 @@ pub struct ScaleRow {
     pub runs_spilled: u64,
     pub budget: u64,
     pub fixed_costs: u64,
+    /// Bands of tile rows the frame was made in (1: one pass).
+    pub bands: u64,
     pub stats: serde_json::Value,
 }
 
@@ -151,6 +153,7 @@ fn run_size(args: &ScaleArgs, segments: u64, hairblend: &Path) -> Result<ScaleRo
         runs_spilled: get(&["sort", "runs_spilled"]),
         budget: get(&["budget", "total"]),
         fixed_costs: fixed,
+        bands: get(&["bands"]),
         stats,
     })
 }
@@ -167,21 +170,22 @@ pub fn run(args: &ScaleArgs) -> Result<(), String> {
     outputs.kept_folder("--dir", &args.dir).map_err(|e| e.to_string())?;
     let mib = |b: u64| b as f64 / f64::from(1 << 20);
     super::print_line(&format!(
-        "{:>13} {:>10} {:>12} {:>11} {:>11} {:>11} {:>11}",
-        "segments", "seconds", "segments/s", "peak MiB", "anon MiB", "spilled MiB", "fixed MiB"
+        "{:>13} {:>10} {:>12} {:>11} {:>11} {:>11} {:>11} {:>6}",
+        "segments", "seconds", "segments/s", "peak MiB", "anon MiB", "spilled MiB", "fixed MiB", "bands"
     ));
     let mut rows = Vec::new();
     for &n in &sizes {
         let r = run_size(args, n, &hairblend)?;
         super::print_line(&format!(
-            "{:>13} {:>10.2} {:>12.3e} {:>11.1} {:>11.1} {:>11.1} {:>11.1}",
+            "{:>13} {:>10.2} {:>12.3e} {:>11.1} {:>11.1} {:>11.1} {:>11.1} {:>6}",
             r.segments,
             r.wall_seconds,
             r.segments_per_second,
             mib(r.peak_total),
             mib(r.peak_anonymous),
             mib(r.bytes_spilled),
-            mib(r.fixed_costs)
+            mib(r.fixed_costs),
+            r.bands
         ));
         rows.push(r);
     }
