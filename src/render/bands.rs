@@ -25,9 +25,10 @@
 //! reaches, at twice [`RECORDS_PER_SEGMENT`] records each), every
 //! [`SAMPLE_EVERY`]th strand of every visible chunk is projected and binned
 //! without shading ([`project::count_records`]), and its records per tile row,
-//! scaled up, are cut into bands that fit a band's capacity each. A band that makes more records than planned spills more (the external
-//! sort is still there for what a band cannot hold); the default room is most of the
-//! free disk (¾) and spills are planned at the lowest compression measured
+//! scaled up, are cut into as few bands as fit a band's capacity, as even as that
+//! allows. A band that makes more records than planned spills more (the external
+//! sort is still there for what a band cannot hold); the default room is most of
+//! the free disk (¾) and spills are planned at the lowest compression measured
 //! ([`SPILL_RATIO`]), so a band may outgrow its plan by a third before the disk
 //! fills. The sample overestimates (it does not test records against the scene's
 //! depth).
@@ -162,18 +163,28 @@ fn row_segments(setup: &FrameSetup<'_>, states: &[Vec<ChunkState>], tiles: Tiles
     rows
 }
 
-/// Consecutive runs of `rows` (their records) covering all of them, as few as the
-/// total needs at `capacity` each and about even: each run holds at most the
-/// total's even share, or one row where a row alone holds more.
+/// Consecutive runs of `rows` (their records) covering all of them: as few as
+/// runs of at most `capacity` need (a row alone may hold more), and among those the
+/// most even — the smallest share a run may hold that needs no more runs, by
+/// bisection.
 fn cut(rows: &[f64], capacity: f64) -> Vec<std::ops::Range<u32>> {
+    let fewest = greedy(rows, capacity).len();
     let total: f64 = rows.iter().sum();
-    if rows.is_empty() {
-        return Vec::new();
+    let (mut lo, mut hi) = ((total / fewest.max(1) as f64).min(capacity), capacity);
+    for _ in 0..48 {
+        let mid = 0.5 * (lo + hi);
+        if greedy(rows, mid).len() <= fewest {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
     }
-    if !(total > capacity) {
-        return std::iter::once(0..rows.len() as u32).collect();
-    }
-    let share = total / (total / capacity.max(1.0)).ceil();
+    greedy(rows, hi)
+}
+
+/// Consecutive runs of `rows` covering all of them, each holding at most `share`
+/// or one row: the fewest such runs (a run ends only where the next row would not fit).
+fn greedy(rows: &[f64], share: f64) -> Vec<std::ops::Range<u32>> {
     let mut out = Vec::new();
     let (mut start, mut held) = (0u32, 0.0f64);
     for (i, &r) in rows.iter().enumerate() {
@@ -184,7 +195,9 @@ fn cut(rows: &[f64], capacity: f64) -> Vec<std::ops::Range<u32>> {
         }
         held += r;
     }
-    out.push(start..rows.len() as u32);
+    if !rows.is_empty() {
+        out.push(start..rows.len() as u32);
+    }
     out
 }
 
@@ -243,23 +256,27 @@ mod tests {
     }
 
     #[test]
-    fn bands_cover_every_row_once_within_an_even_share() {
+    fn bands_cover_every_row_once_as_few_and_as_even_as_the_capacity_allows() {
         let rows: Vec<f64> = (0..34).map(|i| f64::from((i * 7919) % 13)).collect();
         let total: f64 = rows.iter().sum();
-        for capacity in [10.0, 25.0, 60.0, total - 1.0] {
+        let held = |b: &std::ops::Range<u32>| rows[b.start as usize..b.end as usize].iter().sum::<f64>();
+        for capacity in [12.0, 25.0, 60.0, total - 1.0] {
             let bands = cut(&rows, capacity);
-            let share = total / (total / capacity).ceil();
             assert_eq!(bands[0].start, 0);
             assert_eq!(bands.last().unwrap().end, 34);
             for w in bands.windows(2) {
                 assert_eq!(w[0].end, w[1].start);
             }
-            for b in &bands {
-                let held: f64 = rows[b.start as usize..b.end as usize].iter().sum();
-                assert!(held <= share || b.len() == 1, "{b:?} holds {held} > {share}");
-            }
-            assert!(bands.len() as f64 >= (total / capacity).ceil());
+            // Greedy filling to the capacity needs the fewest bands; the cut needs no more.
+            let fewest = greedy(&rows, capacity);
+            assert_eq!(bands.len(), fewest.len(), "capacity {capacity}");
+            let largest = |bs: &[std::ops::Range<u32>]| bs.iter().map(held).fold(0.0, f64::max);
+            assert!(largest(&bands) <= capacity, "capacity {capacity}: {bands:?}");
+            assert!(largest(&bands) <= largest(&fewest));
+            assert!(largest(&bands) < 1.5 * total / bands.len() as f64, "capacity {capacity}: {bands:?}");
         }
+        // Two bands, where filling runs to the even share (8) would make three.
+        assert_eq!(cut(&[5.0, 5.0, 5.0, 1.0], 10.0), vec![0..2, 2..4]);
     }
 
     #[test]
