@@ -20,9 +20,8 @@
 //! moved to camera space once per band; only the segments that reach a band's edge
 //! are shaded twice.
 //!
-//! The plan: when the chunks' boxes say the frame's records may outgrow a band
-//! (each visible chunk's segments spread evenly over the tile rows its screen box
-//! reaches, at twice [`RECORDS_PER_SEGMENT`] records each), every
+//! The plan: when the visible chunks' segments, at twice [`RECORDS_PER_SEGMENT`]
+//! records each, may outgrow a band (a bound from the chunk table alone), every
 //! [`SAMPLE_EVERY`]th strand of every visible chunk is projected and binned
 //! without shading ([`project::count_records`]), and its records per tile row,
 //! scaled up, are cut into as few bands as fit a band's capacity, as even as that
@@ -42,19 +41,20 @@
 //! nearly all of them (57 M segments read for 10 M, 19 M points shaded for 9.9 M).
 //! So bands are kept for what the disk cannot hold, and a frame that fits spills.
 //!
-//! Rejected alternative: the boxes' estimate alone. A chunk's records are not
-//! spread evenly over the rows its box reaches: on the 10 M-segment scene of
-//! `hairbench scale`, bands planned from boxes for 64 MiB of spill each spilled
-//! more than that in the first band.
+//! Rejected alternative: planning from the chunks' screen boxes alone (each chunk's
+//! segments spread evenly over the tile rows its box reaches). A chunk's records are
+//! not spread evenly over those rows: on the 10 M-segment scene of `hairbench
+//! scale`, bands planned so for 64 MiB of spill each spilled more than that in the
+//! first band.
 
-use crate::render::cull::{ChunkState, screen_reach};
+use crate::render::cull::ChunkState;
 use crate::render::error::RenderError;
 use crate::render::project::{self, ProjectInput};
 use crate::render::setup::FrameSetup;
-use crate::render::tiles::{TileSpan, Tiles};
+use crate::render::tiles::TileSpan;
 use rayon::prelude::*;
 
-/// Records a segment makes, on average, for the boxes' first estimate: what the
+/// Records a segment makes, on average, for the first bound: what the
 /// densest generated hair of `hairbench scale` makes at 1920 × 1080 with 32-pixel
 /// tiles (2.7), rounded up.
 pub const RECORDS_PER_SEGMENT: f64 = 3.0;
@@ -69,8 +69,7 @@ pub const SPILL_RATIO: f64 = 1.5;
 /// records; one band where they all fit.
 pub fn plan(input: &ProjectInput<'_>, capacity: u64) -> Result<Vec<TileSpan>, RenderError> {
     let span = input.span;
-    let boxes = row_segments(input.setup, input.chunks, input.tiles, span);
-    let upper: f64 = boxes.iter().sum::<f64>() * 2.0 * RECORDS_PER_SEGMENT;
+    let upper = visible_segments(input.setup, input.chunks) * 2.0 * RECORDS_PER_SEGMENT;
     if upper <= capacity as f64 {
         return Ok(vec![span]);
     }
@@ -130,37 +129,18 @@ fn free_bytes(dir: &std::path::Path) -> Option<u64> {
     Some(s.f_bavail.saturating_mul(s.f_frsize))
 }
 
-/// Segments each tile row of `span` may get: every visible chunk's segments spread
-/// evenly over the rows of the span its screen reach covers (all of them where it
-/// may reach anywhere).
-fn row_segments(setup: &FrameSetup<'_>, states: &[Vec<ChunkState>], tiles: Tiles, span: TileSpan) -> Vec<f64> {
-    let mut rows = vec![0.0f64; span.rows() as usize];
-    let size = tiles.size as f32;
+/// Segments of the visible chunks (for a cropped render, those the cull stage
+/// left visible for its region).
+fn visible_segments(setup: &FrameSetup<'_>, states: &[Vec<ChunkState>]) -> f64 {
+    let mut segments = 0.0;
     for (h, layer) in setup.hair.iter().zip(states) {
-        let chunks = h.layer.file.chunks();
-        for ((b, st), entry) in h.chunk_bounds.iter().zip(layer).zip(chunks) {
-            if *st != ChunkState::Visible {
-                continue;
-            }
-            let segments = f64::from(entry.point_count.saturating_sub(entry.strand_count));
-            let reach = screen_reach(&setup.view, b, entry.max_radius * h.radius_scale);
-            let (first, last) = match reach {
-                Some((lo, hi)) => ((lo.y / size).floor(), (hi.y / size).floor()),
-                None => (f32::NEG_INFINITY, f32::INFINITY),
-            };
-            let first = first.max(span.ty0 as f32) as u32;
-            let last = last.min((span.ty1 - 1) as f32);
-            if !(last >= first as f32) {
-                continue;
-            }
-            let last = last as u32;
-            let share = segments / f64::from(last - first + 1);
-            for r in &mut rows[(first - span.ty0) as usize..=(last - span.ty0) as usize] {
-                *r += share;
+        for (entry, st) in h.layer.file.chunks().iter().zip(layer) {
+            if *st == ChunkState::Visible {
+                segments += f64::from(entry.point_count.saturating_sub(entry.strand_count));
             }
         }
     }
-    rows
+    segments
 }
 
 /// Consecutive runs of `rows` (their records) covering all of them: as few as
@@ -225,7 +205,7 @@ mod tests {
                     [[hair]]\ngenerate = { preset = \"paper\", strands = 3000 }\n";
         let scene = crate::scene::parse(text, std::path::Path::new("bands.toml")).unwrap();
         let setup = FrameSetup::new(&scene);
-        let tiles = Tiles::new(80, 120, 16).unwrap();
+        let tiles = crate::render::tiles::Tiles::new(80, 120, 16).unwrap();
         let chunks = crate::render::cull::classify(&setup, None, &mut Default::default());
         let cancel = crate::cancel::CancelToken::new();
         let input = ProjectInput {

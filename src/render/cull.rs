@@ -167,7 +167,7 @@ pub fn restrict_to_span(
 /// depth, with `r` its largest radius `max_radius`) and a margin. `None` (it may
 /// reach anywhere) for a box reaching behind the near plane or a light-like
 /// projection.
-pub fn screen_reach(view: &View, b: &Bounds, max_radius: f32) -> Option<(glam::Vec2, glam::Vec2)> {
+fn screen_reach(view: &View, b: &Bounds, max_radius: f32) -> Option<(glam::Vec2, glam::Vec2)> {
     let Projection::Perspective { focal, .. } = view.projection else { return None };
     let corners = b.corners().map(|c| view.view_from_render.transform_point3(c));
     let nearest = corners.iter().map(|c| c.z).fold(f32::INFINITY, f32::min);

@@ -343,13 +343,18 @@ fn render_on_pool(
     // Planning bands bins a sample of the strands: the project stage's work.
     lap(&mut stats.seconds.project);
     for band in bands {
-        let mut states = chunk_states.clone();
-        if band != span && settings.lod.is_none() {
+        let restricted;
+        let states = if band != span && settings.lod.is_none() {
             // Counted once, for the frame's region above; a band's are not the frame's.
             let mut scratch = crate::render::cull::CullStats::default();
+            let mut states = chunk_states.clone();
             crate::render::cull::restrict_to_span(&setup, &mut states, tiles, band, &mut scratch);
-        }
-        let input = crate::render::project::ProjectInput { span: band, chunks: &states, ..frame };
+            restricted = states;
+            &restricted
+        } else {
+            &chunk_states
+        };
+        let input = crate::render::project::ProjectInput { span: band, chunks: states, ..frame };
         camera_band(job, &input, &plate, region, &spill, &mut stats, sink)?;
     }
     // The hair's last read is done: a file changed before now fails the frame, so a
