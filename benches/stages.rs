@@ -65,9 +65,9 @@ fn bench(c: &mut Criterion) {
     };
     let collect = || {
         let out = Mutex::new(Vec::new());
-        let stats = project(&input, &|batch: Vec<Record>| {
-            out.lock().expect("not poisoned").extend(batch);
-            Ok(())
+        let stats = project(&input, &|mut batch: Vec<Record>| {
+            out.lock().expect("not poisoned").append(&mut batch);
+            Ok(batch)
         })
         .unwrap();
         (out.into_inner().expect("not poisoned"), stats)

@@ -110,7 +110,7 @@ pub struct RenderArgs {
     pub lod: Option<f32>,
     /// The most bytes spilled at once, e.g. 10G: a frame whose records would spill more
     /// is rendered in bands of tile rows planned to spill less each, and a band that
-    /// spills more fails [default: half the free disk plans the bands; no limit].
+    /// spills more fails [default: three quarters of the free disk plans the bands; no limit].
     #[arg(long, value_parser = hairblend::memory::parse_size, value_name = "SIZE")]
     pub spill_limit: Option<u64>,
     /// Render the slow, exact reference instead: supersampled ray tracing of the hair

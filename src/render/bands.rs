@@ -113,14 +113,19 @@ fn sample_rows(input: &ProjectInput<'_>, every: u64) -> Result<Vec<u64>, RenderE
     Ok(total)
 }
 
-/// The records a band may make: the sort buffer's and what may spill to the disk at
-/// `dir` — three quarters of its free space, or `limit` if that is less — at
-/// [`SPILL_RATIO`] records' bytes per byte spilled.
+/// The records a band may make: what the sort buffer holds, and as many more
+/// whole buffers as fit the disk at `dir` — three quarters of its free space, or
+/// `limit` if that is less — at [`SPILL_RATIO`] records' bytes per byte spilled.
+/// Whole buffers, because the sorter spills a full buffer as one run: a band of
+/// `r` records spills ⌊r / buffer⌋ runs of a buffer each, so with less room than
+/// one run takes, a band must not spill at all.
 pub fn capacity(buffer_bytes: u64, dir: &std::path::Path, limit: Option<u64>) -> u64 {
     let free = free_bytes(dir).map_or(u64::MAX, |f| f / 4 * 3);
     let room = limit.map_or(free, |l| l.min(free));
-    let spilled = (room as f64 * SPILL_RATIO) as u64;
-    buffer_bytes.saturating_add(spilled) / crate::render::record::RECORD_BYTES as u64
+    let buffer = crate::render::sort::buffer_records(buffer_bytes);
+    let run_bytes = buffer as f64 * crate::render::record::RECORD_BYTES as f64 / SPILL_RATIO;
+    let runs = (room as f64 / run_bytes) as u64;
+    runs.saturating_add(1).saturating_mul(buffer) - 1
 }
 
 /// Bytes an unprivileged process may still write on the file system of `dir`.
@@ -188,12 +193,12 @@ mod tests {
     /// The records `project` makes per tile row of the frame.
     fn projected_rows(input: &ProjectInput<'_>) -> Vec<u64> {
         let rows = std::sync::Mutex::new(vec![0u64; input.span.rows() as usize]);
-        let emit = |batch: Vec<crate::render::record::Record>| {
+        let emit = |mut batch: Vec<crate::render::record::Record>| {
             let mut rows = rows.lock().unwrap();
-            for r in batch {
+            for r in batch.drain(..) {
                 rows[(crate::render::record::key_tile(r.key) / input.tiles.columns) as usize] += 1;
             }
-            Ok(())
+            Ok(batch)
         };
         project::project(input, &emit).unwrap();
         rows.into_inner().unwrap()
@@ -226,6 +231,18 @@ mod tests {
         let eighth: u64 = sample_rows(&input, 8).unwrap().iter().sum();
         let all: u64 = want.iter().sum();
         assert!((eighth * 8).abs_diff(all) * 5 < all, "{eighth} × 8 against {all}");
+    }
+
+    #[test]
+    fn a_band_holds_the_buffer_and_the_whole_runs_the_room_holds() {
+        let dir = std::env::temp_dir();
+        let buffer = 1u64 << 20;
+        let records = crate::render::sort::buffer_records(buffer);
+        // A run of 1 MiB of records spills about 0.67 MiB.
+        assert_eq!(capacity(buffer, &dir, Some(0)), records - 1);
+        assert_eq!(capacity(buffer, &dir, Some(600 << 10)), records - 1, "no room for one run");
+        assert_eq!(capacity(buffer, &dir, Some(700 << 10)), 2 * records - 1, "room for one run");
+        assert_eq!(capacity(buffer, &dir, Some(9 << 20)), 14 * records - 1, "room for 13.5");
     }
 
     #[test]

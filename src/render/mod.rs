@@ -416,16 +416,26 @@ fn project_and_collect(
     let batch_bytes = (crate::render::project::BATCH_RECORDS * crate::render::record::RECORD_BYTES) as u64;
     let capacity = (budget.in_flight / batch_bytes).max(2) as usize;
     let (tx, rx) = crossbeam::channel::bounded::<Vec<Record>>(capacity);
+    // Emptied batches go back to the workers; one that finds none allocates. A
+    // batch is allocated only when none is spare, so there are never more than
+    // the channel's, the sorter's and one per worker: what the plan counts.
+    let (spare_tx, spare_rx) = crossbeam::channel::bounded::<Vec<Record>>(capacity);
     let mut sorter = Sorter::new(input.tiles.count(), budget.sort_buffer, spill);
     std::thread::scope(|scope| {
         let consumer = scope.spawn(move || -> Result<Sorter, RenderError> {
-            for batch in rx {
+            for mut batch in rx {
                 sorter.push(&batch)?;
+                batch.clear();
+                // A full pool frees the batch.
+                let _ = spare_tx.try_send(batch);
                 check(input.cancel)?;
             }
             Ok(sorter)
         });
-        let emit = |batch: Vec<Record>| tx.send(batch).map_err(|_| RenderError::Interrupted);
+        let emit = |batch: Vec<Record>| {
+            tx.send(batch).map_err(|_| RenderError::Interrupted)?;
+            Ok(spare_rx.try_recv().unwrap_or_default())
+        };
         let projected = crate::render::project::project(input, &emit);
         drop(tx);
         let sorter = consumer.join().map_err(|_| RenderError::WorkerPanicked { stage: "sorter" })?;

@@ -115,6 +115,56 @@ impl Worker {
 /// Records per batch handed to the sorter.
 pub const BATCH_RECORDS: usize = 8192;
 
+/// Where full batches go: it takes a batch of records and hands back an empty one
+/// to fill next, with room for [`BATCH_RECORDS`] (the sorter's, recycled, so that
+/// batches are allocated once, not once per batch on one thread and freed on another).
+pub type Emit<'a> = dyn Fn(Vec<Record>) -> Result<Vec<Record>, RenderError> + Sync + 'a;
+
+/// A worker's batch being filled: it goes to `emit` the moment it holds
+/// [`BATCH_RECORDS`], so it never grows past the room the memory plan counts (a
+/// batch handed over after a whole strand grew to twice that).
+struct Batch<'e> {
+    records: Vec<Record>,
+    emit: &'e Emit<'e>,
+    /// Records pushed, whether or not handed over yet.
+    pushed: u64,
+    /// The first hand-over that failed; later records are dropped.
+    failed: Option<RenderError>,
+}
+
+impl<'e> Batch<'e> {
+    fn new(mut records: Vec<Record>, emit: &'e Emit<'e>) -> Batch<'e> {
+        records.reserve_exact(BATCH_RECORDS.saturating_sub(records.len()));
+        Batch { records, emit, pushed: 0, failed: None }
+    }
+
+    #[inline]
+    fn push(&mut self, r: Record) {
+        self.records.push(r);
+        self.pushed += 1;
+        if self.records.len() >= BATCH_RECORDS {
+            self.hand_over();
+        }
+    }
+
+    #[cold]
+    fn hand_over(&mut self) {
+        if self.failed.is_some() {
+            self.records.clear();
+            return;
+        }
+        match (self.emit)(std::mem::take(&mut self.records)) {
+            Ok(empty) => self.records = empty,
+            Err(e) => self.failed = Some(e),
+        }
+    }
+
+    /// The records not yet handed over, to keep for the next group, or the failure.
+    fn finish(self) -> Result<Vec<Record>, RenderError> {
+        self.failed.map_or(Ok(self.records), Err)
+    }
+}
+
 /// Everything the project stage reads.
 #[derive(Clone, Copy)]
 pub struct ProjectInput<'a> {
@@ -137,10 +187,7 @@ pub struct ProjectInput<'a> {
 /// Projects every hair layer into records, handing them to `emit` in batches of at
 /// most [`BATCH_RECORDS`] from the worker threads. Stops early with the error
 /// `emit` returns.
-pub fn project(
-    input: &ProjectInput<'_>,
-    emit: &(dyn Fn(Vec<Record>) -> Result<(), RenderError> + Sync),
-) -> Result<ProjectStats, RenderError> {
+pub fn project(input: &ProjectInput<'_>, emit: &Emit<'_>) -> Result<ProjectStats, RenderError> {
     let mut stats = ProjectStats::default();
     for (layer_index, hair) in input.setup.hair.iter().enumerate() {
         let states = &input.chunks[layer_index];
@@ -180,7 +227,7 @@ pub fn project(
                 }
                 shade_and_emit(input, hair.layer, w, emit, &mut st)?;
                 if !w.batch.is_empty() {
-                    emit(std::mem::take(&mut w.batch))?;
+                    w.batch = emit(std::mem::take(&mut w.batch))?;
                 }
                 Ok(st)
             })
@@ -319,22 +366,20 @@ fn shade_and_emit(
     input: &ProjectInput<'_>,
     layer: &crate::scene::HairLayer,
     w: &mut Worker,
-    emit: &(dyn Fn(Vec<Record>) -> Result<(), RenderError> + Sync),
+    emit: &Emit<'_>,
     stats: &mut ProjectStats,
 ) -> Result<(), RenderError> {
     let (points, shaded_at) = (&mut w.points, &w.shaded_at);
     w.group.shade(input.setup, input.shadows, layer, |j, c| points[shaded_at[j] as usize].colour = c);
     stats.points_shaded += w.group.len() as u64;
-    let mut result = Ok(());
+    let mut batch = Batch::new(std::mem::take(&mut w.batch), emit);
     for strand in w.strands.drain(..) {
         // The strand's last entry (false) is past its last segment, unread.
-        emit_segments(input, &w.points[strand.clone()], &w.drawable[strand], &mut w.batch, stats);
-        if result.is_ok() && w.batch.len() >= BATCH_RECORDS {
-            result = emit(std::mem::take(&mut w.batch));
-        }
+        emit_segments(input, &w.points[strand.clone()], &w.drawable[strand], &mut batch, stats);
     }
     w.clear_group();
-    result
+    w.batch = batch.finish()?;
+    Ok(())
 }
 
 /// Whether the segment `a`–`b` can put a fragment in the span (always, with the
@@ -406,7 +451,7 @@ fn emit_segments(
     input: &ProjectInput<'_>,
     points: &[CameraPoint],
     drawable: &[bool],
-    out: &mut Vec<Record>,
+    out: &mut Batch<'_>,
     stats: &mut ProjectStats,
 ) {
     let (tiles, back_to_front) = (input.tiles, input.back_to_front);
@@ -421,7 +466,7 @@ fn emit_segments(
             stats.segments_culled += 1;
             continue;
         };
-        let before = out.len();
+        let before = out.pushed;
         seg.for_each_piece(|i, piece| {
             let segment = Segment::of(&piece.drawn(k == 1 && i == 0));
             let nearest = (1.0 / piece.inv_z0).min(1.0 / piece.inv_z1);
@@ -436,8 +481,8 @@ fn emit_segments(
                 out.push(segment.in_tile(tile, tiles.origin(tile), back_to_front));
             });
         });
-        stats.records += (out.len() - before) as u64;
-        if out.len() > before {
+        stats.records += out.pushed - before;
+        if out.pushed > before {
             stats.segments_drawn += 1;
         } else {
             stats.segments_culled += 1;

@@ -62,6 +62,11 @@ pub struct SpillSettings {
     pub limit: Option<u64>,
 }
 
+/// The records a sort buffer of `buffer_bytes` holds; each spilled run is this many.
+pub fn buffer_records(buffer_bytes: u64) -> u64 {
+    (buffer_bytes / RECORD_BYTES as u64).max(1024)
+}
+
 /// Collects records and spills sorted runs when the buffer is full.
 pub struct Sorter {
     tiles: u32,
@@ -76,7 +81,7 @@ pub struct Sorter {
 impl Sorter {
     /// A sorter for `tiles` tiles holding at most `buffer_bytes` of records in memory.
     pub fn new(tiles: u32, buffer_bytes: u64, spill_settings: SpillSettings) -> Sorter {
-        let capacity = (buffer_bytes / RECORD_BYTES as u64).max(1024) as usize;
+        let capacity = buffer_records(buffer_bytes) as usize;
         Sorter {
             tiles,
             capacity,

@@ -185,6 +185,16 @@ fn real_data_renders_bit_identically_across_threads_and_spills() {
             },
         ),
         (
+            "8-pixel tiles, 2 MiB, 768 KiB of spill (less than a run): bands that do not spill",
+            RenderSettings {
+                tile_size: 8,
+                mem_budget: 2 << 20,
+                tmp_dir: Some(spills.clone()),
+                spill_limit: Some(768 << 10),
+                ..base.clone()
+            },
+        ),
+        (
             "3 threads, 16-pixel tiles, 1 MiB, 3 MiB of spill: bands",
             RenderSettings {
                 threads: Some(3),
@@ -202,6 +212,9 @@ fn real_data_renders_bit_identically_across_threads_and_spills() {
             Some(limit) => {
                 assert!(stats.bands >= 2, "{name}: {} bands", stats.bands);
                 assert!(stats.sort.bytes_spilled <= u64::from(stats.bands) * limit, "{name}: {:?}", stats.sort);
+                if limit < 1 << 20 {
+                    assert_eq!(stats.sort.runs_spilled, 0, "{name}: {:?}", stats.sort);
+                }
             }
             None if settings.mem_budget == 1 << 20 => {
                 assert_eq!(stats.bands, 1, "{name}: the disk holds the spill");
