@@ -97,7 +97,7 @@ GROUP_REEXPORTS = {}
 ORDER = [
     "error", "hash", "geom", "console", "cancel", "memory",
     "files::mmap", "files::litter", "files::destination", "files::atomic", "files",
-    "animation", "camera", "shading", "image::preview", "image::region", "image", "image::sink", "image::merge",
+    "animation", "camera", "shading", "image::preview", "image::region", "image", "image::header_order", "image::sink", "image::merge",
     "ingest::format", "ingest::mesh", "ingest::import", "ingest::hairgen", "ingest::export",
     "ingest::info", "ingest::convert", "ingest",
     "scene",

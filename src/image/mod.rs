@@ -12,6 +12,7 @@
 //! when complete ([`crate::files::atomic`]): a file under its final name is always
 //! whole.
 
+mod header_order;
 pub mod merge;
 pub mod preview;
 pub mod region;

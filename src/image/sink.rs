@@ -17,6 +17,8 @@
 //! the region as text attributes ([`crate::image::region::FRAME_ATTRIBUTE`],
 //! [`crate::image::region::REGION_ATTRIBUTE`]) for `merge` to check. Only the EXR
 //! stream takes a region; the PNG preview and the in-memory frame refuse one.
+//! An EXR header's attributes are written in name order (`header_order.rs`), so a
+//! file's bytes depend on the render alone, not on the `exr` crate's hash map.
 //!
 //! Channels (sorted, as OpenEXR stores them): `A B G R` (half or float), `Z`
 //! (scene depth, float), `hair.A` (half or float), `hair.Z` (float). Depth with
@@ -24,6 +26,7 @@
 
 use crate::camera::Camera;
 use crate::files::atomic::{AtomicFile, Output};
+use crate::image::header_order::SortedHeader;
 use crate::image::preview::Preview;
 use crate::image::region::{FRAME_ATTRIBUTE, REGION_ATTRIBUTE, Region};
 use crate::image::{FAR_DEPTH, Frame, ImageError, Planes};
@@ -278,7 +281,9 @@ impl ExrStream {
         let top = frame.region.y0 as usize;
         let thread = std::thread::spawn(move || {
             let exr_err = |source| ImageError::Exr { path: name.clone(), source };
-            exr::block::write(std::io::BufWriter::new(out), smallvec::smallvec![header], true, |meta, chunks| {
+            // Attributes in name order: the file's bytes do not depend on exr's map.
+            let out = std::io::BufWriter::new(SortedHeader::new(out));
+            exr::block::write(out, smallvec::smallvec![header], true, |meta, chunks| {
                 let mut band = Band::default();
                 let blocks: Vec<(usize, BlockIndex)> =
                     exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();

@@ -25,12 +25,17 @@
 //! [`SAMPLE_EVERY`]th strand of every visible chunk is projected and binned
 //! without shading ([`project::count_records`]), and its records per tile row,
 //! scaled up, are cut into as few bands as fit a band's capacity, as even as that
-//! allows. A band that makes more records than planned spills more (the external
-//! sort is still there for what a band cannot hold); the default room is most of
-//! the free disk (¾) and spills are planned at the lowest compression measured
-//! ([`SPILL_RATIO`]), so a band may outgrow its plan by a third before the disk
-//! fills. The sample overestimates (it does not test records against the scene's
-//! depth).
+//! allows. A band's capacity is the sort buffer and as many more whole buffers as
+//! the room holds spilled ([`capacity`]): the sorter spills a full buffer as one
+//! run, so where the room is less than one run a band must not spill at all
+//! (planned as the buffer plus the room, 64 MiB of spill a band at 10 M segments
+//! failed on its first run, 88 MB). A band that makes more records than planned
+//! spills more (the external sort is still there for what a band cannot hold); the
+//! default room is most of the free disk (¾) and spills are planned at the lowest
+//! compression measured ([`SPILL_RATIO`]), so a band may outgrow its plan by a
+//! third before the disk fills. The sample overestimates: it does not test records
+//! against the scene's depth (36.9 M records sampled for 26.6 M made at 10 M
+//! segments).
 //! Cost of the sample: decoding every visible chunk once more, and an eighth of
 //! the projection and binning, without shading.
 //!
@@ -39,6 +44,8 @@
 //! bands sized to spill at most 64 MiB each (six; `--spill-limit 64MiB`) took 35.9 s,
 //! the same bits. The chunks there are as tall as the hair, so every band read
 //! nearly all of them (57 M segments read for 10 M, 19 M points shaded for 9.9 M).
+//! Again in stop 24, with whole buffers planned: `--spill-limit 64MiB` made six bands
+//! that spill nothing, 45.0 s against one pass's 32.7 s (343 MiB spilled).
 //! So bands are kept for what the disk cannot hold, and a frame that fits spills.
 //!
 //! Rejected alternative: planning from the chunks' screen boxes alone (each chunk's
@@ -113,16 +120,16 @@ fn sample_rows(input: &ProjectInput<'_>, every: u64) -> Result<Vec<u64>, RenderE
     Ok(total)
 }
 
-/// The records a band may make: what the sort buffer holds, and as many more
-/// whole buffers as fit the disk at `dir` — three quarters of its free space, or
-/// `limit` if that is less — at [`SPILL_RATIO`] records' bytes per byte spilled.
+/// The records a band may make: what the sort buffer holds (`buffer` records), and
+/// as many more whole buffers as fit the disk at `dir` — three quarters of its free
+/// space, or `limit` if that is less — at [`SPILL_RATIO`] records' bytes per byte
+/// spilled.
 /// Whole buffers, because the sorter spills a full buffer as one run: a band of
 /// `r` records spills ⌊r / buffer⌋ runs of a buffer each, so with less room than
 /// one run takes, a band must not spill at all.
-pub fn capacity(buffer_bytes: u64, dir: &std::path::Path, limit: Option<u64>) -> u64 {
+pub fn capacity(buffer: u64, dir: &std::path::Path, limit: Option<u64>) -> u64 {
     let free = free_bytes(dir).map_or(u64::MAX, |f| f / 4 * 3);
     let room = limit.map_or(free, |l| l.min(free));
-    let buffer = crate::render::sort::buffer_records(buffer_bytes);
     let run_bytes = buffer as f64 * crate::render::record::RECORD_BYTES as f64 / SPILL_RATIO;
     let runs = (room as f64 / run_bytes) as u64;
     runs.saturating_add(1).saturating_mul(buffer) - 1
@@ -236,13 +243,12 @@ mod tests {
     #[test]
     fn a_band_holds_the_buffer_and_the_whole_runs_the_room_holds() {
         let dir = std::env::temp_dir();
-        let buffer = 1u64 << 20;
-        let records = crate::render::sort::buffer_records(buffer);
+        let records = (1u64 << 20) / crate::render::record::RECORD_BYTES as u64;
         // A run of 1 MiB of records spills about 0.67 MiB.
-        assert_eq!(capacity(buffer, &dir, Some(0)), records - 1);
-        assert_eq!(capacity(buffer, &dir, Some(600 << 10)), records - 1, "no room for one run");
-        assert_eq!(capacity(buffer, &dir, Some(700 << 10)), 2 * records - 1, "room for one run");
-        assert_eq!(capacity(buffer, &dir, Some(9 << 20)), 14 * records - 1, "room for 13.5");
+        assert_eq!(capacity(records, &dir, Some(0)), records - 1);
+        assert_eq!(capacity(records, &dir, Some(600 << 10)), records - 1, "no room for one run");
+        assert_eq!(capacity(records, &dir, Some(700 << 10)), 2 * records - 1, "room for one run");
+        assert_eq!(capacity(records, &dir, Some(9 << 20)), 14 * records - 1, "room for 13.5");
     }
 
     #[test]

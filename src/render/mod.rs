@@ -325,7 +325,8 @@ fn render_on_pool(
         SpillSettings { dir: settings.tmp_dir.clone().unwrap_or_else(std::env::temp_dir), limit: settings.spill_limit };
     // Spill folders of killed runs go now, whether or not this frame spills.
     crate::files::litter::clean_spills(&spill.dir);
-    let capacity = bands::capacity(budget.sort_buffer, &spill.dir, spill.limit);
+    let buffer = crate::render::sort::buffer_records(budget.sort_buffer);
+    let capacity = bands::capacity(buffer, &spill.dir, spill.limit);
     let frame = crate::render::project::ProjectInput {
         setup: &setup,
         shadows,
@@ -434,7 +435,7 @@ fn project_and_collect(
         });
         let emit = |batch: Vec<Record>| {
             tx.send(batch).map_err(|_| RenderError::Interrupted)?;
-            Ok(spare_rx.try_recv().unwrap_or_default())
+            Ok(spare_rx.try_recv().unwrap_or_else(|_| Vec::with_capacity(crate::render::project::BATCH_RECORDS)))
         };
         let projected = crate::render::project::project(input, &emit);
         drop(tx);

@@ -175,6 +175,25 @@ fn three_parts_and_uneven_regions_merge_into_the_whole_frame_bit_for_bit() {
     assert!(files_in(&d.join("out")) == ["merged_regions.exr"], "no temporary file is left");
 }
 
+/// A part's header holds three text attributes, which the `exr` crate keeps in a
+/// randomly seeded map: the file's bytes must not depend on that map's order.
+#[test]
+fn a_part_renders_to_the_same_bytes_every_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    write_scene(d);
+    let runs: Vec<Vec<u8>> = (0..4)
+        .map(|i| {
+            let out = format!("p{i}.exr");
+            ok(d, &["render", "shot.toml", "--part", "1/3", "-o", &out, "--tile-size", "16"]);
+            std::fs::read(d.join(out)).unwrap()
+        })
+        .collect();
+    for (i, bytes) in runs.iter().enumerate().skip(1) {
+        assert!(*bytes == runs[0], "run {i} wrote other bytes than run 0");
+    }
+}
+
 #[test]
 fn half_float_parts_merge_into_the_half_float_frame() {
     let dir = tempfile::tempdir().unwrap();
