@@ -4,7 +4,8 @@
 //! `hairblend render` of generated hair (the paper preset, scaled to the size, on
 //! a head, at 1920×1080 with one shadowed light), segments per second, peak total
 //! and anonymous resident memory, bytes spilled, the fixed costs the renderer
-//! reports and the bands of tile rows it made the frame in — a table on stdout and `scale.json` in the work folder.
+//! reports and the bands of tile rows it made the frame in — a table on stdout and
+//! `scale.json` in the work folder.
 //!
 //! Each size renders in a child process, so each peak is its own (a process's
 //! high-water mark never goes down). The hair is generated once per size and kept
